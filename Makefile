@@ -1,0 +1,53 @@
+# thesis-rl: every command creates/refreshes .venv first, keyed on the dependency spec.
+SHELL := /bin/bash
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+SPEC_HASH := $(shell cat pyproject.toml requirements.lock | sha256sum | cut -c1-12)
+STAMP := $(VENV)/.installed-$(SPEC_HASH)
+BENCH_STAMP := $(VENV)/.bench-$(SPEC_HASH)
+NB_DIR := _build/nbmake
+CLAIMS_DIR := $(CURDIR)/_build/claims
+# Chapters are the MyST notebooks under book/ (plain pages carry no jupytext header).
+CHAPTERS := $(shell grep -l "format_name: myst" book/*.md 2>/dev/null)
+
+.PHONY: help venv test book bench clean
+
+help:
+	@echo "make book   - create .venv if needed and build the HTML book at THESIS_RL_SCALE (default: book)"
+	@echo "make test   - unit tests + every chapter executed with nbmake at smoke scale"
+	@echo "make bench  - benchmarks (ratios against peer implementations)"
+	@echo "make clean  - remove build outputs (keeps .venv)"
+
+venv: $(STAMP)
+
+$(STAMP): pyproject.toml requirements.lock
+	@echo ">> creating $(VENV) for dependency spec $(SPEC_HASH)"
+	rm -rf $(VENV)
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet -c requirements.lock -e ".[dev]"
+	touch $@
+
+$(BENCH_STAMP): $(STAMP)
+	$(BIN)/python -m pip install --quiet -c requirements.lock -e ".[dev,bench]"
+	touch $@
+
+test: $(STAMP)
+	rm -rf $(NB_DIR) $(CLAIMS_DIR) && mkdir -p $(NB_DIR)
+	for f in $(CHAPTERS); do $(BIN)/jupytext --quiet --to ipynb -o $(NB_DIR)/$$(basename $${f%.md}).ipynb $$f || exit 1; done
+	cp -r book/_static $(NB_DIR)/ 2>/dev/null || true
+	THESIS_RL_SCALE=smoke THESIS_RL_CLAIMS_DIR=$(CLAIMS_DIR) MPLBACKEND=Agg \
+	  $(BIN)/python -m pytest tests $(NB_DIR) --nbmake --nbmake-timeout=600 -p no:cacheprovider
+
+book: $(STAMP)
+	rm -rf $(CLAIMS_DIR) _build/html _build/jupyter_execute _build/.jupyter_cache
+	THESIS_RL_SCALE=$${THESIS_RL_SCALE:-book} THESIS_RL_CLAIMS_DIR=$(CLAIMS_DIR) MPLBACKEND=Agg \
+	  $(BIN)/jupyter-book build . -W -n --keep-going
+	@echo ">> open _build/html/index.html"
+
+bench: $(BENCH_STAMP)
+	MPLBACKEND=Agg $(BIN)/python benchmarks/run_all.py
+
+clean:
+	rm -rf _build .pytest_cache
+	find . -name __pycache__ -type d -prune -not -path "./$(VENV)/*" -exec rm -rf {} +

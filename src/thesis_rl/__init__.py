@@ -1,0 +1,17 @@
+"""thesis_rl: the library behind the executable reproduction of Nagata (2022).
+
+*Towards Data Efficiency on Model-Based Reinforcement Learning: Model
+Confidence and Representation* (PhD thesis, UC Irvine, 2022).
+
+Modules, one per thesis idea (see the book for the narrative):
+
+- :mod:`thesis_rl.scale`    -- the ``THESIS_RL_SCALE`` switch (smoke / book / paper)
+- :mod:`thesis_rl.seeding`  -- one call seeds Python, NumPy, torch and an environment
+- :mod:`thesis_rl.results`  -- atomic, validated result files and checkpoints
+- :mod:`thesis_rl.stats`    -- bootstrap confidence intervals, IQM
+- :mod:`thesis_rl.claims`   -- the claims registry behind the reproduction scorecard
+- :mod:`thesis_rl.plotting` -- mean-and-band learning-curve plots
+- :mod:`thesis_rl.mdp`      -- finite MDPs, dynamic programming, Q-learning, Dyna-Q (Ch. 2)
+"""
+
+__version__ = "0.1.0"

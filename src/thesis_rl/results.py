@@ -1,0 +1,237 @@
+"""The result store: a run's metrics and metadata in one validated, atomically written file.
+
+A *run file* is JSON with three parts::
+
+    {"format": "thesis-rl-run", "version": 1,
+     "meta":  {config, seed, scale, command, versions, git_commit, wall_time_s, ...},
+     "table": {"column": [values, ...], ...},     # tidy: one row per step/episode
+     "sha256": "<hash of the canonical meta+table>"}
+
+Writes go to a temporary file in the same folder and are renamed into place,
+so a crash never leaves a half-written file under the real name. Loading
+checks the format, the column lengths and the checksum: a truncated, edited
+or corrupt file raises :class:`RunFileError` naming the file, instead of
+becoming a silently wrong plot.
+
+Long runs checkpoint with :func:`save_checkpoint` / :func:`load_checkpoint`
+(``torch.save`` under the same atomic-rename rule).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Mapping
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+FORMAT = "thesis-rl-run"
+VERSION = 1
+_TRACKED_PACKAGES = ("thesis-rl", "numpy", "torch", "gymnasium", "scikit-learn", "matplotlib", "mujoco")
+
+
+class RunFileError(ValueError):
+    """A run file is missing, truncated, corrupt or of the wrong format."""
+
+
+# ----------------------------------------------------------------------------- atomic writes
+def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
+    """Write ``data`` to ``path`` via a temporary file and ``os.replace`` (atomic on POSIX)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
+    return atomic_write_bytes(path, text.encode("utf-8"))
+
+
+# ----------------------------------------------------------------------------- provenance
+def package_versions() -> dict[str, str]:
+    out = {"python": platform.python_version()}
+    for name in _TRACKED_PACKAGES:
+        try:
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            pass
+    return out
+
+
+def git_commit(cwd: str | os.PathLike | None = None) -> str | None:
+    """The current commit (with ``-dirty`` if the tree has changes), or ``None`` outside git."""
+    cwd = Path(cwd) if cwd else Path(__file__).resolve().parent
+    try:
+        sha = subprocess.run(["git", "rev-parse", "HEAD"], cwd=cwd, capture_output=True, text=True, timeout=5)
+        if sha.returncode != 0:
+            return None
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=cwd,
+                               capture_output=True, text=True, timeout=5)
+        return sha.stdout.strip() + ("-dirty" if dirty.stdout.strip() else "")
+    except (OSError, subprocess.SubprocessError):
+        return None
+
+
+def _jsonable(obj: Any) -> Any:
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        return {k: _jsonable(v) for k, v in dataclasses.asdict(obj).items()}
+    if isinstance(obj, Mapping):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return [_jsonable(v) for v in obj.tolist()]
+    if isinstance(obj, (np.integer,)):
+        return int(obj)
+    if isinstance(obj, (np.floating, float)):
+        f = float(obj)
+        return f if math.isfinite(f) else str(f)  # JSON has no NaN/inf; keep them readable
+    if isinstance(obj, (np.bool_,)):
+        return bool(obj)
+    if isinstance(obj, Path):
+        return str(obj)
+    return obj
+
+
+def _restore_float(v: Any) -> Any:
+    if isinstance(v, str) and v in ("nan", "inf", "-inf"):
+        return float(v)
+    return v
+
+
+def _checksum(meta: Any, table: Any) -> str:
+    canon = json.dumps({"meta": meta, "table": table}, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(canon.encode("utf-8")).hexdigest()
+
+
+# ----------------------------------------------------------------------------- runs
+@dataclasses.dataclass
+class Run:
+    """A loaded run: ``meta`` (dict) and ``table`` (column name -> 1-D ``np.ndarray``)."""
+
+    meta: dict[str, Any]
+    table: dict[str, np.ndarray]
+    path: Path | None = None
+
+    def frame(self):
+        """The table as a ``pandas.DataFrame``."""
+        import pandas as pd
+
+        return pd.DataFrame(self.table)
+
+
+def save_run(
+    path: str | os.PathLike,
+    table: Mapping[str, Any],
+    *,
+    config: Any,
+    seed: int | None,
+    scale: str,
+    wall_time_s: float | None = None,
+    command: str | None = None,
+    extra: Mapping[str, Any] | None = None,
+) -> Path:
+    """Write a run file atomically and return its path.
+
+    ``table`` maps column names to equal-length sequences (a tidy table, e.g.
+    one row per episode). ``config`` is typically the frozen config dataclass.
+    """
+    from .scale import check_scale
+
+    check_scale(scale)
+    cols = {str(k): _jsonable(np.asarray(v).reshape(-1)) for k, v in table.items()}
+    lengths = {k: len(v) for k, v in cols.items()}
+    if len(set(lengths.values())) > 1:
+        raise ValueError(f"table columns have different lengths: {lengths}")
+    meta = _jsonable(
+        {
+            "config_type": type(config).__name__,
+            "config": config,
+            "seed": seed,
+            "scale": scale,
+            "command": command if command is not None else " ".join(sys.argv),
+            "versions": package_versions(),
+            "git_commit": git_commit(),
+            "wall_time_s": wall_time_s,
+            "created_unix": time.time(),
+            **(dict(extra) if extra else {}),
+        }
+    )
+    doc = {"format": FORMAT, "version": VERSION, "meta": meta, "table": cols, "sha256": _checksum(meta, cols)}
+    return atomic_write_text(path, json.dumps(doc, indent=1, sort_keys=True))
+
+
+def load_run(path: str | os.PathLike, *, required_columns: tuple[str, ...] = ()) -> Run:
+    """Load and validate a run file; raise :class:`RunFileError` naming the file if anything is wrong."""
+    path = Path(path)
+    if not path.is_file():
+        raise RunFileError(f"{path}: no such run file (produce it with the command named in the chapter)")
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise RunFileError(f"{path}: not valid JSON, the file is truncated or corrupt ({exc})") from exc
+    if not isinstance(doc, dict) or doc.get("format") != FORMAT:
+        raise RunFileError(f"{path}: not a thesis-rl run file (missing format marker {FORMAT!r})")
+    if doc.get("version") != VERSION:
+        raise RunFileError(f"{path}: run-file version {doc.get('version')!r}, this library reads {VERSION}")
+    for key in ("meta", "table", "sha256"):
+        if key not in doc:
+            raise RunFileError(f"{path}: missing section {key!r}")
+    meta, cols = doc["meta"], doc["table"]
+    if not isinstance(cols, dict) or not all(isinstance(v, list) for v in cols.values()):
+        raise RunFileError(f"{path}: table must map column names to lists")
+    if _checksum(meta, cols) != doc["sha256"]:
+        raise RunFileError(f"{path}: checksum mismatch, the file was modified or corrupted after it was written")
+    lengths = {k: len(v) for k, v in cols.items()}
+    if len(set(lengths.values())) > 1:
+        raise RunFileError(f"{path}: table columns have different lengths {lengths}")
+    missing = [c for c in required_columns if c not in cols]
+    if missing:
+        raise RunFileError(f"{path}: missing required column(s) {missing}; has {sorted(cols)}")
+    table = {k: np.asarray([_restore_float(x) for x in v]) for k, v in cols.items()}
+    return Run(meta=meta, table=table, path=path)
+
+
+# ----------------------------------------------------------------------------- checkpoints
+def save_checkpoint(path: str | os.PathLike, state: Mapping[str, Any]) -> Path:
+    """``torch.save(state)`` to ``path`` atomically (so an interrupted save keeps the old checkpoint)."""
+    import io
+
+    import torch
+
+    buf = io.BytesIO()
+    torch.save(dict(state), buf)
+    return atomic_write_bytes(path, buf.getvalue())
+
+
+def load_checkpoint(path: str | os.PathLike) -> dict[str, Any] | None:
+    """The checkpoint at ``path``, or ``None`` if there is none; a corrupt one raises :class:`RunFileError`."""
+    import torch
+
+    path = Path(path)
+    if not path.exists():
+        return None
+    try:
+        return torch.load(path, map_location="cpu", weights_only=False)
+    except Exception as exc:  # torch raises several types for a damaged file
+        raise RunFileError(f"{path}: checkpoint could not be read ({exc}); delete it to start afresh") from exc

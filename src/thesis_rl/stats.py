@@ -1,0 +1,94 @@
+"""Statistics for claims: bootstrap confidence intervals and the interquartile mean.
+
+Following ``REPRODUCTION.md``: every "our number" comes with a 95 % CI across
+independent runs/seeds (percentile bootstrap), and with few seeds the IQM
+(Agarwal et al. 2021) is reported beside the mean.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+
+def iqm(x: np.ndarray, axis: int | None = None) -> np.ndarray | float:
+    """Interquartile mean: the mean of the middle 50 % of values (Agarwal et al. 2021)."""
+    x = np.asarray(x, dtype=float)
+    if axis is None:
+        x = np.sort(x.reshape(-1))
+        n = x.size
+        lo, hi = int(np.floor(0.25 * n)), int(np.ceil(0.75 * n))
+        return float(x[lo:hi].mean()) if hi > lo else float(x.mean())
+    return np.apply_along_axis(iqm, axis, x)
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """A point estimate with a 95 % (by default) confidence interval."""
+
+    value: float
+    low: float
+    high: float
+    n: int
+
+    def __str__(self) -> str:
+        return f"{self.value:.4g} [{self.low:.4g}, {self.high:.4g}] (n={self.n})"
+
+
+def bootstrap_ci(
+    samples: np.ndarray,
+    statistic: Callable[[np.ndarray], float] = np.mean,
+    *,
+    n_boot: int = 10_000,
+    confidence: float = 0.95,
+    seed: int = 0,
+) -> Estimate:
+    """Percentile-bootstrap CI of ``statistic`` over the first axis of ``samples`` (one row per run)."""
+    x = np.asarray(samples, dtype=float)
+    if x.ndim == 0 or x.shape[0] < 1:
+        raise ValueError("bootstrap_ci needs at least one sample")
+    if not 0 < confidence < 1:
+        raise ValueError(f"confidence must be in (0, 1), got {confidence}")
+    n = x.shape[0]
+    point = float(statistic(x))
+    if n == 1:
+        return Estimate(point, point, point, 1)
+    rng = np.random.default_rng(seed)
+    idx = rng.integers(0, n, size=(n_boot, n))
+    if statistic is np.mean and x.ndim == 1:  # vectorised fast path
+        boots = x[idx].mean(axis=1)
+    else:
+        boots = np.array([statistic(x[i]) for i in idx])
+    a = (1 - confidence) / 2
+    lo, hi = np.quantile(boots, [a, 1 - a])
+    return Estimate(point, float(lo), float(hi), n)
+
+
+def bootstrap_diff(
+    a: np.ndarray,
+    b: np.ndarray,
+    statistic: Callable[[np.ndarray], float] = np.mean,
+    *,
+    paired: bool = False,
+    n_boot: int = 10_000,
+    confidence: float = 0.95,
+    seed: int = 0,
+) -> Estimate:
+    """CI of ``statistic(a) - statistic(b)``; resamples the two groups independently unless ``paired``."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    if paired:
+        if a.shape != b.shape:
+            raise ValueError(f"paired samples need equal shapes, got {a.shape} and {b.shape}")
+        return bootstrap_ci(a - b, statistic, n_boot=n_boot, confidence=confidence, seed=seed)
+    rng = np.random.default_rng(seed)
+    ia = rng.integers(0, len(a), size=(n_boot, len(a)))
+    ib = rng.integers(0, len(b), size=(n_boot, len(b)))
+    if statistic is np.mean:
+        boots = a[ia].mean(axis=1) - b[ib].mean(axis=1)
+    else:
+        boots = np.array([statistic(a[i]) - statistic(b[j]) for i, j in zip(ia, ib)])
+    q = (1 - confidence) / 2
+    lo, hi = np.quantile(boots, [q, 1 - q])
+    return Estimate(float(statistic(a) - statistic(b)), float(lo), float(hi), min(len(a), len(b)))
