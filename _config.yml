@@ -1,0 +1,43 @@
+# Jupyter Book 1.x configuration (see DEVELOPERS.md: strict build, jupyter-book<2).
+title: "thesis-rl: an executable reproduction"
+author: "the thesis-rl developers, after T. Nagata (2022)"
+copyright: "2026"
+logo: ""
+only_build_toc_files: true
+exclude_patterns: [".venv/*", "_build/*", "README.md", "tests/*", "benchmarks/*", "data/*", "src/*", "**.ipynb_checkpoints"]
+
+execute:
+  execute_notebooks: force
+  # Per-notebook limit (seconds): a chapter that hangs fails the build instead of stalling it.
+  timeout: 900
+  allow_errors: false
+  stderr_output: remove-warn
+
+parse:
+  myst_enable_extensions:
+    - amsmath
+    - dollarmath
+    - colon_fence
+    - deflist
+    - substitution
+
+bibtex_bibfiles:
+  - book/bib/core.bib
+  - book/bib/ppo.bib
+  - book/bib/bandit.bib
+  - book/bib/disentanglement.bib
+bibtex_reference_style: author_year
+bibtex_default_style: plain
+
+sphinx:
+  config:
+    suppress_warnings: ["mystnb.unknown_mime_type"]
+    nb_execution_raise_on_error: true
+    nb_execution_show_tb: true
+    html_show_copyright: false
+    bibtex_reference_style: author_year
+
+html:
+  use_repository_button: false
+  use_issues_button: false
+  home_page_in_navbar: true
