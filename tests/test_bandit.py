@@ -1,0 +1,129 @@
+"""Checks of thesis_rl.bandit (thesis §5.1, Eq. 5.1): closed forms, the flip, convergence, seeding, errors."""
+
+import math
+
+import numpy as np
+import pytest
+
+from thesis_rl import bandit
+from thesis_rl.bandit import BanditConfig, Scheme
+
+
+def small(**kw) -> BanditConfig:
+    base = dict(n_runs=20, n_iterations=600, flip_at=300, window=50)
+    base.update(kw)
+    return BanditConfig(**base)
+
+
+def test_entropy_uniform_is_ln2_and_deterministic_is_zero():
+    assert bandit.entropy(np.array([0.5, 0.5])) == pytest.approx(math.log(2))
+    assert bandit.entropy(np.array([1.0, 0.0])) == 0.0
+    assert bandit.entropy(np.array([[0.0, 1.0], [0.25, 0.75]])) == pytest.approx(
+        [0.0, -(0.25 * math.log(0.25) + 0.75 * math.log(0.75))]
+    )
+
+
+def test_softmax_is_a_distribution_and_favours_the_larger_value():
+    pi = bandit.softmax(np.array([[0.8, 0.2], [0.0, 0.0]]), temperature=0.2)
+    np.testing.assert_allclose(pi.sum(axis=-1), 1.0)
+    assert pi[0, 0] == pytest.approx(1 / (1 + math.exp(-3.0)))
+    np.testing.assert_allclose(pi[1], [0.5, 0.5])
+
+
+def test_eq_5_1_at_known_inputs():
+    assert bandit.entropy_adaptive_lr(0.5, 0.01, 0.2, 0.1) == pytest.approx(0.01 + 0.3 * 0.1)
+    assert bandit.entropy_adaptive_lr(0.0, 0.01, 0.2, 0.1) == pytest.approx(0.0)  # 0.01 - 0.02 clipped at 0
+    assert bandit.entropy_adaptive_lr(5.0, 0.5, 0.0, 1.0) == 1.0  # clipped at lr_max
+    cfg = BanditConfig()
+    # the default constants make the dynamic rate span the static range [0.001, 0.005] (Fig. 5.3)
+    assert bandit.entropy_adaptive_lr(math.log(2), cfg.base_lr, cfg.const, cfg.uncertainty_weight) == pytest.approx(0.005)
+    assert bandit.entropy_adaptive_lr(0.0, cfg.base_lr, cfg.const, cfg.uncertainty_weight) == pytest.approx(0.001)
+
+
+def test_flip_happens_exactly_at_the_configured_iteration():
+    cfg = small(flip_at=123)
+    np.testing.assert_array_equal(bandit.reward_probabilities(cfg, 122), [0.8, 0.2])
+    np.testing.assert_array_equal(bandit.reward_probabilities(cfg, 123), [0.2, 0.8])
+    # in the simulation: both arms pay surely before the flip and never after, so the
+    # reward at each iteration says exactly which regime the bandit was in
+    cfg = small(flip_at=123, n_iterations=300, reward_probs=(1.0, 1.0), flipped_probs=(0.0, 0.0))
+    res = bandit.train(cfg, [bandit.static(0.1), bandit.dynamic(cfg)])
+    expected = (np.arange(300) < 123).astype(float)
+    np.testing.assert_array_equal(res.reward_mean, np.stack([expected, expected]))
+
+
+def test_static_agent_q_a_converges_to_0_8_before_the_flip():
+    cfg = BanditConfig(n_runs=50, seed=3)
+    res = bandit.train(cfg, [bandit.static(0.005)])
+    q_before = res.q_a[0, :, cfg.flip_at - 1]
+    assert q_before.mean() == pytest.approx(0.8, abs=0.03)
+    q_end = res.q_a[0, :, -1]
+    assert q_end.mean() < 0.4  # and heads for 0.2 after the flip
+
+
+def test_seeded_runs_are_identical_twice():
+    cfg = small(seed=11)
+    a, b = bandit.train(cfg), bandit.train(cfg)
+    np.testing.assert_array_equal(a.q_a, b.q_a)
+    np.testing.assert_array_equal(a.p_a, b.p_a)
+    c = bandit.train(small(seed=12))
+    assert not np.array_equal(a.q_a, c.q_a)
+
+
+def test_dynamic_rate_is_high_when_uncertain_and_falls_as_the_policy_sharpens():
+    cfg = small()
+    res = bandit.train(cfg, [bandit.dynamic(cfg)])
+    assert res.lr_mean[0, 0] == pytest.approx(0.005)  # uniform policy at the start: H = ln 2
+    assert res.lr_mean[0, cfg.flip_at - 1] < 0.004
+
+
+def test_metrics_on_hand_made_curves():
+    T, flip, window = 10, 5, 2
+    curve = np.array([[0.0, 0.2, 0.4, 0.8, 0.8, 0.7, 0.5, 0.4, 0.2, 0.2]])
+    assert bandit.pre_flip_gap(curve, 0.8, flip, window)[0] == pytest.approx(0.0)
+    # halfway from 0.8 to 0.2 is 0.5, first reached at index 6 = 2nd iteration after the flip
+    assert bandit.halfway_time(curve, 0.2, flip, window)[0] == 2
+    assert bandit.post_flip_area(curve, 0.2, flip)[0] == pytest.approx(0.5 + 0.3 + 0.2)
+    never = np.full((1, T), 0.8)
+    assert bandit.halfway_time(never, 0.2, flip, window)[0] == T - flip  # censored
+
+
+def test_metrics_of_a_result_have_one_value_per_scheme_and_run():
+    cfg = small()
+    res = bandit.train(cfg)
+    for qty in ("q_a", "p_a"):
+        m = bandit.metrics(res, qty)
+        assert set(m) == {"pre_flip_gap", "halfway_time", "post_flip_area"}
+        assert all(v.shape == (len(res.schemes), cfg.n_runs) for v in m.values())
+    with pytest.raises(ValueError, match="quantity"):
+        bandit.metrics(res, "q_b")
+    with pytest.raises(ValueError, match="no scheme named"):
+        res.index("nope")
+
+
+@pytest.mark.parametrize(
+    "kw, match",
+    [
+        (dict(reward_probs=(1.2, 0.2)), "reward_probs"),
+        (dict(flipped_probs=(0.2, -0.1)), "flipped_probs"),
+        (dict(static_lrs=(0.001, -0.01)), "static learning rate"),
+        (dict(base_lr=-0.003), "base_lr"),
+        (dict(uncertainty_weight=-1.0), "uncertainty_weight"),
+        (dict(flip_at=3000), "horizon"),
+        (dict(flip_at=5000), "horizon"),
+        (dict(temperature=0.0), "temperature"),
+        (dict(n_runs=0), "n_runs"),
+    ],
+)
+def test_invalid_config_raises_value_error(kw, match):
+    with pytest.raises(ValueError, match=match):
+        BanditConfig(**kw)
+
+
+def test_invalid_scheme_raises_value_error():
+    with pytest.raises(ValueError, match="base_lr"):
+        Scheme("bad", -0.1)
+    with pytest.raises(ValueError, match="learning rate"):
+        bandit.static(-0.001)
+    with pytest.raises(ValueError, match="at least one scheme"):
+        bandit.train(small(), [])
