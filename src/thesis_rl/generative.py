@@ -1,0 +1,392 @@
+"""VAE, beta-VAE and VAE/GAN for 64x64 images (thesis Sections 2.4.1, 4.2.1, Algorithm 2, Eq. 4.1-4.4).
+
+- **VAE** (Kingma & Welling 2013) with the beta weight of **beta-VAE**
+  (Higgins et al. 2017a, Eq. 4.4): loss = reconstruction + beta * KL(q(z|x) || N(0, I));
+  beta = 1 is the plain VAE.
+- **VAE/GAN** (Larsen et al. 2016) as Section 4.2.1 describes it: the encoder
+  gives mu, sigma and z by reparameterisation; the generator is the decoder;
+  a discriminator classifies real / reconstructed / generated images (Eq. 4.2);
+  the reconstruction is compared through an intermediate discriminator layer
+  (Algorithm 2 line 7) and the generator is also trained by feature matching
+  between real data and samples from N(0, I) (Eq. 4.1, Salimans et al. 2016).
+
+Networks are conv + batch-norm + ReLU blocks (Figure 4.8: kernel 4, stride 2,
+padding 1, four blocks 64 -> 4 px). Figure 4.8's channel widths are only in
+the figure image, not in the text we have, so we use the widths of the
+beta-VAE dSprites encoder (Higgins et al. 2017a; Burgess et al. 2018):
+32, 32, 64, 64, then a 256-unit dense layer. Inputs are (N, C, 64, 64) in
+[0, 1] with C = 1 (binary dSprites, Bernoulli likelihood) or C = 3 (RGB, e.g.
+CarRacing, for the later half of Chapter 4), and the latent size is configurable.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import time
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from .results import load_checkpoint, save_checkpoint
+
+MODELS = ("vae", "vaegan")
+IMAGE_SIZE = 64
+
+
+@dataclass(frozen=True)
+class GenerativeConfig:
+    """Hyperparameters; defaults are Table 4.1 where it gives them."""
+
+    model: Literal["vae", "vaegan"] = "vae"
+    """'vae' (beta-VAE, Eq. 4.4) or 'vaegan' (VAE/GAN, Algorithm 2)"""
+    latent_dim: int = 10
+    """latent size; Table 4.1 uses 16 for CarRacing, we use 10 for dSprites as Higgins et al. (2017a)"""
+    channels: int = 1
+    """image channels: 1 for binary dSprites, 3 for RGB"""
+    beta: float = 1.0
+    """KL weight of Eq. 4.4 (beta = 1: plain VAE)"""
+    lr: float = 1e-4
+    """Adam learning rate of all networks (Table 4.1)"""
+    batch_size: int = 100
+    """minibatch size (Table 4.1)"""
+    steps: int = 30_000
+    """parameter updates (the thesis gives epochs for CarRacing only; 30k x 100 images ~ 4 passes over dSprites)"""
+    likelihood: Literal["bernoulli", "gaussian"] = "bernoulli"
+    """reconstruction term: Bernoulli (binary images) or Gaussian / squared error (RGB)"""
+    feature_weight: float = 1.0
+    """VAE/GAN: weight of the discriminator-feature reconstruction in the decoder loss (Larsen's gamma)"""
+    pixel_weight: float = 0.0
+    """VAE/GAN: weight of an extra pixel reconstruction term (0 = as Larsen et al. and the thesis)"""
+    log_every: int = 50
+    """steps between history entries"""
+
+    def __post_init__(self) -> None:
+        if self.model not in MODELS:
+            raise ValueError(f"model must be one of {MODELS}, got {self.model!r}")
+        if self.latent_dim < 1:
+            raise ValueError(f"latent_dim must be >= 1, got {self.latent_dim}")
+        if self.channels not in (1, 3):
+            raise ValueError(f"channels must be 1 (binary) or 3 (RGB), got {self.channels}")
+        if self.beta < 0 or self.lr <= 0 or self.batch_size < 1 or self.steps < 0 or self.log_every < 1:
+            raise ValueError(f"need beta >= 0, lr > 0, batch_size >= 1, steps >= 0, log_every >= 1; got {self}")
+        if self.likelihood not in ("bernoulli", "gaussian"):
+            raise ValueError(f"likelihood must be 'bernoulli' or 'gaussian', got {self.likelihood!r}")
+
+
+# ----------------------------------------------------------------------------- networks
+WIDTHS = (32, 32, 64, 64)
+
+
+def check_images(x: torch.Tensor, channels: int) -> None:
+    if x.ndim != 4 or tuple(x.shape[1:]) != (channels, IMAGE_SIZE, IMAGE_SIZE):
+        raise ValueError(f"images must have shape (N, {channels}, 64, 64), got {tuple(x.shape)}")
+
+
+def _down(c_in: int, c_out: int, norm: bool = True) -> nn.Sequential:
+    layers: list[nn.Module] = [nn.Conv2d(c_in, c_out, 4, 2, 1)]
+    if norm:
+        layers.append(nn.BatchNorm2d(c_out))
+    return nn.Sequential(*layers, nn.ReLU())
+
+
+class Encoder(nn.Module):
+    """q(z|x): image (N, C, 64, 64) -> mu, log sigma^2 (N, d)."""
+
+    def __init__(self, latent_dim: int, channels: int = 1):
+        super().__init__()
+        self.channels = channels
+        w = (channels,) + WIDTHS
+        self.conv = nn.Sequential(*[_down(w[i], w[i + 1]) for i in range(4)])  # (N, 64, 4, 4)
+        self.head = nn.Sequential(nn.Flatten(), nn.Linear(64 * 16, 256), nn.ReLU(), nn.Linear(256, 2 * latent_dim))
+
+    def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        check_images(x, self.channels)
+        mu, logvar = self.head(self.conv(x)).chunk(2, dim=1)  # (N, d) each
+        return mu, logvar
+
+
+class Decoder(nn.Module):
+    """p(x|z), the VAE/GAN generator: z (N, d) -> image logits (N, C, 64, 64)."""
+
+    def __init__(self, latent_dim: int, channels: int = 1):
+        super().__init__()
+        self.latent_dim = latent_dim
+        self.fc = nn.Sequential(nn.Linear(latent_dim, 256), nn.ReLU(), nn.Linear(256, 64 * 16), nn.ReLU())
+        w = WIDTHS[::-1] + (channels,)  # 64, 64, 32, 32, C
+        blocks: list[nn.Module] = []
+        for i in range(4):
+            blocks.append(nn.ConvTranspose2d(w[i], w[i + 1], 4, 2, 1))
+            if i < 3:
+                blocks += [nn.BatchNorm2d(w[i + 1]), nn.ReLU()]
+        self.deconv = nn.Sequential(*blocks)
+
+    def forward(self, z: torch.Tensor) -> torch.Tensor:
+        if z.ndim != 2 or z.shape[1] != self.latent_dim:
+            raise ValueError(f"latent codes must have shape (N, {self.latent_dim}), got {tuple(z.shape)}")
+        return self.deconv(self.fc(z).view(-1, 64, 4, 4))  # (N, C, 64, 64) logits
+
+
+class Discriminator(nn.Module):
+    """D(x): image -> (real logit (N,), intermediate features f(x) (N, 1024)) for Eq. 4.1 / 4.2."""
+
+    def __init__(self, channels: int = 1):
+        super().__init__()
+        self.channels = channels
+        w = (channels,) + WIDTHS
+        self.conv = nn.Sequential(*[_down(w[i], w[i + 1], norm=i > 0) for i in range(4)])  # DCGAN: no BN first
+        self.head = nn.Sequential(nn.Linear(64 * 16, 256), nn.ReLU(), nn.Linear(256, 1))
+
+    def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        check_images(x, self.channels)
+        f = self.conv(x).flatten(1)  # (N, 1024): the layer f of Eq. 4.1
+        return self.head(f).squeeze(1), f
+
+
+# ----------------------------------------------------------------------------- losses (pure)
+def reparameterise(mu: torch.Tensor, logvar: torch.Tensor) -> torch.Tensor:
+    """z = mu + sigma * eps, eps ~ N(0, I) (Section 4.1; Kingma & Welling 2013)."""
+    return mu + torch.exp(0.5 * logvar) * torch.randn_like(mu)
+
+
+def kl_divergence(mu: torch.Tensor, logvar: torch.Tensor) -> torch.Tensor:
+    """KL(N(mu, sigma^2) || N(0, I)) per example, summed over latent dims: (N,)."""
+    return 0.5 * (mu.pow(2) + logvar.exp() - 1.0 - logvar).sum(dim=1)
+
+
+def reconstruction_loss(logits: torch.Tensor, x: torch.Tensor, likelihood: str = "bernoulli") -> torch.Tensor:
+    """-log p(x|z) per example (up to a constant), summed over pixels: (N,)."""
+    if likelihood == "bernoulli":
+        return F.binary_cross_entropy_with_logits(logits, x, reduction="none").flatten(1).sum(1)
+    return 0.5 * (torch.sigmoid(logits) - x).pow(2).flatten(1).sum(1)
+
+
+def beta_vae_loss(logits, x, mu, logvar, beta: float = 1.0, likelihood: str = "bernoulli") -> torch.Tensor:
+    """Negative Eq. 4.4, averaged over the batch: E[-log p(x|z)] + beta * KL(q(z|x) || p(z))."""
+    return (reconstruction_loss(logits, x, likelihood) + beta * kl_divergence(mu, logvar)).mean()
+
+
+def feature_matching_loss(f_real: torch.Tensor, f_fake: torch.Tensor) -> torch.Tensor:
+    """Eq. 4.1: || E_x f(x) - E_z f(G(z)) ||_2^2 over a batch of real and generated features."""
+    return (f_real.mean(0) - f_fake.mean(0)).pow(2).sum()
+
+
+def discriminator_loss(logit_real: torch.Tensor, logits_fake: list[torch.Tensor]) -> torch.Tensor:
+    """Eq. 4.2, -(y log p + (1 - y) log(1 - p)), with y = 1 for data and y = 0 for each fake batch."""
+    loss = F.binary_cross_entropy_with_logits(logit_real, torch.ones_like(logit_real))
+    for lf in logits_fake:
+        loss = loss + F.binary_cross_entropy_with_logits(lf, torch.zeros_like(lf))
+    return loss
+
+
+# ----------------------------------------------------------------------------- training
+@dataclass
+class Model:
+    """A trained (or training) model: the networks and their optimisers."""
+
+    cfg: GenerativeConfig
+    encoder: Encoder
+    decoder: Decoder
+    discriminator: Discriminator | None
+    optimisers: dict[str, torch.optim.Optimizer] = field(default_factory=dict)
+
+    def networks(self) -> dict[str, nn.Module]:
+        nets = {"encoder": self.encoder, "decoder": self.decoder}
+        if self.discriminator is not None:
+            nets["discriminator"] = self.discriminator
+        return nets
+
+
+def build(cfg: GenerativeConfig) -> Model:
+    """Fresh networks and Adam optimisers (lr of Table 4.1) for ``cfg``."""
+    enc, dec = Encoder(cfg.latent_dim, cfg.channels), Decoder(cfg.latent_dim, cfg.channels)
+    dis = Discriminator(cfg.channels) if cfg.model == "vaegan" else None
+    m = Model(cfg, enc, dec, dis)
+    m.optimisers = {k: torch.optim.Adam(n.parameters(), lr=cfg.lr) for k, n in m.networks().items()}
+    return m
+
+
+def vae_step(m: Model, x: torch.Tensor) -> dict[str, float]:
+    """One beta-VAE update (Eq. 4.4) on the batch ``x``."""
+    mu, logvar = m.encoder(x)
+    logits = m.decoder(reparameterise(mu, logvar))
+    rec, kl = reconstruction_loss(logits, x, m.cfg.likelihood).mean(), kl_divergence(mu, logvar).mean()
+    loss = rec + m.cfg.beta * kl
+    for opt in m.optimisers.values():
+        opt.zero_grad(set_to_none=True)
+    loss.backward()
+    for opt in m.optimisers.values():
+        opt.step()
+    return {"loss": loss.item(), "recon": rec.item(), "kl": kl.item()}
+
+
+def vaegan_step(m: Model, x: torch.Tensor) -> dict[str, float]:
+    """One VAE/GAN update following Algorithm 2; each network gets its own loss (Larsen et al. 2016)."""
+    cfg, dis = m.cfg, m.discriminator
+    assert dis is not None
+    mu, logvar = m.encoder(x)  # line 4: Z <- Enc(X)
+    kl = kl_divergence(mu, logvar).mean()  # line 5
+    logits_rec = m.decoder(reparameterise(mu, logvar))  # line 6: X^ <- Dec(Z)
+    z_prior = torch.randn_like(mu)  # line 8: Z ~ N(0, I)
+    logits_gen = m.decoder(z_prior)  # line 9
+    x_rec, x_gen = torch.sigmoid(logits_rec), torch.sigmoid(logits_gen)
+    # line 10: discriminator loss, Eq. 4.2 (fakes detached: this loss trains the discriminator only)
+    d_real, _ = dis(x)
+    d_loss = discriminator_loss(d_real, [dis(x_rec.detach())[0], dis(x_gen.detach())[0]])
+    m.optimisers["discriminator"].zero_grad(set_to_none=True)
+    d_loss.backward()
+    # lines 7 and 11: reconstruction through the discriminator's features, and feature matching (Eq. 4.1)
+    with torch.no_grad():
+        f_real = dis(x)[1]  # (N, 1024)
+    f_rec, f_gen = dis(x_rec)[1], dis(x_gen)[1]
+    feat_rec = 0.5 * (f_rec - f_real).pow(2).sum(1).mean()  # Gaussian log-likelihood in feature space
+    fm = feature_matching_loss(f_real, f_gen)
+    pix = reconstruction_loss(logits_rec, x, cfg.likelihood).mean() if cfg.pixel_weight else torch.zeros(())
+    enc_loss = cfg.beta * kl + feat_rec + cfg.pixel_weight * pix
+    dec_loss = cfg.feature_weight * feat_rec + fm + cfg.pixel_weight * pix
+    enc_p, dec_p = list(m.encoder.parameters()), list(m.decoder.parameters())
+    g_enc = torch.autograd.grad(enc_loss, enc_p, retain_graph=True)
+    g_dec = torch.autograd.grad(dec_loss, dec_p)
+    for p, g in zip(enc_p + dec_p, g_enc + g_dec):
+        p.grad = g
+    for opt in m.optimisers.values():  # line 12
+        opt.step()
+    return {"loss": (enc_loss + dec_loss).item(), "recon": feat_rec.item(), "kl": kl.item(),
+            "feature_matching": fm.item(), "discriminator": d_loss.item()}
+
+
+@dataclass
+class TrainResult:
+    """What :func:`train` returns: the model and its loss history (one row per ``log_every`` steps)."""
+
+    model: Model
+    history: dict[str, list[float]]
+    wall_time_s: float
+
+
+def _batch(data, n: int, rng: np.random.Generator) -> np.ndarray:
+    if isinstance(data, np.ndarray):
+        return data[rng.integers(0, len(data), size=n)]
+    return data.sample(n, rng)[0]  # a dataset such as DSprites: fresh images every step
+
+
+def train(cfg: GenerativeConfig, data, *, seed: int = 0, checkpoint: str | os.PathLike | None = None,
+          checkpoint_every: int = 1000, progress: bool | None = None) -> TrainResult:
+    """Train ``cfg.model`` for ``cfg.steps`` updates on ``data`` (an array (N, C, 64, 64) or a dataset
+    with ``sample(n, rng)``); resumes from ``checkpoint`` if it exists and saves to it as it goes."""
+    from tqdm.auto import tqdm
+
+    from .seeding import seed_everything
+
+    rng = seed_everything(seed)
+    m = build(cfg)
+    history: dict[str, list[float]] = {}
+    start, t0 = 0, time.perf_counter()
+    state = load_checkpoint(checkpoint) if checkpoint else None
+    if state is not None:
+        if state["cfg"] != dataclasses.asdict(cfg) or state["seed"] != seed:
+            raise ValueError(f"{checkpoint}: checkpoint is for another config or seed; delete it or pass another path")
+        for k, net in m.networks().items():
+            net.load_state_dict(state["nets"][k])
+            m.optimisers[k].load_state_dict(state["opts"][k])
+        rng.bit_generator.state, start, history = state["rng"], state["step"], state["history"]
+        torch.set_rng_state(state["torch_rng"])
+    step_fn = vaegan_step if cfg.model == "vaegan" else vae_step
+    for net in m.networks().values():
+        net.train()
+    show = progress if progress is not None else (os.isatty(2) and cfg.steps >= 500)
+    for step in tqdm(range(start, cfg.steps), initial=start, total=cfg.steps, disable=not show, desc=cfg.model):
+        x = torch.from_numpy(np.ascontiguousarray(_batch(data, cfg.batch_size, rng), dtype=np.float32))
+        logs = step_fn(m, x)
+        if step % cfg.log_every == 0 or step == cfg.steps - 1:
+            for k, v in {"step": float(step), **logs}.items():
+                history.setdefault(k, []).append(v)
+        if checkpoint and ((step + 1) % checkpoint_every == 0 or step == cfg.steps - 1):
+            save_checkpoint(checkpoint, {
+                "cfg": dataclasses.asdict(cfg), "seed": seed, "step": step + 1, "history": history,
+                "rng": rng.bit_generator.state, "torch_rng": torch.get_rng_state(),
+                "nets": {k: n.state_dict() for k, n in m.networks().items()},
+                "opts": {k: o.state_dict() for k, o in m.optimisers.items()}})
+    for net in m.networks().values():
+        net.eval()
+    return TrainResult(m, history, time.perf_counter() - t0)
+
+
+@torch.no_grad()
+def encode(encoder: Encoder, images: np.ndarray, batch: int = 500) -> np.ndarray:
+    """The posterior means mu(x) (N, d) of images (N, C, 64, 64): the representation the metrics score."""
+    encoder.eval()
+    out = [encoder(torch.from_numpy(np.asarray(images[i : i + batch], dtype=np.float32)))[0]
+           for i in range(0, len(images), batch)]
+    return torch.cat(out).numpy() if out else np.zeros((0, encoder.head[-1].out_features // 2), np.float32)
+
+
+@torch.no_grad()
+def decode(decoder: Decoder, z: np.ndarray) -> np.ndarray:
+    """Images in [0, 1] (N, C, 64, 64) for latent codes z (N, d)."""
+    decoder.eval()
+    return torch.sigmoid(decoder(torch.as_tensor(z, dtype=torch.float32))).numpy()
+
+
+# ----------------------------------------------------------------------------- stored runs
+def save_trained(result: TrainResult, stem: str | os.PathLike, *, seed: int, scale: str, command: str) -> None:
+    """Store a trained model for the chapter: ``<stem>.pt`` (encoder + decoder weights) and ``<stem>.json``
+    (loss history and provenance, via :func:`thesis_rl.results.save_run`)."""
+    from .results import save_run
+
+    m = result.model
+    half = lambda net: {k: v.half() if v.is_floating_point() else v for k, v in net.state_dict().items()}  # noqa: E731
+    save_checkpoint(f"{stem}.pt", {"cfg": dataclasses.asdict(m.cfg), "seed": seed,  # float16 halves the file
+                                   "encoder": half(m.encoder), "decoder": half(m.decoder)})
+    save_run(f"{stem}.json", result.history, config=m.cfg, seed=seed, scale=scale,
+             wall_time_s=result.wall_time_s, command=command, extra={"weights": f"{os.path.basename(stem)}.pt"})
+
+
+def load_trained(stem: str | os.PathLike) -> Model:
+    """The model stored by :func:`save_trained` (encoder and decoder, in eval mode)."""
+    from .results import RunFileError, load_run
+
+    load_run(f"{stem}.json")  # validates provenance and checksum
+    state = load_checkpoint(f"{stem}.pt")
+    if state is None:
+        raise RunFileError(f"{stem}.pt: no such weights file (regenerate with the command in {stem}.json)")
+    m = build(GenerativeConfig(**state["cfg"]))
+    m.encoder.load_state_dict({k: v.float() if v.is_floating_point() else v for k, v in state["encoder"].items()})
+    m.decoder.load_state_dict({k: v.float() if v.is_floating_point() else v for k, v in state["decoder"].items()})
+    m.encoder.eval()
+    m.decoder.eval()
+    return m
+
+
+def main(argv: list[str] | None = None) -> None:
+    """``python -m thesis_rl.generative --model vae --beta 4 --steps 2000 --seed 0 --out data/dsprites/bvae``:
+    train on generated dSprites (one thread) and store the model with :func:`save_trained`."""
+    import argparse
+    import shlex
+    import sys
+
+    from .data import DSprites
+
+    p = argparse.ArgumentParser(description=main.__doc__)
+    p.add_argument("--model", choices=MODELS, default="vae")
+    p.add_argument("--beta", type=float, default=1.0)
+    p.add_argument("--steps", type=int, default=GenerativeConfig.steps)
+    p.add_argument("--latent-dim", type=int, default=GenerativeConfig.latent_dim)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", required=True, help="output stem: writes <out>.pt and <out>.json")
+    p.add_argument("--checkpoint", default=None, help="resumable checkpoint file (default <out>.ckpt)")
+    a = p.parse_args(argv)
+    torch.set_num_threads(1)
+    cfg = GenerativeConfig(model=a.model, beta=a.beta, steps=a.steps, latent_dim=a.latent_dim)
+    res = train(cfg, DSprites(), seed=a.seed, checkpoint=a.checkpoint or f"{a.out}.ckpt", progress=True)
+    cmd = "python -m thesis_rl.generative " + " ".join(shlex.quote(s) for s in (argv or sys.argv[1:]))
+    save_trained(res, a.out, seed=a.seed, scale="book", command=cmd)
+    print(f"stored {a.out}.pt and {a.out}.json after {res.wall_time_s:.0f} s")
+
+
+if __name__ == "__main__":
+    main()
