@@ -36,12 +36,12 @@ test: $(STAMP)
 	rm -rf $(NB_DIR) $(CLAIMS_DIR) && mkdir -p $(NB_DIR)
 	for f in $(CHAPTERS); do $(BIN)/jupytext --quiet --to ipynb -o $(NB_DIR)/$$(basename $${f%.md}).ipynb $$f || exit 1; done
 	cp -r book/_static $(NB_DIR)/ 2>/dev/null || true
-	THESIS_RL_SCALE=smoke THESIS_RL_CLAIMS_DIR=$(CLAIMS_DIR) MPLBACKEND=Agg \
+	THESIS_RL_SCALE=smoke THESIS_RL_CLAIMS_DIR=$(CLAIMS_DIR) \
 	  $(BIN)/python -m pytest tests $(NB_DIR) --nbmake --nbmake-timeout=600 -p no:cacheprovider
 
 book: $(STAMP)
-	rm -rf $(CLAIMS_DIR) _build/html _build/jupyter_execute _build/.jupyter_cache
-	THESIS_RL_SCALE=$${THESIS_RL_SCALE:-book} THESIS_RL_CLAIMS_DIR=$(CLAIMS_DIR) MPLBACKEND=Agg \
+	rm -rf $(CLAIMS_DIR) _build/html _build/.doctrees _build/jupyter_execute _build/.jupyter_cache
+	THESIS_RL_SCALE=$${THESIS_RL_SCALE:-book} THESIS_RL_CLAIMS_DIR=$(CLAIMS_DIR) \
 	  $(BIN)/jupyter-book build . -W -n --keep-going
 	@echo ">> open _build/html/index.html"
 

@@ -4,7 +4,7 @@ author: "the thesis-rl developers, after T. Nagata (2022)"
 copyright: "2026"
 logo: ""
 only_build_toc_files: true
-exclude_patterns: [".venv/*", "_build/*", "README.md", "tests/*", "benchmarks/*", "data/*", "src/*", "**.ipynb_checkpoints"]
+exclude_patterns: [".venv/*", ".pytest_cache/*", "**/.pytest_cache/*", "_build/*", "README.md", "tests/*", "benchmarks/*", "data/*", "src/*", "**.ipynb_checkpoints"]
 
 execute:
   execute_notebooks: force

@@ -8,15 +8,12 @@ parts:
     chapters:
       - file: book/01_introduction
       - file: book/02_background
-        sections:
-          # issue 3 (PPO) adds: - file: book/02b_policy_gradients
+        # issue 3 (PPO) adds here:  sections: [{file: book/02b_policy_gradients}]
       - file: book/03_confidence
       - file: book/04_disentanglement
-        sections:
-          # issue 5 (dSprites) adds: - file: book/04a_dsprites
+        # issue 5 (dSprites) adds here:  sections: [{file: book/04a_dsprites}]
       - file: book/05_future
-        sections:
-          # issue 4 (bandit) adds: - file: book/05a_entropy_lr
+        # issue 4 (bandit) adds here:  sections: [{file: book/05a_entropy_lr}]
       - file: book/06_conclusion
         sections:
           - file: book/06b_scorecard
