@@ -130,3 +130,12 @@ def test_config_is_frozen_and_replace_validates():
         cfg.alpha = 0.5  # type: ignore[misc]
     with pytest.raises(ValueError):
         dataclasses.replace(cfg, gamma=2.0)
+
+
+def test_episodes_to_near_optimal():
+    curve = np.array([500, 100, 30, 16, 15, 14, 15, 14, 15, 14, 15, 14, 15], float)
+    assert mdp.episodes_to_near_optimal(curve, tail=5) == 4  # episode 4 (=16) onwards within 1.2 x 14.6
+    runs = np.stack([curve, curve])
+    assert mdp.episodes_to_near_optimal(runs, tail=5) == 4
+    with pytest.raises(ValueError, match="tail"):
+        mdp.episodes_to_near_optimal(curve[:3], tail=5)

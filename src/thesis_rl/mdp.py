@@ -454,3 +454,20 @@ def run_dyna_maze(
         run_cfg = dataclasses.replace(cfg, planning_steps=n)
         out[n] = np.stack([dyna_q(maze, run_cfg, exp.base_seed + i).steps for i in range(exp.runs)])
     return out
+
+
+def episodes_to_near_optimal(steps: np.ndarray, *, factor: float = 1.2, tail: int = 10) -> int:
+    """First episode (1-based) from which the run-averaged steps per episode stay within
+    ``factor`` times their final level (the mean of the last ``tail`` episodes).
+
+    This turns S&B's reading of Fig. 8.2 ("the nonplanning agent took about 25 episodes
+    to reach (epsilon-)optimal performance ... the n = 50 agent only three") into a number
+    that can be bootstrapped over runs. ``steps`` is (runs, episodes) or (episodes,).
+    """
+    curve = np.asarray(steps, dtype=float)
+    curve = curve.mean(axis=0) if curve.ndim == 2 else curve
+    if curve.ndim != 1 or curve.size <= tail:
+        raise ValueError(f"need more than tail={tail} episodes, got shape {np.shape(steps)}")
+    level = factor * curve[-tail:].mean()
+    above = np.nonzero(curve > level)[0]
+    return int(above[-1] + 2) if above.size else 1
