@@ -1,0 +1,568 @@
+"""Proximal Policy Optimization for continuous control (thesis §2.1.7, §3.3.1, Table 3.2).
+
+PPO (Schulman et al. 2017) is the model-free learner of Chapter 3 (Dyna-PPO) and
+Chapter 4 (PPO on latent codes). It is an actor-critic policy-gradient method
+(§2.1.6) that maximises the clipped surrogate objective of Eq. 2.12,
+
+    L^CLIP(θ) = Ê[ min(r_t(θ) Â_t, clip(r_t(θ), 1-ε, 1+ε) Â_t) ],
+    r_t(θ) = π_θ(a_t|s_t) / π_θold(a_t|s_t),
+
+with advantages Â_t from generalised advantage estimation, GAE(λ)
+(Schulman et al. 2016), a squared-error value loss and an optional entropy bonus,
+optimised by Adam over minibatches of one horizon of experience.
+
+The policy (§3.3.1): "μ_p, σ_p = P_θ(s) ... a ~ N(μ_p, σ_p²)". Here μ_p is the
+output of a tanh MLP of the state and σ_p = exp(log σ) is a *learned,
+state-independent* parameter vector (one per action dimension), which is part of
+θ. The thesis's notation allows either reading; we take the state-independent one
+because it is what the original PPO paper uses for MuJoCo (Schulman et al. 2017,
+§6.1), on whose values Table 3.2 says its own are based, and because the peer
+implementation we check against (Stable-Baselines3) does the same by default.
+
+The seam for Chapter 3 (Dyna-PPO): one update consumes a :class:`Batch`, a flat
+list of transitions made of trajectory *segments*. Each row says whether its
+next state is terminal (``terminated``: no bootstrap) and whether it is the last
+row of its segment (``ends``: a termination, a time-limit truncation, or the cut
+at the end of a horizon, where GAE bootstraps from ``next_values``). Simulated
+transitions from a model are just more segments, concatenated with
+:func:`concat_batches`; they carry their own log-probabilities and values
+(:func:`label_batch` computes them with the current policy) and a ``simulated``
+flag. :func:`train` takes an ``extra_transitions`` hook that returns such a batch
+after every real rollout.
+
+Per-step overhead. With minibatch 16 (Table 3.2), one horizon of 2048 steps and
+10 epochs is 1280 tiny gradient steps; their cost is the number of tensor
+operations, not arithmetic. We keep that count low: one gather per epoch (then
+minibatches are views), the Gaussian log-density written out instead of a
+``torch.distributions`` object, all parameters and gradients in one flat buffer
+so that zeroing, gradient clipping and Adam are a handful of operations rather
+than a loop over 13 tensors (:class:`FlatAdam`), rollout values and
+log-probabilities computed in one batched pass after the rollout, and no
+per-minibatch ``.item()`` logging.
+
+References: Schulman et al. 2015 (TRPO), 2016 (GAE), 2017 (PPO);
+Raffin et al. 2021 (Stable-Baselines3); Huang et al. 2022 (the 37 PPO details).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import math
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+
+LOG_SQRT_2PI = 0.5 * math.log(2 * math.pi)
+
+
+# ============================================================================ configuration
+@dataclasses.dataclass(frozen=True)
+class PPOConfig:
+    """PPO hyperparameters. Defaults are Table 3.2 where the thesis gives a value; the rest are ours."""
+
+    env_id: str = "Hopper-v5"
+    """Gymnasium environment with a Box action space (§3.3.2 uses Pendulum, Hopper, Swimmer)."""
+    total_steps: int = 1_000_000
+    """Environment steps of training (ours: the thesis gives no budget; 1M is PPO's MuJoCo budget)."""
+    horizon: int = 2048
+    """Horizon T: steps collected before each policy update (Table 3.2; Algorithm 1 line 6)."""
+    minibatch_size: int = 16
+    """Minibatch size for policy training (Table 3.2)."""
+    learning_rate: float = 3e-4
+    """Adam learning rate for actor and critic (Table 3.2)."""
+    gamma: float = 0.99
+    """Discount γ (Table 3.2)."""
+    hidden_size: int = 100
+    """Width of both hidden layers of actor and critic (Table 3.2 "hidden size"; two layers is ours, as PPO)."""
+    gae_lambda: float = 0.98
+    """GAE λ (Table 3.2)."""
+    clip_eps: float = 0.2
+    """Clip ε of L^CLIP, Eq. 2.12 (Table 3.2)."""
+    update_epochs: int = 10
+    """Passes over each batch per update (ours: Schulman et al. 2017, Table 3, MuJoCo)."""
+    value_coef: float = 0.5
+    """Weight of the value loss in the joint loss (ours: SB3's default; one Adam for actor and critic)."""
+    entropy_coef: float = 0.0
+    """Weight of the entropy bonus (ours: 0 as in Schulman et al. 2017 for MuJoCo)."""
+    max_grad_norm: float = 0.5
+    """Global gradient-norm clip; 0 disables it (ours: SB3's default)."""
+    normalize_advantages: bool = True
+    """Standardise Â within each minibatch (ours: as SB3 and the PPO reference code)."""
+    adam_eps: float = 1e-5
+    """Adam ε (ours: SB3's and the PPO reference code's value)."""
+    init_log_std: float = 0.0
+    """Initial log σ of the Gaussian policy (ours: σ = 1, as SB3)."""
+    checkpoint_every: int = 10
+    """Save a checkpoint every this many updates when a checkpoint path is given (ours)."""
+
+    def __post_init__(self) -> None:
+        for name in ("total_steps", "horizon", "minibatch_size", "hidden_size", "update_epochs", "checkpoint_every"):
+            v = getattr(self, name)
+            if not isinstance(v, (int, np.integer)) or isinstance(v, bool) or v < 1:
+                raise ValueError(f"PPOConfig.{name} must be a positive integer, got {v!r}")
+        if not self.clip_eps > 0:
+            raise ValueError(f"PPOConfig.clip_eps must be > 0 (Eq. 2.12 clips r_t to [1-ε, 1+ε]), got {self.clip_eps}")
+        for name in ("gamma", "gae_lambda"):
+            v = getattr(self, name)
+            if not 0.0 <= v <= 1.0:
+                raise ValueError(f"PPOConfig.{name} must lie in [0, 1], got {v}")
+        if self.horizon < self.minibatch_size:
+            raise ValueError(f"PPOConfig.horizon ({self.horizon}) must be >= minibatch_size ({self.minibatch_size})")
+        if self.total_steps < self.horizon:
+            raise ValueError(f"PPOConfig.total_steps ({self.total_steps}) must be >= horizon ({self.horizon})")
+        if not self.learning_rate > 0:
+            raise ValueError(f"PPOConfig.learning_rate must be > 0, got {self.learning_rate}")
+        for name in ("value_coef", "entropy_coef", "max_grad_norm", "adam_eps"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"PPOConfig.{name} must be >= 0, got {getattr(self, name)}")
+
+
+# ============================================================================ environments
+def make_env(env_id: str):
+    """``gymnasium.make(env_id)``, refusing unknown ids and non-Box (e.g. discrete) action spaces."""
+    import gymnasium as gym
+
+    if env_id not in gym.envs.registry:
+        near = difflib.get_close_matches(env_id, list(gym.envs.registry), n=3)
+        hint = f"; did you mean {', '.join(near)}?" if near else ""
+        raise ValueError(f"unknown gymnasium environment id {env_id!r}{hint}")
+    env = gym.make(env_id)
+    if not isinstance(env.action_space, gym.spaces.Box):
+        env.close()
+        raise ValueError(
+            f"{env_id} has action space {env.action_space}; this PPO samples Gaussian actions and needs a "
+            "continuous Box action space (e.g. Pendulum-v1, Hopper-v5, Swimmer-v5)"
+        )
+    if not isinstance(env.observation_space, gym.spaces.Box) or len(env.observation_space.shape) != 1:
+        env.close()
+        raise ValueError(f"{env_id} has observation space {env.observation_space}; a flat Box is needed")
+    return env
+
+
+# ============================================================================ networks
+def mlp(n_in: int, hidden: int, n_out: int, out_gain: float) -> nn.Sequential:
+    """Two tanh hidden layers, orthogonal init (gain √2 hidden, ``out_gain`` output, zero biases)."""
+    layers = [nn.Linear(n_in, hidden), nn.Tanh(), nn.Linear(hidden, hidden), nn.Tanh(), nn.Linear(hidden, n_out)]
+    for layer, gain in zip(layers[::2], (math.sqrt(2), math.sqrt(2), out_gain)):
+        nn.init.orthogonal_(layer.weight, gain)  # init as SB3 / the PPO reference code
+        nn.init.zeros_(layer.bias)
+    return nn.Sequential(*layers)
+
+
+class ActorCritic(nn.Module):
+    """Policy P_θ(s) -> (μ_p, σ_p) with state-independent σ_p (§3.3.1), and a separate value network V(s)."""
+
+    def __init__(self, obs_dim: int, act_dim: int, hidden: int, init_log_std: float = 0.0):
+        super().__init__()
+        self.actor = mlp(obs_dim, hidden, act_dim, out_gain=0.01)  # small output: initial μ ≈ 0
+        self.critic = mlp(obs_dim, hidden, 1, out_gain=1.0)
+        self.log_std = nn.Parameter(torch.full((act_dim,), float(init_log_std)))
+
+    def value(self, obs: torch.Tensor) -> torch.Tensor:
+        return self.critic(obs).squeeze(-1)  # (B,)
+
+
+def gaussian_log_prob(actions: torch.Tensor, mean: torch.Tensor, log_std: torch.Tensor) -> torch.Tensor:
+    """log N(a; μ, diag σ²) summed over action dimensions: (B, d_a), (B, d_a), (d_a,) -> (B,)."""
+    z = (actions - mean) * torch.exp(-log_std)
+    return -(0.5 * z.square() + log_std + LOG_SQRT_2PI).sum(-1)
+
+
+def gaussian_entropy(log_std: torch.Tensor) -> torch.Tensor:
+    """Entropy of N(μ, diag σ²): Σ_i (log σ_i + ½ log 2πe); independent of the state here."""
+    return (log_std + 0.5 + LOG_SQRT_2PI).sum()
+
+
+# ============================================================================ the equations
+def clip_objective(ratio: torch.Tensor, advantages: torch.Tensor, clip_eps: float) -> torch.Tensor:
+    """Per-sample L^CLIP of Eq. 2.12: min(r Â, clip(r, 1-ε, 1+ε) Â). Maximise its mean."""
+    return torch.minimum(ratio * advantages, ratio.clamp(1 - clip_eps, 1 + clip_eps) * advantages)
+
+
+def gae(
+    rewards: np.ndarray,
+    values: np.ndarray,
+    next_values: np.ndarray,
+    terminated: np.ndarray,
+    ends: np.ndarray,
+    gamma: float,
+    lam: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Generalised advantage estimation over concatenated trajectory segments; returns (Â, V-targets).
+
+    All inputs are 1-D of length N. For each row t:
+        δ_t = r_t + γ (1 - terminated_t) V(s_{t+1}) - V(s_t)
+        Â_t = δ_t + γ λ (1 - ends_t) Â_{t+1}
+    ``terminated_t``: s_{t+1} is terminal, its value is 0 (no bootstrap).
+    ``ends_t``: row t is the last of its segment (terminated, truncated by a time limit, or cut
+    at the horizon); the recursion stops there and a truncated row still bootstraps from
+    ``next_values_t``. Value targets are Â_t + V(s_t) (Schulman et al. 2016, Eq. 16).
+    """
+    r, v, nv = (np.asarray(x, dtype=np.float64) for x in (rewards, values, next_values))
+    term, end = np.asarray(terminated, dtype=bool), np.asarray(ends, dtype=bool)
+    n = r.shape[0]
+    if not all(x.shape == (n,) for x in (v, nv, term, end)):
+        raise ValueError(f"gae inputs must all have shape ({n},), got "
+                         f"{[x.shape for x in (r, v, nv, term, end)]}")
+    if n and not end[-1]:
+        raise ValueError("the last row must end its segment (ends[-1] = True): GAE cannot look past the batch")
+    if np.any(term & ~end):
+        raise ValueError("a terminated row must also end its segment (ends = True wherever terminated)")
+    delta = r + gamma * (~term) * nv - v
+    carry = gamma * lam * (~end)
+    adv = np.empty(n)
+    last = 0.0
+    for t in range(n - 1, -1, -1):
+        last = delta[t] + carry[t] * last
+        adv[t] = last
+    return adv, adv + v
+
+
+# ============================================================================ the batch (Dyna seam)
+@dataclasses.dataclass
+class Batch:
+    """N transitions, real and/or simulated, as trajectory segments (see the module docstring)."""
+
+    obs: torch.Tensor  # (N, d_s)
+    actions: torch.Tensor  # (N, d_a), the unclipped Gaussian sample
+    log_probs: torch.Tensor  # (N,) log π_old(a|s)
+    values: torch.Tensor  # (N,) V_old(s)
+    rewards: torch.Tensor  # (N,)
+    next_values: torch.Tensor  # (N,) V_old(s'), used unless terminated
+    terminated: torch.Tensor  # (N,) bool
+    ends: torch.Tensor  # (N,) bool, last row of its segment
+    simulated: torch.Tensor  # (N,) bool
+
+    def __len__(self) -> int:
+        return self.obs.shape[0]
+
+    def advantages(self, gamma: float, lam: float) -> tuple[torch.Tensor, torch.Tensor]:
+        """GAE(λ) advantages and value targets for every row, segment by segment."""
+        adv, ret = gae(self.rewards.numpy(), self.values.numpy(), self.next_values.numpy(),
+                       self.terminated.numpy(), self.ends.numpy(), gamma, lam)
+        return torch.as_tensor(adv, dtype=torch.float32), torch.as_tensor(ret, dtype=torch.float32)
+
+
+@torch.no_grad()
+def label_batch(agent: ActorCritic, obs, actions, rewards, next_obs, terminated, ends, simulated: bool = False) -> Batch:
+    """A :class:`Batch` from raw transitions, with log π(a|s), V(s), V(s') from the current ``agent``.
+
+    This is how real rollouts are labelled and how Chapter 3 labels model-simulated ones.
+    """
+    f32 = lambda x: torch.as_tensor(np.asarray(x), dtype=torch.float32)  # noqa: E731
+    obs, actions, next_obs = f32(obs), f32(actions), f32(next_obs)
+    n = obs.shape[0]
+    if actions.ndim != 2 or actions.shape[0] != n or next_obs.shape != obs.shape:
+        raise ValueError(f"label_batch: obs {tuple(obs.shape)}, actions {tuple(actions.shape)} and "
+                         f"next_obs {tuple(next_obs.shape)} must be (N, d_s), (N, d_a), (N, d_s)")
+    term = torch.as_tensor(np.asarray(terminated), dtype=torch.bool)
+    end = torch.as_tensor(np.asarray(ends), dtype=torch.bool)
+    return Batch(
+        obs=obs, actions=actions,
+        log_probs=gaussian_log_prob(actions, agent.actor(obs), agent.log_std),
+        values=agent.value(obs), rewards=f32(rewards).reshape(n), next_values=agent.value(next_obs),
+        terminated=term.reshape(n), ends=end.reshape(n), simulated=torch.full((n,), bool(simulated)),
+    )
+
+
+def concat_batches(*batches: Batch) -> Batch:
+    """Concatenate batches (e.g. real + simulated); each must end with a complete segment."""
+    batches = tuple(b for b in batches if b is not None and len(b))
+    for b in batches:
+        if not bool(b.ends[-1]):
+            raise ValueError("every batch passed to concat_batches must end its last segment (ends[-1] = True)")
+    return Batch(*(torch.cat([getattr(b, f.name) for b in batches]) for f in dataclasses.fields(Batch)))
+
+
+# ============================================================================ optimiser
+class FlatAdam:
+    """Adam (Kingma & Ba 2015) with global-norm gradient clipping on one flat parameter buffer.
+
+    The parameters' ``.data`` and ``.grad`` are re-pointed to views of two flat tensors, so
+    autograd accumulates straight into the flat gradient and zeroing, clipping and the Adam
+    update are a few whole-buffer operations. Numerically it is ``torch.optim.Adam`` plus
+    ``clip_grad_norm_`` (tested); it exists because with minibatch 16 the per-tensor loops of
+    those two dominated the update step.
+    """
+
+    def __init__(self, params, lr: float, eps: float, betas: tuple[float, float] = (0.9, 0.999), max_grad_norm: float = 0.0):
+        self.params = [p for p in params if p.requires_grad]
+        sizes = [p.numel() for p in self.params]
+        self.flat = torch.cat([p.detach().reshape(-1) for p in self.params])
+        self.grad = torch.zeros_like(self.flat)
+        offset = 0
+        for p, n in zip(self.params, sizes):
+            p.data = self.flat[offset:offset + n].view_as(p)
+            p.grad = self.grad[offset:offset + n].view_as(p)
+            offset += n
+        self.lr, self.eps, self.betas, self.max_grad_norm = lr, eps, betas, max_grad_norm
+        self.m, self.v, self.t = torch.zeros_like(self.flat), torch.zeros_like(self.flat), 0
+
+    def zero_grad(self) -> None:
+        self.grad.zero_()  # for autograd use; ppo_step overwrites every gradient instead
+
+    @torch.no_grad()
+    def step(self) -> None:
+        g = self.grad
+        if self.max_grad_norm > 0:  # clip_grad_norm_: scale by max_norm / (norm + 1e-6) if larger
+            g.mul_(torch.clamp(self.max_grad_norm / (torch.linalg.vector_norm(g) + 1e-6), max=1.0))
+        b1, b2 = self.betas
+        self.t += 1
+        self.m.lerp_(g, 1 - b1)
+        self.v.mul_(b2).addcmul_(g, g, value=1 - b2)
+        denom = (self.v.sqrt() / math.sqrt(1 - b2 ** self.t)).add_(self.eps)
+        self.flat.addcdiv_(self.m, denom, value=-self.lr / (1 - b1 ** self.t))
+
+    def state_dict(self) -> dict:
+        return {"m": self.m.clone(), "v": self.v.clone(), "t": self.t}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.m.copy_(state["m"]), self.v.copy_(state["v"])
+        self.t = int(state["t"])
+
+
+# ============================================================================ update step
+def ppo_loss(agent: ActorCritic, obs, actions, old_log_probs, advantages, returns, cfg: PPOConfig) -> torch.Tensor:
+    """-L^CLIP (Eq. 2.12) + c_v · value MSE - c_H · entropy on one minibatch (the definition, via autograd).
+
+    :func:`ppo_step` computes the same loss's gradient by hand, for speed; the tests check they agree.
+    """
+    advantages = _normalised(advantages, cfg)
+    log_probs = gaussian_log_prob(actions, agent.actor(obs), agent.log_std)  # (B,)
+    ratio = torch.exp(log_probs - old_log_probs)  # r_t(θ), (B,)
+    policy_loss = -clip_objective(ratio, advantages, cfg.clip_eps).mean()
+    value_loss = (returns - agent.value(obs)).square().mean()
+    return policy_loss + cfg.value_coef * value_loss - cfg.entropy_coef * gaussian_entropy(agent.log_std)
+
+
+def _normalised(advantages: torch.Tensor, cfg: PPOConfig) -> torch.Tensor:
+    if cfg.normalize_advantages and advantages.shape[0] > 1:
+        return (advantages - advantages.mean()) / (advantages.std() + 1e-8)
+    return advantages
+
+
+def mlp_forward(net: nn.Sequential, x: torch.Tensor) -> tuple[torch.Tensor, tuple[torch.Tensor, torch.Tensor]]:
+    """Output of a :func:`mlp` and its two hidden activations (kept for :func:`mlp_backward`)."""
+    l1, _, l2, _, l3 = net
+    h1 = torch.tanh(torch.addmm(l1.bias, x, l1.weight.t()))  # (B, H)
+    h2 = torch.tanh(torch.addmm(l2.bias, h1, l2.weight.t()))  # (B, H)
+    return torch.addmm(l3.bias, h2, l3.weight.t()), (h1, h2)  # (B, n_out)
+
+
+def mlp_backward(net: nn.Sequential, x: torch.Tensor, hidden: tuple[torch.Tensor, torch.Tensor], d_out: torch.Tensor) -> None:
+    """Backpropagate dL/d(output) ``d_out`` (B, n_out) through a :func:`mlp`; overwrite each ``.grad``."""
+    l1, _, l2, _, l3 = net
+    h1, h2 = hidden
+    d2 = torch.mm(d_out, l3.weight).mul_(1 - h2.square())  # dL/d(pre-activation 2) = (δ W) · tanh'
+    d1 = torch.mm(d2, l2.weight).mul_(1 - h1.square())  # (B, H)
+    for layer, d, h_in in ((l3, d_out, h2), (l2, d2, h1), (l1, d1, x)):
+        torch.mm(d.t(), h_in, out=layer.weight.grad)  # (out, in)
+        torch.sum(d, 0, out=layer.bias.grad)
+
+
+@torch.no_grad()
+def ppo_step(agent: ActorCritic, opt: "FlatAdam", obs, actions, old_log_probs, advantages, returns, cfg: PPOConfig) -> None:
+    """One Adam step on :func:`ppo_loss` for one minibatch, with the gradient written out by hand.
+
+    For B rows, with m_i = 1 where the unclipped term of Eq. 2.12 is the minimum:
+        dL/d log π_i = -Â_i m_i r_i / B;  d log π/dμ = z/σ;  d log π/d log σ = z² - 1  (z = (a-μ)/σ)
+        dL/dV_i = -2 c_v (R_i - V_i) / B;  dL/d log σ gets -c_H from the entropy bonus.
+    """
+    adv = _normalised(advantages, cfg)
+    mean, actor_hidden = mlp_forward(agent.actor, obs)  # (B, d_a)
+    value, critic_hidden = mlp_forward(agent.critic, obs)  # (B, 1)
+    inv_std = torch.exp(-agent.log_std)  # (d_a,)
+    z = (actions - mean) * inv_std  # (B, d_a)
+    log_probs = -(0.5 * z.square() + agent.log_std + LOG_SQRT_2PI).sum(-1)  # (B,)
+    ratio = torch.exp(log_probs - old_log_probs)  # (B,)
+    unclipped = ratio * adv <= ratio.clamp(1 - cfg.clip_eps, 1 + cfg.clip_eps) * adv  # m_i
+    n = obs.shape[0]
+    d_log_prob = (adv * ratio * unclipped).mul_(-1.0 / n)  # (B,)
+    torch.sum(d_log_prob[:, None] * (z.square() - 1), 0, out=agent.log_std.grad).sub_(cfg.entropy_coef)
+    mlp_backward(agent.actor, obs, actor_hidden, d_log_prob[:, None] * z * inv_std)
+    mlp_backward(agent.critic, obs, critic_hidden, (value - returns[:, None]).mul_(2 * cfg.value_coef / n))
+    opt.step()
+
+
+def ppo_update(agent: ActorCritic, opt: FlatAdam, batch: Batch, cfg: PPOConfig, gen: torch.Generator) -> dict[str, float]:
+    """``cfg.update_epochs`` passes of minibatch Adam steps on ``batch``; returns post-update diagnostics."""
+    adv, ret = batch.advantages(cfg.gamma, cfg.gae_lambda)  # (N,), (N,)
+    d_s, d_a = batch.obs.shape[1], batch.actions.shape[1]
+    data = torch.cat([batch.obs, batch.actions, batch.log_probs[:, None], adv[:, None], ret[:, None]], 1)
+    n, mb = len(batch), cfg.minibatch_size
+    for _ in range(cfg.update_epochs):
+        shuffled = data[torch.randperm(n, generator=gen)]  # one gather per epoch; minibatches are views
+        for start in range(0, n, mb):
+            rows = shuffled[start:start + mb]  # (B, d_s + d_a + 3)
+            ppo_step(agent, opt, rows[:, :d_s], rows[:, d_s:d_s + d_a], rows[:, -3], rows[:, -2], rows[:, -1], cfg)
+    with torch.no_grad():  # diagnostics on the whole batch, once
+        log_ratio = gaussian_log_prob(batch.actions, agent.actor(batch.obs), agent.log_std) - batch.log_probs
+        ratio = log_ratio.exp()
+        return {
+            "approx_kl": float(((ratio - 1) - log_ratio).mean()),  # k3 estimator of KL(old || new)
+            "clip_fraction": float(((ratio - 1).abs() > cfg.clip_eps).float().mean()),
+            "value_loss": float((ret - agent.value(batch.obs)).square().mean()),
+            "policy_std": float(agent.log_std.exp().mean()),
+        }
+
+
+# ============================================================================ rollout
+@dataclasses.dataclass
+class _EnvState:
+    obs: np.ndarray
+    ep_return: float = 0.0
+    ep_length: int = 0
+
+
+def collect(env, agent: ActorCritic, state: _EnvState, horizon: int, gen: torch.Generator, episodes: dict, step0: int) -> Batch:
+    """Run the Gaussian policy for ``horizon`` steps (continuing the episode in ``state``); label the batch.
+
+    Finished episodes are appended to ``episodes`` (end step, return, length). Actions are
+    clipped to the action bounds for the environment but stored unclipped (their log-density
+    is what the ratio needs).
+    """
+    d_s, d_a = env.observation_space.shape[0], env.action_space.shape[0]
+    low, high = env.action_space.low, env.action_space.high
+    obs = np.empty((horizon, d_s), np.float32)
+    next_obs = np.empty((horizon, d_s), np.float32)
+    actions = np.empty((horizon, d_a), np.float32)
+    rewards = np.empty(horizon, np.float32)
+    terminated, ends = np.zeros(horizon, bool), np.zeros(horizon, bool)
+    with torch.no_grad():
+        noise = (torch.randn((horizon, d_a), generator=gen) * agent.log_std.exp()).numpy()  # (T, d_a)
+    for t in range(horizon):
+        obs[t] = state.obs
+        with torch.no_grad():
+            mean = mlp_forward(agent.actor, torch.from_numpy(obs[t:t + 1]))[0][0].numpy()  # (d_a,)
+        actions[t] = mean + noise[t]
+        o, r, term, trunc, _ = env.step(np.clip(actions[t], low, high))
+        rewards[t], next_obs[t], terminated[t], ends[t] = r, o, term, term or trunc
+        state.ep_return += float(r)
+        state.ep_length += 1
+        if term or trunc:
+            episodes["end_step"].append(step0 + t + 1)
+            episodes["return"].append(state.ep_return)
+            episodes["length"].append(state.ep_length)
+            state.ep_return, state.ep_length = 0.0, 0
+            o, _ = env.reset()
+        state.obs = o
+    ends[-1] = True  # the horizon cuts the current segment; GAE bootstraps from V(s_T)
+    return label_batch(agent, obs, actions, rewards, next_obs, terminated, ends)
+
+
+# ============================================================================ training
+@dataclasses.dataclass
+class PPOResult:
+    """Per-update learning curve, per-episode returns, and the trained agent."""
+
+    config: PPOConfig
+    seed: int
+    curve: dict[str, np.ndarray]  # one row per update: env_steps, episodes, mean_return, wall_time_s, ...
+    episodes: dict[str, np.ndarray]  # one row per finished episode: end_step, return, length
+    agent: ActorCritic
+    wall_time_s: float
+
+
+ExtraTransitions = Callable[[ActorCritic, Batch, np.random.Generator], "Batch | None"]
+
+
+def train(
+    cfg: PPOConfig,
+    seed: int = 0,
+    *,
+    extra_transitions: ExtraTransitions | None = None,
+    run_path: str | Path | None = None,
+    checkpoint_path: str | Path | None = None,
+    progress: bool | None = None,
+    scale: str | None = None,
+) -> PPOResult:
+    """Train PPO on ``cfg.env_id`` for ``cfg.total_steps`` environment steps.
+
+    ``extra_transitions(agent, real_batch, rng)`` (optional, the Dyna seam) may return a
+    :class:`Batch` of simulated transitions to add to each update. ``run_path`` writes the
+    curve with :func:`thesis_rl.results.save_run`. ``checkpoint_path`` saves every
+    ``cfg.checkpoint_every`` updates and resumes from an existing checkpoint; a resumed run
+    restarts the interrupted episode from a fresh, seeded reset, so it continues the same
+    agent but is not bit-identical to an uninterrupted run. ``progress``: a tqdm bar (default:
+    only on a terminal and not at smoke scale). Single-threaded torch for repeatability.
+    """
+    from tqdm.auto import tqdm
+
+    from .results import load_checkpoint, save_checkpoint, save_run
+    from .scale import get_scale
+    from .seeding import seed_everything
+
+    scale = get_scale(scale)
+    torch.set_num_threads(1)
+    env = make_env(cfg.env_id)
+    rng = seed_everything(seed)
+    gen = torch.Generator().manual_seed(seed)
+    agent = ActorCritic(env.observation_space.shape[0], env.action_space.shape[0], cfg.hidden_size, cfg.init_log_std)
+    opt = FlatAdam(agent.parameters(), cfg.learning_rate, cfg.adam_eps, max_grad_norm=cfg.max_grad_norm)
+    curve: dict[str, list] = {k: [] for k in ("update", "env_steps", "episodes", "mean_return", "wall_time_s",
+                                              "simulated_steps", "approx_kl", "clip_fraction", "value_loss", "policy_std")}
+    episodes: dict[str, list] = {"end_step": [], "return": [], "length": []}
+    n_updates, update0, steps, elapsed = cfg.total_steps // cfg.horizon, 0, 0, 0.0
+    env_seed = seed
+    ckpt = load_checkpoint(checkpoint_path) if checkpoint_path else None
+    if ckpt is not None:
+        same = {**ckpt["config"], "total_steps": cfg.total_steps} == dataclasses.asdict(cfg)  # may extend a run
+        if not same or ckpt["seed"] != seed:
+            raise ValueError(f"{checkpoint_path}: checkpoint is for another config or seed; delete it or pass another path")
+        agent.load_state_dict(ckpt["agent"]), opt.load_state_dict(ckpt["opt"]), gen.set_state(ckpt["gen"])
+        rng.bit_generator.state = ckpt["rng"]
+        curve, episodes, update0, steps, elapsed = ckpt["curve"], ckpt["episodes"], ckpt["update"], ckpt["steps"], ckpt["elapsed"]
+        env_seed = seed + 7919 * update0  # a fresh episode after resuming
+    obs, _ = env.reset(seed=env_seed)
+    env.action_space.seed(env_seed)
+    state = _EnvState(obs)
+    show = progress if progress is not None else (sys.stderr.isatty() and scale != "smoke")
+    bar = tqdm(total=n_updates * cfg.horizon, initial=steps, disable=not show, unit="step", desc=cfg.env_id)
+    t0 = time.perf_counter() - elapsed
+    for update in range(update0, n_updates):
+        n_ep0 = len(episodes["return"])
+        batch = collect(env, agent, state, cfg.horizon, gen, episodes, steps)
+        steps += cfg.horizon
+        n_sim = 0
+        if extra_transitions is not None:
+            extra = extra_transitions(agent, batch, rng)
+            if extra is not None and len(extra):
+                n_sim = len(extra)
+                batch = concat_batches(batch, extra)
+        stats = ppo_update(agent, opt, batch, cfg, gen)
+        new = episodes["return"][n_ep0:]
+        row = {"update": update + 1, "env_steps": steps, "episodes": len(episodes["return"]),
+               "mean_return": float(np.mean(new)) if new else float("nan"),
+               "wall_time_s": time.perf_counter() - t0, "simulated_steps": n_sim, **stats}
+        for k, v in row.items():
+            curve[k].append(v)
+        bar.update(cfg.horizon)
+        bar.set_postfix(ret=f"{row['mean_return']:.1f}")
+        if checkpoint_path and ((update + 1) % cfg.checkpoint_every == 0 or update + 1 == n_updates):
+            save_checkpoint(checkpoint_path, {
+                "config": dataclasses.asdict(cfg), "seed": seed, "agent": agent.state_dict(), "opt": opt.state_dict(),
+                "gen": gen.get_state(), "rng": rng.bit_generator.state, "curve": curve, "episodes": episodes,
+                "update": update + 1, "steps": steps, "elapsed": time.perf_counter() - t0})
+    bar.close()
+    env.close()
+    wall = time.perf_counter() - t0
+    result = PPOResult(cfg, seed, {k: np.asarray(v) for k, v in curve.items()},
+                       {k: np.asarray(v) for k, v in episodes.items()}, agent, wall)
+    if run_path is not None:
+        save_run(run_path, result.curve, config=cfg, seed=seed, scale=scale, wall_time_s=wall,
+                 extra={"episodes": result.episodes})
+    return result
+
+
+def final_return(episodes: dict[str, np.ndarray], last: int = 10) -> float:
+    """Mean return of the last ``last`` finished episodes (the 'final return' of a run)."""
+    r = np.asarray(episodes["return"], dtype=float)
+    if r.size == 0:
+        raise ValueError("no finished episode: train longer than one episode to get a final return")
+    return float(r[-last:].mean())
