@@ -13,7 +13,8 @@ parts:
       - file: book/04_disentanglement
         # issue 5 (dSprites) adds here:  sections: [{file: book/04a_dsprites}]
       - file: book/05_future
-        # issue 4 (bandit) adds here:  sections: [{file: book/05a_entropy_lr}]
+        sections:
+          - file: book/05a_entropy_lr
       - file: book/06_conclusion
         sections:
           - file: book/06b_scorecard

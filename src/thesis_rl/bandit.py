@@ -40,7 +40,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .scale import Budgets
 from .seeding import seed_everything
+from .stats import Estimate, bootstrap_ci, bootstrap_diff
 
 LN2 = math.log(2.0)
 
@@ -294,3 +296,67 @@ def metrics(result: BanditResult, quantity: str = "q_a") -> dict[str, np.ndarray
         "post_flip_area": post_flip_area(curves, new, cfg.flip_at),
     }
 
+
+
+# --- scales, comparisons and the sensitivity grid ----------------------------------------------
+
+BANDIT_BUDGETS = Budgets(smoke=dict(n_runs=5), book=dict(n_runs=300), paper={})
+"""Runs per scheme at each scale (the issue's smoke 5 / book >= 200 / paper 1,000)."""
+METRICS = ("pre_flip_gap", "halfway_time", "post_flip_area")
+"""Metrics (a)-(c); lower is better for all three."""
+
+
+def estimates(result: BanditResult, quantity: str = "q_a") -> dict[str, dict[str, Estimate]]:
+    """``{scheme: {metric: mean with 95 % bootstrap CI over runs}}`` for metrics (a)-(c)."""
+    m = metrics(result, quantity)
+    return {s.name: {k: bootstrap_ci(m[k][i]) for k in METRICS} for i, s in enumerate(result.schemes)}
+
+
+def versus(result: BanditResult, reference: str, challenger: str, quantity: str = "q_a") -> dict[str, Estimate]:
+    """Paired (common random numbers) CI of ``reference - challenger`` per metric: > 0 = challenger better."""
+    m = metrics(result, quantity)
+    i, j = result.index(reference), result.index(challenger)
+    return {k: bootstrap_diff(m[k][i], m[k][j], paired=True) for k in METRICS}
+
+
+def best_static(result: BanditResult, quantity: str = "q_a") -> dict[str, str]:
+    """Name of the static scheme with the lowest mean, per metric (the one the dynamic must beat)."""
+    m = metrics(result, quantity)
+    static_idx = [i for i, s in enumerate(result.schemes) if s.is_static]
+    if not static_idx:
+        raise ValueError("the result has no static scheme to compare with")
+    return {k: result.schemes[min(static_idx, key=lambda i: m[k][i].mean())].name for k in METRICS}
+
+
+def sensitivity(
+    cfg: BanditConfig,
+    weights: Sequence[float],
+    consts: Sequence[float],
+    quantity: str = "q_a",
+    n_runs: int | None = None,
+) -> dict[str, np.ndarray]:
+    """Dynamic schemes on a grid of (const, uncertainty_weight) against the static rates of ``cfg``.
+
+    Returns arrays of shape (len(consts), len(weights)): ``wins`` (how many of metrics (a)-(c)
+    the dynamic scheme wins against the best static rate, i.e. with a paired 95 % CI of
+    best static - dynamic above 0), ``area_ratio`` (post-flip area, dynamic / best static) and
+    ``lr_at_uniform`` / ``lr_at_peaky`` (the rate Eq. 5.1 gives at H = ln 2 and H = 0).
+    """
+    statics = [static(lr) for lr in cfg.static_lrs]
+    base = train(cfg, statics, n_runs=n_runs)
+    m_static = metrics(base, quantity)
+    best = {k: int(np.argmin(m_static[k].mean(axis=1))) for k in METRICS}
+    shape = (len(consts), len(weights))
+    wins, ratio = np.zeros(shape, dtype=int), np.zeros(shape)
+    lr_hi, lr_lo = np.zeros(shape), np.zeros(shape)
+    for r, c in enumerate(consts):  # one batched simulation per row keeps memory at K = len(weights)
+        row = [Scheme(f"c={c:.3g} w={w:.3g}", cfg.base_lr, c, w) for w in weights]
+        m = metrics(train(cfg, row, n_runs=n_runs), quantity)
+        for j, w in enumerate(weights):
+            for k in METRICS:
+                diff = bootstrap_diff(m_static[k][best[k]], m[k][j], paired=True)
+                wins[r, j] += diff.low > 0
+            ratio[r, j] = m["post_flip_area"][j].mean() / m_static["post_flip_area"][best["post_flip_area"]].mean()
+            lr_hi[r, j] = entropy_adaptive_lr(LN2, cfg.base_lr, c, w, cfg.lr_min, cfg.lr_max)
+            lr_lo[r, j] = entropy_adaptive_lr(0.0, cfg.base_lr, c, w, cfg.lr_min, cfg.lr_max)
+    return {"wins": wins, "area_ratio": ratio, "lr_at_uniform": lr_hi, "lr_at_peaky": lr_lo}

@@ -269,7 +269,7 @@ def train(
 
     A checkpoint written for a different config is refused (``ValueError``) rather than mixed in.
     """
-    from tqdm.auto import tqdm
+    from tqdm import tqdm
 
     from .results import load_checkpoint, save_checkpoint
 
