@@ -30,7 +30,11 @@ bibtex_reference_style: author_year
 bibtex_default_style: plain
 
 sphinx:
+  extra_extensions:
+    - sphinx.ext.autodoc
   config:
+    autodoc_typehints: none
+    autodoc_member_order: bysource
     suppress_warnings: ["mystnb.unknown_mime_type"]
     nb_execution_raise_on_error: true
     nb_execution_show_tb: true

@@ -21,3 +21,4 @@ parts:
   - caption: Back matter
     chapters:
       - file: book/references
+      - file: book/api

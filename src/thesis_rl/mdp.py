@@ -111,7 +111,7 @@ def discounted_return(rewards, gamma: float) -> float:
 
 
 def q_from_v(mdp: FiniteMDP, V: np.ndarray) -> np.ndarray:
-    """q(s, a) = R(s, a) + gamma * sum_s' P(s'|s, a) v(s')  (Eq. 2.4); terminal states have v = 0."""
+    """``q(s, a) = R(s, a) + gamma * sum_s' P(s' | s, a) v(s')`` (Eq. 2.4); terminal states have v = 0."""
     V = np.where(mdp.terminal, 0.0, V)
     return mdp.R + mdp.gamma * mdp.P @ V  # (S, A)
 

@@ -19,13 +19,11 @@ import numpy as np
 def seed_everything(seed: int, env: Any | None = None, *, deterministic_torch: bool = True) -> np.random.Generator:
     """Seed every RNG a run can touch; return a ``np.random.Generator`` for the caller.
 
-    Parameters
-    ----------
-    seed: a non-negative integer.
-    env: optional gymnasium env (or vector env); it is reset with ``seed`` and
-        its action space is seeded, so ``env.action_space.sample()`` repeats.
-    deterministic_torch: also ask torch for deterministic kernels (CPU runs
-        are then bit-identical for the same seed and thread count).
+    ``seed`` is a non-negative integer. ``env`` is an optional gymnasium env (or
+    vector env): it is reset with ``seed`` and its action and observation spaces
+    are seeded, so ``env.action_space.sample()`` repeats. ``deterministic_torch``
+    also asks torch for deterministic kernels (CPU runs are then bit-identical
+    for the same seed and thread count).
     """
     if not isinstance(seed, (int, np.integer)) or isinstance(seed, bool) or seed < 0:
         raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
