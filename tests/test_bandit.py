@@ -127,3 +127,32 @@ def test_invalid_scheme_raises_value_error():
         bandit.static(-0.001)
     with pytest.raises(ValueError, match="at least one scheme"):
         bandit.train(small(), [])
+
+
+def test_estimates_versus_and_best_static():
+    cfg = small(n_runs=30)
+    res = bandit.train(cfg)
+    est = bandit.estimates(res)
+    assert set(est) == {s.name for s in res.schemes}
+    e = est["dynamic"]["post_flip_area"]
+    assert e.low <= e.value <= e.high and e.n == 30
+    best = bandit.best_static(res)
+    m = bandit.metrics(res)
+    for k in bandit.METRICS:
+        means = {s.name: m[k][i].mean() for i, s in enumerate(res.schemes) if s.is_static}
+        assert best[k] == min(means, key=means.get)
+    d = bandit.versus(res, "static 0.001", "static 0.005")
+    # a 5x larger rate gets much closer to 0.8 within 300 iterations: a clear positive difference
+    assert d["pre_flip_gap"].low > 0
+    with pytest.raises(ValueError, match="no static scheme"):
+        bandit.best_static(bandit.train(cfg, [bandit.dynamic(cfg)]))
+
+
+def test_sensitivity_grid_shapes_and_rate_ranges():
+    cfg = small(n_runs=10, static_lrs=(0.002, 0.005))
+    out = bandit.sensitivity(cfg, weights=[0.0, cfg.uncertainty_weight], consts=[0.0, bandit.LN2 / 2, bandit.LN2])
+    assert all(v.shape == (3, 2) for v in out.values())
+    assert ((0 <= out["wins"]) & (out["wins"] <= 3)).all()
+    np.testing.assert_allclose(out["lr_at_uniform"][:, 0], cfg.base_lr)  # weight 0 = static base_lr
+    np.testing.assert_allclose(out["lr_at_uniform"][1, 1], 0.005)
+    np.testing.assert_allclose(out["lr_at_peaky"][1, 1], 0.001)

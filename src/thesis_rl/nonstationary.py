@@ -168,7 +168,7 @@ BLOCKING = NonstationaryConfig()
 """S&B Fig. 8.4 settings: change after 1000 of 3000 steps."""
 SHORTCUT = NonstationaryConfig(task="shortcut", n_steps=6000, change_at=3000, kappa=1e-3)
 """S&B Fig. 8.5 settings: change after 3000 of 6000 steps."""
-MAZE_BUDGETS = Budgets(smoke=dict(runs=2), book=dict(runs=30), paper={})
+MAZE_BUDGETS = Budgets(smoke=dict(runs=2), book=dict(runs=50), paper={})
 """Runs per agent at each scale (the horizons are S&B's at every scale)."""
 
 
