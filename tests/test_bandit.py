@@ -156,3 +156,24 @@ def test_sensitivity_grid_shapes_and_rate_ranges():
     np.testing.assert_allclose(out["lr_at_uniform"][:, 0], cfg.base_lr)  # weight 0 = static base_lr
     np.testing.assert_allclose(out["lr_at_uniform"][1, 1], 0.005)
     np.testing.assert_allclose(out["lr_at_peaky"][1, 1], 0.001)
+
+
+def test_train_matches_a_plain_python_reference_loop():
+    """The vectorised simulation against a scalar re-implementation fed the same random numbers."""
+    cfg = small(n_runs=1, n_iterations=400, flip_at=200, seed=5)
+    res = bandit.train(cfg, [bandit.dynamic(cfg)])
+    rng = np.random.default_rng(cfg.seed)
+    q = [cfg.initial_q, cfg.initial_q]
+    ref = []
+    for t in range(cfg.n_iterations):
+        p = cfg.reward_probs if t < cfg.flip_at else cfg.flipped_probs
+        ea, eb = math.exp(q[0] / cfg.temperature), math.exp(q[1] / cfg.temperature)
+        pi_a = ea / (ea + eb)
+        h = -sum(x * math.log(x) for x in (pi_a, 1 - pi_a) if x > 0)
+        lr = min(1.0, max(0.0, cfg.base_lr + (h - cfg.const) * cfg.uncertainty_weight))
+        u_action, u_reward = rng.random(1)[0], rng.random(1)[0]
+        a = 0 if u_action < pi_a else 1
+        r = 1.0 if u_reward < p[a] else 0.0
+        q[a] += lr * (r - q[a])
+        ref.append(q[0])
+    np.testing.assert_allclose(res.q_a[0, 0], np.array(ref, dtype=np.float32), rtol=1e-6)

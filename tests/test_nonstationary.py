@@ -128,3 +128,15 @@ def test_unknown_agent_raises_value_error():
         ns.run(BLOCKING, "sarsa", 0)
     with pytest.raises(ValueError, match="unknown agent"):
         ns.train(BLOCKING, ("sarsa",))
+
+
+def test_dyna_q_agent_matches_mdp_dyna_q_on_a_maze_that_never_changes(monkeypatch):
+    """Against the independent episode-based implementation in thesis_rl.mdp (same seed, same RNG calls)."""
+    from thesis_rl import mdp
+
+    monkeypatch.setitem(ns.TASKS, "dyna", ns.ChangingMaze("dyna", mdp.DYNA_MAZE, mdp.DYNA_MAZE, change_at=1))
+    ref = mdp.dyna_q(mdp.DYNA_MAZE, mdp.DynaQConfig(planning_steps=5, episodes=8), seed=3)
+    goal_steps = np.cumsum(ref.steps)  # the time step (1-based) at which each episode reached G
+    cfg = NonstationaryConfig(task="dyna", n_steps=int(goal_steps[-1]), change_at=1, planning_steps=5, runs=1)
+    out = ns.run(cfg, "dyna_q", seed=3)
+    np.testing.assert_array_equal(np.flatnonzero(np.diff(np.concatenate([[0.0], out.cum_reward]))) + 1, goal_steps)
