@@ -192,29 +192,13 @@ def test_same_seed_same_curve_other_seed_other_curve():
     assert not np.array_equal(a.curve["value_loss"], c.curve["value_loss"])
 
 
-def _random_policy_return(env_id: str, seeds, episodes: int) -> float:
-    env = ppo.make_env(env_id)
-    out = []
-    for seed in seeds:
-        env.reset(seed=seed)
-        env.action_space.seed(seed)
-        for _ in range(episodes):
-            env.reset()
-            total, done = 0.0, False
-            while not done:
-                _, r, term, trunc, _ = env.step(env.action_space.sample())
-                total, done = total + r, term or trunc
-            out.append(total)
-    return float(np.mean(out))
-
-
 def test_smoke_run_beats_random_policy_on_pendulum():
     # Not Table 3.2: a short-horizon, short-discount setting that learns within seconds (ours,
     # for the test); the Table 3.2 defaults need ~10^5 steps on Pendulum (see the chapter).
     cfg = ppo.PPOConfig(env_id="Pendulum-v1", total_steps=30_720, horizon=1024, minibatch_size=64,
                         gamma=0.9, gae_lambda=0.95, learning_rate=1e-3, init_log_std=-0.5)
     trained = np.mean([ppo.final_return(ppo.train(cfg, seed=s, scale="smoke").episodes) for s in (0, 1)])
-    random = _random_policy_return("Pendulum-v1", (0, 1), episodes=10)
+    random = ppo.random_policy_returns("Pendulum-v1", (0, 1), episodes=10).mean()
     assert trained > random + 200, (trained, random)  # seeds 0, 1: about -850 vs -1230
 
 
@@ -260,3 +244,13 @@ def test_bad_environment_raises(env_id, match):
         ppo.make_env(env_id)
     with pytest.raises(ValueError, match=match):
         ppo.train(dataclasses.replace(TINY, env_id=env_id), scale="smoke")
+
+
+def test_returns_per_window_matches_the_training_curve():
+    res = ppo.train(TINY, seed=1, scale="smoke")
+    binned = ppo.returns_per_window(res.episodes, TINY.horizon, TINY.total_steps)
+    np.testing.assert_allclose(binned, res.curve["mean_return"])
+    eps = {"end_step": np.array([3, 4, 9]), "return": np.array([1.0, 3.0, 5.0])}
+    np.testing.assert_allclose(ppo.returns_per_window(eps, 4, 12), [2.0, np.nan, 5.0])
+    with pytest.raises(ValueError):
+        ppo.returns_per_window(eps, 0, 12)

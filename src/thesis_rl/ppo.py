@@ -492,7 +492,7 @@ def train(
     agent but is not bit-identical to an uninterrupted run. ``progress``: a tqdm bar (default:
     only on a terminal and not at smoke scale). Single-threaded torch for repeatability.
     """
-    from tqdm.auto import tqdm
+    from tqdm import tqdm
 
     from .results import load_checkpoint, save_checkpoint, save_run
     from .scale import get_scale
@@ -566,3 +566,40 @@ def final_return(episodes: dict[str, np.ndarray], last: int = 10) -> float:
     if r.size == 0:
         raise ValueError("no finished episode: train longer than one episode to get a final return")
     return float(r[-last:].mean())
+
+
+def returns_per_window(episodes: dict[str, np.ndarray], window: int, total_steps: int) -> np.ndarray:
+    """Mean return of the episodes ending in each consecutive window of ``window`` env steps.
+
+    Puts runs that log per episode (e.g. SB3's Monitor) and ours on one grid; NaN where no
+    episode ended in a window. Window k covers env steps (k·window, (k+1)·window].
+    """
+    if window < 1 or total_steps < window:
+        raise ValueError(f"need 1 <= window <= total_steps, got window={window}, total_steps={total_steps}")
+    end = np.asarray(episodes["end_step"], dtype=np.int64)
+    ret = np.asarray(episodes["return"], dtype=float)
+    k = (end - 1) // window  # (E,) window index of each episode's last step
+    n = total_steps // window
+    keep = k < n
+    sums = np.bincount(k[keep], weights=ret[keep], minlength=n)
+    counts = np.bincount(k[keep], minlength=n)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(counts > 0, sums / np.maximum(counts, 1), np.nan)
+
+
+def random_policy_returns(env_id: str, seeds: tuple[int, ...] = (0,), episodes: int = 10) -> np.ndarray:
+    """Returns of ``episodes`` episodes per seed of the uniformly random policy: the floor a learner must beat."""
+    env = make_env(env_id)
+    out = []
+    for seed in seeds:
+        env.reset(seed=seed)
+        env.action_space.seed(seed)
+        for _ in range(episodes):
+            env.reset()
+            total, done = 0.0, False
+            while not done:
+                _, r, term, trunc, _ = env.step(env.action_space.sample())
+                total, done = total + float(r), term or trunc
+            out.append(total)
+    env.close()
+    return np.asarray(out)
