@@ -140,3 +140,15 @@ def test_dyna_q_agent_matches_mdp_dyna_q_on_a_maze_that_never_changes(monkeypatc
     cfg = NonstationaryConfig(task="dyna", n_steps=int(goal_steps[-1]), change_at=1, planning_steps=5, runs=1)
     out = ns.run(cfg, "dyna_q", seed=3)
     np.testing.assert_array_equal(np.flatnonzero(np.diff(np.concatenate([[0.0], out.cum_reward]))) + 1, goal_steps)
+
+
+def test_command_line_writes_a_valid_run_file_and_resumes(tmp_path, monkeypatch):
+    from thesis_rl.results import load_run
+
+    monkeypatch.setenv("THESIS_RL_SCALE", "smoke")
+    path = ns.main(["--task", "blocking", "--out", str(tmp_path)])
+    run = load_run(path, required_columns=("agent", "run", "reward_after_change"))
+    assert len(run.table["agent"]) == len(ns.AGENTS) * ns.MAZE_BUDGETS.smoke["runs"]
+    assert run.meta["scale"] == "smoke"
+    again = load_run(ns.main(["--task", "blocking", "--out", str(tmp_path)]))  # resumed from the checkpoint
+    np.testing.assert_array_equal(run.table["reward_after_change"], again.table["reward_after_change"])

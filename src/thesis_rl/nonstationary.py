@@ -19,6 +19,8 @@ module runs the thesis's proposed direction:
   ``"dyna_q_plus_alpha1"`` (step size 1: the largest valid rate, a reference for "just learn faster").
 - :func:`train` -- every agent, ``runs`` seeds, with a progress bar and an optional
   checkpoint so an interrupted long run resumes.
+- :func:`main` -- ``python -m thesis_rl.nonstationary --task shortcut --out runs/``:
+  a checkpointed run at the active scale, saved as a run file (``thesis_rl.results``).
 
 S&B give the layouts, the change times and the horizons, not alpha, epsilon, n or
 kappa; the values below are our choices and are stated in each field's docstring.
@@ -295,3 +297,45 @@ def train(
         {a: np.stack([c for c, _ in done[a]]) for a in agents},
         {a: np.stack([z for _, z in done[a]]) for a in agents},
     )
+
+
+# ============================================================================ command line
+def main(argv: list[str] | None = None) -> str:
+    """``python -m thesis_rl.nonstationary --task blocking --out runs/``: one task at the active scale.
+
+    Checkpoints after every (agent, run) to ``OUT/<task>_<scale>.ckpt`` (rerun the same command
+    to resume) and writes the per-run results to ``OUT/<task>_<scale>.json`` with
+    :func:`thesis_rl.results.save_run`. Returns the run file's path.
+    """
+    import argparse
+    import time
+    from pathlib import Path
+
+    from .results import save_run
+    from .scale import get_scale, scaled
+
+    parser = argparse.ArgumentParser(description=main.__doc__.splitlines()[0])
+    parser.add_argument("--task", choices=sorted(TASKS), default="blocking")
+    parser.add_argument("--out", default="runs")
+    args = parser.parse_args(argv)
+    scale = get_scale()
+    cfg = scaled({"blocking": BLOCKING, "shortcut": SHORTCUT}[args.task], MAZE_BUDGETS)
+    out = Path(args.out)
+    t0 = time.perf_counter()
+    res = train(cfg, checkpoint=out / f"{cfg.task}_{scale}.ckpt")
+    table = {"agent": [], "run": [], "reward_before_change": [], "reward_after_change": []}
+    for a in AGENTS:
+        before = res.cum_reward[a][:, cfg.change_at - 1]
+        for i, (b, after) in enumerate(zip(before, res.reward_after_change(a))):
+            table["agent"].append(a)
+            table["run"].append(i)
+            table["reward_before_change"].append(float(b))
+            table["reward_after_change"].append(float(after))
+    path = save_run(out / f"{cfg.task}_{scale}.json", table, config=cfg, seed=cfg.seed, scale=scale,
+                    wall_time_s=time.perf_counter() - t0)
+    print(path)
+    return str(path)
+
+
+if __name__ == "__main__":
+    main()
