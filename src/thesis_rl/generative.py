@@ -277,7 +277,10 @@ def _batch(data, n: int, rng: np.random.Generator) -> np.ndarray:
 def train(cfg: GenerativeConfig, data, *, seed: int = 0, checkpoint: str | os.PathLike | None = None,
           checkpoint_every: int = 1000, progress: bool | None = None) -> TrainResult:
     """Train ``cfg.model`` for ``cfg.steps`` updates on ``data`` (an array (N, C, 64, 64) or a dataset
-    with ``sample(n, rng)``); resumes from ``checkpoint`` if it exists and saves to it as it goes."""
+    with ``sample(n, rng)``); resumes from ``checkpoint`` if it exists and saves to it as it goes.
+
+    A checkpoint may be resumed with a larger or smaller ``steps`` (to extend or cut short a run);
+    every other field and the seed must match."""
     from tqdm.auto import tqdm
 
     from .seeding import seed_everything
@@ -288,8 +291,12 @@ def train(cfg: GenerativeConfig, data, *, seed: int = 0, checkpoint: str | os.Pa
     start, t0 = 0, time.perf_counter()
     state = load_checkpoint(checkpoint) if checkpoint else None
     if state is not None:
-        if state["cfg"] != dataclasses.asdict(cfg) or state["seed"] != seed:
+        same = {k: v for k, v in state["cfg"].items() if k != "steps"} == {
+            k: v for k, v in dataclasses.asdict(cfg).items() if k != "steps"}
+        if not same or state["seed"] != seed:
             raise ValueError(f"{checkpoint}: checkpoint is for another config or seed; delete it or pass another path")
+        if state["step"] > cfg.steps:
+            raise ValueError(f"{checkpoint}: checkpoint is at step {state['step']}, beyond steps={cfg.steps}")
         for k, net in m.networks().items():
             net.load_state_dict(state["nets"][k])
             m.optimisers[k].load_state_dict(state["opts"][k])
@@ -382,7 +389,8 @@ def main(argv: list[str] | None = None) -> None:
     a = p.parse_args(argv)
     torch.set_num_threads(1)
     cfg = GenerativeConfig(model=a.model, beta=a.beta, steps=a.steps, latent_dim=a.latent_dim)
-    res = train(cfg, DSprites(), seed=a.seed, checkpoint=a.checkpoint or f"{a.out}.ckpt", progress=True)
+    res = train(cfg, DSprites(), seed=a.seed, checkpoint=a.checkpoint or f"{a.out}.ckpt", checkpoint_every=100,
+                progress=True)
     cmd = "python -m thesis_rl.generative " + " ".join(shlex.quote(s) for s in (argv or sys.argv[1:]))
     save_trained(res, a.out, seed=a.seed, scale="book", command=cmd)
     print(f"stored {a.out}.pt and {a.out}.json after {res.wall_time_s:.0f} s")

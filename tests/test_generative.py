@@ -1,0 +1,115 @@
+"""VAE / beta-VAE / VAE/GAN: closed-form losses, training smoke runs, determinism, resume, bad input."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+import torch
+
+from thesis_rl.data import DSprites
+from thesis_rl.generative import (Decoder, Discriminator, Encoder, GenerativeConfig, build, decode, encode,
+                                  feature_matching_loss, kl_divergence, load_trained, save_trained, train,
+                                  vaegan_step)
+
+torch.set_num_threads(1)
+TINY = dict(batch_size=8, log_every=1)
+
+
+@pytest.fixture(scope="module")
+def images():
+    return DSprites().sample(16, np.random.default_rng(0))[0]
+
+
+def test_kl_and_feature_matching_closed_forms():
+    mu, logvar = torch.zeros(3, 4), torch.zeros(3, 4)
+    assert torch.allclose(kl_divergence(mu, logvar), torch.zeros(3))
+    mu, logvar = torch.ones(1, 2), torch.log(torch.full((1, 2), 2.0))
+    expected = 0.5 * 2 * (1 + 2 - 1 - np.log(2))  # per dim: (mu^2 + s^2 - 1 - log s^2) / 2
+    assert kl_divergence(mu, logvar).item() == pytest.approx(expected, rel=1e-6)
+    f_real, f_fake = torch.tensor([[1.0, 0.0], [3.0, 2.0]]), torch.tensor([[0.0, 0.0], [0.0, 0.0]])
+    assert feature_matching_loss(f_real, f_fake).item() == pytest.approx(2.0**2 + 1.0**2)
+
+
+def test_vae_loss_falls_on_a_tiny_batch(images):
+    cfg = GenerativeConfig(model="vae", steps=40, lr=1e-3, batch_size=16, log_every=1)
+    res = train(cfg, images, seed=0)
+    loss = np.array(res.history["loss"])
+    assert loss[-5:].mean() < 0.7 * loss[:5].mean()
+
+
+def test_beta_weights_the_kl(images):
+    r1 = train(GenerativeConfig(beta=1.0, steps=1, **TINY), images, seed=0).history
+    r4 = train(GenerativeConfig(beta=4.0, steps=1, **TINY), images, seed=0).history
+    assert r1["recon"] == r4["recon"] and r1["kl"] == r4["kl"]  # same first batch and init
+    assert r4["loss"][0] == pytest.approx(r4["recon"][0] + 4 * r4["kl"][0], rel=1e-5)
+
+
+def test_one_vaegan_step_changes_all_three_networks(images):
+    torch.manual_seed(0)
+    m = build(GenerativeConfig(model="vaegan", **TINY))
+    before = {k: [p.detach().clone() for p in n.parameters()] for k, n in m.networks().items()}
+    logs = vaegan_step(m, torch.from_numpy(images[:8]))
+    assert set(before) == {"encoder", "decoder", "discriminator"}
+    for k, net in m.networks().items():
+        changed = [not torch.equal(a, b) for a, b in zip(before[k], net.parameters())]
+        assert sum(changed) >= len(changed) - 2, f"{k}: only {sum(changed)}/{len(changed)} tensors changed"
+    assert all(np.isfinite(v) for v in logs.values())
+
+
+@pytest.mark.parametrize("model", ["vae", "vaegan"])
+def test_seeded_runs_are_identical(model):
+    cfg = GenerativeConfig(model=model, steps=3, **TINY)
+    a, b = train(cfg, DSprites(), seed=5), train(cfg, DSprites(), seed=5)
+    assert a.history == b.history
+    for pa, pb in zip(a.model.encoder.parameters(), b.model.encoder.parameters()):
+        assert torch.equal(pa, pb)
+
+
+def test_resume_from_checkpoint_gives_the_same_model(tmp_path):
+    cfg = GenerativeConfig(model="vaegan", steps=4, **TINY)
+    full = train(cfg, DSprites(), seed=1)
+    ck = tmp_path / "run.ckpt"
+    train(dataclasses.replace(cfg, steps=2), DSprites(), seed=1, checkpoint=ck, checkpoint_every=1)
+    resumed = train(cfg, DSprites(), seed=1, checkpoint=ck, checkpoint_every=1)
+    assert resumed.history == full.history
+    for pa, pb in zip(full.model.decoder.parameters(), resumed.model.decoder.parameters()):
+        assert torch.equal(pa, pb)
+    with pytest.raises(ValueError, match="another config"):
+        train(dataclasses.replace(cfg, beta=2.0), DSprites(), seed=1, checkpoint=ck)
+
+
+def test_store_and_reload_a_trained_model(tmp_path, images):
+    res = train(GenerativeConfig(steps=2, **TINY), images, seed=0)
+    save_trained(res, tmp_path / "m", seed=0, scale="smoke", command="test")
+    m = load_trained(tmp_path / "m")
+    z_a, z_b = encode(res.model.encoder, images), encode(m.encoder, images)
+    np.testing.assert_allclose(z_a, z_b, atol=2e-2)  # weights are stored as float16
+    assert decode(m.decoder, z_b).shape == images.shape
+
+
+def test_rgb_images_and_latent_size():
+    enc, dec, dis = Encoder(16, 3), Decoder(16, 3), Discriminator(3)
+    x = torch.rand(2, 3, 64, 64)
+    mu, logvar = enc(x)
+    assert mu.shape == logvar.shape == (2, 16)
+    assert dec(mu).shape == (2, 3, 64, 64)
+    logit, feat = dis(x)
+    assert logit.shape == (2,) and feat.shape == (2, 1024)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(latent_dim=0), "latent_dim"), (dict(model="gan"), "model"), (dict(lr=-1.0), "lr"),
+    (dict(channels=2), "channels"), (dict(likelihood="poisson"), "likelihood"),
+])
+def test_bad_config_raises_valueerror(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        GenerativeConfig(**kwargs)
+
+
+def test_wrong_image_shape_raises_valueerror():
+    with pytest.raises(ValueError, match=r"\(N, 1, 64, 64\)"):
+        Encoder(10)(torch.zeros(2, 1, 32, 32))
+    with pytest.raises(ValueError, match=r"\(N, 3, 64, 64\)"):
+        Discriminator(3)(torch.zeros(2, 1, 64, 64))
+    with pytest.raises(ValueError, match=r"\(N, 10\)"):
+        Decoder(10)(torch.zeros(2, 4))
