@@ -251,7 +251,7 @@ def train(cfg: BanditConfig, schemes: Sequence[Scheme] | None = None, *, n_runs:
 
 
 def pre_flip_gap(curves: np.ndarray, target: float, flip_at: int, window: int) -> np.ndarray:
-    """(a) |target - mean of the curve over the ``window`` iterations before the flip|, per run."""
+    """(a) ``abs(target - mean of the curve over the window iterations before the flip)``, per run."""
     return np.abs(target - curves[..., flip_at - window:flip_at].mean(axis=-1))
 
 
@@ -271,7 +271,7 @@ def halfway_time(curves: np.ndarray, new_target: float, flip_at: int, window: in
 
 
 def post_flip_area(curves: np.ndarray, new_target: float, flip_at: int) -> np.ndarray:
-    """(c) sum over iterations after the flip of |curve - new target| (units: probability x iterations), per run."""
+    """(c) Sum over iterations after the flip of ``abs(curve - new_target)`` (probability x iterations), per run."""
     return np.abs(curves[..., flip_at:] - new_target).sum(axis=-1)
 
 

@@ -183,7 +183,7 @@ def exploration_bonus(kappa: float, tau: float) -> float:
 
 
 def policy_entropy(q_row: list[float], temperature: float) -> float:
-    """H(softmax(q / T)) in nats (0 for a deterministic policy, ln |A| for a uniform one)."""
+    """``H(softmax(q / T))`` in nats: 0 for a deterministic policy, ``ln(n_actions)`` for a uniform one."""
     top = max(q_row)
     w = [math.exp((q - top) / temperature) for q in q_row]
     z = sum(w)
