@@ -214,3 +214,10 @@ def test_claim_validation():
         make_claim(1, 0, 2, kind="vibes")
     with pytest.raises(ValueError, match="inside its own interval"):
         make_claim(5, 0, 2)
+
+
+def test_opposite_sign_with_ci_through_zero_is_labelled_inconclusive():
+    c = make_claim(-0.5, -3.0, 1.0)
+    assert c.verdict == claims.NOT_REPRODUCED
+    assert "CI includes no effect" in claims.verdict_label(c)
+    assert "CI includes" not in claims.verdict_label(make_claim(-2.0, -3.0, -1.0))

@@ -87,8 +87,9 @@ def verdict(claim: Claim) -> str:
       short of it (we measured at least as large an effect as the thesis).
     - *partly reproduced*: the sign matches but the CI includes ``null``, or the
       magnitude is clearly smaller (our whole CI lies short of the thesis's number).
-    - *not reproduced*: the point estimate has the opposite sign (whether or not
-      the CI excludes ``null``; the record's CI says which).
+    - *not reproduced*: the point estimate has the opposite sign. Where the CI
+      still includes ``null`` the scorecard label says so (:func:`verdict_label`):
+      the data then neither support the thesis nor clearly contradict it.
     """
     d = claim.direction
     effect = d * (claim.ours.value - claim.null)
@@ -107,9 +108,15 @@ def verdict(claim: Claim) -> str:
 def verdict_label(claim: Claim) -> str:
     """The verdict as the scorecard shows it, with the provisional flag of REPRODUCTION.md."""
     v = verdict(claim)
+    if v == NOT_REPRODUCED and _ci_includes_null(claim):
+        v = f"{v} (opposite sign, but the CI includes no effect)"
     if claim.provisional:
         return f"not yet measured at paper scale (provisional, {claim.scale} scale: {v})"
     return v
+
+
+def _ci_includes_null(claim: Claim) -> bool:
+    return claim.ours.low <= claim.null <= claim.ours.high
 
 
 def record(claim: Claim, directory: str | os.PathLike | None = None) -> Path:
