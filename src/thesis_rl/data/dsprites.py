@@ -115,12 +115,17 @@ def render(classes: np.ndarray, chunk: int = 1024) -> np.ndarray:
         # rotate the pixel into the sprite's frame (anticlockwise on screen, y down), unit box
         u = (cos * dx - sin * dy) / half[:, None, None]  # (B, H, W)
         v = (sin * dx + cos * dy) / half[:, None, None]
-        shape = b[:, 0][:, None, None]
-        square = (np.abs(u) <= 1) & (np.abs(v) <= 1)
-        ellipse = u**2 + (v / 0.5) ** 2 <= 1
-        hx, hy = u * _HEART_HALF_W, _HEART_Y_MID - v * _HEART_HALF_H  # maths frame, tip down
-        heart = (hx**2 + hy**2 - 1) ** 3 - hx**2 * hy**3 <= 0
-        img = np.where(shape == 0, square, np.where(shape == 1, ellipse, heart))
+        img = np.empty(u.shape, dtype=bool)
+        for k in range(3):  # evaluate each image's own outline only
+            i = b[:, 0] == k
+            uk, vk = u[i], v[i]
+            if k == 0:  # square: the unit box
+                img[i] = (np.abs(uk) <= 1) & (np.abs(vk) <= 1)
+            elif k == 1:  # ellipse: semi-axes 1 and 0.5
+                img[i] = uk**2 + (vk / 0.5) ** 2 <= 1
+            else:  # heart, in the maths frame (y up), tip down on screen
+                hx, hy = uk * _HEART_HALF_W, _HEART_Y_MID - vk * _HEART_HALF_H
+                img[i] = (hx**2 + hy**2 - 1) ** 3 - hx**2 * hy**3 <= 0
         out[s : s + chunk, 0] = img
     return out
 
