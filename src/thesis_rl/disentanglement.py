@@ -321,7 +321,7 @@ def evaluate_seeds(reps: Mapping[str, Represent], cfg: MetricConfig, sizes: tupl
                    progress: bool = False) -> tuple[dict[str, list], dict[str, list]]:
     """:func:`evaluate` over ``seeds`` (default ``range(cfg.seeds)``): a score table (one row per
     representation and seed) and a curve table (one row per representation, seed and classifier epoch)."""
-    from tqdm.auto import tqdm
+    from tqdm import tqdm
 
     scores: dict[str, list] = {c: [] for c in SCORE_COLUMNS}
     curves: dict[str, list] = {c: [] for c in CURVE_COLUMNS}

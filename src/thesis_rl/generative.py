@@ -281,7 +281,7 @@ def train(cfg: GenerativeConfig, data, *, seed: int = 0, checkpoint: str | os.Pa
 
     A checkpoint may be resumed with a larger or smaller ``steps`` (to extend or cut short a run);
     every other field and the seed must match."""
-    from tqdm.auto import tqdm
+    from tqdm import tqdm
 
     from .seeding import seed_everything
 
