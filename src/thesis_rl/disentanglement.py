@@ -111,6 +111,10 @@ def higgins_inputs(z1: np.ndarray, z2: np.ndarray, pairs: int) -> np.ndarray:
 def higgins_classifier(x_train, y_train, x_eval, y_eval, n_factors: int, cfg: MetricConfig, seed: int) -> dict:
     """Train the MLP of Section 4.3.2 (Linear-ReLU-Linear-softmax) on z_diff -> fixed factor.
 
+    The thesis's "two linear layers, followed by a ReLU activation layer for each and a softmax"
+    read literally would put a ReLU between the output layer and the softmax, which clips every
+    negative logit to 0; we read it as the usual hidden-layer ReLU.
+
     Returns per-epoch cross-entropy on train and eval points (the curves of Fig. 4.11) and final accuracies.
     """
     g = torch.Generator().manual_seed(seed)
