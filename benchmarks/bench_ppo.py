@@ -6,6 +6,8 @@ for what the thesis leaves open (10 epochs, value coefficient 0.5, no entropy bo
 gradient-norm clip 0.5, per-minibatch advantage normalisation, Adam ε 1e-5, σ state-
 independent with log σ = 0 at start, orthogonal init), one environment, CPU, one thread.
 
+0. Step cost: µs per minibatch gradient step of three variants of the same update (where the
+   time goes: autograd and a per-tensor optimiser vs. the hand-written gradient and flat Adam).
 1. Throughput: environment steps per second including updates (the training loop only),
    ours / SB3, interleaved repeats, median ratio, on Hopper-v5 and Pendulum-v1.
 2. Learning: final return (mean of the last 10 training episodes) over seeds at a fixed
@@ -17,7 +19,7 @@ file is reused unless ``--fresh``, so an interrupted benchmark resumes. ``--jobs
 the learning runs in two processes (throughput is always measured alone, single-threaded).
 The summary goes to ``benchmarks/results/ppo.json`` (``ppo_quick.json``) and is printed.
 
-    python benchmarks/bench_ppo.py [--quick] [--part all|throughput|learning] [--fresh] [--jobs N]
+    python benchmarks/bench_ppo.py [--quick] [--part all|throughput|steps|learning] [--fresh] [--jobs N]
 """
 
 from __future__ import annotations
@@ -108,6 +110,63 @@ def throughput(repeats: int, updates: int) -> list[dict]:
     return rows
 
 
+def step_costs(calls: int = 500, blocks: int = 5) -> list[dict]:
+    """Where the update's time goes: µs per minibatch step (B = 16, Hopper-v5 sizes) for three variants."""
+    import copy
+
+    import torch
+
+    torch.set_num_threads(1)
+    cfg = ppo.PPOConfig()
+    torch.manual_seed(0)
+    base = ppo.ActorCritic(11, 3, cfg.hidden_size)
+    obs, act, adv, ret = torch.randn(16, 11), torch.randn(16, 3), torch.randn(16), torch.randn(16)
+    with torch.no_grad():
+        old = ppo.gaussian_log_prob(act, base.actor(obs), base.log_std)
+
+    def autograd_torch_adam():
+        agent = copy.deepcopy(base)
+        opt = torch.optim.Adam(agent.parameters(), lr=cfg.learning_rate, eps=cfg.adam_eps)
+
+        def step():
+            opt.zero_grad()
+            ppo.ppo_loss(agent, obs, act, old, adv, ret, cfg).backward()
+            torch.nn.utils.clip_grad_norm_(agent.parameters(), cfg.max_grad_norm)
+            opt.step()
+        return step
+
+    def autograd_flat_adam():
+        agent = copy.deepcopy(base)
+        opt = ppo.FlatAdam(agent.parameters(), cfg.learning_rate, cfg.adam_eps, max_grad_norm=cfg.max_grad_norm)
+
+        def step():
+            opt.zero_grad()
+            ppo.ppo_loss(agent, obs, act, old, adv, ret, cfg).backward()
+            opt.step()
+        return step
+
+    def hand_flat_adam():
+        agent = copy.deepcopy(base)
+        opt = ppo.FlatAdam(agent.parameters(), cfg.learning_rate, cfg.adam_eps, max_grad_norm=cfg.max_grad_norm)
+        return lambda: ppo.ppo_step(agent, opt, obs, act, old, adv, ret, cfg)
+
+    rows = []
+    for name, make in (("autograd loss + torch.optim.Adam + clip_grad_norm_", autograd_torch_adam),
+                       ("autograd loss + FlatAdam", autograd_flat_adam),
+                       ("hand-written gradient + FlatAdam (ours)", hand_flat_adam)):
+        step = make()
+        step()
+        times = []
+        for _ in range(blocks):
+            t0 = time.perf_counter()
+            for _ in range(calls):
+                step()
+            times.append((time.perf_counter() - t0) / calls * 1e6)
+        rows.append({"variant": name, "us_per_step": statistics.median(times)})
+        print(f"  step cost: {name}: {rows[-1]['us_per_step']:.0f} µs", flush=True)
+    return rows
+
+
 def _learning_job(args: tuple[str, str, int, int, str]) -> tuple[str, str, int, float]:
     impl, env_id, steps, seed, path = args
     cfg = ppo.PPOConfig(env_id=env_id, total_steps=steps)
@@ -158,7 +217,7 @@ def _ci(x) -> tuple[float, float]:
 def main(argv: list[str] | None = None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="small budgets (minutes) instead of the full comparison")
-    ap.add_argument("--part", choices=("all", "throughput", "learning"), default="all")
+    ap.add_argument("--part", choices=("all", "throughput", "steps", "learning"), default="all")
     ap.add_argument("--fresh", action="store_true", help="recompute learning runs even if stored")
     ap.add_argument("--jobs", type=int, default=1, help="processes for the learning runs")
     args = ap.parse_args(argv)
@@ -171,6 +230,8 @@ def main(argv: list[str] | None = None) -> dict:
     if args.part in ("all", "throughput"):
         summary["throughput"] = throughput(repeats=3 if args.quick else 5, updates=1 if args.quick else 2)
         summary["throughput_load_avg_after"] = os.getloadavg()
+    if args.part in ("all", "steps"):
+        summary["step_cost"] = step_costs()
     if args.part in ("all", "learning"):
         summary["learning"] = learning(mode, args.fresh, args.jobs)
     atomic_write_text(out_path, json.dumps(summary, indent=1))
@@ -178,6 +239,8 @@ def main(argv: list[str] | None = None) -> dict:
     for r in summary.get("throughput", []):
         print(f"  {r['env_id']:<12} throughput: ours {r['ours_steps_per_s']:.0f} steps/s, SB3 "
               f"{r['sb3_steps_per_s']:.0f} steps/s, median ratio {r['ratio_median']:.2f} ({r['repeats']} repeats)")
+    for r in summary.get("step_cost", []):
+        print(f"  one minibatch step (B = 16), {r['variant']}: {r['us_per_step']:.0f} µs")
     for r in summary.get("learning", []):
         print(f"  {r['env_id']:<12} final return at {r['total_steps']} steps: ours {r['ours_mean']:.1f} "
               f"[{r['ours_ci'][0]:.1f}, {r['ours_ci'][1]:.1f}], SB3 {r['sb3_mean']:.1f} [{r['sb3_ci'][0]:.1f}, "

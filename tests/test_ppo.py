@@ -254,3 +254,50 @@ def test_returns_per_window_matches_the_training_curve():
     np.testing.assert_allclose(ppo.returns_per_window(eps, 4, 12), [2.0, np.nan, 5.0])
     with pytest.raises(ValueError):
         ppo.returns_per_window(eps, 0, 12)
+
+
+def test_update_equals_stable_baselines3_on_the_same_batch():
+    """Independent reference: SB3's PPO.train() and our ppo_update, same weights and data, full-batch epochs."""
+    sb3 = pytest.importorskip("stable_baselines3")  # benchmark-only dependency; skipped where absent
+    import gymnasium as gym
+    from stable_baselines3.common.logger import configure
+
+    n, epochs = 64, 3
+    cfg = ppo.PPOConfig(env_id="Pendulum-v1", horizon=n, minibatch_size=n, update_epochs=epochs,
+                        total_steps=n, hidden_size=32)
+    model = sb3.PPO("MlpPolicy", gym.make("Pendulum-v1"), n_steps=n, batch_size=n, n_epochs=epochs,
+                    learning_rate=cfg.learning_rate, gamma=cfg.gamma, gae_lambda=cfg.gae_lambda,
+                    clip_range=cfg.clip_eps, ent_coef=0.0, vf_coef=cfg.value_coef, max_grad_norm=cfg.max_grad_norm,
+                    policy_kwargs=dict(net_arch=dict(pi=[32, 32], vf=[32, 32]), activation_fn=torch.nn.Tanh),
+                    device="cpu", seed=0)
+    model.set_logger(configure(None, []))
+    pol = model.policy
+    agent = ppo.ActorCritic(3, 1, 32)
+    sd = pol.state_dict()
+    names = {"actor.0": "mlp_extractor.policy_net.0", "actor.2": "mlp_extractor.policy_net.2", "actor.4": "action_net",
+             "critic.0": "mlp_extractor.value_net.0", "critic.2": "mlp_extractor.value_net.2", "critic.4": "value_net"}
+    agent.load_state_dict({"log_std": sd["log_std"], **{f"{o}.{w}": sd[f"{s}.{w}"] for o, s in names.items()
+                                                       for w in ("weight", "bias")}})
+    g = np.random.default_rng(0)
+    obs = g.normal(size=(n + 1, 3)).astype(np.float32)
+    act = g.normal(size=(n, 1)).astype(np.float32)
+    rew = g.normal(size=n).astype(np.float32)
+    batch = ppo.label_batch(agent, obs[:-1], act, rew, obs[1:], np.zeros(n, bool), np.eye(1, n, n - 1, dtype=bool)[0])
+    buf = model.rollout_buffer
+    buf.reset()
+    for t in range(n):  # one segment, cut at the horizon: the same GAE on both sides
+        buf.add(obs[t:t + 1], act[t:t + 1], rew[t:t + 1], np.zeros(1), batch.values[t:t + 1], batch.log_probs[t:t + 1])
+    buf.compute_returns_and_advantage(last_values=batch.next_values[-1:], dones=np.zeros(1))
+    adv, ret = batch.advantages(cfg.gamma, cfg.gae_lambda)
+    np.testing.assert_allclose(buf.advantages.reshape(-1), adv.numpy(), rtol=1e-5, atol=1e-5)
+    before = {k: v.clone() for k, v in pol.state_dict().items()}
+    model.train()
+    assert max((pol.state_dict()[k] - v).abs().max().item() for k, v in before.items()) > 1e-4  # it did move
+    opt = ppo.FlatAdam(agent.parameters(), cfg.learning_rate, cfg.adam_eps, max_grad_norm=cfg.max_grad_norm)
+    ppo.ppo_update(agent, opt, batch, cfg, torch.Generator().manual_seed(0))
+    after = pol.state_dict()
+    for o, s in names.items():
+        for w in ("weight", "bias"):
+            torch.testing.assert_close(getattr(agent, o.split(".")[0])[int(o[-1])].state_dict()[w], after[f"{s}.{w}"],
+                                       rtol=1e-4, atol=1e-5, msg=f"{o}.{w}")
+    torch.testing.assert_close(agent.log_std.detach(), after["log_std"], rtol=1e-4, atol=1e-5)
