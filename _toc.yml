@@ -8,7 +8,8 @@ parts:
     chapters:
       - file: book/01_introduction
       - file: book/02_background
-        # issue 3 (PPO) adds here:  sections: [{file: book/02b_policy_gradients}]
+        sections:
+          - file: book/02b_policy_gradients
       - file: book/03_confidence
       - file: book/04_disentanglement
         # issue 5 (dSprites) adds here:  sections: [{file: book/04a_dsprites}]
