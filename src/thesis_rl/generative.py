@@ -383,12 +383,15 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--beta", type=float, default=1.0)
     p.add_argument("--steps", type=int, default=GenerativeConfig.steps)
     p.add_argument("--latent-dim", type=int, default=GenerativeConfig.latent_dim)
+    p.add_argument("--pixel-weight", type=float, default=GenerativeConfig.pixel_weight,
+                   help="VAE/GAN only: weight of an extra pixel reconstruction term")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", required=True, help="output stem: writes <out>.pt and <out>.json")
     p.add_argument("--checkpoint", default=None, help="resumable checkpoint file (default <out>.ckpt)")
     a = p.parse_args(argv)
     torch.set_num_threads(1)
-    cfg = GenerativeConfig(model=a.model, beta=a.beta, steps=a.steps, latent_dim=a.latent_dim)
+    cfg = GenerativeConfig(model=a.model, beta=a.beta, steps=a.steps, latent_dim=a.latent_dim,
+                           pixel_weight=a.pixel_weight)
     res = train(cfg, DSprites(), seed=a.seed, checkpoint=a.checkpoint or f"{a.out}.ckpt", checkpoint_every=100,
                 progress=True)
     cmd = "python -m thesis_rl.generative " + " ".join(shlex.quote(s) for s in (argv or sys.argv[1:]))
