@@ -380,11 +380,14 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--models", nargs="+", required=True, help="stems of models stored by thesis_rl.generative")
     p.add_argument("--seeds", type=int, nargs=2, default=(0, BOOK_METRICS.seeds), help="seed range [a, b)")
     p.add_argument("--out", required=True)
+    p.add_argument("--no-sanity", action="store_true", help="score only the models (e.g. one added later)")
     a = p.parse_args(argv)
     torch.set_num_threads(1)
     data = DSprites()
     models = {os.path.basename(s): load_trained(s) for s in a.models}
     reps, image_reps = standard_representations(models, data.factor_sizes)
+    if a.no_sanity:  # the factor samples depend only on the seed, so later models stay paired with earlier runs
+        reps, image_reps = {}, {n: image_reps[n] for n in models}
     t0 = time.perf_counter()
     scores, curves = evaluate_seeds(reps, BOOK_METRICS, data.factor_sizes, data, image_reps,
                                     seeds=range(*a.seeds), progress=True)
