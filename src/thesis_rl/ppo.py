@@ -196,9 +196,11 @@ def gae(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Generalised advantage estimation over concatenated trajectory segments; returns (Â, V-targets).
 
-    All inputs are 1-D of length N. For each row t:
+    All inputs are 1-D of length N. For each row t::
+
         δ_t = r_t + γ (1 - terminated_t) V(s_{t+1}) - V(s_t)
         Â_t = δ_t + γ λ (1 - ends_t) Â_{t+1}
+
     ``terminated_t``: s_{t+1} is terminal, its value is 0 (no bootstrap).
     ``ends_t``: row t is the last of its segment (terminated, truncated by a time limit, or cut
     at the horizon); the recursion stops there and a truncated row still bootstraps from
@@ -370,7 +372,8 @@ def mlp_backward(net: nn.Sequential, x: torch.Tensor, hidden: tuple[torch.Tensor
 def ppo_step(agent: ActorCritic, opt: "FlatAdam", obs, actions, old_log_probs, advantages, returns, cfg: PPOConfig) -> None:
     """One Adam step on :func:`ppo_loss` for one minibatch, with the gradient written out by hand.
 
-    For B rows, with m_i = 1 where the unclipped term of Eq. 2.12 is the minimum:
+    For B rows, with m_i = 1 where the unclipped term of Eq. 2.12 is the minimum::
+
         dL/d log π_i = -Â_i m_i r_i / B;  d log π/dμ = z/σ;  d log π/d log σ = z² - 1  (z = (a-μ)/σ)
         dL/dV_i = -2 c_v (R_i - V_i) / B;  dL/d log σ gets -c_H from the entropy bonus.
     """
