@@ -12,7 +12,8 @@ parts:
           - file: book/02b_policy_gradients
       - file: book/03_confidence
       - file: book/04_disentanglement
-        # issue 5 (dSprites) adds here:  sections: [{file: book/04a_dsprites}]
+        sections:
+          - file: book/04a_dsprites
       - file: book/05_future
         sections:
           - file: book/05a_entropy_lr
