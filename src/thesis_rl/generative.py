@@ -301,6 +301,7 @@ def train(cfg: GenerativeConfig, data, *, seed: int = 0, checkpoint: str | os.Pa
             net.load_state_dict(state["nets"][k])
             m.optimisers[k].load_state_dict(state["opts"][k])
         rng.bit_generator.state, start, history = state["rng"], state["step"], state["history"]
+        t0 -= state.get("wall_time_s", 0.0)  # wall time accumulates over resumed segments
         torch.set_rng_state(state["torch_rng"])
     step_fn = vaegan_step if cfg.model == "vaegan" else vae_step
     for net in m.networks().values():
@@ -315,6 +316,7 @@ def train(cfg: GenerativeConfig, data, *, seed: int = 0, checkpoint: str | os.Pa
         if checkpoint and ((step + 1) % checkpoint_every == 0 or step == cfg.steps - 1):
             save_checkpoint(checkpoint, {
                 "cfg": dataclasses.asdict(cfg), "seed": seed, "step": step + 1, "history": history,
+                "wall_time_s": time.perf_counter() - t0,
                 "rng": rng.bit_generator.state, "torch_rng": torch.get_rng_state(),
                 "nets": {k: n.state_dict() for k, n in m.networks().items()},
                 "opts": {k: o.state_dict() for k, o in m.optimisers.items()}})
