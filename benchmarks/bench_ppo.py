@@ -11,7 +11,7 @@ independent with log σ = 0 at start, orthogonal init), one environment, CPU, on
 1. Throughput: environment steps per second including updates (the training loop only),
    ours / SB3, interleaved repeats, median ratio, on Hopper-v5 and Pendulum-v1.
 2. Learning: final return (mean of the last 10 training episodes) over seeds at a fixed
-   budget (100k steps Pendulum-v1, 200k Hopper-v5; ``--quick``: 20k and 20k, 2 seeds).
+   budget (100k steps Pendulum-v1, 200k Hopper-v5, seeds 0-4; ``--quick``: 20k and 20k, 2 seeds).
 
 Learning runs are stored one file per (implementation, env, seed) under ``data/ppo/bench``
 (``--quick``: ``data/ppo/bench_quick``) with :func:`thesis_rl.results.save_run`; an existing
@@ -45,7 +45,7 @@ from thesis_rl.stats import bootstrap_ci, bootstrap_diff  # noqa: E402
 
 THROUGHPUT_ENVS = ("Hopper-v5", "Pendulum-v1")
 LEARNING = {"full": {"Pendulum-v1": 100_000, "Hopper-v5": 200_000}, "quick": {"Pendulum-v1": 20_480, "Hopper-v5": 20_480}}
-SEEDS = {"full": (0, 1, 2), "quick": (0, 1)}
+SEEDS = {"full": (0, 1, 2, 3, 4), "quick": (0, 1)}
 
 
 def sb3_model(cfg: ppo.PPOConfig, seed: int):
