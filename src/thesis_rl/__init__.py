@@ -12,6 +12,11 @@ Modules, one per thesis idea (see the book for the narrative):
 - :mod:`thesis_rl.claims`   -- the claims registry behind the reproduction scorecard
 - :mod:`thesis_rl.plotting` -- mean-and-band learning-curve plots
 - :mod:`thesis_rl.mdp`      -- finite MDPs, dynamic programming, Q-learning, Dyna-Q (Ch. 2)
+- :mod:`thesis_rl.ppo`      -- PPO for continuous control, with a seam for simulated transitions (§2.1.7, Table 3.2)
+- :mod:`thesis_rl.data.dsprites`, :mod:`thesis_rl.generative`, :mod:`thesis_rl.disentanglement`
+  -- generated dSprites, VAE / beta-VAE / VAE-GAN, disentanglement metrics (Ch. 4)
+- :mod:`thesis_rl.bandit`, :mod:`thesis_rl.nonstationary` -- the entropy-adaptive learning rate (Eq. 5.1) on
+  the flipping bandit and the blocking / shortcut mazes (§5.1)
 """
 
 __version__ = "0.1.0"

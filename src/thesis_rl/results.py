@@ -38,7 +38,7 @@ import numpy as np
 
 FORMAT = "thesis-rl-run"
 VERSION = 1
-_TRACKED_PACKAGES = ("thesis-rl", "numpy", "torch", "gymnasium", "scikit-learn", "matplotlib", "mujoco")
+_TRACKED_PACKAGES = ("thesis-rl", "numpy", "torch", "gymnasium", "scikit-learn", "matplotlib", "mujoco", "stable-baselines3")
 
 
 class RunFileError(ValueError):
