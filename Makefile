@@ -16,7 +16,7 @@ CHAPTERS := $(shell grep -l "format_name: myst" book/*.md 2>/dev/null)
 help:
 	@echo "make book   - create .venv if needed and build the HTML book at THESIS_RL_SCALE (default: book)"
 	@echo "make test   - unit tests + every chapter executed with nbmake at smoke scale"
-	@echo "make bench  - benchmarks (ratios against peer implementations)"
+	@echo "make bench  - benchmarks (ratios against peer implementations); BENCH_ARGS="ppo -- --quick" selects and passes flags"
 	@echo "make clean  - remove build outputs (keeps .venv)"
 
 venv: $(STAMP)
@@ -46,7 +46,9 @@ book: $(STAMP)
 	@echo ">> open _build/html/index.html"
 
 bench: $(BENCH_STAMP)
-	MPLBACKEND=Agg $(BIN)/python benchmarks/run_all.py
+	# the reference test that needs the benchmark-only peer (skipped by make test, where it is absent)
+	$(BIN)/python -m pytest -q tests/test_ppo.py -k stable_baselines3 -p no:cacheprovider
+	MPLBACKEND=Agg $(BIN)/python benchmarks/run_all.py $(BENCH_ARGS)
 
 clean:
 	rm -rf _build .pytest_cache

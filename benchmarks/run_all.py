@@ -1,18 +1,25 @@
-"""Run every benchmark script ``benchmarks/bench_*.py`` in turn (``make bench``).
+"""Run the benchmark scripts ``benchmarks/bench_*.py`` in turn (``make bench``).
 
-Each script prints its own table of ratios against a peer run in the same
-process and writes it under ``benchmarks/results/``.
+    python benchmarks/run_all.py [NAME ...] [-- SCRIPT-ARGS ...]
+
+Names select scripts by substring (``ppo``, ``dsprites``); arguments after ``--``
+are passed to every selected script (e.g. ``-- --quick``). Each script prints
+its own table of ratios against a peer run in the same process and writes it
+under ``benchmarks/results/``.
 """
 
 import runpy
 import sys
 from pathlib import Path
 
+args = sys.argv[1:]
+names, passthrough = (args[: args.index("--")], args[args.index("--") + 1 :]) if "--" in args else (args, [])
 here = Path(__file__).resolve().parent
 scripts = sorted(here.glob("bench_*.py"))
-selected = [s for s in scripts if not sys.argv[1:] or any(a in s.name for a in sys.argv[1:])]
+selected = [s for s in scripts if not names or any(n in s.name for n in names)]
 if not selected:
-    sys.exit(f"no benchmark matches {sys.argv[1:]}; available: {[s.name for s in scripts]}")
+    sys.exit(f"no benchmark matches {names}; available: {[s.name for s in scripts]}")
 for script in selected:
-    print(f"\n=== {script.name} ===", flush=True)
+    print(f"\n=== {script.name} {' '.join(passthrough)} ===", flush=True)
+    sys.argv = [str(script), *passthrough]
     runpy.run_path(str(script), run_name="__main__")
