@@ -6,7 +6,9 @@ BIN := $(VENV)/bin
 SPEC_HASH := $(shell cat pyproject.toml requirements.lock | sha256sum | cut -c1-12)
 STAMP := $(VENV)/.installed-$(SPEC_HASH)
 BENCH_STAMP := $(VENV)/.bench-$(SPEC_HASH)
-NB_DIR := _build/nbmake
+# nbmake skips any path containing "_build", so the converted chapters go elsewhere; they are
+# passed to pytest as explicit files, so a chapter that is not collected is an error, not a skip.
+NB_DIR := build/notebooks
 CLAIMS_DIR := $(CURDIR)/_build/claims
 # Chapters are the MyST notebooks under book/ (plain pages carry no jupytext header).
 CHAPTERS := $(shell grep -l "format_name: myst" book/*.md 2>/dev/null)
@@ -35,9 +37,8 @@ $(BENCH_STAMP): $(STAMP)
 test: $(STAMP)
 	rm -rf $(NB_DIR) $(CLAIMS_DIR) && mkdir -p $(NB_DIR)
 	for f in $(CHAPTERS); do $(BIN)/jupytext --quiet --to ipynb -o $(NB_DIR)/$$(basename $${f%.md}).ipynb $$f || exit 1; done
-	cp -r book/_static $(NB_DIR)/ 2>/dev/null || true
 	THESIS_RL_SCALE=smoke THESIS_RL_CLAIMS_DIR=$(CLAIMS_DIR) \
-	  $(BIN)/python -m pytest tests $(NB_DIR) --nbmake --nbmake-timeout=600 -p no:cacheprovider
+	  $(BIN)/python -m pytest tests $(NB_DIR)/*.ipynb --nbmake --nbmake-timeout=600 -p no:cacheprovider
 
 book: $(STAMP)
 	rm -rf $(CLAIMS_DIR) _build/html _build/.doctrees _build/jupyter_execute _build/.jupyter_cache
@@ -51,5 +52,5 @@ bench: $(BENCH_STAMP)
 	MPLBACKEND=Agg $(BIN)/python benchmarks/run_all.py $(BENCH_ARGS)
 
 clean:
-	rm -rf _build .pytest_cache
+	rm -rf _build build .pytest_cache
 	find . -name __pycache__ -type d -prune -not -path "./$(VENV)/*" -exec rm -rf {} +

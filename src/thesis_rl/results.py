@@ -67,6 +67,14 @@ def atomic_write_text(path: str | os.PathLike, text: str) -> Path:
     return atomic_write_bytes(path, text.encode("utf-8"))
 
 
+# ----------------------------------------------------------------------------- locations
+def project_root() -> Path:
+    """The checkout this package runs from (``$THESIS_RL_ROOT`` overrides): where ``data/``
+    (stored runs) and ``benchmarks/results/`` live, whatever the current directory is."""
+    env = os.environ.get("THESIS_RL_ROOT")
+    return Path(env) if env else Path(__file__).resolve().parents[2]  # src/thesis_rl/results.py
+
+
 # ----------------------------------------------------------------------------- provenance
 def package_versions() -> dict[str, str]:
     out = {"python": platform.python_version()}
