@@ -35,6 +35,7 @@ sphinx:
   config:
     autodoc_typehints: none
     autodoc_member_order: bysource
+    autodoc_inherit_docstrings: false
     suppress_warnings: ["mystnb.unknown_mime_type"]
     nb_execution_raise_on_error: true
     nb_execution_show_tb: true

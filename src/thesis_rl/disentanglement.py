@@ -3,7 +3,7 @@
 The thesis (Section 4.3.2, "Disentanglement Measure", Figures 4.10 and 4.11)
 scores VAE and VAE/GAN with the classifier metric of Higgins et al. (2017a):
 fix one generative factor, randomise the others, encode L pairs of images,
-average |z1 - z2| over the pairs as one classifier input, and predict which
+average ``|z1 - z2|`` over the pairs as one classifier input, and predict which
 factor was fixed with "a simple multi-layer perceptron with two linear layers,
 followed by a ReLU activation layer for each and a softmax layer for the
 output", trained for 300 epochs; the cross-entropy over the epochs is Fig. 4.11,
@@ -102,7 +102,7 @@ def fixed_factor_pairs(rng: np.random.Generator, n_points: int, pairs: int, size
 
 
 def higgins_inputs(z1: np.ndarray, z2: np.ndarray, pairs: int) -> np.ndarray:
-    """z_diff = (1/L) sum_l |z1_l - z2_l| per point: (n_points * L, d) -> (n_points, d)."""
+    """``z_diff = (1/L) sum_l |z1_l - z2_l|`` per point: (n_points * L, d) -> (n_points, d)."""
     if z1.shape != z2.shape or z1.ndim != 2 or len(z1) % pairs:
         raise ValueError(f"z1, z2 must be equal (n_points * {pairs}, d) arrays, got {z1.shape} and {z2.shape}")
     return np.abs(z1 - z2).reshape(-1, pairs, z1.shape[1]).mean(axis=1)
