@@ -221,3 +221,11 @@ def test_opposite_sign_with_ci_through_zero_is_labelled_inconclusive():
     assert c.verdict == claims.NOT_REPRODUCED
     assert "CI includes no effect" in claims.verdict_label(c)
     assert "CI includes" not in claims.verdict_label(make_claim(-2.0, -3.0, -1.0))
+
+
+def test_scorecard_html_groups_by_chapter_and_escapes(tmp_path):
+    assert claims.scorecard_html(tmp_path) == ""
+    c = dataclasses.replace(make_claim(2.0, 1.0, 3.0), id="ch2.a", statement="A < B & more")
+    claims.record(c, tmp_path)
+    out = claims.scorecard_html(tmp_path)
+    assert "Chapter 2" in out and "A &lt; B &amp; more" in out and "reproduced: 1" in out

@@ -166,3 +166,54 @@ def scorecard(directory: str | os.PathLike | None = None):
         )
     return pd.DataFrame(rows, columns=["claim", "source", "thesis says", "kind", "thesis value",
                                        "ours (95 % CI)", "n", "scale", "verdict"])
+
+
+_CHAPTERS = {"ch2": "Chapter 2", "ch3": "Chapter 3", "ch4": "Chapter 4", "ch5": "Chapter 5"}
+
+
+def scorecard_html(directory: str | os.PathLike | None = None) -> str:
+    """The scorecard as compact HTML tables, one per chapter, with a verdict count on top."""
+    import html
+    from collections import Counter
+
+    recs = load_all(directory)
+    if not recs:
+        return ""
+    esc = html.escape
+    counts = Counter(("check: " if c.kind == "check" else "") + verdict(c) for c in recs)
+    parts = [
+        "<style>table.scorecard{width:100%;table-layout:fixed;font-size:0.82em;border-collapse:collapse}"
+        "table.scorecard td,table.scorecard th{vertical-align:top;padding:4px 6px;border-bottom:1px solid #ddd;"
+        "overflow-wrap:anywhere}table.scorecard th{text-align:left}"
+        "table.scorecard small{color:#666}</style>",
+        "<p><b>{} records</b> ({}). Verdicts: {}.</p>".format(
+            len(recs),
+            ", ".join(f"{n} at {s} scale" for s, n in Counter(c.scale for c in recs).items()),
+            "; ".join(f"{v}: {n}" for v, n in sorted(counts.items())),
+        ),
+    ]
+    by_chapter: dict[str, list[Claim]] = {}
+    for c in recs:
+        by_chapter.setdefault(c.id.split(".")[0], []).append(c)
+    for ch, group in by_chapter.items():
+        rows = []
+        for c in group:
+            unit = f" {c.unit}" if c.unit else ""
+            thesis = "" if c.thesis_value is None else f"<br><small>thesis value: {c.thesis_value:g}{esc(unit)}</small>"
+            rows.append(
+                "<tr>"
+                f"<td><code>{esc(c.id)}</code><br><small>{esc(c.source)} &middot; {esc(c.kind)}</small></td>"
+                f"<td>{esc(c.statement)}{thesis}</td>"
+                f"<td>{esc(c.measure)}</td>"
+                f"<td>{c.ours.value:.4g}{esc(unit)}<br><small>[{c.ours.low:.4g}, {c.ours.high:.4g}], n = {c.ours.n},"
+                f" {esc(c.scale)} scale</small></td>"
+                f"<td><b>{esc(verdict(c))}</b><br><small>{esc(verdict_label(c))}</small></td>"
+                "</tr>"
+            )
+        parts.append(
+            f"<h3>{esc(_CHAPTERS.get(ch, ch))}</h3><table class='scorecard'><colgroup><col style='width:22%'>"
+            "<col style='width:24%'><col style='width:22%'><col style='width:14%'><col style='width:18%'></colgroup>"
+            "<tr><th>claim</th><th>thesis says</th><th>how we measure it</th><th>ours (95 % CI)</th>"
+            "<th>verdict</th></tr>" + "".join(rows) + "</table>"
+        )
+    return "\n".join(parts)
