@@ -38,6 +38,7 @@ from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
+from .bandit import entropy_adaptive_lr
 from .mdp import Maze, check_gamma, epsilon_greedy, td_error
 from .scale import Budgets
 
@@ -193,7 +194,7 @@ def policy_entropy(q_row: list[float], temperature: float) -> float:
 def adaptive_step_size(q_row: list[float], cfg: NonstationaryConfig) -> float:
     """Eq. 5.1 at the entropy of the softmax policy in this state, clipped to [0, 1]."""
     h = policy_entropy(q_row, cfg.entropy_temperature)
-    return min(1.0, max(0.0, cfg.base_lr + (h - cfg.lr_const) * cfg.uncertainty_weight))
+    return float(entropy_adaptive_lr(h, cfg.base_lr, cfg.lr_const, cfg.uncertainty_weight, 0.0, 1.0))
 
 
 # ============================================================================ one run
