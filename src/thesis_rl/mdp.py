@@ -391,6 +391,7 @@ def dyna_q(env: TabularEnv, cfg: DynaQConfig, seed: int) -> TabularResult:
     Q = [[0.0] * env.n_actions for _ in range(env.n_states)]
     model: dict[int, dict[int, tuple[float, int, bool]]] = {}
     seen_states: list[int] = []
+    tried: dict[int, list[int]] = {}  # actions taken in each state, in first-tried order (no list per planning step)
     steps, returns, epsilons = [], [], []
     eps = cfg.epsilon
     for _ in range(cfg.episodes):
@@ -400,14 +401,15 @@ def dyna_q(env: TabularEnv, cfg: DynaQConfig, seed: int) -> TabularResult:
             s2, r, done = env.step(s, a, rng)
             Q[s][a] += cfg.alpha * td_error(Q, s, a, r, s2, done, cfg.gamma)  # Eq. 2.8
             if s not in model:
-                model[s] = {}
+                model[s], tried[s] = {}, []
                 seen_states.append(s)
+            if a not in model[s]:
+                tried[s].append(a)
             model[s][a] = (r, s2, done)
             for _ in range(cfg.planning_steps):  # planning on simulated experience
                 ps = seen_states[rng.randrange(len(seen_states))]
-                acts = model[ps]
-                pa = list(acts)[rng.randrange(len(acts))]
-                pr, ps2, pdone = acts[pa]
+                pa = tried[ps][rng.randrange(len(tried[ps]))]
+                pr, ps2, pdone = model[ps][pa]
                 Q[ps][pa] += cfg.alpha * td_error(Q, ps, pa, pr, ps2, pdone, cfg.gamma)
             s, ret, t = s2, ret + r, t + 1
         steps.append(t)

@@ -9,7 +9,6 @@ explicitly instead of touching global state.
 
 from __future__ import annotations
 
-import os
 import random
 from typing import Any
 
@@ -30,7 +29,6 @@ def seed_everything(seed: int, env: Any | None = None, *, deterministic_torch: b
     seed = int(seed)
     random.seed(seed)
     np.random.seed(seed % 2**32)
-    os.environ.setdefault("PYTHONHASHSEED", str(seed))
     try:
         import torch
     except ImportError:  # torch is optional for the tabular chapters
