@@ -1,0 +1,138 @@
+"""Grids of experiments x seeds, run as separate processes, resumable.
+
+A *task* is one run: an experiment (a function ``fn(params, seed, out) -> None`` that
+writes the run file ``out`` through :mod:`thesis_rl.results`), its parameters and a seed.
+:func:`run_sweep` skips every task whose run file already exists and loads cleanly, so a
+grid killed half-way (the end of a session kills every process) is finished by running the
+same command again. Each task runs in its own process with one torch thread, one
+process per core by default, so two cores run two seeds side by side.
+
+Experiments are named by ``"module:function"`` so that a worker process can import them::
+
+    tasks = [Task("thesis_rl.dyna_ppo:run_experiment", seed=s, params={"env_id": "Hopper-v5"},
+                  out=f"data/dyna_ppo/hopper_s{s}.json") for s in range(5)]
+    run_sweep(tasks, workers=2)
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
+import os
+import sys
+import traceback
+from collections.abc import Callable, Mapping, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+from typing import Any
+
+from .results import RunFileError, load_run
+
+
+@dataclasses.dataclass(frozen=True)
+class Task:
+    """One run of a grid."""
+
+    experiment: str
+    """``"module:function"``; the function is called as ``fn(params, seed, out)``"""
+    seed: int
+    """the run's seed"""
+    params: Mapping[str, Any]
+    """JSON-able keyword parameters of the experiment"""
+    out: str | os.PathLike
+    """the run file the experiment writes (its existence marks the task done)"""
+
+    @property
+    def name(self) -> str:
+        return Path(self.out).stem
+
+
+def resolve(experiment: str) -> Callable[..., Any]:
+    """Import ``"module:function"``; a bad name raises ``ValueError`` saying what was wrong."""
+    module, sep, func = experiment.partition(":")
+    if not sep or not module or not func:
+        raise ValueError(f"experiment {experiment!r} must be 'module:function'")
+    try:
+        mod = importlib.import_module(module)
+    except ImportError as exc:
+        raise ValueError(f"experiment {experiment!r}: cannot import module {module!r} ({exc})") from exc
+    fn = getattr(mod, func, None)
+    if not callable(fn):
+        raise ValueError(f"experiment {experiment!r}: module {module!r} has no function {func!r}")
+    return fn
+
+
+def is_done(task: Task) -> bool:
+    """True if the task's run file exists and validates (a corrupt one counts as not done)."""
+    try:
+        load_run(task.out)
+    except RunFileError:
+        return False
+    return True
+
+
+def run_task(task: Task) -> str:
+    """Run one task in this process (one torch thread) and return its run-file path."""
+    import torch
+
+    torch.set_num_threads(1)
+    resolve(task.experiment)(dict(task.params), int(task.seed), Path(task.out))
+    if not is_done(task):
+        raise RuntimeError(f"{task.experiment} finished without writing a valid run file {task.out}")
+    return str(task.out)
+
+
+def _run_task_safe(task: Task) -> tuple[str, str | None]:
+    try:
+        return run_task(task), None
+    except Exception:  # reported by the parent; one failed run must not stop the grid
+        return str(task.out), traceback.format_exc()
+
+
+@dataclasses.dataclass
+class SweepReport:
+    done_before: list[str]
+    finished: list[str]
+    failed: dict[str, str]
+
+    def raise_for_failures(self) -> None:
+        if self.failed:
+            first = next(iter(self.failed.values()))
+            raise RuntimeError(f"{len(self.failed)} task(s) failed: {sorted(self.failed)}\nfirst traceback:\n{first}")
+
+
+def run_sweep(tasks: Sequence[Task], *, workers: int | None = None, progress: bool = True) -> SweepReport:
+    """Run every task that is not done yet, ``workers`` processes at a time (default: all cores).
+
+    Tasks already done are skipped. A failing task is reported and the others go on.
+    """
+    for t in tasks:
+        resolve(t.experiment)  # fail fast on a bad name, before any work starts
+    names = [str(t.out) for t in tasks]
+    if len(set(names)) != len(names):
+        raise ValueError("two tasks write the same run file")
+    todo = [t for t in tasks if not is_done(t)]
+    report = SweepReport(done_before=[str(t.out) for t in tasks if t not in todo], finished=[], failed={})
+    if not todo:
+        return report
+    workers = max(1, min(workers or os.cpu_count() or 1, len(todo)))
+    from tqdm.auto import tqdm
+
+    bar = tqdm(total=len(todo), desc="runs", disable=not progress, file=sys.stderr)
+    if workers == 1:
+        results = (_run_task_safe(t) for t in todo)
+        for out, err in results:
+            (report.failed.__setitem__(out, err) if err else report.finished.append(out))
+            bar.update()
+    else:
+        import multiprocessing as mp
+
+        with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
+            futures = [pool.submit(_run_task_safe, t) for t in todo]
+            for fut in as_completed(futures):
+                out, err = fut.result()
+                (report.failed.__setitem__(out, err) if err else report.finished.append(out))
+                bar.update()
+                bar.set_postfix_str(Path(out).stem)
+    bar.close()
+    return report
