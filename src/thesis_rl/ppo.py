@@ -240,6 +240,7 @@ class Batch:
     terminated: torch.Tensor  # (N,) bool
     ends: torch.Tensor  # (N,) bool, last row of its segment
     simulated: torch.Tensor  # (N,) bool
+    next_obs: torch.Tensor  # (N, d_s) s', the observation the step returned (what a model learns from)
 
     def __len__(self) -> int:
         return self.obs.shape[0]
@@ -270,6 +271,7 @@ def label_batch(agent: ActorCritic, obs, actions, rewards, next_obs, terminated,
         log_probs=gaussian_log_prob(actions, agent.actor(obs), agent.log_std),
         values=agent.value(obs), rewards=f32(rewards).reshape(n), next_values=agent.value(next_obs),
         terminated=term.reshape(n), ends=end.reshape(n), simulated=torch.full((n,), bool(simulated)),
+        next_obs=next_obs,
     )
 
 

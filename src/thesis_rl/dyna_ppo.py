@@ -1,0 +1,485 @@
+"""Dyna-PPO with simulation confidence (thesis Chapter 3, Algorithm 1, §3.2.4, §3.3).
+
+Every epoch (Algorithm 1): PPO collects T = 2048 real steps (l. 6-10); the epoch's real states give a
+mean μ and standard deviation σ per state dimension (l. 11, Fig. 3.2); the three models of
+:mod:`thesis_rl.dynamics` are fitted on that epoch's transitions (l. 4 empties the dataset every
+epoch; l. 13); then N model steps are simulated (l. 15-26) and the policy is updated on real and
+accepted simulated transitions together (l. 27).
+
+Simulation (§3.2.4, §3.3.1). A rollout starts from a real state of the epoch chosen at random, acts
+with the current policy, and steps the models: ŝ' is the MC-dropout mean (l. 21), r̂ and the
+termination come from the reward and termination models. At a predicted termination a new rollout
+starts from another random real state, "until the total number reaches N". A simulated next state
+is accepted only if it passes the gate; a rejected one is "simulated again" (a fresh action and fresh
+dropout masks), and after ``max_rejections`` (R) rejections in a row "the model simulation step is
+skipped altogether in that iteration". Rollouts run ``parallel_rollouts`` at a time as one batch;
+1, a single chain at a time, is the thesis's sequential description.
+
+Gates (``gate``), each a reading of the text or a control:
+
+- ``"centred"``: every dimension within μ ± kσ (§3.2.4; k = 1 is "the ±σ confidence interval", §3.3.1);
+- ``"literal"``: Alg. 1 l. 23 as printed, -σ < ŝ' < σ, not centred on μ;
+- ``"uncertainty"``: beyond the thesis (its §3.4 future work): the MC-dropout spread, in units of
+  each dimension's σ, at most the ``uncertainty_quantile`` of the same score on real transitions the
+  model has not been fitted on yet (the epoch's new data, before fitting) -- no per-task constant;
+- ``"ensemble"``: the same rule on the disagreement of ``ModelConfig.ensemble_size`` transition models
+  (PETS/MBPO style) instead of the dropout spread;
+- ``"random"``: a control the thesis lacks: each candidate is kept with probability p_e, the
+  acceptance rate of the ±1σ gate on one-step predictions from the epoch's real states, without
+  looking at the candidate. If it does as well as the ±1σ gate, the gain is from using less model
+  data, not from confidence;
+- ``"none"``: plain Dyna-PPO.
+
+With ``model_steps = 0`` no model is fitted: that is the PPO baseline ("no model steps", §3.3.2).
+Simulated transitions reach PPO through the :func:`thesis_rl.ppo.train` seam, labelled with the
+current policy's log-probabilities and values and flagged ``simulated``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from . import dynamics, ppo
+from .dynamics import GATES, EnvModel, ModelConfig
+
+
+# ============================================================================ configuration
+@dataclasses.dataclass(frozen=True)
+class DynaPPOConfig:
+    """Dyna-PPO: PPO (Table 3.2), the models (Table 3.2) and the simulation and gate (§3.2.4, §3.3)."""
+
+    ppo: ppo.PPOConfig = ppo.PPOConfig()
+    """The model-free learner (Table 3.2; :class:`thesis_rl.ppo.PPOConfig`)."""
+    model: ModelConfig = ModelConfig()
+    """The transition, reward and termination models (§3.2.3, Table 3.2)."""
+    model_steps: int = 128
+    """N, simulated steps kept per epoch (§3.3.2: "The number of model steps is 128"); 0 = PPO."""
+    gate: str = "centred"
+    """Which gate filters simulated states (see the module docstring); §3.3.1 uses "centred"."""
+    gate_k: float = 1.0
+    """Width of the centred gate, μ ± kσ (§3.3.1: ±σ; §3.2.4 also names ±2σ and ±3σ)."""
+    uncertainty_quantile: float = 0.9
+    """Quantile of real-data model spread that the uncertainty/ensemble gates accept up to (ours)."""
+    max_rejections: int = 10
+    """R: rejections in a row after which the epoch's model steps are skipped (ours; §3.3.1 "multiple times")."""
+    parallel_rollouts: int = 1
+    """Simulated rollouts stepped side by side (ours; 1 is the thesis's one chain at a time)."""
+    random_gate_pilot: int = 256
+    """Real states whose one-step predictions set the matched random gate's rate p_e (ours)."""
+    diagnostics_every: int = 10
+    """Every this many epochs, store calibration pairs and k-step errors (ours; 0 disables)."""
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.model_steps, (int, np.integer)) or isinstance(self.model_steps, bool) or self.model_steps < 0:
+            raise ValueError(f"DynaPPOConfig.model_steps (N) must be an integer >= 0, got {self.model_steps!r}")
+        if self.gate not in GATES:
+            raise ValueError(f"DynaPPOConfig.gate must be one of {GATES}, got {self.gate!r}")
+        if not self.gate_k > 0:
+            raise ValueError(f"DynaPPOConfig.gate_k must be > 0 (the interval is μ ± kσ), got {self.gate_k!r}")
+        if not 0.0 < self.uncertainty_quantile <= 1.0:
+            raise ValueError(f"DynaPPOConfig.uncertainty_quantile must lie in (0, 1], got {self.uncertainty_quantile!r}")
+        for name in ("max_rejections", "parallel_rollouts", "random_gate_pilot"):
+            v = getattr(self, name)
+            if not isinstance(v, (int, np.integer)) or isinstance(v, bool) or v < 1:
+                raise ValueError(f"DynaPPOConfig.{name} must be a positive integer, got {v!r}")
+        if not isinstance(self.diagnostics_every, (int, np.integer)) or self.diagnostics_every < 0:
+            raise ValueError(f"DynaPPOConfig.diagnostics_every must be an integer >= 0, got {self.diagnostics_every!r}")
+
+
+PPO_FIELDS = {f.name for f in dataclasses.fields(ppo.PPOConfig)}
+MODEL_FIELDS = {f.name for f in dataclasses.fields(ModelConfig)}
+OWN_FIELDS = {f.name for f in dataclasses.fields(DynaPPOConfig)} - {"ppo", "model"}
+
+
+def make_config(**params: Any) -> DynaPPOConfig:
+    """A :class:`DynaPPOConfig` from flat keyword parameters (``env_id=..., total_steps=..., gate=...``).
+
+    PPO fields go to ``ppo``, model fields to ``model`` (``hidden_size`` means the PPO one;
+    ``model_hidden_size`` the models'). An unknown name is a ``ValueError`` listing the known ones.
+    """
+    p, m, own = {}, {}, {}
+    for key, value in params.items():
+        if key.startswith("model_") and key[6:] in MODEL_FIELDS and key != "model_steps":
+            m[key[6:]] = value
+        elif key in OWN_FIELDS:
+            own[key] = value
+        elif key in PPO_FIELDS:
+            p[key] = value
+        elif key in MODEL_FIELDS:
+            m[key] = value
+        else:
+            known = sorted(OWN_FIELDS | PPO_FIELDS | MODEL_FIELDS)
+            raise ValueError(f"unknown Dyna-PPO parameter {key!r}; known: {', '.join(known)}")
+    return DynaPPOConfig(ppo=ppo.PPOConfig(**p), model=ModelConfig(**m), **own)
+
+
+# ============================================================================ helpers
+def scale_actions(actions: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
+    """Clip to the action bounds (what the environment executes) and map to [-1, 1] for the models."""
+    a = np.clip(actions, low, high)
+    return 2.0 * (a - low) / (high - low) - 1.0
+
+
+def _spearman(x: np.ndarray, y: np.ndarray) -> float:
+    from scipy.stats import spearmanr
+
+    if len(x) < 3 or np.ptp(x) == 0 or np.ptp(y) == 0:
+        return float("nan")
+    return float(spearmanr(x, y).statistic)
+
+
+@dataclasses.dataclass
+class SimResult:
+    batch: ppo.Batch | None
+    candidates: int
+    accepted: int
+    skipped: bool
+
+
+# ============================================================================ simulation
+def simulate(agent: ppo.ActorCritic, model: EnvModel, starts: np.ndarray, cfg: DynaPPOConfig,
+             accept_fn, low: np.ndarray, high: np.ndarray, rng: np.random.Generator) -> SimResult:
+    """Generate ``cfg.model_steps`` accepted simulated transitions (§3.2.4), or skip (after R rejections).
+
+    ``accept_fn(next_obs, spread) -> (P,) bool`` is the gate. Segments end at a predicted termination
+    (no bootstrap) or, for the rollouts still running when N is reached, with a cut that bootstraps
+    from V(ŝ'), exactly as a horizon cut of a real rollout.
+    """
+    n_target, n_par = cfg.model_steps, cfg.parallel_rollouts
+    gen = model.gen
+    state = torch.as_tensor(starts[rng.integers(0, len(starts), n_par)], dtype=torch.float32)  # (P, d_s)
+    open_rows: list[list[tuple]] = [[] for _ in range(n_par)]  # the running segment of each slot
+    segments: list[list[tuple]] = []
+    fails = np.zeros(n_par, dtype=np.int64)
+    kept = candidates = accepted_total = 0
+    std = agent.log_std.detach().exp()
+    while kept < n_target:
+        with torch.no_grad():
+            mean = ppo.mlp_forward(agent.actor, state)[0]
+            act = mean + std * torch.randn(mean.shape, generator=gen)  # (P, d_a), the unclipped sample
+        a_model = torch.as_tensor(scale_actions(act.numpy(), low, high), dtype=torch.float32)
+        next_obs, spread, reward, p_term = model.predict(state, a_model)
+        accept = np.asarray(accept_fn(next_obs.numpy(), spread.numpy()), dtype=bool)  # (P,)
+        candidates += n_par
+        idx = np.flatnonzero(accept)[: n_target - kept]  # never keep more than N
+        accepted_total += int(accept.sum())
+        fails[accept] = 0
+        fails[~accept] += 1
+        if (fails >= cfg.max_rejections).any():
+            return SimResult(None, candidates, accepted_total, skipped=True)
+        term = (p_term > 0.5).numpy()
+        for i in idx:
+            open_rows[i].append((state[i].numpy(), act[i].numpy(), float(reward[i]), next_obs[i].numpy(), bool(term[i])))
+        kept += len(idx)
+        state = state.clone()
+        state[idx] = next_obs[idx]
+        for i in idx:
+            if term[i]:  # a predicted terminal state ends the rollout; restart from a random real state
+                segments.append(open_rows[i])
+                open_rows[i] = []
+                state[i] = torch.as_tensor(starts[rng.integers(0, len(starts))], dtype=torch.float32)
+    segments.extend(rows for rows in open_rows if rows)
+    obs, acts, rews, nxt, terms, ends = [], [], [], [], [], []
+    for rows in segments:
+        for j, (s, a, r, s2, t) in enumerate(rows):
+            obs.append(s), acts.append(a), rews.append(r), nxt.append(s2), terms.append(t)
+            ends.append(t or j == len(rows) - 1)
+    batch = ppo.label_batch(agent, np.stack(obs), np.stack(acts), np.asarray(rews), np.stack(nxt),
+                            np.asarray(terms), np.asarray(ends), simulated=True)
+    return SimResult(batch, candidates, accepted_total, skipped=False)
+
+
+def k_step_errors(model: EnvModel, batch: ppo.Batch, low, high, sigma: np.ndarray, k_max: int = 10,
+                  n_starts: int = 64, rng: np.random.Generator | None = None) -> np.ndarray:
+    """Compounding error of open-loop model rollouts along real action sequences: RMS over dimensions of
+    (ŝ_{t+k} - s_{t+k}) / σ, averaged over up to ``n_starts`` real start points; returns (k_max,)."""
+    ends = batch.ends.numpy()
+    n = len(ends)
+    # starts t such that rows t .. t+k_max-1 lie in one segment (no end before the last one)
+    csum = np.concatenate([[0], np.cumsum(ends[:-1] if n else [])])
+    valid = [t for t in range(n - k_max + 1) if csum[t + k_max - 1] - csum[t] == 0]
+    if not valid:
+        return np.full(k_max, np.nan)
+    rng = rng or np.random.default_rng(0)
+    ts = rng.choice(valid, size=min(n_starts, len(valid)), replace=False)
+    obs, acts, nxt = batch.obs.numpy(), batch.actions.numpy(), batch.next_obs.numpy()
+    state = torch.as_tensor(obs[ts])
+    err = np.empty(k_max)
+    for k in range(k_max):
+        a = torch.as_tensor(scale_actions(acts[ts + k], low, high), dtype=torch.float32)
+        state, _, _, _ = model.predict(state, a)
+        err[k] = float(np.sqrt((((state.numpy() - nxt[ts + k]) / sigma) ** 2).mean(-1)).mean())
+    return err
+
+
+# ============================================================================ the agent
+@dataclasses.dataclass
+class DynaPPOResult:
+    """PPO's per-update curve with the model's per-epoch diagnostics, per-episode returns, extras."""
+
+    config: DynaPPOConfig
+    seed: int
+    curve: dict[str, np.ndarray]
+    episodes: dict[str, np.ndarray]
+    diagnostics: dict[str, Any]
+    agent: ppo.ActorCritic
+    wall_time_s: float
+
+
+EPOCH_COLUMNS = ("real_reward_sum", "sim_kept", "sim_candidates", "sim_accepted", "sim_skipped",
+                 "ref_centred_k1", "ref_centred_k2", "ref_centred_k3", "ref_literal", "pilot_accept_k1",
+                 "gate_threshold", "onestep_error", "calib_rho", "model_loss", "t_fit_s", "t_sim_s")
+
+
+class _Dyna:
+    """The ``extra_transitions`` hook of :func:`thesis_rl.ppo.train`: fit, simulate, gate, log."""
+
+    def __init__(self, cfg: DynaPPOConfig, obs_dim: int, act_dim: int, low, high, seed: int):
+        self.cfg, self.low, self.high = cfg, low, high
+        self.log: dict[str, list] = {k: [] for k in EPOCH_COLUMNS}
+        self.diag: dict[str, Any] = {"calibration": [], "k_step": []}
+        self.model = None
+        if cfg.model_steps > 0:
+            if cfg.gate == "ensemble":  # deterministic members; their disagreement is the uncertainty
+                self.model = EnvModel(obs_dim, act_dim, dataclasses.replace(cfg.model, dropout_rate=0.0), seed,
+                                      ensemble=cfg.model.ensemble_size)
+            else:
+                self.model = EnvModel(obs_dim, act_dim, cfg.model, seed)
+        self.epoch = 0
+
+    def __call__(self, agent: ppo.ActorCritic, real: ppo.Batch, rng: np.random.Generator) -> ppo.Batch | None:
+        cfg, log = self.cfg, self.log
+        self.epoch += 1
+        obs = real.obs.numpy().astype(np.float64)
+        mu, sigma = obs.mean(0), obs.std(0) + 1e-12  # Alg. 1 l. 11
+        row = dict.fromkeys(EPOCH_COLUMNS, float("nan"))
+        row.update(real_reward_sum=float(real.rewards.sum()), sim_kept=0, sim_candidates=0, sim_accepted=0,
+                   sim_skipped=False, t_fit_s=0.0, t_sim_s=0.0)
+        for k in (1, 2, 3):
+            row[f"ref_centred_k{k}"] = float(dynamics.centred_gate(obs, mu, sigma, k).mean())
+        row["ref_literal"] = float(dynamics.literal_gate(obs, sigma).mean())
+        sim = None
+        if self.model is not None:
+            sim = self._model_epoch(agent, real, rng, mu, sigma, row)
+        for k in EPOCH_COLUMNS:
+            log[k].append(row[k])
+        return sim
+
+    def _model_epoch(self, agent, real, rng, mu, sigma, row) -> ppo.Batch | None:
+        cfg, model = self.cfg, self.model
+        obs, nxt = real.obs.numpy(), real.next_obs.numpy()
+        acts = scale_actions(real.actions.numpy(), self.low, self.high)
+        threshold = float("nan")
+        if model.fitted:  # the epoch's new data is held out from the model fitted so far
+            o, a = torch.as_tensor(obs), torch.as_tensor(acts, dtype=torch.float32)
+            pred, spread, _, _ = model.predict(o, a)
+            err = np.sqrt((((pred.numpy() - nxt) / sigma) ** 2).mean(-1))  # (T,) normalised RMS error
+            score = dynamics.uncertainty_score(spread.numpy(), sigma)
+            row["onestep_error"] = float(err.mean())
+            row["calib_rho"] = _spearman(score, err)
+            threshold = float(np.quantile(score, cfg.uncertainty_quantile))
+            if cfg.diagnostics_every and self.epoch % cfg.diagnostics_every == 0:
+                pick = rng.choice(len(err), size=min(256, len(err)), replace=False)
+                self.diag["calibration"].append({"epoch": self.epoch, "score": score[pick], "error": err[pick]})
+                self.diag["k_step"].append({"epoch": self.epoch, "error": k_step_errors(
+                    model, real, self.low, self.high, sigma, rng=rng)})
+        row["gate_threshold"] = threshold
+        t0 = time.perf_counter()
+        fit = model.fit(obs, acts, real.rewards.numpy(), nxt, real.terminated.numpy())
+        row["model_loss"] = fit["model_loss"]
+        t1 = time.perf_counter()
+        row["t_fit_s"] = t1 - t0
+        # one-step predictions from real states under the current policy: the model's own acceptance
+        pick = rng.integers(0, len(obs), cfg.random_gate_pilot)
+        with torch.no_grad():
+            o = torch.as_tensor(obs[pick])
+            a = ppo.mlp_forward(agent.actor, o)[0] + agent.log_std.exp() * torch.randn(
+                (len(pick), acts.shape[1]), generator=model.gen)
+        pred, _, _, _ = model.predict(o, torch.as_tensor(scale_actions(a.numpy(), self.low, self.high), dtype=torch.float32))
+        p_e = float(dynamics.centred_gate(pred.numpy(), mu, sigma, 1.0).mean())
+        row["pilot_accept_k1"] = p_e
+        accept_fn = self._gate(mu, sigma, threshold, p_e, rng)
+        if accept_fn is None:  # the uncertainty gates need a held-out reference: none before the first fit
+            row["sim_skipped"] = True
+            row["t_sim_s"] = time.perf_counter() - t1
+            return None
+        res = simulate(agent, model, obs, cfg, accept_fn, self.low, self.high, rng)
+        row.update(sim_candidates=res.candidates, sim_accepted=res.accepted, sim_skipped=res.skipped,
+                   sim_kept=0 if res.batch is None else len(res.batch), t_sim_s=time.perf_counter() - t1)
+        return res.batch
+
+    def _gate(self, mu, sigma, threshold, p_e, rng):
+        cfg = self.cfg
+        if cfg.gate == "none":
+            return lambda x, s: np.ones(len(x), bool)
+        if cfg.gate == "centred":
+            return lambda x, s: dynamics.centred_gate(x, mu, sigma, cfg.gate_k)
+        if cfg.gate == "literal":
+            return lambda x, s: dynamics.literal_gate(x, sigma)
+        if cfg.gate == "random":
+            return lambda x, s: rng.random(len(x)) < p_e
+        if np.isnan(threshold):
+            return None
+        return lambda x, s: dynamics.uncertainty_gate(dynamics.uncertainty_score(s, sigma), threshold)
+
+
+def train(cfg: DynaPPOConfig, seed: int = 0, *, run_path: str | Path | None = None, progress: bool | None = None,
+          scale: str | None = None, command: str | None = None) -> DynaPPOResult:
+    """Algorithm 1: PPO on ``cfg.ppo.env_id`` with ``cfg.model_steps`` gated model steps per epoch.
+
+    ``run_path`` stores the merged per-epoch table (PPO's curve plus the model's columns) and the
+    episodes and diagnostics with :func:`thesis_rl.results.save_run`. A whole run is the unit of
+    resumption: a grid skips finished run files (:mod:`thesis_rl.sweep`).
+    """
+    from .results import save_run
+    from .scale import get_scale
+
+    scale = get_scale(scale)
+    env = ppo.make_env(cfg.ppo.env_id)
+    obs_dim, act_dim = env.observation_space.shape[0], env.action_space.shape[0]
+    low, high = env.action_space.low.astype(np.float64), env.action_space.high.astype(np.float64)
+    env.close()
+    hook = _Dyna(cfg, obs_dim, act_dim, low, high, seed)
+    res = ppo.train(cfg.ppo, seed, extra_transitions=hook, progress=progress, scale=scale)
+    curve = {**res.curve, **{k: np.asarray(v, dtype=float) for k, v in hook.log.items()}}
+    diag = {"calibration": [{k: np.asarray(v).tolist() if k != "epoch" else v for k, v in d.items()}
+                            for d in hook.diag["calibration"]],
+            "k_step": [{"epoch": d["epoch"], "error": np.asarray(d["error"]).tolist()} for d in hook.diag["k_step"]]}
+    out = DynaPPOResult(cfg, seed, curve, res.episodes, diag, res.agent, res.wall_time_s)
+    if run_path is not None:
+        save_run(run_path, curve, config=cfg, seed=seed, scale=scale, wall_time_s=res.wall_time_s, command=command,
+                 extra={"episodes": res.episodes, "diagnostics": diag})
+    return out
+
+
+# ============================================================================ the experiments of §3.3
+ARMS: dict[str, dict[str, Any]] = {
+    # Table 3.1 / Fig. 3.5 (§3.3.2) and the ablation of Fig. 3.6 (§3.3.3)
+    "ppo": {"model_steps": 0},
+    "dyna": {"gate": "none"},
+    "dyna_ci": {"gate": "centred", "gate_k": 1.0},
+    # readings of the gate, and the controls (Hopper)
+    "ci_k2": {"gate": "centred", "gate_k": 2.0},
+    "ci_k3": {"gate": "centred", "gate_k": 3.0},
+    "literal": {"gate": "literal"},
+    "uncertainty": {"gate": "uncertainty"},
+    "ensemble": {"gate": "ensemble"},
+    "random": {"gate": "random"},
+    # the Δs reading of the transition model (PETS/MBPO) against the thesis's s'
+    "dyna_delta": {"gate": "none", "target": "delta"},
+    "dyna_ci_delta": {"gate": "centred", "gate_k": 1.0, "target": "delta"},
+    # the model-step sweep of §3.3.2, with the ±1σ gate (N = 128 is "dyna_ci")
+    **{f"ci_n{n}": {"gate": "centred", "gate_k": 1.0, "model_steps": n} for n in (16, 32, 64, 256)},
+}
+"""Named settings of the stored grid: the arm name is the first part of every run file's name."""
+
+TABLE31_ARMS = ("ppo", "dyna", "dyna_ci")
+TABLE31_ENVS = ("Pendulum-v1", "Hopper-v5", "Swimmer-v5")
+HOPPER_EXTRA_ARMS = ("random", "literal", "ci_k2", "ci_k3", "uncertainty", "ensemble",
+                     "dyna_delta", "dyna_ci_delta", "ci_n16", "ci_n32", "ci_n64", "ci_n256")
+GRID_STEPS = {"Pendulum-v1": 100_000, "Hopper-v5": 200_000, "Swimmer-v5": 200_000, "Hopper-v5/extra": 100_000}
+"""Environment steps per stored run (ours: the thesis gives no budget). The Hopper readings run 100k
+steps: nothing in a run depends on its length, so they compare exactly with the first 100k steps
+(48 epochs) of the 200k Table 3.1 runs of the same seeds."""
+GRID_SEEDS = {"table31": tuple(range(5)), "extra": tuple(range(3))}
+STORE = Path("data") / "dyna_ppo"
+
+
+def run_file(store: str | Path, arm: str, env_id: str, seed: int) -> Path:
+    return Path(store) / f"{arm}__{env_id}__s{seed}.json"
+
+
+def run_experiment(params: dict[str, Any], seed: int, out: str | Path) -> None:
+    """One run of the grid (the :mod:`thesis_rl.sweep` experiment signature): ``params`` are
+    :func:`make_config` keywords plus ``scale``; the run file goes to ``out``."""
+    params = dict(params)
+    scale = params.pop("scale", "paper")
+    cfg = make_config(**params)
+    cmd = f"python -m thesis_rl.dyna_ppo grid  # task {Path(out).name}"
+    train(cfg, seed, run_path=out, progress=False, scale=scale, command=cmd)
+
+
+def grid_tasks(store: str | Path | None = None, *, steps: dict[str, int] | None = None,
+               seeds: dict[str, tuple[int, ...]] | None = None, scale: str = "paper"):
+    """The stored grid as :class:`thesis_rl.sweep.Task` s, most important first, seed by seed:
+    Table 3.1's three arms on three environments (5 seeds), then Hopper's gate readings, the Δs
+    model and the model-step sweep (3 seeds, 100k steps)."""
+    from .results import project_root
+    from .sweep import Task
+
+    store = Path(store) if store is not None else project_root() / STORE
+    steps, seeds = steps or GRID_STEPS, seeds or GRID_SEEDS
+    fn = "thesis_rl.dyna_ppo:run_experiment"
+    tasks = []
+    for seed in seeds["table31"]:
+        for env_id in TABLE31_ENVS:
+            for arm in TABLE31_ARMS:
+                tasks.append(Task(fn, seed, {**ARMS[arm], "env_id": env_id, "total_steps": steps[env_id], "scale": scale},
+                                  run_file(store, arm, env_id, seed)))
+    for arm in HOPPER_EXTRA_ARMS:  # arm by arm, so that an interrupted grid leaves whole arms
+        for seed in seeds["extra"]:
+            tasks.append(Task(fn, seed, {**ARMS[arm], "env_id": "Hopper-v5", "total_steps": steps["Hopper-v5/extra"],
+                                         "scale": scale}, run_file(store, arm, "Hopper-v5", seed)))
+    return tasks
+
+
+def load_grid(store: str | Path | None = None) -> dict[tuple[str, str, int], Any]:
+    """Every stored run file of the grid, keyed by (arm, env_id, seed); missing runs are absent."""
+    from .results import load_run, project_root
+
+    store = Path(store) if store is not None else project_root() / STORE
+    runs = {}
+    for path in sorted(store.glob("*__*__s*.json")):
+        arm, env_id, s = path.stem.split("__")
+        runs[(arm, env_id, int(s[1:]))] = load_run(path)
+    return runs
+
+
+# ============================================================================ Table 3.1
+def improvement_ratio(r_model: np.ndarray, r_base: np.ndarray, *, sign_safe: bool = False) -> float:
+    """Table 3.1's (1/E) Σ_e (R^M_e - R^B_e) / R^B_e, in %, over the epochs where both are defined.
+
+    ``sign_safe`` divides by |R^B_e| instead: with negative rewards (Pendulum) the literal ratio
+    flips sign, so that a *better* agent (less negative R^M) gives a *negative* improvement.
+    """
+    rm, rb = np.asarray(r_model, float), np.asarray(r_base, float)
+    if rm.shape != rb.shape:
+        raise ValueError(f"the two runs have different numbers of epochs: {rm.shape} vs {rb.shape}")
+    ok = np.isfinite(rm) & np.isfinite(rb) & (rb != 0)
+    if not ok.any():
+        return float("nan")
+    denom = np.abs(rb[ok]) if sign_safe else rb[ok]
+    return float(100.0 * np.mean((rm[ok] - rb[ok]) / denom))
+
+
+def _main(argv: list[str] | None = None) -> None:
+    import argparse
+
+    from .sweep import run_sweep
+
+    ap = argparse.ArgumentParser(prog="python -m thesis_rl.dyna_ppo",
+                                 description="Chapter 3's stored grid: Table 3.1, the ablation, the gate readings, the sweep.")
+    ap.add_argument("command", choices=["grid", "list"], help="grid: run what is missing; list: show tasks and status")
+    ap.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
+    ap.add_argument("--store", default=None, help="folder of the run files (default: data/dyna_ppo)")
+    args = ap.parse_args(argv)
+    tasks = grid_tasks(args.store)
+    if args.command == "list":
+        from .sweep import is_done
+
+        for t in tasks:
+            print(("done " if is_done(t) else "todo ") + Path(t.out).name)
+        return
+    report = run_sweep(tasks, workers=args.workers)
+    print(f"{len(report.done_before)} already done, {len(report.finished)} finished now, {len(report.failed)} failed")
+    report.raise_for_failures()
+
+
+if __name__ == "__main__":
+    _main()
