@@ -26,6 +26,7 @@ bibtex_bibfiles:
   - book/bib/ppo.bib
   - book/bib/bandit.bib
   - book/bib/disentanglement.bib
+  - book/bib/dyna_ppo.bib
 bibtex_reference_style: author_year
 bibtex_default_style: plain
 

@@ -458,6 +458,50 @@ def improvement_ratio(r_model: np.ndarray, r_base: np.ndarray, *, sign_safe: boo
     return float(100.0 * np.mean((rm[ok] - rb[ok]) / denom))
 
 
+R_READINGS = {"epoch reward sum": "real_reward_sum", "episode return": "mean_return"}
+"""Two readings of Table 3.1's "R is a cumulative reward in an epoch": the sum of the rewards of the
+epoch's T real steps, or the mean return of the episodes that ended in the epoch (the run-file column)."""
+
+
+def seeds_of(runs: dict, arm: str, env_id: str) -> list[int]:
+    return sorted(s for (a, e, s) in runs if a == arm and e == env_id)
+
+
+def paired_improvements(runs: dict, env_id: str, arm: str, base: str = "ppo", *, reading: str = "epoch reward sum",
+                        sign_safe: bool = True, epochs: int | None = None) -> np.ndarray:
+    """Table 3.1's ratio (%) of ``arm`` over ``base`` for every seed both have, over their first
+    ``epochs`` epochs (default: all the shorter run has); one value per seed, seeds paired."""
+    col = R_READINGS[reading]
+    out = []
+    for seed in sorted(set(seeds_of(runs, arm, env_id)) & set(seeds_of(runs, base, env_id))):
+        rm, rb = runs[(arm, env_id, seed)].table[col], runs[(base, env_id, seed)].table[col]
+        n = min(len(rm), len(rb), epochs or len(rm))
+        out.append(improvement_ratio(rm[:n], rb[:n], sign_safe=sign_safe))
+    return np.asarray(out)
+
+
+def acceptance(table) -> np.ndarray:
+    """Per-epoch acceptance rate of the gate, accepted / candidate simulated transitions (NaN if none),
+    from a run file's table or a result's curve."""
+    cand, acc = np.asarray(table["sim_candidates"], float), np.asarray(table["sim_accepted"], float)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(cand > 0, acc / np.maximum(cand, 1), np.nan)
+
+
+def on_episode_grid(runs: list, n_points: int = 60) -> tuple[np.ndarray, np.ndarray]:
+    """Fig. 3.5's x-axis: each run's per-epoch mean episode return interpolated onto a common grid of
+    collected episodes (up to the fewest any run collected); returns (grid, runs x points)."""
+    ends = [float(r.table["episodes"][-1]) for r in runs]
+    starts = [float(r.table["episodes"][0]) for r in runs]
+    grid = np.linspace(max(starts), min(ends), n_points)
+    ys = []
+    for r in runs:
+        ep, ret = r.table["episodes"].astype(float), r.table["mean_return"].astype(float)
+        ok = np.isfinite(ret)
+        ys.append(np.interp(grid, ep[ok], ret[ok]))
+    return grid, np.asarray(ys)
+
+
 def _main(argv: list[str] | None = None) -> None:
     import argparse
 
