@@ -445,7 +445,7 @@ def load_grid(store: str | Path | None = None) -> dict[tuple[str, str, int], Any
 def improvement_ratio(r_model: np.ndarray, r_base: np.ndarray, *, sign_safe: bool = False) -> float:
     """Table 3.1's (1/E) Σ_e (R^M_e - R^B_e) / R^B_e, in %, over the epochs where both are defined.
 
-    ``sign_safe`` divides by |R^B_e| instead: with negative rewards (Pendulum) the literal ratio
+    ``sign_safe`` divides by ``|R^B_e|`` instead: with negative rewards (Pendulum) the literal ratio
     flips sign, so that a *better* agent (less negative R^M) gives a *negative* improvement.
     """
     rm, rb = np.asarray(r_model, float), np.asarray(r_base, float)

@@ -8,14 +8,14 @@ code z ∈ R^{d_s} (one (μ, σ) per state dimension), z = μ + σ ε (reparamet
 predicts the *next state* from z. The decoder has dropout (p = 0.5, Table 3.2) that stays on at
 inference (Fig. 3.1), so I = 20 passes (Table 3.2) give a mean prediction ŝ_{t+1} (Alg. 1 l. 21)
 and a per-dimension spread: MC-dropout (Gal & Ghahramani 2016). The loss is the squared prediction
-error plus KL(q(z|s, a) || N(0, I)) (§3.3.1).
+error plus ``KL(q(z|s, a) || N(0, I))`` (§3.3.1).
 
 Choices the thesis leaves open, ours (each is a field of :class:`ModelConfig`):
 
 - inputs and targets are standardised with running statistics of all real data seen so far
   (networks train badly on raw MuJoCo scales; running, not per-epoch, statistics keep the meaning of
   a warm-started network's inputs stable from epoch to epoch);
-- the decoder predicts s' (the thesis) or Δs = s' - s (PETS, MBPO), ``target="next_state"|"delta"``:
+- the decoder predicts s' (the thesis) or Δs = s' - s (PETS, MBPO), ``target`` = ``"next_state"`` or ``"delta"``:
   a reading the chapter measures;
 - at inference z = μ (``z_at_inference="mean"``), so the MC spread is the dropout (epistemic) part
   that §3.2.2 is about, not the code's sampling noise; ``"sample"`` draws z for every pass;
@@ -69,7 +69,7 @@ class ModelConfig:
     fit_passes: int = 5
     """Passes over the epoch's real data per model fit (ours)."""
     kl_weight: float = 1.0
-    """Weight of KL(q(z|s,a) || N(0, I)) in the transition loss (§3.3.1 adds it unweighted)."""
+    """Weight of ``KL(q(z|s,a) || N(0, I))`` in the transition loss (§3.3.1 adds it unweighted)."""
     target: str = "next_state"
     """What the decoder predicts: "next_state" (§3.2.3) or "delta" (Δs, PETS/MBPO)."""
     z_at_inference: str = "mean"
@@ -131,7 +131,7 @@ def relu_mlp(n_in: int, hidden: int, n_out: int, layers: int) -> nn.Sequential:
 
 
 class TransitionVAE(nn.Module):
-    """q(z | s, a) = N(μ, diag σ²), z ∈ R^{d_s}; decoder z -> s' (or Δs) with dropout (Figs 3.1, 3.7)."""
+    """``q(z | s, a) = N(μ, diag σ²)``, z ∈ R^{d_s}; decoder z -> s' (or Δs) with dropout (Figs 3.1, 3.7)."""
 
     def __init__(self, obs_dim: int, act_dim: int, hidden: int, dropout_rate: float):
         super().__init__()
