@@ -7,7 +7,9 @@ only_build_toc_files: true
 exclude_patterns: [".venv/*", ".pytest_cache/*", "**/.pytest_cache/*", "_build/*", "README.md", "tests/*", "benchmarks/*", "data/*", "src/*", "**.ipynb_checkpoints"]
 
 execute:
-  execute_notebooks: force
+  # Cached, keyed on each notebook AND on the library (src/, data/, deps, scale): book/_ext/thesis_book.py
+  # points the jupyter-cache at a folder named by that key, so a library change re-executes every chapter.
+  execute_notebooks: cache
   # Per-notebook limit (seconds): a chapter that hangs fails the build instead of stalling it.
   timeout: 900
   allow_errors: false
@@ -32,7 +34,18 @@ bibtex_default_style: plain
 sphinx:
   extra_extensions:
     - sphinx.ext.autodoc
+    # MathJax 3 bundled with the build (pinned in pyproject.toml): math renders with no network
+    - sphinx-mathjax-offline
+  local_extensions:
+    thesis_book: book/_ext
+  # merge `config` into jupyter-book's own settings (html_theme_options keeps jupyter-book's keys)
+  recursive_update: true
   config:
+    # pages that read what other pages recorded: re-read and re-executed on every build
+    thesis_book_always_reread: ["book/06b_scorecard"]
+    html_theme_options:
+      # an explicit mode: without one the theme logs "Got invalid theme mode" on a first visit
+      default_mode: auto
     autodoc_typehints: none
     autodoc_member_order: bysource
     autodoc_inherit_docstrings: false

@@ -24,3 +24,4 @@ parts:
     chapters:
       - file: book/references
       - file: book/api
+      - file: book/exec_status

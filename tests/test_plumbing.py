@@ -1,5 +1,6 @@
 """Scale switch, result store, seeding, statistics and the claims registry."""
 
+import csv
 import dataclasses
 import json
 
@@ -171,7 +172,8 @@ def make_claim(value, low, high, kind="ordering", thesis_value=None, direction=1
         ((2.0, 1.0, 3.0), claims.REPRODUCED),
         ((2.0, -1.0, 3.0), claims.PARTLY),
         ((-2.0, -3.0, -1.0), claims.NOT_REPRODUCED),
-        ((-0.5, -3.0, 1.0), claims.NOT_REPRODUCED),
+        ((-0.5, -3.0, 1.0), claims.INCONCLUSIVE),
+        ((0.0, 0.0, 0.0), claims.INCONCLUSIVE),
     ],
 )
 def test_ordering_verdicts(args, expected):
@@ -216,11 +218,31 @@ def test_claim_validation():
         make_claim(5, 0, 2)
 
 
-def test_opposite_sign_with_ci_through_zero_is_labelled_inconclusive():
-    c = make_claim(-0.5, -3.0, 1.0)
-    assert c.verdict == claims.NOT_REPRODUCED
-    assert "CI includes no effect" in claims.verdict_label(c)
-    assert "CI includes" not in claims.verdict_label(make_claim(-2.0, -3.0, -1.0))
+def test_opposite_sign_is_inconclusive_only_while_the_ci_includes_no_effect():
+    # REPRODUCTION.md: opposite sign + CI through "no effect" -> inconclusive; CI excluding it -> not reproduced
+    assert make_claim(-0.5, -3.0, 1.0).verdict == claims.INCONCLUSIVE
+    assert make_claim(-0.5, -3.0, -0.1).verdict == claims.NOT_REPRODUCED
+    assert make_claim(0.5, -1.0, 3.0, direction=-1).verdict == claims.INCONCLUSIVE  # sign taken with direction
+    assert make_claim(0.5, 0.1, 3.0, direction=-1).verdict == claims.NOT_REPRODUCED
+    assert "inconclusive" in claims.verdict_label(make_claim(-0.5, -3.0, 1.0, scale_="book"))
+
+
+def test_other_readings_roundtrip_get_their_own_verdict_and_export(tmp_path):
+    other = claims.Reading("pseudo-code reading", Estimate(-1.0, -2.0, -0.5, 10), measure="Algorithm 2 as printed")
+    c = dataclasses.replace(make_claim(2.0, 1.0, 3.0), reading="text reading", other_readings=(other,))
+    assert c.reading_verdict(other) == claims.NOT_REPRODUCED
+    claims.record(c, tmp_path / "rec")
+    (loaded,) = claims.load_all(tmp_path / "rec")
+    assert loaded == c
+    json_path, csv_path = claims.export(tmp_path / "out", tmp_path / "rec")
+    doc = json.loads(json_path.read_text())
+    assert doc[0]["verdict"] == claims.REPRODUCED and doc[0]["other_readings"][0]["verdict"] == claims.NOT_REPRODUCED
+    rows = list(csv.DictReader(csv_path.open()))
+    assert rows[0]["id"] == "test.claim" and float(rows[0]["ci_low"]) == 1.0 and "pseudo-code" in rows[0]["other_readings"]
+    html = claims.scorecard_html(tmp_path / "rec")
+    assert "<details>" in html and "pseudo-code reading" in html and "text reading" in html
+    with pytest.raises(ValueError, match="inside its own interval"):
+        claims.Reading("bad", Estimate(5.0, 0.0, 1.0, 3))
 
 
 def test_scorecard_html_groups_by_chapter_and_escapes(tmp_path):
@@ -228,4 +250,6 @@ def test_scorecard_html_groups_by_chapter_and_escapes(tmp_path):
     c = dataclasses.replace(make_claim(2.0, 1.0, 3.0), id="ch2.a", statement="A < B & more")
     claims.record(c, tmp_path)
     out = claims.scorecard_html(tmp_path)
-    assert "Chapter 2" in out and "A &lt; B &amp; more" in out and "reproduced: 1" in out
+    assert "Chapter 2" in out and "A &lt; B &amp; more" in out
+    assert out.count("class='sc-badge'") == 2  # one in the summary, one in the row
+    assert "sc-bar" in out and "white-space:nowrap" in out

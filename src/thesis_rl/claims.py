@@ -14,12 +14,20 @@ Conventions for the numbers (so one rule fits all claims):
   "steps(n=0) - steps(n=50)";
 - ``null`` is the value meaning "no effect" (default 0);
 - ``direction`` is +1 if the thesis says the effect is above ``null``, -1 if below;
-- ``thesis_value`` is the thesis's number for a *magnitude* claim, else ``None``.
+- ``thesis_value`` is the thesis's number for a *magnitude* claim, else ``None``;
+- ``reading`` names the reading of the thesis the verdict uses where the thesis is
+  ambiguous, and ``other_readings`` holds the others (each a :class:`Reading`
+  with its own estimate, judged by the same rule).
+
+:func:`export` writes every record as ``claims.json`` and ``claims.csv`` (the
+scorecard page links them).
 """
 
 from __future__ import annotations
 
+import csv
 import dataclasses
+import io
 import json
 import os
 from pathlib import Path
@@ -32,12 +40,36 @@ from .stats import Estimate
 Kind = Literal["magnitude", "ordering", "shape", "check"]
 KINDS = ("magnitude", "ordering", "shape", "check")
 REPRODUCED, PARTLY, NOT_REPRODUCED = "reproduced", "partly reproduced", "not reproduced"
+INCONCLUSIVE = "inconclusive"
+VERDICTS = (REPRODUCED, PARTLY, INCONCLUSIVE, NOT_REPRODUCED)
 ENV_VAR = "THESIS_RL_CLAIMS_DIR"
+EXPORT_ENV_VAR = "THESIS_RL_CLAIMS_EXPORT_DIR"
 
 
 def claims_dir() -> Path:
     """Where records go: ``$THESIS_RL_CLAIMS_DIR``, else ``./_claims`` (``make`` sets the variable)."""
     return Path(os.environ.get(ENV_VAR) or Path.cwd() / "_claims")
+
+
+def export_dir() -> Path:
+    """Where :func:`export` writes: ``$THESIS_RL_CLAIMS_EXPORT_DIR`` (set by the book build), else ``claims_dir()/export``."""
+    return Path(os.environ.get(EXPORT_ENV_VAR) or claims_dir() / "export")
+
+
+@dataclasses.dataclass(frozen=True)
+class Reading:
+    """Another reading of an ambiguous claim (REPRODUCTION.md): its name, our estimate under it, how it is measured."""
+
+    name: str
+    ours: Estimate
+    measure: str = ""
+    note: str = ""
+
+    def __post_init__(self) -> None:
+        if not self.name:
+            raise ValueError("a reading needs a name")
+        if not self.ours.low <= self.ours.value <= self.ours.high:
+            raise ValueError(f"reading {self.name!r}: estimate {self.ours} is not inside its own interval")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -56,6 +88,8 @@ class Claim:
     direction: int = 1
     unit: str = ""
     note: str = ""
+    reading: str = ""  # the reading the verdict uses, where the thesis allows several
+    other_readings: tuple[Reading, ...] = ()
 
     def __post_init__(self) -> None:
         if not self.id or any(c.isspace() for c in self.id):
@@ -69,6 +103,13 @@ class Claim:
         if not self.ours.low <= self.ours.value <= self.ours.high:
             raise ValueError(f"{self.id}: estimate {self.ours} is not inside its own interval")
         check_scale(self.scale)
+        object.__setattr__(self, "other_readings", tuple(self.other_readings))
+        if not all(isinstance(r, Reading) for r in self.other_readings):
+            raise ValueError(f"{self.id}: other_readings must be claims.Reading records")
+
+    def reading_verdict(self, reading: Reading) -> str:
+        """The verdict the same rule gives under another reading of the claim."""
+        return verdict(dataclasses.replace(self, ours=reading.ours, other_readings=()))
 
     @property
     def verdict(self) -> str:
@@ -87,15 +128,15 @@ def verdict(claim: Claim) -> str:
       short of it (we measured at least as large an effect as the thesis).
     - *partly reproduced*: the sign matches but the CI includes ``null``, or the
       magnitude is clearly smaller (our whole CI lies short of the thesis's number).
-    - *not reproduced*: the point estimate has the opposite sign. Where the CI
-      still includes ``null`` the scorecard label says so (:func:`verdict_label`):
-      the data then neither support the thesis nor clearly contradict it.
+    - *inconclusive*: the point estimate has the opposite sign (or shows no effect
+      at all) but the CI includes ``null``: the runs neither confirm nor refute the claim.
+    - *not reproduced*: the opposite sign, and the CI excludes ``null``.
     """
     d = claim.direction
     effect = d * (claim.ours.value - claim.null)
     lo, hi = sorted((d * (claim.ours.low - claim.null), d * (claim.ours.high - claim.null)))
     if effect <= 0:
-        return NOT_REPRODUCED
+        return INCONCLUSIVE if lo <= 0 <= hi else NOT_REPRODUCED
     if lo <= 0:
         return PARTLY
     if claim.kind == "magnitude":
@@ -108,15 +149,9 @@ def verdict(claim: Claim) -> str:
 def verdict_label(claim: Claim) -> str:
     """The verdict as the scorecard shows it, with the provisional flag of REPRODUCTION.md."""
     v = verdict(claim)
-    if v == NOT_REPRODUCED and _ci_includes_null(claim):
-        v = f"{v} (opposite sign, but the CI includes no effect)"
     if claim.provisional:
         return f"not yet measured at paper scale (provisional, {claim.scale} scale: {v})"
     return v
-
-
-def _ci_includes_null(claim: Claim) -> bool:
-    return claim.ours.low <= claim.null <= claim.ours.high
 
 
 def record(claim: Claim, directory: str | os.PathLike | None = None) -> Path:
@@ -138,41 +173,115 @@ def load_all(directory: str | os.PathLike | None = None) -> list[Claim]:
             doc.pop("verdict", None)
             doc.pop("verdict_label", None)
             doc["ours"] = Estimate(**doc["ours"])
+            doc["other_readings"] = tuple(Reading(**{**r, "ours": Estimate(**r["ours"])})
+                                          for r in doc.get("other_readings", ()))
             out.append(Claim(**doc))
-        except (json.JSONDecodeError, KeyError, TypeError) as exc:
+        except (json.JSONDecodeError, KeyError, TypeError, AttributeError) as exc:
             raise ValueError(f"{path}: not a valid claim record ({exc}); re-run the chapter that writes it") from exc
     return out
+
+
+def _row(c: Claim) -> dict[str, Any]:
+    """One claim as a flat record (the columns of :func:`scorecard` and of the CSV export)."""
+    unit = f" {c.unit}" if c.unit else ""
+    return {
+        "claim": c.id,
+        "source": c.source,
+        "thesis says": c.statement,
+        "kind": c.kind,
+        "thesis value": "" if c.thesis_value is None else f"{c.thesis_value:g}{unit}",
+        "ours (95 % CI)": f"{c.ours.value:.3g} [{c.ours.low:.3g}, {c.ours.high:.3g}]{unit}",
+        "n": c.ours.n,
+        "scale": c.scale,
+        "verdict": verdict_label(c),
+    }
 
 
 def scorecard(directory: str | os.PathLike | None = None):
     """All recorded claims as one ``pandas.DataFrame`` (one row per claim), for the scorecard page."""
     import pandas as pd
 
-    rows = []
-    for c in load_all(directory):
-        unit = f" {c.unit}" if c.unit else ""
-        rows.append(
-            {
-                "claim": c.id,
-                "source": c.source,
-                "thesis says": c.statement,
-                "kind": c.kind,
-                "thesis value": "" if c.thesis_value is None else f"{c.thesis_value:g}{unit}",
-                "ours (95 % CI)": f"{c.ours.value:.3g} [{c.ours.low:.3g}, {c.ours.high:.3g}]{unit}",
-                "n": c.ours.n,
-                "scale": c.scale,
-                "verdict": verdict_label(c),
-            }
-        )
-    return pd.DataFrame(rows, columns=["claim", "source", "thesis says", "kind", "thesis value",
-                                       "ours (95 % CI)", "n", "scale", "verdict"])
+    return pd.DataFrame([_row(c) for c in load_all(directory)],
+                        columns=["claim", "source", "thesis says", "kind", "thesis value",
+                                 "ours (95 % CI)", "n", "scale", "verdict"])
+
+
+def export(out_dir: str | os.PathLike | None = None, directory: str | os.PathLike | None = None) -> tuple[Path, Path]:
+    """Write every record to ``out_dir`` as ``claims.json`` (full records) and ``claims.csv`` (one row per claim).
+
+    Both files are written atomically; returns their paths. ``out_dir`` defaults to :func:`export_dir`.
+    """
+    out = Path(out_dir) if out_dir is not None else export_dir()
+    recs = load_all(directory)
+    docs = []
+    for c in recs:
+        doc = dataclasses.asdict(c)
+        doc["verdict"] = verdict(c)
+        doc["verdict_label"] = verdict_label(c)
+        doc["provisional"] = c.provisional
+        for r, rd in zip(c.other_readings, doc["other_readings"]):
+            rd["verdict"] = c.reading_verdict(r)
+        docs.append(doc)
+    json_path = atomic_write_text(out / "claims.json", json.dumps(docs, indent=1, sort_keys=True))
+    fields = ["id", "source", "kind", "statement", "thesis_value", "unit", "null", "direction", "value", "ci_low",
+              "ci_high", "n", "scale", "verdict", "provisional", "reading", "measure", "other_readings", "note"]
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=fields, lineterminator="\n")
+    w.writeheader()
+    for c in recs:
+        w.writerow({
+            "id": c.id, "source": c.source, "kind": c.kind, "statement": c.statement,
+            "thesis_value": "" if c.thesis_value is None else c.thesis_value, "unit": c.unit, "null": c.null,
+            "direction": c.direction, "value": c.ours.value, "ci_low": c.ours.low, "ci_high": c.ours.high,
+            "n": c.ours.n, "scale": c.scale, "verdict": verdict(c), "provisional": c.provisional,
+            "reading": c.reading, "measure": c.measure,
+            "other_readings": "; ".join(f"{r.name}: {r.ours} -> {c.reading_verdict(r)}" for r in c.other_readings),
+            "note": c.note,
+        })
+    csv_path = atomic_write_text(out / "claims.csv", buf.getvalue())
+    return json_path, csv_path
 
 
 _CHAPTERS = {"ch2": "Chapter 2", "ch3": "Chapter 3", "ch4": "Chapter 4", "ch5": "Chapter 5"}
+# badge colours (background, text): readable on the light and the dark theme alike
+_COLOURS = {REPRODUCED: ("#1a7f37", "#ffffff"), PARTLY: ("#bf8700", "#ffffff"),
+            INCONCLUSIVE: ("#6e7781", "#ffffff"), NOT_REPRODUCED: ("#cf222e", "#ffffff")}
+_CSS = """
+<style>
+.sc-wrap{overflow-x:auto;margin-bottom:1.5em}
+table.scorecard{min-width:1100px;width:100%;font-size:0.84em;border-collapse:collapse;word-break:normal;
+  overflow-wrap:normal;hyphens:none}
+table.scorecard td,table.scorecard th{vertical-align:top;padding:5px 7px;border-bottom:1px solid #8884;text-align:left}
+table.scorecard td.sc-num,table.scorecard td.sc-nowrap{white-space:nowrap}
+table.scorecard small{opacity:.75}
+.sc-badge{display:inline-block;padding:1px 8px;border-radius:10px;font-size:.85em;font-weight:600;white-space:nowrap;
+  line-height:1.6}
+.sc-prov{display:inline-block;padding:0 6px;border:1px solid currentColor;border-radius:10px;font-size:.75em;
+  white-space:nowrap;opacity:.8;margin-top:2px}
+.sc-bar{display:flex;height:14px;border-radius:4px;overflow:hidden;min-width:200px;max-width:420px}
+.sc-bar span{display:block;height:100%}
+table.sc-summary td{padding:3px 8px;vertical-align:middle;white-space:nowrap}
+.scorecard details summary{cursor:pointer;white-space:nowrap}
+</style>
+"""
+
+
+def _badge(v: str) -> str:
+    bg, fg = _COLOURS[v]
+    return f"<span class='sc-badge' style='background:{bg};color:{fg}'>{v}</span>"
+
+
+def _fmt(e: Estimate, unit: str) -> str:
+    return f"{e.value:.4g}{unit}<br><small>[{e.low:.4g}, {e.high:.4g}], n&nbsp;=&nbsp;{e.n}</small>"
 
 
 def scorecard_html(directory: str | os.PathLike | None = None) -> str:
-    """The scorecard as compact HTML tables, one per chapter, with a verdict count on top."""
+    """The scorecard as HTML: a verdict summary per chapter (badges and a stacked bar), then one table per chapter.
+
+    Each row: the thesis's words and source, the thesis's number, ours with its 95 % CI, a verdict badge
+    (marked provisional below paper scale), the scale, the reading used, and the other readings collapsed.
+    Implementation checks (kind ``check``) are summarised apart from thesis claims.
+    """
     import html
     from collections import Counter
 
@@ -180,40 +289,69 @@ def scorecard_html(directory: str | os.PathLike | None = None) -> str:
     if not recs:
         return ""
     esc = html.escape
-    counts = Counter(("check: " if c.kind == "check" else "") + verdict(c) for c in recs)
-    parts = [
-        "<style>table.scorecard{width:100%;table-layout:fixed;font-size:0.82em;border-collapse:collapse}"
-        "table.scorecard td,table.scorecard th{vertical-align:top;padding:4px 6px;border-bottom:1px solid #ddd;"
-        "overflow-wrap:anywhere}table.scorecard th{text-align:left}"
-        "table.scorecard small{color:#666}</style>",
-        "<p><b>{} records</b> ({}). Verdicts: {}.</p>".format(
-            len(recs),
-            ", ".join(f"{n} at {s} scale" for s, n in Counter(c.scale for c in recs).items()),
-            "; ".join(f"{v}: {n}" for v, n in sorted(counts.items())),
-        ),
-    ]
     by_chapter: dict[str, list[Claim]] = {}
     for c in recs:
         by_chapter.setdefault(c.id.split(".")[0], []).append(c)
+
+    def summary_row(label: str, group: list[Claim]) -> str:
+        counts = Counter(verdict(c) for c in group)
+        badges = " ".join(f"{_badge(v)}&nbsp;{counts[v]}" for v in VERDICTS if counts[v])
+        bar = "".join(f"<span title='{v}: {counts[v]}' style='width:{100 * counts[v] / len(group):.1f}%;"
+                      f"background:{_COLOURS[v][0]}'></span>" for v in VERDICTS if counts[v])
+        prov = sum(c.provisional for c in group)
+        return (f"<tr><td><b>{esc(label)}</b></td><td>{len(group)}</td><td><div class='sc-bar'>{bar}</div></td>"
+                f"<td>{badges}</td><td><small>{prov} provisional</small></td></tr>")
+
+    rows = []
     for ch, group in by_chapter.items():
-        rows = []
+        thesis = [c for c in group if c.kind != "check"]
+        checks = [c for c in group if c.kind == "check"]
+        if thesis:
+            rows.append(summary_row(_CHAPTERS.get(ch, ch), thesis))
+        if checks:
+            rows.append(summary_row(f"{_CHAPTERS.get(ch, ch)}: implementation checks", checks))
+    scales = ", ".join(f"{n} at {s} scale" for s, n in sorted(Counter(c.scale for c in recs).items()))
+    parts = [
+        _CSS,
+        f"<p><b>{len(recs)} records</b> ({scales}).</p>",
+        "<div class='sc-wrap'><table class='sc-summary'><tr><th>chapter</th><th>claims</th><th>verdicts</th>"
+        "<th></th><th></th></tr>" + "".join(rows) + "</table></div>",
+    ]
+    head = ("<tr><th style='width:25%'>the thesis says</th><th style='width:9%'>thesis's number</th>"
+            "<th style='width:11%'>ours (95&nbsp;% CI)</th><th style='width:12%'>verdict</th>"
+            "<th style='width:6%'>scale</th><th style='width:22%'>reading used</th>"
+            "<th style='width:15%'>other readings</th></tr>")
+    for ch, group in by_chapter.items():
+        body = []
         for c in group:
             unit = f" {c.unit}" if c.unit else ""
-            thesis = "" if c.thesis_value is None else f"<br><small>thesis value: {c.thesis_value:g}{esc(unit)}</small>"
-            rows.append(
+            thesis_num = "&mdash;" if c.thesis_value is None else f"{c.thesis_value:g}{esc(unit)}"
+            v = verdict(c)
+            prov = f"<br><span class='sc-prov'>provisional</span>" if c.provisional else ""
+            reading = (f"<b>{esc(c.reading)}</b><br>" if c.reading else "") + esc(c.measure)
+            if c.note:
+                reading += f"<br><small>{esc(c.note)}</small>"
+            if c.other_readings:
+                items = "".join(f"<li><b>{esc(r.name)}</b>: {_fmt(r.ours, esc(unit))} {_badge(c.reading_verdict(r))}"
+                                + (f"<br><small>{esc(r.measure)}</small>" if r.measure else "")
+                                + (f"<br><small>{esc(r.note)}</small>" if r.note else "") + "</li>"
+                                for r in c.other_readings)
+                others = (f"<details><summary>{len(c.other_readings)} other reading"
+                          f"{'s' if len(c.other_readings) > 1 else ''}</summary><ul>{items}</ul></details>")
+            else:
+                others = "<small>none</small>"
+            body.append(
                 "<tr>"
-                f"<td><code>{esc(c.id)}</code><br><small>{esc(c.source)} &middot; {esc(c.kind)}</small></td>"
-                f"<td>{esc(c.statement)}{thesis}</td>"
-                f"<td>{esc(c.measure)}</td>"
-                f"<td>{c.ours.value:.4g}{esc(unit)}<br><small>[{c.ours.low:.4g}, {c.ours.high:.4g}], n = {c.ours.n},"
-                f" {esc(c.scale)} scale</small></td>"
-                f"<td><b>{esc(verdict(c))}</b><br><small>{esc(verdict_label(c))}</small></td>"
+                f"<td>{esc(c.statement)}<br><small>{esc(c.source)} &middot; {esc(c.kind)} &middot; "
+                f"<code>{esc(c.id)}</code></small></td>"
+                f"<td class='sc-num'>{thesis_num}</td>"
+                f"<td class='sc-num'>{_fmt(c.ours, esc(unit))}</td>"
+                f"<td class='sc-nowrap'>{_badge(v)}{prov}</td>"
+                f"<td class='sc-nowrap'>{esc(c.scale)}</td>"
+                f"<td>{reading}</td>"
+                f"<td>{others}</td>"
                 "</tr>"
             )
-        parts.append(
-            f"<h3>{esc(_CHAPTERS.get(ch, ch))}</h3><table class='scorecard'><colgroup><col style='width:22%'>"
-            "<col style='width:24%'><col style='width:22%'><col style='width:14%'><col style='width:18%'></colgroup>"
-            "<tr><th>claim</th><th>thesis says</th><th>how we measure it</th><th>ours (95 % CI)</th>"
-            "<th>verdict</th></tr>" + "".join(rows) + "</table>"
-        )
+        parts.append(f"<h3>{esc(_CHAPTERS.get(ch, ch))}</h3><div class='sc-wrap'><table class='scorecard'>"
+                     + head + "".join(body) + "</table></div>")
     return "\n".join(parts)

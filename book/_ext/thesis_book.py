@@ -1,0 +1,168 @@
+"""Sphinx extension for this book's build: a library-aware execution cache, an execution status table,
+the claims export, and one fix for a duplicated script.
+
+- **Library-aware cache.** myst-nb's cache keys a notebook on its own cells only, so a change under
+  ``src/`` or ``data/`` would silently reuse stale outputs. At ``config-inited`` we hash ``src/``,
+  ``data/``, the dependency spec and ``THESIS_RL_SCALE`` into a *library key*, and point the
+  jupyter-cache (``nb_execution_cache_path``) and the claim records (``THESIS_RL_CLAIMS_DIR``) at
+  folders named by it. The key is also a config value that rebuilds the Sphinx environment, so a
+  new key re-reads (and so re-executes) every chapter; an unchanged book reuses everything.
+- **Pages that read other pages' results** (the scorecard) are listed in ``thesis_book_always_reread``:
+  Sphinx re-reads them on every build, and they carry ``mystnb: execution_mode: force``.
+- **Execution status.** The ``thesis-exec-status`` directive renders, per executed page, its title,
+  scale, how it was executed (run or cache), run time and ok/failed, from myst-nb's execution data.
+- **Claims export.** ``THESIS_RL_CLAIMS_EXPORT_DIR`` is a folder in ``html_extra_path``: the scorecard
+  writes ``claims.json``/``claims.csv`` there and they land at the root of the HTML.
+- **sphinx-thebe** registers its inline ``const THEBE_JS_URL = ...`` script after the HTML builder
+  exists, so the builder lists it twice (its own copy and the registry's) and every page throws
+  "Identifier 'THEBE_JS_URL' has already been declared". We register the same script once, before
+  the builder is created.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import posixpath
+from pathlib import Path
+
+from docutils import nodes
+from sphinx.addnodes import pending_xref
+from sphinx.application import Sphinx
+from sphinx.transforms.post_transforms import SphinxPostTransform
+from sphinx.util.docutils import SphinxDirective
+
+KEY_LEN = 16
+HASHED = ("src", "data")  # folders whose contents the chapters' outputs depend on
+SPEC = ("pyproject.toml", "requirements.lock")
+SKIP_PARTS = {"__pycache__", ".ipynb_checkpoints"}
+SKIP_SUFFIXES = (".pyc", ".egg-info")
+
+
+def library_key(root: Path, scale: str) -> str:
+    """Hash of every file under ``src/`` and ``data/`` (path and bytes), the dependency spec and the scale."""
+    h = hashlib.sha256(f"scale={scale}\n".encode())
+    files = [root / s for s in SPEC if (root / s).is_file()]
+    for d in HASHED:
+        files += sorted(p for p in (root / d).rglob("*")
+                        if p.is_file() and not SKIP_PARTS & set(p.parts) and not p.name.endswith(SKIP_SUFFIXES)
+                        and not any(part.endswith(".egg-info") for part in p.parts))
+    for p in files:
+        h.update(p.relative_to(root).as_posix().encode() + b"\0")
+        h.update(hashlib.sha256(p.read_bytes()).digest())
+    return h.hexdigest()[:KEY_LEN]
+
+
+def _config_inited(app: Sphinx, config) -> None:
+    root = Path(app.srcdir)
+    build = Path(app.outdir).parent  # _build
+    scale = os.environ.get("THESIS_RL_SCALE") or "book"
+    key = library_key(root, scale)
+    config.thesis_book_library_key = key
+    config.nb_execution_cache_path = str(build / ".jupyter_cache" / key)
+    os.environ.setdefault("THESIS_RL_CLAIMS_DIR", str(build / "claims" / key))
+    export = build / "claims_export" / key
+    export.mkdir(parents=True, exist_ok=True)
+    os.environ["THESIS_RL_CLAIMS_EXPORT_DIR"] = str(export)
+    config.html_extra_path = [p for p in config.html_extra_path if "claims_export" not in str(p)] + [str(export)]
+    # sphinx-thebe's config script, registered once (see module docstring)
+    import sphinx_thebe
+
+    sphinx_thebe.init_thebe_default_config(app, None, None)
+    sphinx_thebe.init_thebe_core(app, None, None)
+
+
+def _always_reread(app: Sphinx, env, added, changed, removed) -> list[str]:
+    return [d for d in app.config.thesis_book_always_reread if d in env.found_docs and d not in changed | added]
+
+
+# ----------------------------------------------------------------------------- execution status table
+class ExecStatusNode(nodes.General, nodes.Element):
+    """Placeholder, replaced by the table once every page has been read."""
+
+
+class ExecStatus(SphinxDirective):
+    """``{thesis-exec-status}``: per executed page, its scale, method, run time and ok/failed."""
+
+    def run(self):
+        from myst_nb.ext.execution_tables import METADATA_KEY
+        from myst_nb.sphinx_ import NbMetadataCollector
+
+        # marks the page for myst-nb, which re-writes it whenever some page was re-executed
+        NbMetadataCollector.set_doc_data(self.env, self.env.docname, METADATA_KEY, True)
+        return [ExecStatusNode()]
+
+
+class ExecStatusTransform(SphinxPostTransform):
+    default_priority = 8  # before the reference resolvers
+
+    def run(self, **kwargs) -> None:
+        from myst_nb.sphinx_ import NbMetadataCollector
+
+        data = NbMetadataCollector.get_doc_data(self.env)
+        for node in list(self.document.findall(ExecStatusNode)):
+            node.replace_self(_status_table(self.env, self.env.docname, data))
+
+
+def _entry(*children) -> nodes.entry:
+    p = nodes.paragraph()
+    p.extend(children)
+    return nodes.entry("", p)
+
+
+def _status_table(env, parent: str, data) -> nodes.table:
+    scale = os.environ.get("THESIS_RL_SCALE") or "book"
+    heads = ["Page", "Scale", "Method", "Run time (s)", "Status"]
+    table = nodes.table(classes=["colwidths-auto", "thesis-exec-status"])
+    tgroup = nodes.tgroup(cols=len(heads))
+    table += tgroup
+    for _ in heads:
+        tgroup += nodes.colspec(colwidth=1)
+    thead, tbody = nodes.thead(), nodes.tbody()
+    tgroup += thead
+    tgroup += tbody
+    row = nodes.row()
+    thead += row
+    for h in heads:
+        row += _entry(nodes.Text(h))
+    n_ok = n_failed = 0
+    total = 0.0
+    for docname in sorted(data):
+        ex = data[docname].get("exec_data")
+        if not ex:
+            continue
+        ref = pending_xref(refdoc=parent, reftarget=posixpath.relpath(docname, posixpath.dirname(parent)),
+                           reftype="doc", refdomain="std", refexplicit=True, refwarn=True, classes=["xref", "doc"])
+        title = env.titles.get(docname)
+        ref += nodes.inline(text=title.astext() if title is not None else docname)
+        ok = ex.get("succeeded") is True
+        n_ok, n_failed = n_ok + ok, n_failed + (not ok)
+        rt = ex.get("runtime")
+        total += rt or 0.0
+        status = nodes.Text("ok") if ok else nodes.abbreviation(text="failed", explanation=ex.get("error") or "")
+        row = nodes.row()
+        tbody += row
+        for cell in (ref, nodes.Text(scale), nodes.Text(str(ex.get("method", ""))),
+                     nodes.Text("-" if rt is None else f"{rt:.1f}"), status):
+            row += _entry(cell)
+    caption = nodes.caption(text=f"{n_ok} ok, {n_failed} failed; {total:.0f} s of execution in all "
+                                 f"(times of cached pages are those of the run that filled the cache).")
+    table.insert(0, caption)
+    return table
+
+
+def setup(app: Sphinx) -> dict:
+    app.add_config_value("thesis_book_library_key", "", "env")
+    app.add_config_value("thesis_book_always_reread", [], "env")
+    # sphinx-thebe's own env-before-read-docs registration is the one that duplicates (module docstring)
+    import sphinx_thebe
+
+    for listener in list(app.events.listeners.get("env-before-read-docs", [])):
+        if getattr(listener, "handler", None) is sphinx_thebe.init_thebe_core:
+            app.disconnect(listener.id)
+    app.connect("config-inited", _config_inited, priority=400)  # before html_extra_path is validated (800)
+    app.connect("env-get-outdated", _always_reread)
+    app.add_node(ExecStatusNode)
+    app.add_directive("thesis-exec-status", ExecStatus)
+    app.add_post_transform(ExecStatusTransform)
+    return {"parallel_read_safe": True, "parallel_write_safe": True}
