@@ -13,11 +13,12 @@ CLAIMS_DIR := $(CURDIR)/_build/claims
 # Chapters are the MyST notebooks under book/ (plain pages carry no jupytext header).
 CHAPTERS := $(shell grep -l "format_name: myst" book/*.md 2>/dev/null)
 
-.PHONY: help venv test book bench clean
+.PHONY: help venv test book check bench clean
 
 help:
 	@echo "make book   - create .venv if needed and build the HTML book at THESIS_RL_SCALE (default: book)"
 	@echo "make test   - unit tests + every chapter executed with nbmake at smoke scale"
+	@echo "make check  - build the book at smoke scale and check every page in headless Chromium (offline)"
 	@echo "make bench  - benchmarks (ratios against peer implementations); BENCH_ARGS="ppo -- --quick" selects and passes flags"
 	@echo "make clean  - remove build outputs (keeps .venv)"
 
@@ -40,11 +41,23 @@ test: $(STAMP)
 	THESIS_RL_SCALE=smoke THESIS_RL_CLAIMS_DIR=$(CLAIMS_DIR) \
 	  $(BIN)/python -m pytest tests $(NB_DIR)/*.ipynb --nbmake --nbmake-timeout=600 -p no:cacheprovider
 
+# Incremental and cached (book/_ext/thesis_book.py keys the execution cache and the claim records on
+# src/, data/, the dependency spec and the scale). A build that did not finish cleanly, or one at
+# another scale, starts the Sphinx environment afresh, so warnings are never hidden by a cache.
+BOOK_SCALE = $${THESIS_RL_SCALE:-book}
 book: $(STAMP)
-	rm -rf $(CLAIMS_DIR) _build/html _build/.doctrees _build/jupyter_execute _build/.jupyter_cache
-	THESIS_RL_SCALE=$${THESIS_RL_SCALE:-book} THESIS_RL_CLAIMS_DIR=$(CLAIMS_DIR) \
-	  $(BIN)/jupyter-book build . -W -n --keep-going
+	@scale=$(BOOK_SCALE); if [ "$$(cat _build/.book-ok 2>/dev/null)" != "$$scale" ]; then \
+	  echo ">> fresh Sphinx environment (last build failed, or was at another scale)"; \
+	  rm -rf _build/html _build/.doctrees _build/jupyter_execute; fi; rm -f _build/.book-ok
+	THESIS_RL_SCALE=$(BOOK_SCALE) $(BIN)/jupyter-book build . -W -n --keep-going
+	@echo $(BOOK_SCALE) > _build/.book-ok
 	@echo ">> open _build/html/index.html"
+
+# The built book in a real browser, offline: Debian's chromium + chromium-driver (apt-get, see .ci/run).
+check: $(STAMP)
+	@test -x /usr/bin/chromium -a -x /usr/bin/chromedriver || { echo "make check needs Debian's chromium and chromium-driver: apt-get install -y chromium chromium-driver (.ci/run does this)"; exit 2; }
+	THESIS_RL_SCALE=smoke $(MAKE) --no-print-directory book
+	$(BIN)/python -m thesis_rl.bookcheck _build/html --screenshots _build/screenshots --json _build/bookcheck.json
 
 bench: $(BENCH_STAMP)
 	# the reference test that needs the benchmark-only peer (skipped by make test, where it is absent)

@@ -24,6 +24,7 @@ from __future__ import annotations
 import hashlib
 import os
 import posixpath
+import shutil
 from pathlib import Path
 
 from docutils import nodes
@@ -37,6 +38,7 @@ HASHED = ("src", "data")  # folders whose contents the chapters' outputs depend 
 SPEC = ("pyproject.toml", "requirements.lock")
 SKIP_PARTS = {"__pycache__", ".ipynb_checkpoints"}
 SKIP_SUFFIXES = (".pyc", ".egg-info")
+KEEP_KEYS = 3  # cache folders kept per kind (e.g. smoke and book scale, and one older library)
 
 
 def library_key(root: Path, scale: str) -> str:
@@ -53,6 +55,17 @@ def library_key(root: Path, scale: str) -> str:
     return h.hexdigest()[:KEY_LEN]
 
 
+def _prune(folder: Path, key: str) -> None:
+    """Keep the current key's folder and the most recently used others, up to KEEP_KEYS in all."""
+    if not folder.is_dir():
+        return
+    (folder / key).mkdir(parents=True, exist_ok=True)
+    (folder / key).touch()  # mark as used now
+    others = sorted((p for p in folder.iterdir() if p.is_dir() and p.name != key), key=lambda p: p.stat().st_mtime)
+    for old in others[: max(0, len(others) - (KEEP_KEYS - 1))]:
+        shutil.rmtree(old, ignore_errors=True)
+
+
 def _config_inited(app: Sphinx, config) -> None:
     root = Path(app.srcdir)
     build = Path(app.outdir).parent  # _build
@@ -65,6 +78,9 @@ def _config_inited(app: Sphinx, config) -> None:
     export.mkdir(parents=True, exist_ok=True)
     os.environ["THESIS_RL_CLAIMS_EXPORT_DIR"] = str(export)
     config.html_extra_path = [p for p in config.html_extra_path if "claims_export" not in str(p)] + [str(export)]
+    for kind in (".jupyter_cache", "claims", "claims_export"):
+        if kind != "claims" or os.environ["THESIS_RL_CLAIMS_DIR"] == str(build / "claims" / key):
+            _prune(build / kind, key)
     # sphinx-thebe's config script, registered once (see module docstring)
     import sphinx_thebe
 

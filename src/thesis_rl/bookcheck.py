@@ -1,0 +1,326 @@
+"""Check the built HTML book in a real browser, as a reader with no network sees it (``make check``).
+
+Every page under the HTML root is served on 127.0.0.1 and loaded in headless Debian Chromium
+(driven by selenium through Debian's chromedriver; nothing is downloaded at run time, and every
+host name but 127.0.0.1 is made unresolvable, so a page that needs a CDN fails here as it would
+offline). On every page it asserts:
+
+- no console errors (``SEVERE`` browser log entries: script errors, failed loads);
+- every ``<img>`` loaded (``naturalWidth > 0``);
+- every math element (``.math``) typeset by MathJax (contains an ``mjx-container``);
+- no raw TeX left in the text (``$...$`` with TeX inside, ``\\(``, ``\\[``, ``$$``, ``\\frac`` ...);
+- every internal link resolves to a file, and every ``#anchor`` to an id on its target page;
+- no traceback or stderr in a cell output;
+- in dark mode, no image with transparent pixels and dark ink shown on a dark background.
+
+A screenshot of each page (light) and of each page with figures (dark, scrolled to its first
+figure) goes to the screenshot folder. ``python -m thesis_rl.bookcheck _build/html`` prints a
+report and exits 1 when any page fails.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import functools
+import http.server
+import json
+import re
+import shutil
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+from urllib.parse import unquote, urldefrag, urlparse
+
+CHROMIUM = "/usr/bin/chromium"
+CHROMEDRIVER = "/usr/bin/chromedriver"
+FLAGS = ("--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+         "--disable-background-networking", "--disable-component-update", "--disable-sync",
+         "--disable-dev-shm-usage", "--window-size=1366,1000",
+         # no network: only the loopback server resolves
+         "--host-resolver-rules=MAP * ~NOTFOUND , EXCLUDE 127.0.0.1")
+SKIP_DIRS = {"_static", "_sources", "_images", "_downloads"}
+NO_SCREENSHOT = {"genindex.html", "search.html", "py-modindex.html"}
+
+# Runs in the page once it has loaded: waits for MathJax and the images, then measures everything.
+PROBE_JS = r"""
+const done = arguments[arguments.length - 1];
+const dark = arguments[0];
+(async () => {
+  const t0 = Date.now();
+  while (document.readyState !== "complete" && Date.now() - t0 < 20000) await new Promise(r => setTimeout(r, 50));
+  if (window.MathJax && MathJax.startup && MathJax.startup.promise) {
+    try { await MathJax.startup.promise; } catch (e) {}
+  }
+  await Promise.all([...document.images].map(img => img.complete ? null :
+      new Promise(r => { img.addEventListener("load", r); img.addEventListener("error", r); setTimeout(r, 10000); })));
+  const out = {};
+  out.images = [...document.images].map(img => ({src: img.currentSrc || img.src, ok: img.complete && img.naturalWidth > 0}));
+  const maths = [...document.querySelectorAll(".math")];
+  out.math_total = maths.length;
+  out.math_untypeset = maths.filter(m => !m.querySelector("mjx-container")).map(m => m.textContent.trim().slice(0, 80));
+  // raw TeX in visible text
+  const skip = new Set(["SCRIPT", "STYLE", "PRE", "CODE", "TEXTAREA", "KBD", "SAMP", "MJX-CONTAINER", "NOSCRIPT"]);
+  const tex = /\\\(|\\\)|\\\[|\\\]|\$\$|\\(?:frac|mathrm|mathbb|mathcal|mathbf|sum|prod|alpha|beta|gamma|epsilon|theta|lambda|sigma|left|right|begin|cdot|leq|geq|infty|sqrt)(?![a-zA-Z])|\$[^$\s][^$]{0,200}?[\\^_{}][^$]{0,200}?\$/;
+  const hits = [];
+  const walker = document.createTreeWalker(document.body, NodeFilter.SHOW_TEXT, {acceptNode(n) {
+    for (let e = n.parentElement; e; e = e.parentElement) {
+      if (skip.has(e.tagName.toUpperCase()) || e.classList.contains("highlight") || e.classList.contains("math")) return NodeFilter.FILTER_REJECT;
+    }
+    return NodeFilter.FILTER_ACCEPT;
+  }});
+  for (let n = walker.nextNode(); n; n = walker.nextNode()) {
+    const m = n.textContent.match(tex);
+    if (m) hits.push(n.textContent.trim().slice(0, 120));
+  }
+  out.raw_tex = hits;
+  // cell outputs
+  const bad = [...document.querySelectorAll(".cell_output .stderr, .cell_output .traceback, .cell_output .error, .output.stderr, .output.traceback")];
+  out.cell_errors = bad.map(e => e.textContent.trim().slice(0, 160));
+  for (const o of document.querySelectorAll(".cell_output")) {
+    if (o.textContent.includes("Traceback (most recent call last)") && !bad.some(b => o.contains(b))) out.cell_errors.push(o.textContent.trim().slice(0, 160));
+  }
+  out.links = [...document.querySelectorAll("a[href]")].map(a => a.href);
+  out.ids = [...document.querySelectorAll("[id]")].map(e => e.id).concat([...document.querySelectorAll("a[name]")].map(a => a.name));
+  out.illegible = [];
+  if (dark) {
+    const lum = c => { const m = c.match(/[\d.]+/g); if (!m) return [1, 0]; const [r, g, b, a] = m.map(Number);
+                       return [(0.2126 * r + 0.7152 * g + 0.0722 * b) / 255, a === undefined ? 1 : a]; };
+    const bgOf = el => { for (let e = el; e; e = e.parentElement) { const [l, a] = lum(getComputedStyle(e).backgroundColor);
+                         if (a > 0.5) return l; } return lum(getComputedStyle(document.documentElement).backgroundColor)[0] || 1; };
+    for (const img of document.images) {
+      if (!(img.complete && img.naturalWidth > 0)) continue;
+      try {
+        const w = Math.min(img.naturalWidth, 400), h = Math.max(1, Math.round(img.naturalHeight * w / img.naturalWidth));
+        const c = document.createElement("canvas"); c.width = w; c.height = h;
+        const ctx = c.getContext("2d"); ctx.drawImage(img, 0, 0, w, h);
+        const d = ctx.getImageData(0, 0, w, h).data;
+        let transparent = 0, darkInk = 0;
+        for (let i = 0; i < d.length; i += 4) {
+          if (d[i + 3] < 20) transparent++;
+          else if (d[i + 3] > 200 && (0.2126 * d[i] + 0.7152 * d[i + 1] + 0.0722 * d[i + 2]) < 60) darkInk++;
+        }
+        const n = d.length / 4, bg = bgOf(img);
+        if (transparent / n > 0.05 && darkInk > 0 && bg < 0.5)
+          out.illegible.push({src: img.currentSrc || img.src, transparent: transparent / n, background_luminance: bg});
+      } catch (e) { out.illegible.push({src: img.src, error: String(e)}); }
+    }
+  }
+  done(out);
+})();
+"""
+
+
+@dataclasses.dataclass
+class PageReport:
+    """What one page showed in the browser; ``problems`` lists every failed assertion."""
+
+    page: str
+    mode: str = "light"
+    console_errors: list = dataclasses.field(default_factory=list)
+    images: int = 0
+    broken_images: list = dataclasses.field(default_factory=list)
+    math: int = 0
+    untypeset_math: list = dataclasses.field(default_factory=list)
+    raw_tex: list = dataclasses.field(default_factory=list)
+    cell_errors: list = dataclasses.field(default_factory=list)
+    links: int = 0
+    broken_links: list = dataclasses.field(default_factory=list)
+    illegible_dark: list = dataclasses.field(default_factory=list)
+    screenshot: str = ""
+
+    def problems(self) -> list[str]:
+        out = []
+        for name in ("console_errors", "broken_images", "untypeset_math", "raw_tex", "cell_errors", "broken_links",
+                     "illegible_dark"):
+            for item in getattr(self, name):
+                out.append(f"{self.page} [{self.mode}] {name}: {item}")
+        return out
+
+
+@dataclasses.dataclass
+class Report:
+    """All pages; ``ok`` is true when no page has a problem."""
+
+    pages: list[PageReport]
+
+    @property
+    def problems(self) -> list[str]:
+        return [p for page in self.pages for p in page.problems()]
+
+    @property
+    def ok(self) -> bool:
+        return not self.problems
+
+    def by_page(self, page: str, mode: str = "light") -> PageReport:
+        return next(p for p in self.pages if p.page == page and p.mode == mode)
+
+    def summary(self) -> str:
+        light = [p for p in self.pages if p.mode == "light"]
+        dark = [p for p in self.pages if p.mode == "dark"]
+        return (f"{len(light)} pages ({len(dark)} also in dark mode): {sum(p.images for p in light)} images, "
+                f"{sum(p.math for p in light)} math elements, {sum(p.links for p in light)} links checked; "
+                f"{len(self.problems)} problems")
+
+
+class _QuietHandler(http.server.SimpleHTTPRequestHandler):
+    def do_GET(self) -> None:
+        # Chromium asks every http page for /favicon.ico; a page opened from disk makes no such request
+        if self.path == "/favicon.ico" and not (Path(self.directory) / "favicon.ico").exists():
+            self.send_response(204)
+            self.end_headers()
+            return
+        super().do_GET()
+
+    def log_message(self, *args) -> None:  # keep the report readable
+        pass
+
+
+def browser_available() -> str | None:
+    """``None`` when Chromium and chromedriver are installed, else why not (for a clear skip or error)."""
+    missing = [p for p in (CHROMIUM, CHROMEDRIVER) if not Path(p).exists()]
+    if missing:
+        return f"{' and '.join(missing)} not found: install Debian's chromium and chromium-driver (apt-get install chromium chromium-driver)"
+    try:
+        import selenium  # noqa: F401
+    except ImportError:
+        return "selenium is not installed: run `make venv` (it is in the dev extra)"
+    return None
+
+
+def _driver(profile: Path):
+    from selenium import webdriver
+    from selenium.webdriver.chrome.service import Service
+
+    opts = webdriver.ChromeOptions()
+    opts.binary_location = CHROMIUM
+    for f in FLAGS:
+        opts.add_argument(f)
+    opts.add_argument(f"--user-data-dir={profile}")
+    opts.set_capability("goog:loggingPrefs", {"browser": "ALL"})
+    drv = webdriver.Chrome(service=Service(executable_path=CHROMEDRIVER), options=opts)
+    drv.set_script_timeout(60)
+    drv.set_page_load_timeout(60)
+    return drv
+
+
+def _pages(root: Path) -> list[str]:
+    return sorted(p.relative_to(root).as_posix() for p in root.rglob("*.html")
+                  if not SKIP_DIRS & set(p.relative_to(root).parts[:-1]))
+
+
+def _static_ids(path: Path) -> set[str]:
+    text = path.read_text(encoding="utf-8", errors="replace")
+    return set(re.findall(r'\s(?:id|name)="([^"]+)"', text))
+
+
+def _console_errors(drv) -> list[str]:
+    return [e["message"] for e in drv.get_log("browser") if e.get("level") == "SEVERE"]
+
+
+def _shot_name(page: str, mode: str) -> str:
+    return page.replace("/", "__").removesuffix(".html") + ("" if mode == "light" else "-dark") + ".png"
+
+
+def check_site(root: str | Path, screenshots: str | Path | None = None, pages: list[str] | None = None) -> Report:
+    """Load every page of the HTML tree ``root`` in headless Chromium (light, then dark mode) and check it."""
+    why = browser_available()
+    if why:
+        raise RuntimeError(why)
+    root = Path(root).resolve()
+    if not (root / "index.html").exists() and not pages:
+        raise FileNotFoundError(f"{root} has no index.html: build the book first (make book)")
+    pages = pages if pages is not None else _pages(root)
+    shots = Path(screenshots) if screenshots else None
+    if shots:
+        shutil.rmtree(shots, ignore_errors=True)
+        shots.mkdir(parents=True)
+    handler = functools.partial(_QuietHandler, directory=str(root))
+    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler)
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    base = f"http://127.0.0.1:{server.server_address[1]}/"
+    reports: list[PageReport] = []
+    ids: dict[str, set[str]] = {}
+    links: dict[str, list[str]] = {}
+    profile = Path(tempfile.mkdtemp(prefix="bookcheck-profile-"))
+    drv = _driver(profile)
+    try:
+        for mode in ("light", "dark"):
+            if mode == "dark":
+                drv.get(base + pages[0])
+                drv.execute_script("localStorage.setItem('mode', 'dark'); localStorage.setItem('theme', 'dark');")
+                drv.get_log("browser")  # drop this bootstrap load's log
+            for page in pages:
+                drv.get(base + page)
+                res = drv.execute_async_script(PROBE_JS, mode == "dark")
+                if mode == "dark" and not res["images"]:
+                    drv.get_log("browser")
+                    continue
+                rep = PageReport(page=page, mode=mode, console_errors=_console_errors(drv),
+                                 images=len(res["images"]), broken_images=[i["src"] for i in res["images"] if not i["ok"]],
+                                 math=res["math_total"], untypeset_math=res["math_untypeset"], raw_tex=res["raw_tex"],
+                                 cell_errors=res["cell_errors"], illegible_dark=res["illegible"])
+                if mode == "light":
+                    ids[page] = set(res["ids"])
+                    links[page] = res["links"]
+                    rep.links = len(res["links"])
+                if shots and page not in NO_SCREENSHOT:
+                    if mode == "dark":
+                        drv.execute_script("const i = document.querySelector('.bd-content img'); if (i) i.scrollIntoView();")
+                    rep.screenshot = str(shots / _shot_name(page, mode))
+                    drv.save_screenshot(rep.screenshot)
+                reports.append(rep)
+    finally:
+        drv.quit()
+        server.shutdown()
+        shutil.rmtree(profile, ignore_errors=True)
+    # links, once every page's ids are known
+    for rep in reports:
+        if rep.mode != "light":
+            continue
+        for href in links[rep.page]:
+            if not href.startswith(base):
+                continue  # external: not followed (the reader may be offline)
+            url, frag = urldefrag(href)
+            target = unquote(urlparse(url).path).lstrip("/") or "index.html"
+            if target.endswith("/"):
+                target += "index.html"
+            path = root / target
+            if not path.is_file():
+                rep.broken_links.append(f"{href} (no file {target})")
+                continue
+            if frag and target.endswith(".html"):
+                known = ids.get(target)
+                if known is None:
+                    known = ids[target] = _static_ids(path)
+                if unquote(frag) not in known:
+                    rep.broken_links.append(f"{href} (no id {unquote(frag)!r} on {target})")
+    return Report(reports)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m thesis_rl.bookcheck", description=__doc__.split("\n\n")[0])
+    ap.add_argument("root", help="the built HTML, e.g. _build/html")
+    ap.add_argument("--screenshots", default=None, help="folder for the screenshots (emptied first)")
+    ap.add_argument("--json", default=None, help="also write the full report as JSON here")
+    args = ap.parse_args(argv)
+    t0 = time.perf_counter()
+    try:
+        report = check_site(args.root, args.screenshots)
+    except (RuntimeError, FileNotFoundError) as exc:
+        print(f"bookcheck: {exc}", file=sys.stderr)
+        return 2
+    if args.json:
+        Path(args.json).write_text(json.dumps([dataclasses.asdict(p) for p in report.pages], indent=1))
+    for p in report.problems:
+        print("FAIL", p)
+    print(f"bookcheck: {report.summary()} ({time.perf_counter() - t0:.0f} s)")
+    if args.screenshots:
+        print(f"bookcheck: screenshots in {args.screenshots}")
+    return 0 if report.ok else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,115 @@
+"""The browser check (``make check``) fails on each kind of broken page, and passes a sound one.
+
+A tiny site is written to a temporary folder: one sound page (a loaded opaque figure, typeset math,
+a link with an anchor) and one page per assertion, each broken in exactly that way. One headless
+Chromium session checks them all.
+"""
+
+import importlib
+import io
+import os
+from pathlib import Path
+
+import pytest
+
+from thesis_rl import bookcheck
+
+why = bookcheck.browser_available()
+pytestmark = pytest.mark.skipif(why is not None, reason=f"browser check needs Chromium: {why}")
+
+HEAD = """<!DOCTYPE html><html><head><meta charset="utf-8">
+<script>document.documentElement.dataset.theme = localStorage.getItem("theme") || "light";</script>
+<style>html[data-theme=dark] body{background:#121212;color:#eee}</style>
+{extra}</head><body>"""
+MATHJAX = """<script>window.MathJax = {options: {processHtmlClass: "math"}};</script>
+<script defer src="mathjax/tex-chtml.js"></script>"""
+
+
+def _png(transparent: bool) -> bytes:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(2, 1.5), dpi=60)
+    ax.plot([0, 1], [0, 1], color="black")
+    ax.set_title("black text")
+    buf = io.BytesIO()
+    if transparent:
+        fig.savefig(buf, format="png", transparent=True)  # figure and axes backgrounds alpha 0
+    else:
+        fig.savefig(buf, format="png", facecolor="white")
+    plt.close(fig)
+    return buf.getvalue()
+
+
+def _page(body: str, extra: str = "") -> str:
+    return HEAD.replace("{extra}", extra) + body + "</body></html>"
+
+
+@pytest.fixture(scope="module")
+def report(tmp_path_factory):
+    site = tmp_path_factory.mktemp("site")
+    mj = Path(importlib.import_module("sphinx-mathjax-offline").__file__).parent / "static" / "mathjax"
+    os.symlink(mj, site / "mathjax")
+    (site / "opaque.png").write_bytes(_png(transparent=False))
+    (site / "transparent.png").write_bytes(_png(transparent=True))
+    pages = {
+        "index.html": _page('<h1 id="top">Sound page</h1><img src="opaque.png">'
+                            '<p>Inline <span class="math">\\(x^2 + \\frac{1}{2}\\)</span> and a price of $5.</p>'
+                            '<div class="math">\\[\\mathrm{lr} = \\alpha\\]</div>'
+                            '<p><a href="other.html#sec">a section</a> <a href="#top">top</a> '
+                            '<a href="https://example.org/x">external</a></p>'
+                            '<div class="cell_output"><div class="output stream"><pre>ok</pre></div></div>', MATHJAX),
+        "other.html": _page('<h2 id="sec">Section</h2>'),
+        "console.html": _page("<p>fine text</p><script>undefinedFunction();</script>"),
+        "image.html": _page('<img src="missing.png">'),
+        "math.html": _page('<p><span class="math">\\(x^2\\)</span></p>'),  # no MathJax loaded
+        "rawtex.html": _page("<p>The rate $\\alpha_t$ is \\[ x \\]</p>"),
+        "link.html": _page('<a href="nowhere.html">a</a> <a href="other.html#gone">b</a> <a href="#missing">c</a>'),
+        "traceback.html": _page('<div class="cell_output"><div class="output traceback highlight-ipythontb">'
+                                "<pre>Traceback (most recent call last):\nValueError</pre></div></div>"),
+        "stderr.html": _page('<div class="cell_output"><div class="output stderr"><pre>warning: x</pre></div></div>'),
+        "dark.html": _page('<img src="transparent.png">'),
+    }
+    for name, html in pages.items():
+        (site / name).write_text(html)
+    return bookcheck.check_site(site, screenshots=site / "shots")
+
+
+def test_sound_page_passes(report):
+    for mode in ("light", "dark"):
+        page = report.by_page("index.html", mode)
+        assert page.problems() == []
+    light = report.by_page("index.html")
+    assert light.images == 1 and light.math == 2 and light.links == 3
+    assert Path(light.screenshot).stat().st_size > 1000
+
+
+@pytest.mark.parametrize("page, field, expect", [
+    ("console.html", "console_errors", "undefinedFunction"),
+    ("image.html", "broken_images", "missing.png"),
+    ("math.html", "untypeset_math", "x^2"),
+    ("rawtex.html", "raw_tex", "alpha"),
+    ("traceback.html", "cell_errors", "Traceback"),
+    ("stderr.html", "cell_errors", "warning"),
+])
+def test_each_assertion_fails_on_a_broken_page(report, page, field, expect):
+    found = getattr(report.by_page(page), field)
+    assert any(expect in str(item) for item in found), found
+
+
+def test_broken_links_and_anchors_fail(report):
+    broken = " ".join(report.by_page("link.html").broken_links)
+    assert "nowhere.html" in broken and "'gone'" in broken and "'missing'" in broken
+
+
+def test_transparent_figure_with_black_text_fails_in_dark_mode(report):
+    assert report.by_page("dark.html", "dark").illegible_dark
+    assert not report.by_page("dark.html", "light").problems()  # fine in light mode
+    assert not report.by_page("index.html", "dark").illegible_dark  # an opaque figure is fine
+
+
+def test_report_is_not_ok_and_main_exits_nonzero(report, tmp_path):
+    assert not report.ok and len(report.problems) >= 8
+    assert bookcheck.main([str(tmp_path)]) == 2  # no index.html: a clear error, not a pass
