@@ -9,11 +9,11 @@ BENCH_STAMP := $(VENV)/.bench-$(SPEC_HASH)
 # nbmake skips any path containing "_build", so the converted chapters go elsewhere; they are
 # passed to pytest as explicit files, so a chapter that is not collected is an error, not a skip.
 NB_DIR := build/notebooks
-CLAIMS_DIR := $(CURDIR)/_build/claims
+CLAIMS_DIR := $(CURDIR)/build/claims
 # Chapters are the MyST notebooks under book/ (plain pages carry no jupytext header).
 CHAPTERS := $(shell grep -l "format_name: myst" book/*.md 2>/dev/null)
 
-.PHONY: help venv test book check bench clean
+.PHONY: help venv test book check chromium bench clean
 
 help:
 	@echo "make book   - create .venv if needed and build the HTML book at THESIS_RL_SCALE (default: book)"
@@ -54,10 +54,18 @@ book: $(STAMP)
 	@echo ">> open _build/html/index.html"
 
 # The built book in a real browser, offline: Debian's chromium + chromium-driver (apt-get, see .ci/run).
-check: $(STAMP)
-	@test -x /usr/bin/chromium -a -x /usr/bin/chromedriver || { echo "make check needs Debian's chromium and chromium-driver: apt-get install -y chromium chromium-driver (.ci/run does this)"; exit 2; }
+check: $(STAMP) chromium
+	# the checker itself: each assertion must fail on a deliberately broken page
+	$(BIN)/python -m pytest -q tests/test_bookcheck.py -p no:cacheprovider
 	THESIS_RL_SCALE=smoke $(MAKE) --no-print-directory book
 	$(BIN)/python -m thesis_rl.bookcheck _build/html --screenshots _build/screenshots --json _build/bookcheck.json
+
+# Debian's browser for make check: installed with apt-get when absent (as root, e.g. in CI)
+chromium:
+	@if ! [ -x /usr/bin/chromium ] || ! [ -x /usr/bin/chromedriver ]; then \
+	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
+	    apt-get update && DEBIAN_FRONTEND=noninteractive apt-get install -y chromium chromium-driver; \
+	  else echo "make check needs Debian's chromium and chromium-driver: sudo apt-get install chromium chromium-driver"; exit 2; fi; fi
 
 bench: $(BENCH_STAMP)
 	# the reference test that needs the benchmark-only peer (skipped by make test, where it is absent)

@@ -38,13 +38,11 @@ sphinx:
     - sphinx-mathjax-offline
   local_extensions:
     thesis_book: book/_ext
-  # merge `config` into jupyter-book's own settings (html_theme_options keeps jupyter-book's keys)
-  recursive_update: true
   config:
     # pages that read what other pages recorded: re-read and re-executed on every build
     thesis_book_always_reread: ["book/06b_scorecard"]
-    html_theme_options:
-      # an explicit mode: without one the theme logs "Got invalid theme mode" on a first visit
+    html_context:
+      # an explicit colour mode: without one the theme logs "Got invalid theme mode" on a first visit
       default_mode: auto
     autodoc_typehints: none
     autodoc_member_order: bysource

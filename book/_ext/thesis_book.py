@@ -117,7 +117,7 @@ class ExecStatusTransform(SphinxPostTransform):
 
         data = NbMetadataCollector.get_doc_data(self.env)
         for node in list(self.document.findall(ExecStatusNode)):
-            node.replace_self(_status_table(self.env, self.env.docname, data))
+            node.replace_self(_status_table(self.env, self.env.docname, data))  # table + summary line
 
 
 def _entry(*children) -> nodes.entry:
@@ -126,7 +126,7 @@ def _entry(*children) -> nodes.entry:
     return nodes.entry("", p)
 
 
-def _status_table(env, parent: str, data) -> nodes.table:
+def _status_table(env, parent: str, data) -> list[nodes.Node]:
     scale = os.environ.get("THESIS_RL_SCALE") or "book"
     heads = ["Page", "Scale", "Method", "Run time (s)", "Status"]
     table = nodes.table(classes=["colwidths-auto", "thesis-exec-status"])
@@ -161,10 +161,9 @@ def _status_table(env, parent: str, data) -> nodes.table:
         for cell in (ref, nodes.Text(scale), nodes.Text(str(ex.get("method", ""))),
                      nodes.Text("-" if rt is None else f"{rt:.1f}"), status):
             row += _entry(cell)
-    caption = nodes.caption(text=f"{n_ok} ok, {n_failed} failed; {total:.0f} s of execution in all "
-                                 f"(times of cached pages are those of the run that filled the cache).")
-    table.insert(0, caption)
-    return table
+    summary = nodes.paragraph(text=f"{n_ok} ok, {n_failed} failed; {total:.0f} s of execution in all "
+                                   f"(the time of a cached page is that of the run that filled the cache).")
+    return [table, summary]
 
 
 def setup(app: Sphinx) -> dict:
