@@ -88,8 +88,21 @@ def _config_inited(app: Sphinx, config) -> None:
     sphinx_thebe.init_thebe_core(app, None, None)
 
 
+def _claims_fingerprint() -> tuple:
+    d = Path(os.environ.get("THESIS_RL_CLAIMS_DIR", ""))
+    return tuple(sorted((p.name, p.stat().st_mtime_ns) for p in d.glob("*.json"))) if d.is_dir() else ()
+
+
 def _always_reread(app: Sphinx, env, added, changed, removed) -> list[str]:
+    """The pages that read other pages' records, whenever anything was re-read or a record changed."""
+    if not (added or changed or removed) and getattr(env, "thesis_book_claims", None) == _claims_fingerprint():
+        return []  # an unchanged book: nothing to redo
     return [d for d in app.config.thesis_book_always_reread if d in env.found_docs and d not in changed | added]
+
+
+def _env_updated(app: Sphinx, env) -> list[str]:
+    env.thesis_book_claims = _claims_fingerprint()  # the records the pages read in this build
+    return []
 
 
 # ----------------------------------------------------------------------------- execution status table
@@ -177,6 +190,7 @@ def setup(app: Sphinx) -> dict:
             app.disconnect(listener.id)
     app.connect("config-inited", _config_inited, priority=400)  # before html_extra_path is validated (800)
     app.connect("env-get-outdated", _always_reread)
+    app.connect("env-updated", _env_updated)
     app.add_node(ExecStatusNode)
     app.add_directive("thesis-exec-status", ExecStatus)
     app.add_post_transform(ExecStatusTransform)
