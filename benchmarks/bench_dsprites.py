@@ -1,10 +1,14 @@
-"""dSprites and VAE throughput on this machine (issue 5).
+"""dSprites and VAE throughput on this machine.
 
 1. Sampling: generated dSprites images per second (``DSprites.sample``, vectorised over a
    batch of 1,000), against the same renderer called one image at a time (the ratio is
    what vectorisation buys).
 2. Training: VAE and VAE/GAN images per second (minibatch 100, Table 4.1; 64 x 64 binary
-   images rendered on the fly), with one torch thread and with two (both cores).
+   images rendered on the fly), with one torch thread and with two (both cores), for the
+   library's training step and for the *reference* step kept below: the step as first
+   written (contiguous NCHW activations; the VAE/GAN runs the decoder twice and the
+   discriminator six times per update and takes three backward passes). The ratios
+   new / reference are what the rewrite buys.
 
 Each figure is the median of interleaved repeats. The summary goes to
 ``benchmarks/results/dsprites.json`` and is printed. The machine is shared: say under which
@@ -30,7 +34,9 @@ sys.path.insert(0, str(ROOT / "src"))
 
 from thesis_rl.data import DSprites  # noqa: E402
 from thesis_rl.data.dsprites import render  # noqa: E402
-from thesis_rl.generative import GenerativeConfig, build, vae_step, vaegan_step  # noqa: E402
+from thesis_rl.generative import (GenerativeConfig, Model, build, discriminator_loss,  # noqa: E402
+                                  feature_matching_loss, kl_divergence, reconstruction_loss, reparameterise,
+                                  vae_step, vaegan_step)
 from thesis_rl.results import atomic_write_text, package_versions  # noqa: E402
 
 
@@ -46,13 +52,61 @@ def sampling(n: int, rng: np.random.Generator, one_by_one: bool) -> float:
     return n / (time.perf_counter() - t0)
 
 
-def training(model: str, threads: int, steps: int) -> float:
+# ----------------------------------------------------------------------------- the reference steps
+def reference_vae_step(m: Model, x: torch.Tensor) -> dict[str, float]:
+    """The beta-VAE update as first written (same math as ``vae_step``)."""
+    mu, logvar = m.encoder(x)
+    logits = m.decoder(reparameterise(mu, logvar))
+    rec, kl = reconstruction_loss(logits, x, m.cfg.likelihood).mean(), kl_divergence(mu, logvar).mean()
+    loss = rec + m.cfg.beta * kl
+    for opt in m.optimisers.values():
+        opt.zero_grad(set_to_none=True)
+    loss.backward()
+    for opt in m.optimisers.values():
+        opt.step()
+    return {"loss": loss.item()}
+
+
+def reference_vaegan_step(m: Model, x: torch.Tensor) -> dict[str, float]:
+    """The VAE/GAN update as first written: separate passes per batch, three backward passes."""
+    cfg, dis = m.cfg, m.discriminator
+    mu, logvar = m.encoder(x)
+    kl = kl_divergence(mu, logvar).mean()
+    logits_rec = m.decoder(reparameterise(mu, logvar))
+    logits_gen = m.decoder(torch.randn_like(mu))
+    x_rec, x_gen = torch.sigmoid(logits_rec), torch.sigmoid(logits_gen)
+    d_real, _ = dis(x)
+    d_loss = discriminator_loss(d_real, [dis(x_rec.detach())[0], dis(x_gen.detach())[0]])
+    m.optimisers["discriminator"].zero_grad(set_to_none=True)
+    d_loss.backward()
+    with torch.no_grad():
+        f_real = dis(x)[1]
+    f_rec, f_gen = dis(x_rec)[1], dis(x_gen)[1]
+    feat_rec = 0.5 * (f_rec - f_real).pow(2).sum(1).mean()
+    fm = feature_matching_loss(f_real, f_gen)
+    enc_loss, dec_loss = cfg.beta * kl + feat_rec, cfg.feature_weight * feat_rec + fm
+    enc_p, dec_p = list(m.encoder.parameters()), list(m.decoder.parameters())
+    g_enc = torch.autograd.grad(enc_loss, enc_p, retain_graph=True)
+    g_dec = torch.autograd.grad(dec_loss, dec_p)
+    for p, g in zip(enc_p + dec_p, g_enc + g_dec):
+        p.grad = g
+    for opt in m.optimisers.values():
+        opt.step()
+    return {"loss": (enc_loss + dec_loss).item()}
+
+
+def training(model: str, threads: int, steps: int, reference: bool = False) -> float:
+    """Training images per second of the library's step (or the reference step, on NCHW networks
+    with the discriminator's features taken from its last block, as first written)."""
     torch.set_num_threads(threads)
     torch.manual_seed(0)
-    cfg = GenerativeConfig(model=model)
+    cfg = GenerativeConfig(model=model, channels_last=False, feature_layer=4) if reference else GenerativeConfig(model=model)
     m = build(cfg)
     data, rng = DSprites(), np.random.default_rng(0)
-    step = vaegan_step if model == "vaegan" else vae_step
+    if reference:
+        step = reference_vaegan_step if model == "vaegan" else reference_vae_step
+    else:
+        step = vaegan_step if model == "vaegan" else vae_step
     step(m, torch.from_numpy(data.sample(cfg.batch_size, rng)[0]))  # warm-up
     t0 = time.perf_counter()
     for _ in range(steps):
@@ -71,14 +125,22 @@ def main() -> None:
         res.setdefault("sampling_one_by_one", []).append(sampling(200, rng, one_by_one=True))
         for model in ("vae", "vaegan"):
             for threads in (1, 2):
-                res.setdefault(f"{model}_train_{threads}thread", []).append(training(model, threads, steps))
+                for tag, ref in (("", False), ("_reference", True)):
+                    res.setdefault(f"{model}{tag}_train_{threads}thread", []).append(
+                        training(model, threads, steps, reference=ref))
     med = {k: statistics.median(v) for k, v in res.items()}
+    ratios = {"sampling_batched_over_one_by_one": med["sampling_batched"] / med["sampling_one_by_one"]}
+    for model in ("vae", "vaegan"):
+        for t in (1, 2):
+            ratios[f"{model}_new_over_reference_{t}thread"] = (med[f"{model}_train_{t}thread"]
+                                                               / med[f"{model}_reference_train_{t}thread"])
+        ratios[f"{model}_2threads_over_1"] = med[f"{model}_train_2thread"] / med[f"{model}_train_1thread"]
+        ratios[f"{model}_best_new_over_best_reference"] = (
+            max(med[f"{model}_train_{t}thread"] for t in (1, 2))
+            / max(med[f"{model}_reference_train_{t}thread"] for t in (1, 2)))
     summary = {
         "images_per_s": med,
-        "ratios": {"sampling_batched_over_one_by_one": med["sampling_batched"] / med["sampling_one_by_one"],
-                   "vae_2threads_over_1": med["vae_train_2thread"] / med["vae_train_1thread"],
-                   "vaegan_2threads_over_1": med["vaegan_train_2thread"] / med["vaegan_train_1thread"],
-                   "vae_over_vaegan_1thread": med["vae_train_1thread"] / med["vaegan_train_1thread"]},
+        "ratios": ratios,
         "repeats": repeats, "train_steps_per_repeat": steps, "cpu_count": os.cpu_count(),
         "loadavg_before": load_before, "loadavg_after": os.getloadavg(), "versions": package_versions(),
     }

@@ -7,9 +7,10 @@ import pytest
 import torch
 
 from thesis_rl.data import DSprites
-from thesis_rl.generative import (Decoder, Discriminator, Encoder, GenerativeConfig, build, decode, encode,
-                                  feature_matching_loss, kl_divergence, load_trained, save_trained, train,
-                                  vaegan_step)
+from thesis_rl.generative import (Decoder, Discriminator, Encoder, GenerativeConfig, balance, build,
+                                  collapse_check, decode, encode, feature_matching_loss, kl_divergence,
+                                  load_trained, save_trained, train, vaegan_step)
+from thesis_rl.results import project_root
 
 torch.set_num_threads(1)
 TINY = dict(batch_size=8, log_every=1)
@@ -113,3 +114,70 @@ def test_wrong_image_shape_raises_valueerror():
         Discriminator(3)(torch.zeros(2, 1, 64, 64))
     with pytest.raises(ValueError, match=r"\(N, 10\)"):
         Decoder(10)(torch.zeros(2, 4))
+
+
+# ----------------------------------------------------------------------------- collapse
+STORE = project_root() / "data" / "dsprites"
+MIN_SPREAD, MAX_MSE_RATIO = 0.3, 0.8  # reconstructions must differ and beat the mean image
+
+
+def assert_not_collapsed(check: dict) -> None:
+    assert check["spread"] > MIN_SPREAD, f"reconstructions of different inputs barely differ: {check}"
+    assert check["mse_ratio"] < MAX_MSE_RATIO, f"reconstruction error not well below the mean image's: {check}"
+
+
+@pytest.fixture(scope="module")
+def probe():
+    data = DSprites()
+    return data.images(data.sample_factors(200, np.random.default_rng(2)))
+
+
+def test_collapse_check_on_known_cases(probe):
+    m = build(GenerativeConfig())
+    with torch.no_grad():  # a decoder that ignores z: the same image for every input
+        m.decoder.deconv[-1].weight.zero_()
+    m.encoder.eval(), m.decoder.eval()
+    c = collapse_check(m, probe[:20])
+    assert c["spread"] < 1e-6
+    with pytest.raises(AssertionError, match="barely differ"):
+        assert_not_collapsed(c)
+    with pytest.raises(ValueError, match="at least 2"):
+        collapse_check(m, probe[:1])
+
+
+def test_the_previous_stored_vaegan_fails_the_collapse_check(probe):
+    """The VAE/GAN stored before the balance / shared-statistics rewrite drew one image for every input."""
+    c = collapse_check(load_trained(STORE / "previous" / "vaegan"), probe)
+    with pytest.raises(AssertionError):
+        assert_not_collapsed(c)
+
+
+@pytest.mark.parametrize("name", ["vaegan", "vae_beta1", "vae_beta4"])
+def test_stored_models_are_not_collapsed(probe, name):
+    assert_not_collapsed(collapse_check(load_trained(STORE / name), probe))
+
+
+@pytest.mark.parametrize("model", ["vae", "vaegan"])
+def test_short_training_on_a_tiny_image_set_reduces_reconstruction_error(model):
+    """Seeded training on 24 fixed synthetic images: the pixel error of the reconstructions falls, both models."""
+    x = DSprites().sample(24, np.random.default_rng(3))[0]
+    cfg = GenerativeConfig(model=model, steps=0, lr=1e-3, batch_size=24, log_every=1)
+    before = collapse_check(train(cfg, x, seed=0).model, x)["mse"]
+    after = collapse_check(train(dataclasses.replace(cfg, steps=60), x, seed=0).model, x)["mse"]
+    assert after < 0.5 * before, (before, after)
+
+
+def test_balance_rule():
+    assert balance(0.7, 0.7, 0.68, 0.4) == (True, True)
+    assert balance(0.1, 0.7, 0.68, 0.4) == (False, True)  # discriminator wins: it pauses
+    assert balance(0.7, 1.5, 0.68, 0.4) == (True, False)  # decoder loses badly: it pauses
+    assert balance(0.1, 1.5, 0.68, 0.4) == (True, True)  # both would pause: both update
+    assert balance(0.1, 1.5, 0.68, 0.0) == (True, True)  # margin 0: no rule
+
+
+def test_channels_last_gives_the_same_losses(images):
+    cfg = GenerativeConfig(model="vaegan", steps=2, **TINY)
+    a = train(cfg, images, seed=0).history
+    b = train(dataclasses.replace(cfg, channels_last=False), images, seed=0).history
+    for k in ("recon", "kl", "discriminator"):
+        np.testing.assert_allclose(a[k], b[k], rtol=1e-3)

@@ -59,9 +59,22 @@ class GenerativeConfig:
     likelihood: Literal["bernoulli", "gaussian"] = "bernoulli"
     """reconstruction term: Bernoulli (binary images) or Gaussian / squared error (RGB)"""
     feature_weight: float = 1.0
-    """VAE/GAN: weight of the discriminator-feature reconstruction in the decoder loss (Larsen's gamma)"""
+    """VAE/GAN: gamma of Larsen et al. (2016, Sec. 2.2), weight of the feature reconstruction against the GAN term
+    in the decoder loss (the thesis gives none)"""
     pixel_weight: float = 0.0
     """VAE/GAN: weight of an extra pixel reconstruction term (0 = as Larsen et al. and the thesis)"""
+    feature_layer: int = 3
+    """VAE/GAN: the discriminator block whose output is f (Algorithm 2 line 7, Eq. 4.1); block 3 is 8 x 8 x 64,
+    an intermediate layer as in Larsen et al. (the thesis does not name the layer)"""
+    real_weight: float = 0.5
+    """VAE/GAN: weight of the real images in Eq. 4.2 against the two fake batches (Larsen et al.'s code: 0.5)"""
+    equilibrium: float = 0.68
+    """VAE/GAN: target discriminator cross-entropy for the balance rule (Larsen et al.'s code: 0.68)"""
+    margin: float = 0.4
+    """VAE/GAN: skip the discriminator's update when a cross-entropy is below equilibrium - margin and the
+    decoder's when one is above equilibrium + margin (Larsen et al.'s code: 0.4; 0 disables the rule)"""
+    channels_last: bool = True
+    """store activations channels-last (NHWC): faster convolutions on the CPU, the same numbers up to rounding"""
     log_every: int = 50
     """steps between history entries"""
 
@@ -74,6 +87,10 @@ class GenerativeConfig:
             raise ValueError(f"channels must be 1 (binary) or 3 (RGB), got {self.channels}")
         if self.beta < 0 or self.lr <= 0 or self.batch_size < 1 or self.steps < 0 or self.log_every < 1:
             raise ValueError(f"need beta >= 0, lr > 0, batch_size >= 1, steps >= 0, log_every >= 1; got {self}")
+        if not 1 <= self.feature_layer <= 4:
+            raise ValueError(f"feature_layer must be a discriminator block 1..4, got {self.feature_layer}")
+        if not 0 < self.real_weight < 1 or self.margin < 0 or self.feature_weight < 0 or self.pixel_weight < 0:
+            raise ValueError(f"need 0 < real_weight < 1 and margin, feature_weight, pixel_weight >= 0; got {self}")
         if self.likelihood not in ("bernoulli", "gaussian"):
             raise ValueError(f"likelihood must be 'bernoulli' or 'gaussian', got {self.likelihood!r}")
 
@@ -132,19 +149,25 @@ class Decoder(nn.Module):
 
 
 class Discriminator(nn.Module):
-    """D(x): image -> (real logit (N,), intermediate features f(x) (N, 1024)) for Eq. 4.1 / 4.2."""
+    """D(x): image -> (real logit (N,), intermediate features f(x) (N, F)) for Eq. 4.1 / 4.2.
 
-    def __init__(self, channels: int = 1):
+    f is the output of conv block ``feature_layer`` (1..4: 32 x 32 x 32, 16 x 16 x 32, 8 x 8 x 64, 4 x 4 x 64)."""
+
+    def __init__(self, channels: int = 1, feature_layer: int = 4):
         super().__init__()
-        self.channels = channels
+        self.channels, self.feature_layer = channels, feature_layer
         w = (channels,) + WIDTHS
         self.conv = nn.Sequential(*[_down(w[i], w[i + 1], norm=i > 0) for i in range(4)])  # DCGAN: no BN first
         self.head = nn.Sequential(nn.Linear(64 * 16, 256), nn.ReLU(), nn.Linear(256, 1))
 
     def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         check_images(x, self.channels)
-        f = self.conv(x).flatten(1)  # (N, 1024): the layer f of Eq. 4.1
-        return self.head(f).squeeze(1), f
+        h, f = x, None
+        for i, block in enumerate(self.conv, start=1):
+            h = block(h)
+            if i == self.feature_layer:
+                f = h.flatten(1)  # (N, F): the layer f of Eq. 4.1 and Algorithm 2 line 7
+        return self.head(h.flatten(1)).squeeze(1), f
 
 
 # ----------------------------------------------------------------------------- losses (pure)
@@ -204,14 +227,22 @@ class Model:
 def build(cfg: GenerativeConfig) -> Model:
     """Fresh networks and Adam optimisers (lr of Table 4.1) for ``cfg``."""
     enc, dec = Encoder(cfg.latent_dim, cfg.channels), Decoder(cfg.latent_dim, cfg.channels)
-    dis = Discriminator(cfg.channels) if cfg.model == "vaegan" else None
+    dis = Discriminator(cfg.channels, cfg.feature_layer) if cfg.model == "vaegan" else None
     m = Model(cfg, enc, dec, dis)
+    if cfg.channels_last:
+        for net in m.networks().values():
+            net.to(memory_format=torch.channels_last)
     m.optimisers = {k: torch.optim.Adam(n.parameters(), lr=cfg.lr) for k, n in m.networks().items()}
     return m
 
 
+def _as_input(x: torch.Tensor, cfg: GenerativeConfig) -> torch.Tensor:
+    return x.contiguous(memory_format=torch.channels_last) if cfg.channels_last else x
+
+
 def vae_step(m: Model, x: torch.Tensor) -> dict[str, float]:
     """One beta-VAE update (Eq. 4.4) on the batch ``x``."""
+    x = _as_input(x, m.cfg)
     mu, logvar = m.encoder(x)
     logits = m.decoder(reparameterise(mu, logvar))
     rec, kl = reconstruction_loss(logits, x, m.cfg.likelihood).mean(), kl_divergence(mu, logvar).mean()
@@ -224,39 +255,67 @@ def vae_step(m: Model, x: torch.Tensor) -> dict[str, float]:
     return {"loss": loss.item(), "recon": rec.item(), "kl": kl.item()}
 
 
+def balance(real_ce: float, fake_ce: float, equilibrium: float, margin: float) -> tuple[bool, bool]:
+    """Larsen et al.'s discriminator / generator balance: (update discriminator?, update decoder?).
+
+    The discriminator pauses while it wins (a cross-entropy below ``equilibrium - margin``), the decoder
+    while it loses badly (one above ``equilibrium + margin``); if both would pause, both update."""
+    if margin <= 0:
+        return True, True
+    dis_ok = real_ce >= equilibrium - margin and fake_ce >= equilibrium - margin
+    dec_ok = real_ce <= equilibrium + margin and fake_ce <= equilibrium + margin
+    return (dis_ok, dec_ok) if (dis_ok or dec_ok) else (True, True)
+
+
 def vaegan_step(m: Model, x: torch.Tensor) -> dict[str, float]:
-    """One VAE/GAN update following Algorithm 2; each network gets its own loss (Larsen et al. 2016)."""
+    """One VAE/GAN update following Algorithm 2; each network gets its own loss (Larsen et al. 2016).
+
+    Encoder: beta KL + feature reconstruction (lines 5, 7). Decoder: gamma x feature reconstruction +
+    feature matching against prior samples (lines 7, 11; Eq. 4.1). Discriminator: Eq. 4.2 on real,
+    reconstructed and generated images (line 10). One decoder pass makes the reconstructions and the prior
+    samples and one discriminator pass sees real and fake images together, so all three share
+    batch-norm statistics; the balance rule of :func:`balance` decides which networks step."""
     cfg, dis = m.cfg, m.discriminator
     assert dis is not None
+    x = _as_input(x, cfg)
+    n = len(x)
     mu, logvar = m.encoder(x)  # line 4: Z <- Enc(X)
     kl = kl_divergence(mu, logvar).mean()  # line 5
-    logits_rec = m.decoder(reparameterise(mu, logvar))  # line 6: X^ <- Dec(Z)
-    z_prior = torch.randn_like(mu)  # line 8: Z ~ N(0, I)
-    logits_gen = m.decoder(z_prior)  # line 9
-    x_rec, x_gen = torch.sigmoid(logits_rec), torch.sigmoid(logits_gen)
-    # line 10: discriminator loss, Eq. 4.2 (fakes detached: this loss trains the discriminator only)
-    d_real, _ = dis(x)
-    d_loss = discriminator_loss(d_real, [dis(x_rec.detach())[0], dis(x_gen.detach())[0]])
-    m.optimisers["discriminator"].zero_grad(set_to_none=True)
-    d_loss.backward()
-    # lines 7 and 11: reconstruction through the discriminator's features, and feature matching (Eq. 4.1)
-    with torch.no_grad():
-        f_real = dis(x)[1]  # (N, 1024)
-    f_rec, f_gen = dis(x_rec)[1], dis(x_gen)[1]
-    feat_rec = 0.5 * (f_rec - f_real).pow(2).sum(1).mean()  # Gaussian log-likelihood in feature space
-    fm = feature_matching_loss(f_real, f_gen)
-    pix = reconstruction_loss(logits_rec, x, cfg.likelihood).mean() if cfg.pixel_weight else torch.zeros(())
+    z = torch.cat([reparameterise(mu, logvar), torch.randn_like(mu)])  # (2N, d): posterior and prior (line 8)
+    logits = m.decoder(z)  # lines 6 and 9, (2N, C, 64, 64)
+    logit_d, f = dis(torch.cat([x, torch.sigmoid(logits)]))  # (3N,), (3N, F)
+    d_real, d_rec, d_gen = logit_d.split(n)
+    f_real, f_rec, f_gen = f.split(n)
+    real_ce = F.binary_cross_entropy_with_logits(d_real, torch.ones_like(d_real))
+    fake_ce = 0.5 * (F.binary_cross_entropy_with_logits(d_rec, torch.zeros_like(d_rec))
+                     + F.binary_cross_entropy_with_logits(d_gen, torch.zeros_like(d_gen)))
+    d_loss = cfg.real_weight * real_ce + (1 - cfg.real_weight) * fake_ce  # line 10, Eq. 4.2
+    f_target = f_real.detach()
+    feat_rec = 0.5 * (f_rec - f_target).pow(2).sum(1).mean()  # line 7: Gaussian log-likelihood in feature space
+    fm = feature_matching_loss(f_target, f_gen)  # line 11, Eq. 4.1
+    pix = reconstruction_loss(logits[:n], x, cfg.likelihood).mean() if cfg.pixel_weight else torch.zeros(())
     enc_loss = cfg.beta * kl + feat_rec + cfg.pixel_weight * pix
     dec_loss = cfg.feature_weight * feat_rec + fm + cfg.pixel_weight * pix
-    enc_p, dec_p = list(m.encoder.parameters()), list(m.decoder.parameters())
-    g_enc = torch.autograd.grad(enc_loss, enc_p, retain_graph=True)
-    g_dec = torch.autograd.grad(dec_loss, dec_p)
-    for p, g in zip(enc_p + dec_p, g_enc + g_dec):
-        p.grad = g
-    for opt in m.optimisers.values():  # line 12
+    update_dis, update_dec = balance(real_ce.item(), fake_ce.item(), cfg.equilibrium, cfg.margin)
+    params = {k: list(net.parameters()) for k, net in m.networks().items()}
+    grads = {"discriminator": torch.autograd.grad(d_loss, params["discriminator"], retain_graph=True)}
+    if cfg.feature_weight == 1.0:  # then the decoder and encoder losses differ only in kl and fm, which the decoder
+        # (kl) does not see and the encoder sees only through shared batch-norm statistics (fm): one backward pass
+        g = torch.autograd.grad(cfg.beta * kl + feat_rec + fm + cfg.pixel_weight * pix,
+                                params["encoder"] + params["decoder"])
+        grads["encoder"], grads["decoder"] = g[: len(params["encoder"])], g[len(params["encoder"]) :]
+    else:
+        grads["encoder"] = torch.autograd.grad(enc_loss, params["encoder"], retain_graph=True)
+        grads["decoder"] = torch.autograd.grad(dec_loss, params["decoder"])
+    for k, opt in m.optimisers.items():  # line 12
+        if (k == "discriminator" and not update_dis) or (k == "decoder" and not update_dec):
+            continue
+        for p, g in zip(params[k], grads[k]):
+            p.grad = g
         opt.step()
     return {"loss": (enc_loss + dec_loss).item(), "recon": feat_rec.item(), "kl": kl.item(),
-            "feature_matching": fm.item(), "discriminator": d_loss.item()}
+            "feature_matching": fm.item(), "discriminator": d_loss.item(), "real_ce": real_ce.item(),
+            "fake_ce": fake_ce.item(), "update_dis": float(update_dis), "update_dec": float(update_dec)}
 
 
 @dataclass
@@ -341,6 +400,34 @@ def decode(decoder: Decoder, z: np.ndarray) -> np.ndarray:
     return torch.sigmoid(decoder(torch.as_tensor(z, dtype=torch.float32))).numpy()
 
 
+def collapse_check(m: Model, images: np.ndarray) -> dict[str, float]:
+    """Does the model reconstruct *its input*, or one image for every input (mode collapse)?
+
+    On images (N, C, 64, 64) reconstructed from the posterior mean:
+
+    - ``spread``: mean pairwise RMS pixel distance between the reconstructions of different inputs,
+      divided by that between the inputs (about 1 if reconstructions follow the inputs, 0 if collapsed);
+    - ``mse_ratio``: the reconstructions' pixel MSE divided by the MSE of predicting the mean image
+      for every input (below 1 if the code carries information about the image; about 1 or more if not).
+    """
+    if len(images) < 2:
+        raise ValueError(f"collapse_check needs at least 2 images, got {len(images)}")
+    x = np.asarray(images, dtype=np.float32)
+    rec = decode(m.decoder, encode(m.encoder, x))
+    flat_x, flat_r = x.reshape(len(x), -1), rec.reshape(len(rec), -1)
+
+    def mean_pairwise_rms(a: np.ndarray) -> float:
+        a = a.astype(np.float64)  # float32 cancellation in |a|^2 + |b|^2 - 2 a.b would read as a small spread
+        sq = (a**2).sum(1)
+        d2 = np.maximum(sq[:, None] + sq[None, :] - 2 * a @ a.T, 0) / a.shape[1]  # (N, N) mean squared distance
+        return float(np.sqrt(d2)[np.triu_indices(len(a), 1)].mean())
+
+    mse = float(((rec - x) ** 2).mean())
+    mean_mse = float(((x.mean(0, keepdims=True) - x) ** 2).mean())
+    return {"spread": mean_pairwise_rms(flat_r) / mean_pairwise_rms(flat_x), "mse": mse,
+            "mean_image_mse": mean_mse, "mse_ratio": mse / mean_mse}
+
+
 # ----------------------------------------------------------------------------- stored runs
 def save_trained(result: TrainResult, stem: str | os.PathLike, *, seed: int, scale: str, command: str) -> None:
     """Store a trained model for the chapter: ``<stem>.pt`` (encoder + decoder weights) and ``<stem>.json``
@@ -373,7 +460,7 @@ def load_trained(stem: str | os.PathLike) -> Model:
 
 def main(argv: list[str] | None = None) -> None:
     """``python -m thesis_rl.generative --model vae --beta 4 --steps 2000 --seed 0 --out data/dsprites/bvae``:
-    train on generated dSprites (one thread) and store the model with :func:`save_trained`."""
+    train on generated dSprites (two threads by default) and store the model with :func:`save_trained`."""
     import argparse
     import shlex
     import sys
@@ -385,15 +472,19 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--beta", type=float, default=1.0)
     p.add_argument("--steps", type=int, default=GenerativeConfig.steps)
     p.add_argument("--latent-dim", type=int, default=GenerativeConfig.latent_dim)
+    p.add_argument("--lr", type=float, default=GenerativeConfig.lr, help="Adam learning rate of all networks")
     p.add_argument("--pixel-weight", type=float, default=GenerativeConfig.pixel_weight,
                    help="VAE/GAN only: weight of an extra pixel reconstruction term")
+    p.add_argument("--feature-layer", type=int, default=GenerativeConfig.feature_layer,
+                   help="VAE/GAN only: discriminator block whose output is compared (1..4)")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--threads", type=int, default=2, help="torch threads (this machine has two cores)")
     p.add_argument("--out", required=True, help="output stem: writes <out>.pt and <out>.json")
     p.add_argument("--checkpoint", default=None, help="resumable checkpoint file (default <out>.ckpt)")
     a = p.parse_args(argv)
-    torch.set_num_threads(1)
-    cfg = GenerativeConfig(model=a.model, beta=a.beta, steps=a.steps, latent_dim=a.latent_dim,
-                           pixel_weight=a.pixel_weight)
+    torch.set_num_threads(a.threads)
+    cfg = GenerativeConfig(model=a.model, beta=a.beta, steps=a.steps, latent_dim=a.latent_dim, lr=a.lr,
+                           pixel_weight=a.pixel_weight, feature_layer=a.feature_layer)
     res = train(cfg, DSprites(), seed=a.seed, checkpoint=a.checkpoint or f"{a.out}.ckpt", checkpoint_every=100,
                 progress=True)
     cmd = "python -m thesis_rl.generative " + " ".join(shlex.quote(s) for s in (argv or sys.argv[1:]))
