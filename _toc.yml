@@ -10,6 +10,7 @@ parts:
       - file: book/02_background
         sections:
           - file: book/02b_policy_gradients
+          - file: book/02c_generative
       - file: book/03_confidence
       - file: book/04_disentanglement
         sections:

@@ -100,7 +100,8 @@ def training(model: str, threads: int, steps: int, reference: bool = False) -> f
     with the discriminator's features taken from its last block, as first written)."""
     torch.set_num_threads(threads)
     torch.manual_seed(0)
-    cfg = GenerativeConfig(model=model, channels_last=False, feature_layer=4) if reference else GenerativeConfig(model=model)
+    first = dict(channels_last=False, feature_layer=4) if reference else {}
+    cfg = GenerativeConfig(model=model, **first)
     m = build(cfg)
     data, rng = DSprites(), np.random.default_rng(0)
     if reference:
@@ -108,10 +109,15 @@ def training(model: str, threads: int, steps: int, reference: bool = False) -> f
     else:
         step = vaegan_step if model == "vaegan" else vae_step
     step(m, torch.from_numpy(data.sample(cfg.batch_size, rng)[0]))  # warm-up
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     for _ in range(steps):
         step(m, torch.from_numpy(data.sample(cfg.batch_size, rng)[0]))
+    CPU_SECONDS[(model, threads, reference)] = CPU_SECONDS.get((model, threads, reference), []) + [
+        (time.process_time() - c0) / (steps * cfg.batch_size)]
     return steps * cfg.batch_size / (time.perf_counter() - t0)
+
+
+CPU_SECONDS: dict[tuple, list[float]] = {}  # CPU seconds per image (all threads), a load-robust companion
 
 
 def main() -> None:
@@ -138,8 +144,14 @@ def main() -> None:
         ratios[f"{model}_best_new_over_best_reference"] = (
             max(med[f"{model}_train_{t}thread"] for t in (1, 2))
             / max(med[f"{model}_reference_train_{t}thread"] for t in (1, 2)))
+    per_cpu_s = {f"{m}{'_reference' if r else ''}_train_{t}thread": 1 / statistics.median(v)
+                 for (m, t, r), v in CPU_SECONDS.items()}
+    for model in ("vae", "vaegan"):
+        ratios[f"{model}_new_over_reference_per_cpu_s_1thread"] = (per_cpu_s[f"{model}_train_1thread"]
+                                                                   / per_cpu_s[f"{model}_reference_train_1thread"])
     summary = {
         "images_per_s": med,
+        "images_per_cpu_s": per_cpu_s,
         "ratios": ratios,
         "repeats": repeats, "train_steps_per_repeat": steps, "cpu_count": os.cpu_count(),
         "loadavg_before": load_before, "loadavg_after": os.getloadavg(), "versions": package_versions(),

@@ -400,32 +400,38 @@ def decode(decoder: Decoder, z: np.ndarray) -> np.ndarray:
     return torch.sigmoid(decoder(torch.as_tensor(z, dtype=torch.float32))).numpy()
 
 
-def collapse_check(m: Model, images: np.ndarray) -> dict[str, float]:
-    """Does the model reconstruct *its input*, or one image for every input (mode collapse)?
-
-    On images (N, C, 64, 64) reconstructed from the posterior mean:
+def collapse_stats(images: np.ndarray, reconstructions: np.ndarray) -> dict[str, float]:
+    """Mode-collapse statistics of reconstructions (N, C, 64, 64) of ``images`` (N, C, 64, 64):
 
     - ``spread``: mean pairwise RMS pixel distance between the reconstructions of different inputs,
       divided by that between the inputs (about 1 if reconstructions follow the inputs, 0 if collapsed);
     - ``mse_ratio``: the reconstructions' pixel MSE divided by the MSE of predicting the mean image
       for every input (below 1 if the code carries information about the image; about 1 or more if not).
     """
-    if len(images) < 2:
-        raise ValueError(f"collapse_check needs at least 2 images, got {len(images)}")
-    x = np.asarray(images, dtype=np.float32)
-    rec = decode(m.decoder, encode(m.encoder, x))
-    flat_x, flat_r = x.reshape(len(x), -1), rec.reshape(len(rec), -1)
+    x = np.asarray(images, dtype=np.float64)
+    rec = np.asarray(reconstructions, dtype=np.float64)
+    if len(x) < 2 or x.shape != rec.shape:
+        raise ValueError(f"need at least 2 images and reconstructions of the same shape, got {x.shape}, {rec.shape}")
 
     def mean_pairwise_rms(a: np.ndarray) -> float:
-        a = a.astype(np.float64)  # float32 cancellation in |a|^2 + |b|^2 - 2 a.b would read as a small spread
+        a = a.reshape(len(a), -1)  # float64: float32 cancellation in |a|^2 + |b|^2 - 2 a.b reads as spread
         sq = (a**2).sum(1)
         d2 = np.maximum(sq[:, None] + sq[None, :] - 2 * a @ a.T, 0) / a.shape[1]  # (N, N) mean squared distance
         return float(np.sqrt(d2)[np.triu_indices(len(a), 1)].mean())
 
     mse = float(((rec - x) ** 2).mean())
     mean_mse = float(((x.mean(0, keepdims=True) - x) ** 2).mean())
-    return {"spread": mean_pairwise_rms(flat_r) / mean_pairwise_rms(flat_x), "mse": mse,
+    return {"spread": mean_pairwise_rms(rec) / mean_pairwise_rms(x), "mse": mse,
             "mean_image_mse": mean_mse, "mse_ratio": mse / mean_mse}
+
+
+def collapse_check(m: Model, images: np.ndarray) -> dict[str, float]:
+    """Does the model reconstruct *its input*, or one image for every input (mode collapse)?
+    :func:`collapse_stats` of its reconstructions from the posterior mean."""
+    if len(images) < 2:
+        raise ValueError(f"collapse_check needs at least 2 images, got {len(images)}")
+    x = np.asarray(images, dtype=np.float32)
+    return collapse_stats(x, decode(m.decoder, encode(m.encoder, x)))
 
 
 # ----------------------------------------------------------------------------- stored runs
