@@ -52,7 +52,7 @@ def test_gan_samples_reach_both_modes_of_a_two_mode_mixture():
 
 
 def test_squared_error_predicts_the_mean_and_the_adversarial_loss_a_branch():
-    nets = toys.train_bimodal_predictors(toys.BimodalConfig(steps=300, batch_size=128), seed=0)
+    nets = toys.train_bimodal_predictors(toys.BimodalConfig(steps=600, batch_size=128), seed=0)
     x = np.linspace(-1, 1, 200, dtype=np.float32)[:, None]
     d_mse, d_adv = (toys.branch_distance(nets[k], x).mean() for k in ("squared error", "adversarial"))
     assert d_mse > 0.7  # near 0, the mean of +-g(x), about 1 from either branch

@@ -466,7 +466,7 @@ def load_trained(stem: str | os.PathLike) -> Model:
 
 def main(argv: list[str] | None = None) -> None:
     """``python -m thesis_rl.generative --model vae --beta 4 --steps 2000 --seed 0 --out data/dsprites/bvae``:
-    train on generated dSprites (two threads by default) and store the model with :func:`save_trained`."""
+    train on generated dSprites (one thread by default) and store the model with :func:`save_trained`."""
     import argparse
     import shlex
     import sys
@@ -484,7 +484,9 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--feature-layer", type=int, default=GenerativeConfig.feature_layer,
                    help="VAE/GAN only: discriminator block whose output is compared (1..4)")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--threads", type=int, default=2, help="torch threads (this machine has two cores)")
+    p.add_argument("--threads", type=int, default=1,
+                   help="torch threads; 2 uses both cores of an idle machine, but on a shared one it is slower "
+                        "than 1 (benchmarks/bench_dsprites.py)")
     p.add_argument("--out", required=True, help="output stem: writes <out>.pt and <out>.json")
     p.add_argument("--checkpoint", default=None, help="resumable checkpoint file (default <out>.ckpt)")
     a = p.parse_args(argv)
