@@ -7,8 +7,10 @@
    images rendered on the fly), with one torch thread and with two (both cores), for the
    library's training step and for the *reference* step kept below: the step as first
    written (contiguous NCHW activations; the VAE/GAN runs the decoder twice and the
-   discriminator six times per update and takes three backward passes). The ratios
-   new / reference are what the rewrite buys.
+   discriminator six times per update and takes three backward passes; all in float32). The
+   ratios new / reference are what the rewrite (channels-last, one pass per network,
+   bfloat16 autocast) buys; the library's step in float32 shows the share of bfloat16.
+   CPU seconds per image are recorded too: on a shared machine they move less than wall time.
 
 Each figure is the median of interleaved repeats. The summary goes to
 ``benchmarks/results/dsprites.json`` and is printed. The machine is shared: say under which
@@ -95,13 +97,14 @@ def reference_vaegan_step(m: Model, x: torch.Tensor) -> dict[str, float]:
     return {"loss": (enc_loss + dec_loss).item()}
 
 
-def training(model: str, threads: int, steps: int, reference: bool = False) -> float:
+def training(model: str, threads: int, steps: int, reference: bool = False, fp32: bool = False) -> float:
     """Training images per second of the library's step (or the reference step, on NCHW networks
-    with the discriminator's features taken from its last block, as first written)."""
+    with the discriminator's features taken from its last block, as first written; or the library's
+    step in float32, to show what bfloat16 adds)."""
     torch.set_num_threads(threads)
     torch.manual_seed(0)
-    first = dict(channels_last=False, feature_layer=4) if reference else {}
-    cfg = GenerativeConfig(model=model, **first)
+    first = dict(channels_last=False, feature_layer=4, bf16=False) if reference else {}
+    cfg = GenerativeConfig(model=model, **first, **(dict(bf16=False) if fp32 else {}))
     m = build(cfg)
     data, rng = DSprites(), np.random.default_rng(0)
     if reference:
@@ -112,17 +115,20 @@ def training(model: str, threads: int, steps: int, reference: bool = False) -> f
     t0, c0 = time.perf_counter(), time.process_time()
     for _ in range(steps):
         step(m, torch.from_numpy(data.sample(cfg.batch_size, rng)[0]))
-    CPU_SECONDS[(model, threads, reference)] = CPU_SECONDS.get((model, threads, reference), []) + [
-        (time.process_time() - c0) / (steps * cfg.batch_size)]
+    key = (model, threads, "_reference" if reference else ("_fp32" if fp32 else ""))
+    CPU_SECONDS[key] = CPU_SECONDS.get(key, []) + [(time.process_time() - c0) / (steps * cfg.batch_size)]
     return steps * cfg.batch_size / (time.perf_counter() - t0)
 
 
 CPU_SECONDS: dict[tuple, list[float]] = {}  # CPU seconds per image (all threads), a load-robust companion
+THREADS = (1, 2)
 
 
 def main() -> None:
+    global THREADS
     quick = "--quick" in sys.argv
     repeats, steps = (2, 3) if quick else (3, 10)
+    THREADS = (1,) if quick else (1, 2)  # --quick: one thread only (two are slow on a shared machine)
     rng = np.random.default_rng(0)
     load_before = os.getloadavg()
     res: dict[str, list[float]] = {}
@@ -130,22 +136,25 @@ def main() -> None:
         res.setdefault("sampling_batched", []).append(sampling(1000, rng, one_by_one=False))
         res.setdefault("sampling_one_by_one", []).append(sampling(200, rng, one_by_one=True))
         for model in ("vae", "vaegan"):
-            for threads in (1, 2):
-                for tag, ref in (("", False), ("_reference", True)):
+            for threads in THREADS:
+                for tag, ref, fp32 in (("", False, False), ("_reference", True, False), ("_fp32", False, True)):
+                    if fp32 and threads != 1:
+                        continue
                     res.setdefault(f"{model}{tag}_train_{threads}thread", []).append(
-                        training(model, threads, steps, reference=ref))
+                        training(model, threads, steps, reference=ref, fp32=fp32))
     med = {k: statistics.median(v) for k, v in res.items()}
     ratios = {"sampling_batched_over_one_by_one": med["sampling_batched"] / med["sampling_one_by_one"]}
     for model in ("vae", "vaegan"):
-        for t in (1, 2):
+        for t in THREADS:
             ratios[f"{model}_new_over_reference_{t}thread"] = (med[f"{model}_train_{t}thread"]
                                                                / med[f"{model}_reference_train_{t}thread"])
-        ratios[f"{model}_2threads_over_1"] = med[f"{model}_train_2thread"] / med[f"{model}_train_1thread"]
+        ratios[f"{model}_bf16_over_fp32_1thread"] = med[f"{model}_train_1thread"] / med[f"{model}_fp32_train_1thread"]
+        if 2 in THREADS:
+            ratios[f"{model}_2threads_over_1"] = med[f"{model}_train_2thread"] / med[f"{model}_train_1thread"]
         ratios[f"{model}_best_new_over_best_reference"] = (
-            max(med[f"{model}_train_{t}thread"] for t in (1, 2))
-            / max(med[f"{model}_reference_train_{t}thread"] for t in (1, 2)))
-    per_cpu_s = {f"{m}{'_reference' if r else ''}_train_{t}thread": 1 / statistics.median(v)
-                 for (m, t, r), v in CPU_SECONDS.items()}
+            max(med[f"{model}_train_{t}thread"] for t in THREADS)
+            / max(med[f"{model}_reference_train_{t}thread"] for t in THREADS))
+    per_cpu_s = {f"{m}{tag}_train_{t}thread": 1 / statistics.median(v) for (m, t, tag), v in CPU_SECONDS.items()}
     for model in ("vae", "vaegan"):
         ratios[f"{model}_new_over_reference_per_cpu_s_1thread"] = (per_cpu_s[f"{model}_train_1thread"]
                                                                    / per_cpu_s[f"{model}_reference_train_1thread"])

@@ -188,9 +188,11 @@ def test_balance_rule():
     assert balance(0.1, 1.5, 0.68, 0.0) == (True, True)  # margin 0: no rule
 
 
-def test_channels_last_gives_the_same_losses(images):
-    cfg = GenerativeConfig(model="vaegan", steps=2, **TINY)
+def test_channels_last_and_bf16_give_the_same_losses_up_to_rounding(images):
+    cfg = GenerativeConfig(model="vaegan", steps=2, bf16=False, **TINY)
     a = train(cfg, images, seed=0).history
     b = train(dataclasses.replace(cfg, channels_last=False), images, seed=0).history
+    c = train(dataclasses.replace(cfg, bf16=True), images, seed=0).history
     for k in ("recon", "kl", "discriminator"):
         np.testing.assert_allclose(a[k], b[k], rtol=1e-3)
+        np.testing.assert_allclose(a[k], c[k], rtol=5e-2)  # bfloat16 keeps about 3 significant digits

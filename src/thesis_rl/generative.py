@@ -75,6 +75,9 @@ class GenerativeConfig:
     decoder's when one is above equilibrium + margin (Larsen et al.'s code: 0.4; 0 disables the rule)"""
     channels_last: bool = True
     """store activations channels-last (NHWC): faster convolutions on the CPU, the same numbers up to rounding"""
+    bf16: bool = True
+    """run the networks' forward and backward passes in bfloat16 on the CPU (torch.autocast; about 2x faster
+    where the CPU has bfloat16 units); weights, optimiser and losses stay float32"""
     log_every: int = 50
     """steps between history entries"""
 
@@ -240,11 +243,17 @@ def _as_input(x: torch.Tensor, cfg: GenerativeConfig) -> torch.Tensor:
     return x.contiguous(memory_format=torch.channels_last) if cfg.channels_last else x
 
 
+def _low_precision(cfg: GenerativeConfig):
+    """bfloat16 autocast for the network passes when ``cfg.bf16`` (a no-op context otherwise)."""
+    return torch.autocast("cpu", dtype=torch.bfloat16, enabled=cfg.bf16)
+
+
 def vae_step(m: Model, x: torch.Tensor) -> dict[str, float]:
     """One beta-VAE update (Eq. 4.4) on the batch ``x``."""
     x = _as_input(x, m.cfg)
-    mu, logvar = m.encoder(x)
-    logits = m.decoder(reparameterise(mu, logvar))
+    with _low_precision(m.cfg):
+        mu, logvar = (t.float() for t in m.encoder(x))
+        logits = m.decoder(reparameterise(mu, logvar)).float()
     rec, kl = reconstruction_loss(logits, x, m.cfg.likelihood).mean(), kl_divergence(mu, logvar).mean()
     loss = rec + m.cfg.beta * kl
     for opt in m.optimisers.values():
@@ -279,11 +288,12 @@ def vaegan_step(m: Model, x: torch.Tensor) -> dict[str, float]:
     assert dis is not None
     x = _as_input(x, cfg)
     n = len(x)
-    mu, logvar = m.encoder(x)  # line 4: Z <- Enc(X)
-    kl = kl_divergence(mu, logvar).mean()  # line 5
-    z = torch.cat([reparameterise(mu, logvar), torch.randn_like(mu)])  # (2N, d): posterior and prior (line 8)
-    logits = m.decoder(z)  # lines 6 and 9, (2N, C, 64, 64)
-    logit_d, f = dis(torch.cat([x, torch.sigmoid(logits)]))  # (3N,), (3N, F)
+    with _low_precision(cfg):
+        mu, logvar = (t.float() for t in m.encoder(x))  # line 4: Z <- Enc(X)
+        kl = kl_divergence(mu, logvar).mean()  # line 5
+        z = torch.cat([reparameterise(mu, logvar), torch.randn_like(mu)])  # (2N, d): posterior and prior (line 8)
+        logits = m.decoder(z).float()  # lines 6 and 9, (2N, C, 64, 64)
+        logit_d, f = (t.float() for t in dis(torch.cat([x, torch.sigmoid(logits)])))  # (3N,), (3N, F)
     d_real, d_rec, d_gen = logit_d.split(n)
     f_real, f_rec, f_gen = f.split(n)
     real_ce = F.binary_cross_entropy_with_logits(d_real, torch.ones_like(d_real))
