@@ -7,9 +7,10 @@ import pytest
 import torch
 
 from thesis_rl.data import DSprites
-from thesis_rl.generative import (Decoder, Discriminator, Encoder, GenerativeConfig, build, decode, encode,
-                                  feature_matching_loss, kl_divergence, load_trained, save_trained, train,
-                                  vaegan_step)
+from thesis_rl.generative import (Decoder, Discriminator, Encoder, GenerativeConfig, balance, build,
+                                  collapse_check, collapse_stats, decode, encode, feature_matching_loss, kl_divergence,
+                                  load_trained, save_trained, train, vaegan_step)
+from thesis_rl.results import load_checkpoint, project_root
 
 torch.set_num_threads(1)
 TINY = dict(batch_size=8, log_every=1)
@@ -113,3 +114,85 @@ def test_wrong_image_shape_raises_valueerror():
         Discriminator(3)(torch.zeros(2, 1, 64, 64))
     with pytest.raises(ValueError, match=r"\(N, 10\)"):
         Decoder(10)(torch.zeros(2, 4))
+
+
+# ----------------------------------------------------------------------------- collapse
+STORE = project_root() / "data" / "dsprites"
+MIN_SPREAD, MAX_MSE_RATIO = 0.3, 0.8  # reconstructions must differ and beat the mean image
+
+
+def assert_not_collapsed(check: dict) -> None:
+    assert check["spread"] > MIN_SPREAD, f"reconstructions of different inputs barely differ: {check}"
+    assert check["mse_ratio"] < MAX_MSE_RATIO, f"reconstruction error not well below the mean image's: {check}"
+
+
+@pytest.fixture(scope="module")
+def probe():
+    data = DSprites()
+    return data.images(data.sample_factors(200, np.random.default_rng(2)))
+
+
+def test_collapse_check_on_known_cases(probe):
+    m = build(GenerativeConfig())
+    with torch.no_grad():  # a decoder that ignores z: the same image for every input
+        m.decoder.deconv[-1].weight.zero_()
+    m.encoder.eval(), m.decoder.eval()
+    c = collapse_check(m, probe[:20])
+    assert c["spread"] < 1e-6
+    with pytest.raises(AssertionError, match="barely differ"):
+        assert_not_collapsed(c)
+    with pytest.raises(ValueError, match="at least 2"):
+        collapse_check(m, probe[:1])
+
+
+def test_the_first_recipe_vaegan_fails_the_collapse_check(probe):
+    """The VAE/GAN first stored for Chapter 4.1 (separate batch statistics per discriminator pass, no balance
+    rule) drew one image for every input. ``data/dsprites/previous/vaegan_reconstructions.npz`` holds its
+    reconstructions of ``probe`` (uint8, x 255), made by ``decode(m.decoder, encode(m.encoder, probe))``."""
+    rec = np.load(STORE / "previous" / "vaegan_reconstructions.npz")["reconstructions"] / 255.0
+    c = collapse_stats(probe, rec)
+    assert c["spread"] < 0.01
+    with pytest.raises(AssertionError, match="barely differ"):
+        assert_not_collapsed(c)
+
+
+@pytest.mark.parametrize("name", ["vae_beta1", "vae_beta4", "vaegan"])
+def test_stored_models_are_not_collapsed(probe, name):
+    """Every stored model trained with the current step must pass the collapse check. A stored VAE/GAN of the
+    first recipe (its config has no balance rule, ``margin``) is still expected to fail it."""
+    stored = load_trained(STORE / name)
+    first_recipe = name == "vaegan" and "margin" not in load_checkpoint(STORE / f"{name}.pt")["cfg"]
+    c = collapse_check(stored, probe)
+    if first_recipe:
+        with pytest.raises(AssertionError):
+            assert_not_collapsed(c)
+    else:
+        assert_not_collapsed(c)
+
+
+@pytest.mark.parametrize("model", ["vae", "vaegan"])
+def test_short_training_on_a_tiny_image_set_reduces_reconstruction_error(model):
+    """Seeded training on 24 fixed synthetic images: the pixel error of the reconstructions falls, both models."""
+    x = DSprites().sample(24, np.random.default_rng(3))[0]
+    cfg = GenerativeConfig(model=model, steps=0, lr=1e-3, batch_size=24, log_every=1)
+    before = collapse_check(train(cfg, x, seed=0).model, x)["mse"]
+    after = collapse_check(train(dataclasses.replace(cfg, steps=60), x, seed=0).model, x)["mse"]
+    assert after < 0.5 * before, (before, after)
+
+
+def test_balance_rule():
+    assert balance(0.7, 0.7, 0.68, 0.4) == (True, True)
+    assert balance(0.1, 0.7, 0.68, 0.4) == (False, True)  # discriminator wins: it pauses
+    assert balance(0.7, 1.5, 0.68, 0.4) == (True, False)  # decoder loses badly: it pauses
+    assert balance(0.1, 1.5, 0.68, 0.4) == (True, True)  # both would pause: both update
+    assert balance(0.1, 1.5, 0.68, 0.0) == (True, True)  # margin 0: no rule
+
+
+def test_channels_last_and_bf16_give_the_same_losses_up_to_rounding(images):
+    cfg = GenerativeConfig(model="vaegan", steps=2, bf16=False, **TINY)
+    a = train(cfg, images, seed=0).history
+    b = train(dataclasses.replace(cfg, channels_last=False), images, seed=0).history
+    c = train(dataclasses.replace(cfg, bf16=True), images, seed=0).history
+    for k in ("recon", "kl", "discriminator"):
+        np.testing.assert_allclose(a[k], b[k], rtol=1e-3)
+        np.testing.assert_allclose(a[k], c[k], rtol=5e-2)  # bfloat16 keeps about 3 significant digits
