@@ -1,0 +1,187 @@
+"""Our PPO against Stable-Baselines3 PPO, paired seeds, two evaluation protocols.
+
+Both implementations run the same hyperparameters (Table 3.2 plus the choices marked "ours"
+in :class:`thesis_rl.ppo.PPOConfig`, which are SB3's defaults where SB3 has one) for exactly
+the same number of updates: ``updates × 2048`` environment steps each (SB3's ``learn(T)``
+collects ``ceil(T / 2048)`` rollouts, so an unrounded ``T`` would give it one more update than
+ours). Seed ``s`` means: our ``train(cfg, s)``, and SB3's ``PPO(..., seed=s)``; the pairing is
+by seed index and by the evaluation episodes, which start from the same seeded resets.
+
+Two protocols per run:
+
+- *training*: mean return of the last 10 training episodes (stochastic policy), as in
+  ``bench_ppo.py``;
+- *evaluation*: after training, 10 episodes of the deterministic policy (the mean action,
+  clipped to the action bounds) on a fresh environment whose first reset is seeded with
+  ``10_000 + s`` (the same starts for both implementations).
+
+One run file per (implementation, env, budget, seed) under ``data/ppo/paired`` (written with
+:func:`thesis_rl.results.save_run`; an existing file is skipped, so the script resumes). The
+summary, paired differences ours − SB3 with bootstrap CIs per env and protocol, goes to
+``benchmarks/results/ppo_paired.json``.
+
+    python benchmarks/bench_ppo_paired.py [--quick] [--seeds 0-9] [--budget Pendulum-v1=48 Hopper-v5=50]
+                                          [--summary-only]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from importlib import metadata
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "src"))
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+from bench_ppo import sb3_model  # noqa: E402
+from thesis_rl import ppo  # noqa: E402
+from thesis_rl.results import atomic_write_text, load_run, package_versions, save_run  # noqa: E402
+from thesis_rl.stats import bootstrap_ci, bootstrap_diff  # noqa: E402
+
+IMPLS = ("ours", "sb3")
+# updates of 2048 steps: Pendulum-v1 48 (98,304 steps, as the stored 100k runs of bench_ppo.py), Hopper-v5 50 (102,400)
+BUDGETS = {"full": {"Pendulum-v1": 48, "Hopper-v5": 50}, "quick": {"Pendulum-v1": 2, "Hopper-v5": 2}}
+SEEDS = {"full": tuple(range(10)), "quick": (0, 1)}
+EVAL_EPISODES = 10
+EVAL_SEED0 = 10_000
+FOLDER = {"full": ROOT / "data" / "ppo" / "paired", "quick": ROOT / "data" / "ppo" / "paired_quick"}
+
+
+def run_path(folder: Path, impl: str, env_id: str, updates: int, seed: int) -> Path:
+    return folder / f"{impl}_{env_id}_u{updates}_s{seed}.json"
+
+
+def evaluate(env_id: str, mean_action, seed: int, episodes: int = EVAL_EPISODES) -> np.ndarray:
+    """Returns of ``episodes`` episodes of the deterministic policy ``mean_action(obs) -> action``."""
+    env = ppo.make_env(env_id)
+    low, high = env.action_space.low, env.action_space.high
+    out = []
+    obs, _ = env.reset(seed=EVAL_SEED0 + seed)
+    for _ in range(episodes):
+        total, done = 0.0, False
+        while not done:
+            obs, r, term, trunc, _ = env.step(np.clip(mean_action(obs), low, high))
+            total, done = total + float(r), term or trunc
+        out.append(total)
+        obs, _ = env.reset()
+    env.close()
+    return np.asarray(out)
+
+
+def run_one(impl: str, env_id: str, updates: int, seed: int, path: Path) -> float:
+    """Train one run, evaluate it, store it; returns the wall time (training only)."""
+    import torch
+
+    torch.set_num_threads(1)
+    cfg = ppo.PPOConfig(env_id=env_id, total_steps=updates * 2048)
+    if impl == "ours":
+        res = ppo.train(cfg, seed, progress=False, scale="book")
+        episodes, wall = res.episodes, res.wall_time_s
+        agent = res.agent
+
+        def mean_action(obs):
+            with torch.no_grad():
+                return agent.actor(torch.as_tensor(obs, dtype=torch.float32)[None])[0].numpy()
+    else:
+        model, env = sb3_model(cfg, seed)
+        t0 = time.perf_counter()
+        model.learn(cfg.total_steps)
+        wall = time.perf_counter() - t0
+        if model.num_timesteps != cfg.total_steps:
+            raise RuntimeError(f"SB3 ran {model.num_timesteps} steps, expected {cfg.total_steps}")
+        lengths = np.asarray(env.get_episode_lengths())
+        episodes = {"end_step": np.cumsum(lengths), "return": np.asarray(env.get_episode_rewards()), "length": lengths}
+
+        def mean_action(obs):
+            return model.predict(obs, deterministic=True)[0]
+    eval_returns = evaluate(env_id, mean_action, seed)
+    extra = {"implementation": "thesis_rl.ppo" if impl == "ours" else "stable-baselines3",
+             "updates": updates, "eval_returns": eval_returns, "eval_seed": EVAL_SEED0 + seed,
+             "eval_protocol": f"{EVAL_EPISODES} episodes, mean action clipped to the bounds"}
+    if impl == "sb3":
+        extra["sb3_version"] = metadata.version("stable-baselines3")
+    save_run(path, episodes, config=cfg, seed=seed, scale="book", wall_time_s=wall, extra=extra)
+    return wall
+
+
+def summarise(folder: Path, budgets: dict[str, int], seeds) -> list[dict]:
+    """Paired differences ours − SB3 per env and protocol over the seeds that have both runs."""
+    rows = []
+    for env_id, updates in budgets.items():
+        per = {impl: {} for impl in IMPLS}
+        for impl in IMPLS:
+            for s in seeds:
+                p = run_path(folder, impl, env_id, updates, s)
+                if p.exists():
+                    run = load_run(p)
+                    per[impl][s] = (ppo.final_return(run.table), float(np.mean(run.meta["eval_returns"])),
+                                    float(run.meta["wall_time_s"]))
+        done = sorted(set(per["ours"]) & set(per["sb3"]))
+        row = {"env_id": env_id, "updates": updates, "env_steps": updates * 2048, "seeds": done,
+               "seeds_planned": list(seeds)}
+        for k, protocol in enumerate(("training", "evaluation")):
+            a = np.array([per["ours"][s][k] for s in done])
+            b = np.array([per["sb3"][s][k] for s in done])
+            row[protocol] = {"ours": a.tolist(), "sb3": b.tolist()}
+            if len(done):
+                d = bootstrap_diff(a, b, paired=True)
+                ea, eb = bootstrap_ci(a), bootstrap_ci(b)
+                row[protocol].update({"ours_mean": ea.value, "ours_ci": [ea.low, ea.high], "sb3_mean": eb.value,
+                                      "sb3_ci": [eb.low, eb.high], "diff": d.value, "diff_ci": [d.low, d.high]})
+        row["wall_time_s"] = {impl: [per[impl][s][2] for s in done] for impl in IMPLS}
+        rows.append(row)
+    return rows
+
+
+def _seeds(text: str) -> tuple[int, ...]:
+    if "-" in text:
+        lo, hi = text.split("-")
+        return tuple(range(int(lo), int(hi) + 1))
+    return tuple(int(s) for s in text.split(","))
+
+
+def main(argv: list[str] | None = None) -> dict:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="2 updates, 2 seeds (minutes): a check of the script")
+    ap.add_argument("--seeds", type=_seeds, default=None, help="e.g. 0-9 or 0,3,5")
+    ap.add_argument("--budget", nargs="*", default=None, help="ENV=UPDATES, e.g. Pendulum-v1=48 Hopper-v5=50")
+    ap.add_argument("--summary-only", action="store_true", help="summarise stored runs, train nothing")
+    args = ap.parse_args(argv)
+    mode = "quick" if args.quick else "full"
+    budgets = dict(BUDGETS[mode])
+    if args.budget:
+        budgets = {k: int(v) for k, v in (b.split("=") for b in args.budget)}
+    seeds = args.seeds or SEEDS[mode]
+    folder = FOLDER[mode]
+    if not args.summary_only:
+        todo = [(impl, env_id, u, s) for s in seeds for env_id, u in budgets.items() for impl in IMPLS
+                if not run_path(folder, impl, env_id, u, s).exists()]
+        print(f"  paired: {len(todo)} run(s) to do under {folder.relative_to(ROOT)}", flush=True)
+        for impl, env_id, u, s in todo:
+            wall = run_one(impl, env_id, u, s, run_path(folder, impl, env_id, u, s))
+            print(f"  done {impl} {env_id} {u} updates seed {s}: {wall:.0f} s  ({time.strftime('%H:%M:%S')})", flush=True)
+    summary = {"format": "thesis-rl-bench-ppo-paired", "mode": mode,
+               "versions": {**package_versions(), "stable-baselines3": metadata.version("stable-baselines3")},
+               "eval_episodes": EVAL_EPISODES, "rows": summarise(folder, budgets, seeds)}
+    out = ROOT / "benchmarks" / "results" / ("ppo_paired_quick.json" if args.quick else "ppo_paired.json")
+    atomic_write_text(out, json.dumps(summary, indent=1))
+    print(f"\nPPO vs Stable-Baselines3, paired seeds ({mode}); written to {out.relative_to(ROOT)}")
+    for r in summary["rows"]:
+        for protocol in ("training", "evaluation"):
+            p = r[protocol]
+            if "diff" in p:
+                print(f"  {r['env_id']:<12} {r['env_steps']:>7} steps, {protocol:<10} ({len(r['seeds'])} seeds): ours "
+                      f"{p['ours_mean']:.1f} [{p['ours_ci'][0]:.1f}, {p['ours_ci'][1]:.1f}], SB3 {p['sb3_mean']:.1f} "
+                      f"[{p['sb3_ci'][0]:.1f}, {p['sb3_ci'][1]:.1f}]; ours - SB3 = {p['diff']:.1f} "
+                      f"[{p['diff_ci'][0]:.1f}, {p['diff_ci'][1]:.1f}] (paired)")
+    return summary
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:] if sys.argv[0].endswith("bench_ppo_paired.py") else [])
