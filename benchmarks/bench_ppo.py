@@ -68,6 +68,11 @@ def sb3_model(cfg: ppo.PPOConfig, seed: int):
     ), env
 
 
+def updates_steps(cfg: ppo.PPOConfig) -> int:
+    """Environment steps of ours' ``total_steps // horizon`` updates: the budget both implementations get."""
+    return (cfg.total_steps // cfg.horizon) * cfg.horizon
+
+
 def run_ours(cfg: ppo.PPOConfig, seed: int, path: Path | None = None) -> tuple[float, dict]:
     res = ppo.train(cfg, seed, run_path=path, progress=False, scale="book" if path else "smoke")
     return res.wall_time_s, res.episodes
@@ -79,7 +84,7 @@ def run_sb3(cfg: ppo.PPOConfig, seed: int, path: Path | None = None) -> tuple[fl
     torch.set_num_threads(1)
     model, env = sb3_model(cfg, seed)
     t0 = time.perf_counter()
-    model.learn(cfg.total_steps)
+    model.learn(updates_steps(cfg))  # learn(T) would run ceil(T / horizon) rollouts, one more update than ours
     wall = time.perf_counter() - t0
     lengths = np.asarray(env.get_episode_lengths())
     episodes = {"end_step": np.cumsum(lengths), "return": np.asarray(env.get_episode_rewards()), "length": lengths}
@@ -199,13 +204,16 @@ def learning(mode: str, fresh: bool, jobs: int) -> list[dict]:
             for seed in SEEDS[mode]:
                 run = load_run(folder / f"{impl}_{env_id}_s{seed}.json")
                 eps = run.meta["episodes"] if impl == "ours" else run.table
-                finals[impl].append(ppo.final_return(eps))
-        diff = bootstrap_diff(np.array(finals["ours"]), np.array(finals["sb3"]))
+                # SB3 runs stored before the budgets were matched ran one update more: cut them at ours' steps
+                keep = np.asarray(eps["end_step"]) <= updates_steps(ppo.PPOConfig(env_id=env_id, total_steps=steps))
+                finals[impl].append(ppo.final_return({k: np.asarray(v)[keep] for k, v in eps.items()}))
+        diff = bootstrap_diff(np.array(finals["ours"]), np.array(finals["sb3"]), paired=True)  # same seeds
         rows.append({"env_id": env_id, "total_steps": steps, "seeds": list(SEEDS[mode]),
                      "ours_final": finals["ours"], "sb3_final": finals["sb3"],
                      "ours_mean": float(np.mean(finals["ours"])), "sb3_mean": float(np.mean(finals["sb3"])),
                      "ours_ci": list(_ci(finals["ours"])), "sb3_ci": list(_ci(finals["sb3"])),
-                     "diff": diff.value, "diff_low": diff.low, "diff_high": diff.high})
+                     "diff": diff.value, "diff_low": diff.low, "diff_high": diff.high, "diff_paired": True,
+                     "env_steps_each": updates_steps(ppo.PPOConfig(env_id=env_id, total_steps=steps))})
     return rows
 
 
