@@ -49,6 +49,7 @@ book: $(STAMP)
 bench: $(BENCH_STAMP)
 	# the reference test that needs the benchmark-only peer (skipped by make test, where it is absent)
 	$(BIN)/python -m pytest -q tests/test_ppo.py -k stable_baselines3 -p no:cacheprovider
+	$(BIN)/python -m pytest -q tests/test_ppo_sb3.py -p no:cacheprovider
 	MPLBACKEND=Agg $(BIN)/python benchmarks/run_all.py $(BENCH_ARGS)
 
 clean:

@@ -77,16 +77,28 @@ def test_collect_clips_for_the_env_stores_unclipped_and_bootstraps_time_limits_f
 SMALL = dict(horizon=512, update_epochs=2)  # Table 3.2 otherwise (minibatch 16, λ 0.98, ...), to keep the test short
 
 
-@pytest.mark.parametrize("env_id", ["Pendulum-v1", "Hopper-v5"])
+def _register_short_hopper() -> str:
+    """Hopper-v5 with a 20-step time limit: time-limit truncations and terminations in one rollout."""
+    if "thesis-rl/HopperShort-v5" not in gym.envs.registry:
+        gym.register("thesis-rl/HopperShort-v5", entry_point="gymnasium.envs.mujoco.hopper_v5:HopperEnv",
+                     max_episode_steps=20)
+    return "thesis-rl/HopperShort-v5"
+
+
+@pytest.mark.parametrize("env_id", ["Pendulum-v1", "Hopper-v5", "short-hopper"])
 def test_swapped_halves_equal_sb3_on_real_rollouts(env_id):
     pytest.importorskip("stable_baselines3")  # benchmark-only dependency; skipped where absent
     import sb3_lockstep as L
 
+    if env_id == "short-hopper":
+        env_id = _register_short_hopper()
     cfg = ppo.PPOConfig(env_id=env_id, total_steps=512, **SMALL)
     a = L.sb3_rollout_our_update(cfg, seed=1)  # SB3's rollout, labelled and learned from by our code
     b = L.our_rollout_sb3_update(cfg, seed=1)  # our rollout, written into SB3's buffer and learned from by SB3
     for r in (a, b):
         assert r["episodes_in_rollout"] >= 2  # Pendulum: time-limit truncations; Hopper: terminations
+        if "Short" in env_id:
+            assert r["truncations"] >= 2 and r["terminations"] >= 2, r
         assert r["advantage_max_abs_diff"] <= 2e-6 * r["advantage_scale"] + 1e-5, r
         assert r["param_max_abs_diff_after_update"] < 1e-5, r
         assert r["log_prob_max_abs_diff"] < 1e-5 and r["value_max_abs_diff"] < 1e-5, r
