@@ -1,4 +1,4 @@
-"""Our PPO (``thesis_rl.ppo``) against Stable-Baselines3 PPO: throughput and learning (issue 3).
+"""Our PPO (``thesis_rl.ppo``) against Stable-Baselines3 PPO: throughput and learning.
 
 Both use the same hyperparameters: Table 3.2 (horizon 2048, minibatch 16, lr 3e-4, γ 0.99,
 λ 0.98, ε 0.2, two hidden layers of 100 tanh units for actor and critic) and our choices
@@ -10,8 +10,10 @@ independent with log σ = 0 at start, orthogonal init), one environment, CPU, on
    time goes: autograd and a per-tensor optimiser vs. the hand-written gradient and flat Adam).
 1. Throughput: environment steps per second including updates (the training loop only),
    ours / SB3, interleaved repeats, median ratio, on Hopper-v5 and Pendulum-v1.
-2. Learning: final return (mean of the last 10 training episodes) over seeds at a fixed
-   budget (100k steps Pendulum-v1, 200k Hopper-v5, seeds 0-4; ``--quick``: 20k and 20k, 2 seeds).
+2. Learning: final return (mean of the last 10 training episodes; also the mean of all
+   episodes of the last 10 updates) over seeds at a fixed budget (100k steps Pendulum-v1, 200k
+   Hopper-v5, seeds 0-4; ``--quick``: 20k and 20k, 2 seeds), both implementations getting
+   ``total_steps // 2048`` updates, the difference paired by seed.
 
 Learning runs are stored one file per (implementation, env, seed) under ``data/ppo/bench``
 (``--quick``: ``data/ppo/bench_quick``) with :func:`thesis_rl.results.save_run`; an existing
@@ -199,22 +201,32 @@ def learning(mode: str, fresh: bool, jobs: int) -> list[dict]:
             print(f"  done {impl} {env_id} seed {seed}: {wall:.0f} s", flush=True)
     rows = []
     for env_id, steps in LEARNING[mode].items():
-        finals = {impl: [] for impl in RUNNERS}
+        finals, lates = {impl: [] for impl in RUNNERS}, {impl: [] for impl in RUNNERS}
         for impl in RUNNERS:
             for seed in SEEDS[mode]:
                 run = load_run(folder / f"{impl}_{env_id}_s{seed}.json")
                 eps = run.meta["episodes"] if impl == "ours" else run.table
                 # SB3 runs stored before the budgets were matched ran one update more: cut them at ours' steps
-                keep = np.asarray(eps["end_step"]) <= updates_steps(ppo.PPOConfig(env_id=env_id, total_steps=steps))
+                end = updates_steps(ppo.PPOConfig(env_id=env_id, total_steps=steps))
+                keep = np.asarray(eps["end_step"]) <= end
                 finals[impl].append(ppo.final_return({k: np.asarray(v)[keep] for k, v in eps.items()}))
+                late = keep & (np.asarray(eps["end_step"]) > end - 10 * 2048)  # episodes of the last 10 updates
+                lates[impl].append(float(np.asarray(eps["return"], dtype=float)[late].mean()))
         diff = bootstrap_diff(np.array(finals["ours"]), np.array(finals["sb3"]), paired=True)  # same seeds
         rows.append({"env_id": env_id, "total_steps": steps, "seeds": list(SEEDS[mode]),
                      "ours_final": finals["ours"], "sb3_final": finals["sb3"],
                      "ours_mean": float(np.mean(finals["ours"])), "sb3_mean": float(np.mean(finals["sb3"])),
                      "ours_ci": list(_ci(finals["ours"])), "sb3_ci": list(_ci(finals["sb3"])),
                      "diff": diff.value, "diff_low": diff.low, "diff_high": diff.high, "diff_paired": True,
+                     "ours_last10_updates": lates["ours"], "sb3_last10_updates": lates["sb3"],
+                     "diff_last10_updates": _estimate(bootstrap_diff(np.array(lates["ours"]), np.array(lates["sb3"]),
+                                                                     paired=True)),
                      "env_steps_each": updates_steps(ppo.PPOConfig(env_id=env_id, total_steps=steps))})
     return rows
+
+
+def _estimate(e) -> list[float]:
+    return [e.value, e.low, e.high]
 
 
 def _ci(x) -> tuple[float, float]:
@@ -233,9 +245,9 @@ def main(argv: list[str] | None = None) -> dict:
     out_path = ROOT / "benchmarks" / "results" / ("ppo_quick.json" if args.quick else "ppo.json")
     summary = json.loads(out_path.read_text()) if out_path.exists() else {}
     versions = {**package_versions(), "stable-baselines3": metadata.version("stable-baselines3")}
-    summary.update({"format": "thesis-rl-bench-ppo", "mode": mode, "versions": versions,
-                    "cpu_count": os.cpu_count(), "load_avg_at_start": os.getloadavg()})
+    summary.update({"format": "thesis-rl-bench-ppo", "mode": mode, "versions": versions, "cpu_count": os.cpu_count()})
     if args.part in ("all", "throughput"):
+        summary["load_avg_at_start"] = os.getloadavg()  # the load the throughput was timed under
         summary["throughput"] = throughput(repeats=3 if args.quick else 5, updates=1 if args.quick else 2)
         summary["throughput_load_avg_after"] = os.getloadavg()
     if args.part in ("all", "steps"):
