@@ -202,7 +202,7 @@ def summarise(folder: Path, budgets: dict[str, int], seeds) -> list[dict]:
     return rows
 
 
-def lockstep_part(mode: str) -> list[dict]:
+def lockstep_part(mode: str, run_missing: bool = True) -> list[dict]:
     """Swapped halves (one full update) and a few lockstep updates per env, stored under data/ppo/lockstep."""
     import torch
 
@@ -216,6 +216,8 @@ def lockstep_part(mode: str) -> list[dict]:
         horizon = 2048 if mode == "full" else 256
         cfg = ppo.PPOConfig(env_id=env_id, total_steps=n * horizon, horizon=horizon)
         path = folder / f"{env_id}_s0.json"
+        if not path.exists() and not run_missing:
+            continue
         if not path.exists():
             t0 = time.perf_counter()
             swap = {"sb3_rollout_our_update": L.sb3_rollout_our_update(cfg, 0),
@@ -264,8 +266,8 @@ def main(argv: list[str] | None = None) -> dict:
         for impl, env_id, u, s in todo:
             wall = run_one(impl, env_id, u, s, run_path(folder, impl, env_id, u, s))
             print(f"  done {impl} {env_id} {u} updates seed {s}: {wall:.0f} s  ({time.strftime('%H:%M:%S')})", flush=True)
-    if lock is None and out.exists():  # keep the stored lockstep part (read now: another process may have written it)
-        lock = json.loads(out.read_text()).get("lockstep")
+    if lock is None:  # the stored lockstep runs, without running the missing ones
+        lock = lockstep_part(mode, run_missing=False) or None
     summary = {"format": "thesis-rl-bench-ppo-paired", "mode": mode,
                "versions": {**package_versions(), "stable-baselines3": metadata.version("stable-baselines3")},
                "eval_episodes": EVAL_EPISODES, "rows": summarise(folder, budgets, seeds), "lockstep": lock}
