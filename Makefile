@@ -6,6 +6,16 @@ BIN := $(VENV)/bin
 SPEC_HASH := $(shell cat pyproject.toml requirements.lock | sha256sum | cut -c1-12)
 STAMP := $(VENV)/.installed-$(SPEC_HASH)
 BENCH_STAMP := $(VENV)/.bench-$(SPEC_HASH)
+RAY_STAMP := $(VENV)/.ray-$(SPEC_HASH)
+# pyproject.toml requires Python 3.11: checked before .venv is created or anything installed.
+PYTHON_VERSION := 3.11
+CHECK_PYTHON = v=$$($(PYTHON) -c 'import sys; print("%d.%d" % sys.version_info[:2])' 2>/dev/null); \
+  if [ "$$v" != "$(PYTHON_VERSION)" ]; then \
+    echo "error: thesis-rl needs Python $(PYTHON_VERSION) (pyproject.toml: requires-python >=3.11,<3.12)," \
+      "but PYTHON=$(PYTHON) is $${v:-not a working Python}." >&2; \
+    echo "       Nothing was created. Point make at a $(PYTHON_VERSION) interpreter, e.g." \
+      "'make test PYTHON=python$(PYTHON_VERSION)' or 'make test PYTHON=/path/to/python$(PYTHON_VERSION)'." >&2; \
+    exit 1; fi
 # nbmake skips any path containing "_build", so the converted chapters go elsewhere; they are
 # passed to pytest as explicit files, so a chapter that is not collected is an error, not a skip.
 NB_DIR := build/notebooks
@@ -13,22 +23,35 @@ CLAIMS_DIR := $(CURDIR)/_build/claims
 # Chapters are the MyST notebooks under book/ (plain pages carry no jupytext header).
 CHAPTERS := $(shell grep -l "format_name: myst" book/*.md 2>/dev/null)
 
-.PHONY: help venv test book bench clean
+.PHONY: help venv test book bench clean check-python check-ray
 
 help:
 	@echo "make book   - create .venv if needed and build the HTML book at THESIS_RL_SCALE (default: book)"
 	@echo "make test   - unit tests + every chapter executed with nbmake at smoke scale"
 	@echo "make bench  - benchmarks (ratios against peer implementations); BENCH_ARGS="ppo -- --quick" selects and passes flags"
 	@echo "make clean  - remove build outputs (keeps .venv)"
+	@echo "make check-ray - install the 'ray' extra and test thesis-rl sweep --backend ray on a local Ray instance"
 
 venv: $(STAMP)
 
+check-python:
+	@$(CHECK_PYTHON)
+
 $(STAMP): pyproject.toml requirements.lock
+	@$(CHECK_PYTHON)
 	@echo ">> creating $(VENV) for dependency spec $(SPEC_HASH)"
 	rm -rf $(VENV)
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet -c requirements.lock -e ".[dev]"
 	touch $@
+
+$(RAY_STAMP): $(STAMP)
+	$(BIN)/python -m pip install --quiet -c requirements.lock -e ".[dev,ray]"
+	touch $@
+
+# The Ray backend of thesis-rl sweep on a local Ray instance: same results as the local backend.
+check-ray: $(RAY_STAMP)
+	THESIS_RL_TEST_RAY=1 $(BIN)/python -m pytest -q tests/test_sweep_ray.py -p no:cacheprovider
 
 $(BENCH_STAMP): $(STAMP)
 	$(BIN)/python -m pip install --quiet -c requirements.lock -e ".[dev,bench]"

@@ -40,6 +40,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ._validate import check_field_types
 from .scale import Budgets
 from .seeding import seed_everything
 from .stats import Estimate, bootstrap_ci, bootstrap_diff
@@ -83,6 +84,7 @@ class BanditConfig:
     """Seed of the common random numbers shared by all schemes."""
 
     def __post_init__(self) -> None:
+        check_field_types(self)  # first: a wrong type is a ValueError naming the field
         for name in ("reward_probs", "flipped_probs"):
             p = getattr(self, name)
             if len(p) != 2 or not all(0.0 <= float(x) <= 1.0 for x in p):
@@ -99,7 +101,7 @@ class BanditConfig:
         if not self.temperature > 0:
             raise ValueError(f"temperature must be > 0, got {self.temperature}")
         for lr in self.static_lrs:
-            check_lr(lr, "static learning rate")
+            check_lr(lr, "static_lrs: each static learning rate")
         check_lr(self.base_lr, "base_lr")
         if self.uncertainty_weight < 0:
             raise ValueError(f"uncertainty_weight must be >= 0 (Eq. 5.1: a positive constant), got {self.uncertainty_weight}")
@@ -126,6 +128,7 @@ class Scheme:
     uncertainty_weight: float = 0.0
 
     def __post_init__(self) -> None:
+        check_field_types(self)  # first: a wrong type is a ValueError naming the field
         check_lr(self.base_lr, f"{self.name}: base_lr")
         if self.uncertainty_weight < 0:
             raise ValueError(f"{self.name}: uncertainty_weight must be >= 0, got {self.uncertainty_weight}")

@@ -37,6 +37,8 @@ import numpy as np
 import torch
 from torch import nn
 
+from ._validate import check_field_types
+
 Represent = Callable[[np.ndarray], np.ndarray]  # factor classes (N, 5) -> codes (N, d)
 
 
@@ -76,6 +78,7 @@ class MetricConfig:
     """metric seeds (data sampling + classifier init), as Fig. 4.11's 10 runs"""
 
     def __post_init__(self) -> None:
+        check_field_types(self)  # first: a wrong type is a ValueError naming the field
         for name in ("higgins_pairs", "higgins_train", "higgins_eval", "higgins_epochs", "higgins_hidden",
                      "higgins_batch", "factorvae_batch", "factorvae_train", "factorvae_eval", "mig_bins",
                      "dci_trees", "seeds"):

@@ -32,6 +32,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from ._validate import check_field_types
 from .results import load_checkpoint, save_checkpoint
 
 MODELS = ("vae", "vaegan")
@@ -66,14 +67,20 @@ class GenerativeConfig:
     """steps between history entries"""
 
     def __post_init__(self) -> None:
+        check_field_types(self)  # first: a wrong type is a ValueError naming the field
         if self.model not in MODELS:
             raise ValueError(f"model must be one of {MODELS}, got {self.model!r}")
         if self.latent_dim < 1:
             raise ValueError(f"latent_dim must be >= 1, got {self.latent_dim}")
         if self.channels not in (1, 3):
             raise ValueError(f"channels must be 1 (binary) or 3 (RGB), got {self.channels}")
-        if self.beta < 0 or self.lr <= 0 or self.batch_size < 1 or self.steps < 0 or self.log_every < 1:
-            raise ValueError(f"need beta >= 0, lr > 0, batch_size >= 1, steps >= 0, log_every >= 1; got {self}")
+        for name, ok, need in (("beta", self.beta >= 0, ">= 0"), ("lr", self.lr > 0, "> 0"),
+                               ("batch_size", self.batch_size >= 1, ">= 1"), ("steps", self.steps >= 0, ">= 0"),
+                               ("log_every", self.log_every >= 1, ">= 1"),
+                               ("feature_weight", self.feature_weight >= 0, ">= 0"),
+                               ("pixel_weight", self.pixel_weight >= 0, ">= 0")):
+            if not ok:
+                raise ValueError(f"{name} must be {need}, got {getattr(self, name)!r}")
         if self.likelihood not in ("bernoulli", "gaussian"):
             raise ValueError(f"likelihood must be 'bernoulli' or 'gaussian', got {self.likelihood!r}")
 

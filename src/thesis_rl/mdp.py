@@ -31,6 +31,7 @@ from typing import Protocol
 
 import numpy as np
 
+from ._validate import check_field_types
 from .scale import Budgets
 
 
@@ -333,6 +334,7 @@ class DynaQConfig:
     """Cap on steps per episode (the episode is truncated there); ours, a safety net."""
 
     def __post_init__(self) -> None:
+        check_field_types(self)  # first: a wrong type is a ValueError naming the field
         if self.planning_steps < 0:
             raise ValueError(f"planning_steps must be >= 0, got {self.planning_steps}")
         if self.episodes < 1:
@@ -437,6 +439,7 @@ class DynaMazeExperiment:
     """Run i uses seed base_seed + i for every n (common random numbers)."""
 
     def __post_init__(self) -> None:
+        check_field_types(self)  # first: a wrong type is a ValueError naming the field
         if self.runs < 1:
             raise ValueError(f"runs must be >= 1, got {self.runs}")
         if any(n < 0 for n in self.planning_steps):

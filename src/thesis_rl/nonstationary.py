@@ -38,6 +38,7 @@ from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
+from ._validate import check_field_types
 from .bandit import entropy_adaptive_lr
 from .mdp import Maze, check_gamma, epsilon_greedy, td_error
 from .scale import Budgets
@@ -138,6 +139,7 @@ class NonstationaryConfig:
     """Run i of every agent uses seed ``seed + i``."""
 
     def __post_init__(self) -> None:
+        check_field_types(self)  # first: a wrong type is a ValueError naming the field
         if self.task not in TASKS:
             raise ValueError(f"unknown task {self.task!r}; choose one of {sorted(TASKS)}")
         if self.n_steps < 2:

@@ -58,6 +58,8 @@ import numpy as np
 import torch
 from torch import nn
 
+from ._validate import check_field_types
+
 LOG_SQRT_2PI = 0.5 * math.log(2 * math.pi)
 
 
@@ -102,6 +104,7 @@ class PPOConfig:
     """Save a checkpoint every this many updates when a checkpoint path is given (ours)."""
 
     def __post_init__(self) -> None:
+        check_field_types(self)  # first: a wrong type is a ValueError naming the field
         for name in ("total_steps", "horizon", "minibatch_size", "hidden_size", "update_epochs", "checkpoint_every"):
             v = getattr(self, name)
             if not isinstance(v, (int, np.integer)) or isinstance(v, bool) or v < 1:

@@ -14,12 +14,14 @@ or corrupt file raises :class:`RunFileError` naming the file, instead of
 becoming a silently wrong plot.
 
 Long runs checkpoint with :func:`save_checkpoint` / :func:`load_checkpoint`
-(``torch.save`` under the same atomic-rename rule).
+(``torch.save`` under the same atomic-rename rule; loading uses ``weights_only=True``
+with a small allow-list, so a checkpoint cannot run code).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import glob
 import hashlib
 import json
 import math
@@ -46,11 +48,39 @@ class RunFileError(ValueError):
 
 
 # ----------------------------------------------------------------------------- atomic writes
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:  # e.g. no permission to signal it: it exists
+        return True
+    return True
+
+
+def remove_stale_temporaries(path: str | os.PathLike) -> list[Path]:
+    """Delete the temporary files ``.<name>.<pid>.*.tmp`` of ``path`` left by writers that died (a
+    SIGKILL in the middle of :func:`atomic_write_bytes`); a live writer's file is left alone."""
+    path = Path(path)
+    removed = []
+    prefix = f".{path.name}."
+    for tmp in path.parent.glob(f".{glob.escape(path.name)}.*.tmp"):
+        pid = tmp.name[len(prefix):].split(".", 1)[0]
+        if pid.isdigit() and int(pid) != os.getpid() and not _pid_alive(int(pid)):
+            tmp.unlink(missing_ok=True)
+            removed.append(tmp)
+    return removed
+
+
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
-    """Write ``data`` to ``path`` via a temporary file and ``os.replace`` (atomic on POSIX)."""
+    """Write ``data`` to ``path`` via a temporary file and ``os.replace`` (atomic on POSIX).
+
+    The temporary file is ``.<name>.<pid>.<random>.tmp`` in the same folder; temporaries of
+    writers that were killed before they could clean up are removed first."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    remove_stale_temporaries(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.{os.getpid()}.", suffix=".tmp", dir=path.parent)
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
@@ -232,14 +262,42 @@ def save_checkpoint(path: str | os.PathLike, state: Mapping[str, Any]) -> Path:
     return atomic_write_bytes(path, buf.getvalue())
 
 
+def _checkpoint_allow_list() -> list:
+    """The only non-torch types a checkpoint may contain: NumPy arrays of plain dtypes (the maze
+    checkpoints store per-run curves as arrays). Anything else in the pickle is refused."""
+    from numpy._core.multiarray import _reconstruct
+
+    dtypes = [getattr(np.dtypes, n) for n in ("BoolDType", "Int8DType", "Int16DType", "Int32DType", "Int64DType",
+                                              "UInt8DType", "Float16DType", "Float32DType", "Float64DType")]
+    return [_reconstruct, np.ndarray, np.dtype, *dtypes]
+
+
 def load_checkpoint(path: str | os.PathLike) -> dict[str, Any] | None:
-    """The checkpoint at ``path``, or ``None`` if there is none; a corrupt one raises :class:`RunFileError`."""
+    """The checkpoint at ``path``, or ``None`` if there is none; a corrupt one raises :class:`RunFileError`.
+
+    Loading never runs code from the file: ``torch.load(weights_only=True)`` unpickles only
+    tensors, containers, numbers and strings, plus the NumPy types of :func:`_checkpoint_allow_list`;
+    a pickle that asks for anything else (e.g. a crafted ``os.system`` call) is refused with a
+    :class:`RunFileError`.
+    """
+    import pickle
+
     import torch
 
     path = Path(path)
     if not path.exists():
         return None
     try:
-        return torch.load(path, map_location="cpu", weights_only=False)
+        with torch.serialization.safe_globals(_checkpoint_allow_list()):
+            state = torch.load(path, map_location="cpu", weights_only=True)
+    except pickle.UnpicklingError as exc:
+        why = next((ln.strip() for ln in str(exc).splitlines() if "GLOBAL" in ln or "Unsupported" in ln), "")
+        raise RunFileError(
+            f"{path}: refused to load: the checkpoint holds objects outside the allow-list of tensors, numbers, "
+            f"containers and NumPy arrays{f' ({why})' if why else ''}, so it was not written by this library "
+            "and could run code; delete it to start afresh") from exc
     except Exception as exc:  # torch raises several types for a damaged file
         raise RunFileError(f"{path}: checkpoint could not be read ({exc}); delete it to start afresh") from exc
+    if not isinstance(state, dict):
+        raise RunFileError(f"{path}: not a checkpoint (a {type(state).__name__}, not a dict); delete it to start afresh")
+    return state

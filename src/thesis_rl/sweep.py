@@ -12,6 +12,13 @@ Experiments are named by ``"module:function"`` so that a worker process can impo
     tasks = [Task("thesis_rl.dyna_ppo:run_experiment", seed=s, params={"env_id": "Hopper-v5"},
                   out=f"data/dyna_ppo/hopper_s{s}.json") for s in range(5)]
     run_sweep(tasks, workers=2)
+
+The same grid runs on a Ray cluster with ``run_sweep(tasks, backend="ray", address=ADDR)``
+(``pip install -e ".[ray]"``): one Ray task per run, each asking for one CPU, with the same
+skip-finished rule and the same numbers as the local backend for the same seeds. Without an
+address a local Ray instance with ``workers`` CPUs is started (and stopped afterwards). On a
+multi-node cluster every node needs this package installed and the run files' folder mounted
+at the same path (the workers write the run files themselves).
 """
 
 from __future__ import annotations
@@ -101,11 +108,27 @@ class SweepReport:
             raise RuntimeError(f"{len(self.failed)} task(s) failed: {sorted(self.failed)}\nfirst traceback:\n{first}")
 
 
-def run_sweep(tasks: Sequence[Task], *, workers: int | None = None, progress: bool = True) -> SweepReport:
+BACKENDS = ("local", "ray")
+
+
+def _record(report: SweepReport, out: str, err: str | None) -> None:
+    (report.failed.__setitem__(out, err) if err else report.finished.append(out))
+
+
+def run_sweep(tasks: Sequence[Task], *, workers: int | None = None, progress: bool = True,
+              backend: str = "local", address: str | None = None) -> SweepReport:
     """Run every task that is not done yet, ``workers`` processes at a time (default: all cores).
 
     Tasks already done are skipped. A failing task is reported and the others go on.
+    ``backend="ray"`` runs them as Ray tasks, on the cluster at ``address`` if given (e.g.
+    ``"auto"`` or ``"ray://head:10001"``), else on a local Ray instance with ``workers`` CPUs.
     """
+    if backend not in BACKENDS:
+        raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+    if address is not None and backend != "ray":
+        raise ValueError("address is only used by backend='ray'")
+    if workers is not None and (not isinstance(workers, int) or isinstance(workers, bool) or workers < 1):
+        raise ValueError(f"workers must be a positive integer, got {workers!r}")
     for t in tasks:
         resolve(t.experiment)  # fail fast on a bad name, before any work starts
     names = [str(t.out) for t in tasks]
@@ -119,10 +142,11 @@ def run_sweep(tasks: Sequence[Task], *, workers: int | None = None, progress: bo
     from tqdm.auto import tqdm
 
     bar = tqdm(total=len(todo), desc="runs", disable=not progress, file=sys.stderr)
-    if workers == 1:
-        results = (_run_task_safe(t) for t in todo)
-        for out, err in results:
-            (report.failed.__setitem__(out, err) if err else report.finished.append(out))
+    if backend == "ray":
+        _run_ray(todo, workers, address, report, bar)
+    elif workers == 1:
+        for t in todo:
+            _record(report, *_run_task_safe(t))
             bar.update()
     else:
         import multiprocessing as mp
@@ -131,8 +155,40 @@ def run_sweep(tasks: Sequence[Task], *, workers: int | None = None, progress: bo
             futures = [pool.submit(_run_task_safe, t) for t in todo]
             for fut in as_completed(futures):
                 out, err = fut.result()
-                (report.failed.__setitem__(out, err) if err else report.finished.append(out))
+                _record(report, out, err)
                 bar.update()
                 bar.set_postfix_str(Path(out).stem)
     bar.close()
     return report
+
+
+def _run_ray(todo: Sequence[Task], workers: int, address: str | None, report: SweepReport, bar) -> None:
+    """The Ray backend: one ``num_cpus=1`` Ray task per run, results collected as they finish."""
+    from ._optional import require
+
+    ray = require("ray", "ray", feature="run_sweep(backend='ray') / thesis-rl sweep --backend ray")
+    started = not ray.is_initialized()
+    if started:
+        kw: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False, "configure_logging": False}
+        env = {k: v for k, v in os.environ.items() if k.startswith("THESIS_RL_")}
+        if address is None:  # a private local instance: its workers inherit this process's environment
+            kw["num_cpus"] = workers
+        elif env:  # a cluster's workers get the library's settings (data paths, root) from here
+            kw["runtime_env"] = {"env_vars": env}
+        ray.init(address=address, **kw)
+    try:
+        remote = ray.remote(num_cpus=1, max_retries=0)(_run_task_safe)
+        refs = {remote.remote(t): t for t in todo}
+        pending = list(refs)
+        while pending:
+            ready, pending = ray.wait(pending, num_returns=1)
+            try:
+                out, err = ray.get(ready[0])
+            except Exception:  # the worker itself died (killed, out of memory): report it, go on
+                out, err = str(refs[ready[0]].out), traceback.format_exc()
+            _record(report, out, err)
+            bar.update()
+            bar.set_postfix_str(Path(out).stem)
+    finally:
+        if started:
+            ray.shutdown()

@@ -1,0 +1,42 @@
+"""Run one checkpointing experiment in this process (the crash-safety tests SIGKILL it mid-run).
+
+    python crash_driver.py {ppo|dsprites} OUT
+
+Prints ``{"updates": n}``, the number of optimisation steps this process did, at the end.
+"""
+
+import json
+import sys
+from pathlib import Path
+
+from thesis_rl import experiments, generative, ppo
+
+N_UPDATES = {"ppo": 60, "dsprites": 80}
+PARAMS = {
+    "ppo": {"env_id": "Pendulum-v1", "scale": "smoke", "total_steps": 256 * N_UPDATES["ppo"], "horizon": 256,
+            "minibatch_size": 64, "update_epochs": 2, "checkpoint_every": 1},
+    "dsprites": {"model": "vae", "scale": "smoke", "steps": N_UPDATES["dsprites"], "batch_size": 8, "log_every": 1,
+                 "checkpoint_every": 2},
+}
+
+
+def main(kind: str, out: str) -> None:
+    calls = {"n": 0}
+
+    def counted(fn):
+        def wrapper(*a, **k):
+            calls["n"] += 1
+            return fn(*a, **k)
+        return wrapper
+
+    if kind == "ppo":
+        ppo.ppo_update = counted(ppo.ppo_update)
+        experiments.run_ppo(PARAMS[kind], 0, Path(out))
+    else:
+        generative.vae_step = counted(generative.vae_step)
+        experiments.run_dsprites(PARAMS[kind], 0, Path(out))
+    print(json.dumps({"updates": calls["n"]}))
+
+
+if __name__ == "__main__":
+    main(*sys.argv[1:])

@@ -1,0 +1,21 @@
+"""Tiny experiments for the sweep tests (imported by name in worker processes)."""
+
+import os
+from pathlib import Path
+
+from thesis_rl.results import save_run
+
+
+def count(params, seed, out):
+    """Write a run file and append one line to ``params['log']`` (so a test can count real runs)."""
+    with open(params["log"], "a") as fh:
+        fh.write(f"{seed}\n")
+    if seed in params.get("fail", ()):
+        raise RuntimeError(f"seed {seed} fails on purpose")
+    save_run(out, {"x": [seed, seed * 2], "pid": [os.getpid()] * 2}, config=dict(params), seed=seed, scale="smoke",
+             command="sweep_fixtures.count")
+
+
+def writes_nothing(params, seed, out):
+    """Finishes without writing its run file (a bug the sweep must report, not count as done)."""
+    Path(params["log"]).touch()

@@ -1,0 +1,112 @@
+"""thesis_rl.sweep: resumable grids (skip finished, redo corrupt, report failures, refuse bad names)."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from thesis_rl import experiments
+from thesis_rl.results import load_run
+from thesis_rl.sweep import Task, is_done, resolve, run_sweep
+
+COUNT = "sweep_fixtures:count"
+
+
+def _grid(tmp_path, seeds=(0, 1, 2), **params):
+    log = tmp_path / "log.txt"
+    return [Task(COUNT, s, {"log": str(log), **params}, tmp_path / "runs" / f"s{s}.json") for s in seeds], log
+
+
+def _runs(log: Path) -> list[int]:
+    return [int(x) for x in log.read_text().split()] if log.exists() else []
+
+
+def test_finished_runs_are_skipped_on_rerun(tmp_path):
+    tasks, log = _grid(tmp_path)
+    first = run_sweep(tasks, workers=1, progress=False)
+    assert sorted(first.finished) == sorted(str(t.out) for t in tasks) and not first.failed
+    assert all(is_done(t) for t in tasks)
+    second = run_sweep(tasks, workers=1, progress=False)
+    assert second.finished == [] and sorted(second.done_before) == sorted(str(t.out) for t in tasks)
+    assert sorted(_runs(log)) == [0, 1, 2]  # nothing ran twice
+
+
+def test_a_corrupt_run_file_is_run_again(tmp_path):
+    tasks, log = _grid(tmp_path)
+    run_sweep(tasks, workers=1, progress=False)
+    bad = Path(tasks[1].out)
+    bad.write_text(bad.read_text()[:40])  # truncated, as by a crash in a non-atomic writer
+    assert not is_done(tasks[1])
+    report = run_sweep(tasks, workers=1, progress=False)
+    assert report.finished == [str(bad)] and len(report.done_before) == 2
+    assert load_run(bad).table["x"].tolist() == [1, 2]
+    doc = json.loads(Path(tasks[2].out).read_text())  # an edited file fails its checksum: also redone
+    doc["table"]["x"][0] = 99
+    Path(tasks[2].out).write_text(json.dumps(doc))
+    assert run_sweep(tasks, workers=1, progress=False).finished == [str(tasks[2].out)]
+    assert sorted(_runs(log)) == [0, 1, 1, 2, 2]
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_a_failing_task_is_reported_while_the_others_finish(tmp_path, workers):
+    tasks, log = _grid(tmp_path, seeds=(0, 1, 2, 3), fail=[1])
+    report = run_sweep(tasks, workers=workers, progress=False)
+    failed = str(tasks[1].out)
+    assert list(report.failed) == [failed]
+    assert "seed 1 fails on purpose" in report.failed[failed]  # the worker's traceback comes back
+    assert sorted(report.finished) == sorted(str(t.out) for t in tasks if t.seed != 1)
+    assert not Path(failed).exists()
+    with pytest.raises(RuntimeError, match=r"1 task\(s\) failed"):
+        report.raise_for_failures()
+    fixed = [Task(t.experiment, t.seed, {**t.params, "fail": []}, t.out) for t in tasks]
+    again = run_sweep(fixed, workers=workers, progress=False)  # the rerun does only the failed one
+    assert again.finished == [failed] and len(again.done_before) == 3
+
+
+def test_a_task_that_writes_no_run_file_fails(tmp_path):
+    t = Task("sweep_fixtures:writes_nothing", 0, {"log": str(tmp_path / "log")}, tmp_path / "r.json")
+    report = run_sweep([t], workers=1, progress=False)
+    assert "without writing a valid run file" in report.failed[str(t.out)]
+
+
+@pytest.mark.parametrize("name, match", [
+    ("thesis_rl.nope:run", "cannot import module 'thesis_rl.nope'"),
+    ("thesis_rl.results:no_such_function", "has no function 'no_such_function'"),
+    ("no_colon_here", "must be 'module:function'"),
+    (":run", "must be 'module:function'"),
+])
+def test_a_bad_experiment_name_is_refused_before_any_work(tmp_path, name, match):
+    tasks, log = _grid(tmp_path)
+    with pytest.raises(ValueError, match=match):
+        run_sweep(tasks + [Task(name, 0, {}, tmp_path / "bad.json")], workers=1, progress=False)
+    assert not log.exists() and not (tmp_path / "runs").exists()  # nothing ran
+    with pytest.raises(ValueError, match=match):
+        resolve(name)
+
+
+def test_bad_sweep_arguments(tmp_path):
+    tasks, _ = _grid(tmp_path)
+    with pytest.raises(ValueError, match="same run file"):
+        run_sweep([tasks[0], Task(COUNT, 5, tasks[0].params, tasks[0].out)], progress=False)
+    with pytest.raises(ValueError, match="backend must be one of"):
+        run_sweep(tasks, backend="slurm", progress=False)
+    with pytest.raises(ValueError, match="address is only used by backend='ray'"):
+        run_sweep(tasks, address="auto", progress=False)
+    with pytest.raises(ValueError, match="workers must be a positive integer"):
+        run_sweep(tasks, workers=0, progress=False)
+
+
+def test_parallel_workers_give_the_same_numbers_as_one_process(tmp_path):
+    """Two processes at a time (spawned, one torch thread each) write the same tables as one process."""
+    a = experiments.tasks("dyna_maze", "smoke", (0, 1), tmp_path / "a")
+    b = experiments.tasks("dyna_maze", "smoke", (0, 1), tmp_path / "b")
+    assert not run_sweep(a, workers=1, progress=False).failed
+    assert not run_sweep(b, workers=2, progress=False).failed
+    for ta, tb in zip(a, b):
+        ra, rb = load_run(ta.out), load_run(tb.out)
+        assert ra.table.keys() == rb.table.keys()
+        for k in ra.table:
+            np.testing.assert_array_equal(ra.table[k], rb.table[k])
+        assert ra.meta["seed"] == ta.seed and ra.meta["scale"] == "smoke"
+        assert ra.meta["command"].startswith("thesis-rl run dyna_maze --scale smoke --seeds")
