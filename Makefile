@@ -57,11 +57,20 @@ $(BENCH_STAMP): $(STAMP)
 	$(BIN)/python -m pip install --quiet -c requirements.lock -e ".[dev,bench]"
 	touch $@
 
+NOTEBOOKS := $(patsubst book/%.md,$(NB_DIR)/%.ipynb,$(CHAPTERS))
+SCORECARD_NB := $(filter %scorecard.ipynb,$(NOTEBOOKS))
+# pytest-xdist workers for make test (both cores); PYTEST_JOBS=0 runs everything in one process.
+PYTEST_JOBS ?= 2
+
 test: $(STAMP)
 	rm -rf $(NB_DIR) $(CLAIMS_DIR) && mkdir -p $(NB_DIR)
 	for f in $(CHAPTERS); do $(BIN)/jupytext --quiet --to ipynb -o $(NB_DIR)/$$(basename $${f%.md}).ipynb $$f || exit 1; done
 	THESIS_RL_SCALE=smoke THESIS_RL_CLAIMS_DIR=$(CLAIMS_DIR) \
-	  $(BIN)/python -m pytest tests $(NB_DIR)/*.ipynb --nbmake --nbmake-timeout=600 -p no:cacheprovider
+	  $(BIN)/python -m pytest -n $(PYTEST_JOBS) --dist worksteal tests $(filter-out $(SCORECARD_NB),$(NOTEBOOKS)) \
+	  --nbmake --nbmake-timeout=600 -p no:cacheprovider
+	# the scorecard chapter reads the claims every other chapter recorded, so it runs after them
+	THESIS_RL_SCALE=smoke THESIS_RL_CLAIMS_DIR=$(CLAIMS_DIR) \
+	  $(BIN)/python -m pytest $(SCORECARD_NB) --nbmake --nbmake-timeout=600 -p no:cacheprovider
 
 book: $(STAMP)
 	rm -rf $(CLAIMS_DIR) _build/html _build/.doctrees _build/jupyter_execute _build/.jupyter_cache

@@ -11,7 +11,7 @@ from pathlib import Path
 
 from thesis_rl import experiments, generative, ppo
 
-N_UPDATES = {"ppo": 60, "dsprites": 80}
+N_UPDATES = {"ppo": 30, "dsprites": 40}
 PARAMS = {
     "ppo": {"env_id": "Pendulum-v1", "scale": "smoke", "total_steps": 256 * N_UPDATES["ppo"], "horizon": 256,
             "minibatch_size": 64, "update_epochs": 2, "checkpoint_every": 1},

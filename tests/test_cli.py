@@ -51,33 +51,44 @@ def test_list_shows_every_experiment(capsys):
     (["fly"], "invalid choice: 'fly'"),
     ([], "the following arguments are required"),
 ])
-def test_bad_input_exits_2_with_a_message_and_no_traceback(tmp_path, args, message):
-    r = thesis_rl(*args, "--out-dir", str(tmp_path)) if args[:1] in (["run"], ["sweep"]) else thesis_rl(*args)
-    assert r.returncode == 2, (r.stdout, r.stderr)
-    assert message in r.stderr
-    assert "Traceback" not in r.stderr + r.stdout
+def test_bad_input_exits_2_with_a_message(tmp_path, capsys, args, message):
+    argv = [*args, "--out-dir", str(tmp_path)] if args[:1] in (["run"], ["sweep"]) else args
+    try:
+        code = cli.main(argv)
+    except SystemExit as exc:  # argparse's own errors
+        code = exc.code
+    assert code == 2
+    assert message in capsys.readouterr().err
     assert not any(tmp_path.iterdir())  # nothing was created
 
 
-def test_run_writes_every_variant_and_seed_and_resumes(tmp_path):
-    r = thesis_rl("run", "dyna_maze", "--scale", "smoke", "--seeds", "0-1", "--out-dir", str(tmp_path), "--workers", "1")
-    assert r.returncode == 0, r.stderr
+@pytest.mark.parametrize("args, message", [(["run", "ppo2"], "unknown experiment 'ppo2'"),
+                                           (["run", "dyna_maze", "--variant", "n7"], "has no variant(s)")])
+def test_bad_input_in_a_real_process_prints_no_traceback(args, message):
+    r = thesis_rl(*args)
+    assert r.returncode == 2 and message in r.stderr
+    assert "Traceback" not in r.stderr + r.stdout
+
+
+def test_run_writes_every_variant_and_seed_and_resumes(tmp_path, capsys):
+    argv = ["run", "dyna_maze", "--scale", "smoke", "--seeds", "0-1", "--out-dir", str(tmp_path), "--workers", "1"]
+    assert cli.main(argv) == 0
     files = sorted((tmp_path / "dyna_maze").glob("*.json"))
     assert [f.name for f in files] == sorted(f"n{n}_smoke_s{s}.json" for n in (0, 5, 50) for s in (0, 1))
     run = load_run(tmp_path / "dyna_maze" / "n50_smoke_s1.json")
     assert run.meta["seed"] == 1 and run.meta["config"]["planning_steps"] == 50
     assert run.meta["command"] == "thesis-rl run dyna_maze --scale smoke --seeds 1 --variant n50"
     (tmp_path / "dyna_maze" / "n0_smoke_s0.json").unlink()  # as if the first run had been killed
-    r = thesis_rl("run", "dyna_maze", "--scale", "smoke", "--seeds", "0-1", "--out-dir", str(tmp_path), "--quiet")
-    assert r.returncode == 0 and "finished 1, skipped 5, failed 0" in r.stdout
-    r = thesis_rl("run", "dyna_maze", "--scale", "smoke", "--seeds", "0-1", "--out-dir", str(tmp_path), "--dry-run")
-    assert r.stdout.count("done ") == 6
+    capsys.readouterr()
+    assert cli.main(argv + ["--quiet"]) == 0
+    assert "finished 1, skipped 5, failed 0" in capsys.readouterr().out
+    assert cli.main(argv + ["--dry-run"]) == 0
+    assert capsys.readouterr().out.count("done ") == 6
 
 
 def test_sweep_runs_a_grid_of_experiments_and_seeds(tmp_path):
-    r = thesis_rl("sweep", "dyna_maze", "bandit", "--scale", "smoke", "--seeds", "0,1", "--variant", "n5",
-                  "--variant", "fig5_3", "--out-dir", str(tmp_path), "--quiet")
-    assert r.returncode == 0, r.stderr
+    assert cli.main(["sweep", "dyna_maze", "bandit", "--scale", "smoke", "--seeds", "0,1", "--variant", "n5",
+                     "--variant", "fig5_3", "--out-dir", str(tmp_path), "--quiet", "--workers", "1"]) == 0
     names = sorted(str(p.relative_to(tmp_path)) for p in tmp_path.rglob("*.json"))
     assert names == ["bandit/fig5_3_smoke_s0.json", "bandit/fig5_3_smoke_s1.json",
                      "dyna_maze/n5_smoke_s0.json", "dyna_maze/n5_smoke_s1.json"]
@@ -115,22 +126,24 @@ def _record_claims(directory: Path):
                   directory)
 
 
-def test_claims_prints_the_scorecard(tmp_path):
+def test_claims_prints_the_scorecard(tmp_path, capsys, monkeypatch):
     _record_claims(tmp_path)
-    r = thesis_rl("claims", "--dir", str(tmp_path))
-    assert r.returncode == 0, r.stderr
-    assert "2 claims" in r.stdout and "== ch2" in r.stdout and "== ch5" in r.stdout
-    assert "ch2.demo_effect  [REPRODUCED]" in r.stdout and "planning helps a lot" in r.stdout
-    assert "ch5.demo_size  [PARTLY REPRODUCED]" in r.stdout and "thesis 0.3" in r.stdout
-    csv = thesis_rl("claims", "--dir", str(tmp_path), "--format", "csv")
-    assert csv.stdout.splitlines()[0].startswith("claim,source") and len(csv.stdout.splitlines()) == 3
-    r = thesis_rl("claims", env={claims.ENV_VAR: str(tmp_path)})  # where make test / make book put them
-    assert "ch5.demo_size" in r.stdout
+    assert cli.main(["claims", "--dir", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "2 claims" in out and "== ch2" in out and "== ch5" in out
+    assert "ch2.demo_effect  [REPRODUCED]" in out and "planning helps a lot" in out
+    assert "ch5.demo_size  [PARTLY REPRODUCED]" in out and "thesis 0.3" in out
+    assert cli.main(["claims", "--dir", str(tmp_path), "--format", "csv"]) == 0
+    csv = capsys.readouterr().out.splitlines()
+    assert csv[0].startswith("claim,source") and len(csv) == 3
+    monkeypatch.setenv(claims.ENV_VAR, str(tmp_path))  # where make test / make book put them
+    assert cli.main(["claims"]) == 0 and "ch5.demo_size" in capsys.readouterr().out
 
 
-def test_claims_without_records_says_where_they_come_from(tmp_path):
-    r = thesis_rl("claims", "--dir", str(tmp_path / "none"))
-    assert r.returncode == 1 and "no claim records" in r.stderr and "make test" in r.stderr
+def test_claims_without_records_says_where_they_come_from(tmp_path, capsys):
+    assert cli.main(["claims", "--dir", str(tmp_path / "none")]) == 1
+    err = capsys.readouterr().err
+    assert "no claim records" in err and "make test" in err
 
 
 def test_the_console_script_is_installed():

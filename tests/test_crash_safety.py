@@ -33,7 +33,7 @@ def test_sigkill_mid_run_then_rerun_resumes(tmp_path, kind):
         assert proc.poll() is None, f"the run ended before its first checkpoint: {proc.communicate()}"
         assert time.monotonic() < deadline, "no checkpoint within 240 s"
         time.sleep(0.02)
-    time.sleep(0.3)  # let it go on a little, so the kill lands in the middle of training (or of a write)
+    time.sleep(0.1)  # let it go on a little, so the kill lands in the middle of training (or of a write)
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     assert proc.returncode == -signal.SIGKILL

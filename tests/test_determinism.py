@@ -33,7 +33,7 @@ def test_dyna_q():
 
 
 def test_changing_maze_agents():
-    cfg = ns.NonstationaryConfig(n_steps=400, change_at=200, runs=1)
+    cfg = dataclasses.replace(ns.BLOCKING, runs=1)  # 3000 steps: long enough to reach the goal many times
     for agent in ("dyna_q_plus", "entropy_dyna_q"):
         run = lambda s: dataclasses.asdict(ns.run(cfg, agent, s))  # noqa: E731
         _same(run(0), run(0))

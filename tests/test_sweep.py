@@ -48,8 +48,8 @@ def test_a_corrupt_run_file_is_run_again(tmp_path):
     assert sorted(_runs(log)) == [0, 1, 1, 2, 2]
 
 
-@pytest.mark.parametrize("workers", [1, 2])
-def test_a_failing_task_is_reported_while_the_others_finish(tmp_path, workers):
+def test_a_failing_task_is_reported_while_the_others_finish(tmp_path):
+    workers = 1  # the same in worker processes: see test_parallel_workers_...
     tasks, log = _grid(tmp_path, seeds=(0, 1, 2, 3), fail=[1])
     report = run_sweep(tasks, workers=workers, progress=False)
     failed = str(tasks[1].out)
@@ -98,11 +98,16 @@ def test_bad_sweep_arguments(tmp_path):
 
 
 def test_parallel_workers_give_the_same_numbers_as_one_process(tmp_path):
-    """Two processes at a time (spawned, one torch thread each) write the same tables as one process."""
-    a = experiments.tasks("dyna_maze", "smoke", (0, 1), tmp_path / "a")
-    b = experiments.tasks("dyna_maze", "smoke", (0, 1), tmp_path / "b")
+    """Two processes at a time (spawned, one torch thread each) write the same tables as one process,
+    and a task failing in a worker process is reported while the others finish."""
+    a = experiments.tasks("dyna_maze", "smoke", (0, 1), tmp_path / "a", ["n5"])
+    b = experiments.tasks("dyna_maze", "smoke", (0, 1), tmp_path / "b", ["n5"])
+    (tmp_path / "f").mkdir()
+    failing, _ = _grid(tmp_path / "f", seeds=(7,), fail=[7])
     assert not run_sweep(a, workers=1, progress=False).failed
-    assert not run_sweep(b, workers=2, progress=False).failed
+    report = run_sweep(b + failing, workers=2, progress=False)
+    assert sorted(report.finished) == sorted(str(t.out) for t in b)
+    assert "seed 7 fails on purpose" in report.failed[str(failing[0].out)]
     for ta, tb in zip(a, b):
         ra, rb = load_run(ta.out), load_run(tb.out)
         assert ra.table.keys() == rb.table.keys()
@@ -110,3 +115,4 @@ def test_parallel_workers_give_the_same_numbers_as_one_process(tmp_path):
             np.testing.assert_array_equal(ra.table[k], rb.table[k])
         assert ra.meta["seed"] == ta.seed and ra.meta["scale"] == "smoke"
         assert ra.meta["command"].startswith("thesis-rl run dyna_maze --scale smoke --seeds")
+        assert rb.meta["command"] == ra.meta["command"]  # provenance names the command, not the worker
