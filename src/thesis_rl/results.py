@@ -291,10 +291,15 @@ def load_checkpoint(path: str | os.PathLike) -> dict[str, Any] | None:
         with torch.serialization.safe_globals(_checkpoint_allow_list()):
             state = torch.load(path, map_location="cpu", weights_only=True)
     except pickle.UnpicklingError as exc:
-        why = next((ln.strip() for ln in str(exc).splitlines() if "GLOBAL" in ln or "Unsupported" in ln), "")
+        why = next((ln.strip() for ln in str(exc).splitlines() if "GLOBAL" in ln or "Unsupported global" in ln), "")
+        if not why:  # no forbidden object asked for: a damaged file
+            core = [ln.strip() for ln in str(exc).splitlines() if ln.strip() and not ln.startswith(
+                ("Weights only load failed", "Please file", "Check the documentation"))]
+            raise RunFileError(f"{path}: checkpoint could not be read ({'; '.join(core) or 'damaged'}); "
+                               "delete it to start afresh") from exc
         raise RunFileError(
             f"{path}: refused to load: the checkpoint holds objects outside the allow-list of tensors, numbers, "
-            f"containers and NumPy arrays{f' ({why})' if why else ''}, so it was not written by this library "
+            f"containers and NumPy arrays ({why}), so it was not written by this library "
             "and could run code; delete it to start afresh") from exc
     except Exception as exc:  # torch raises several types for a damaged file
         raise RunFileError(f"{path}: checkpoint could not be read ({exc}); delete it to start afresh") from exc
