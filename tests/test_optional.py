@@ -1,6 +1,5 @@
 """A missing optional dependency (ray, stable-baselines3, openTSNE) gives a message naming the extra."""
 
-import builtins
 import sys
 
 import pytest
@@ -10,21 +9,13 @@ from thesis_rl._optional import EXTRAS, MissingDependency, require
 
 @pytest.fixture
 def hide(monkeypatch):
-    """Make ``import NAME`` fail as if the package were not installed."""
-    hidden = set()
-    real_import = builtins.__import__
-
-    def fake_import(name, *args, **kwargs):
-        if name.split(".")[0] in hidden:
-            raise ModuleNotFoundError(f"No module named {name!r}", name=name)
-        return real_import(name, *args, **kwargs)
-
-    monkeypatch.setattr(builtins, "__import__", fake_import)
+    """Make importing NAME fail as if the package were not installed (a ``None`` entry in
+    ``sys.modules`` makes both ``import`` and ``importlib.import_module`` raise ModuleNotFoundError)."""
 
     def _hide(name):
-        hidden.add(name)
-        for mod in [m for m in sys.modules if m == name or m.startswith(name + ".")]:
+        for mod in [m for m in sys.modules if m.startswith(name + ".")]:
             monkeypatch.delitem(sys.modules, mod)
+        monkeypatch.setitem(sys.modules, name, None)
     return _hide
 
 
