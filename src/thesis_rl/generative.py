@@ -32,6 +32,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from ._validate import check_field_types
 from .results import load_checkpoint, save_checkpoint
 
 MODELS = ("vae", "vaegan")
@@ -82,18 +83,25 @@ class GenerativeConfig:
     """steps between history entries"""
 
     def __post_init__(self) -> None:
+        check_field_types(self)  # first: a wrong type is a ValueError naming the field
         if self.model not in MODELS:
             raise ValueError(f"model must be one of {MODELS}, got {self.model!r}")
         if self.latent_dim < 1:
             raise ValueError(f"latent_dim must be >= 1, got {self.latent_dim}")
         if self.channels not in (1, 3):
             raise ValueError(f"channels must be 1 (binary) or 3 (RGB), got {self.channels}")
-        if self.beta < 0 or self.lr <= 0 or self.batch_size < 1 or self.steps < 0 or self.log_every < 1:
-            raise ValueError(f"need beta >= 0, lr > 0, batch_size >= 1, steps >= 0, log_every >= 1; got {self}")
+        for name, ok, need in (("beta", self.beta >= 0, ">= 0"), ("lr", self.lr > 0, "> 0"),
+                               ("batch_size", self.batch_size >= 1, ">= 1"), ("steps", self.steps >= 0, ">= 0"),
+                               ("log_every", self.log_every >= 1, ">= 1"),
+                               ("feature_weight", self.feature_weight >= 0, ">= 0"),
+                               ("pixel_weight", self.pixel_weight >= 0, ">= 0")):
+            if not ok:
+                raise ValueError(f"{name} must be {need}, got {getattr(self, name)!r}")
         if not 1 <= self.feature_layer <= 4:
             raise ValueError(f"feature_layer must be a discriminator block 1..4, got {self.feature_layer}")
-        if not 0 < self.real_weight < 1 or self.margin < 0 or self.feature_weight < 0 or self.pixel_weight < 0:
-            raise ValueError(f"need 0 < real_weight < 1 and margin, feature_weight, pixel_weight >= 0; got {self}")
+        for name, ok, need in (("real_weight", 0 < self.real_weight < 1, "in (0, 1)"), ("margin", self.margin >= 0, ">= 0")):
+            if not ok:
+                raise ValueError(f"{name} must be {need}, got {getattr(self, name)!r}")
         if self.likelihood not in ("bernoulli", "gaussian"):
             raise ValueError(f"likelihood must be 'bernoulli' or 'gaussian', got {self.likelihood!r}")
 
