@@ -46,6 +46,7 @@ import numpy as np
 import torch
 
 from . import dynamics, ppo
+from ._validate import check_field_types
 from .dynamics import GATES, EnvModel, ModelConfig
 
 
@@ -76,6 +77,10 @@ class DynaPPOConfig:
     """Every this many epochs, store calibration pairs and k-step errors (ours; 0 disables)."""
 
     def __post_init__(self) -> None:
+        check_field_types(self)  # a wrong type is a ValueError naming the field
+        for name, cls in (("ppo", ppo.PPOConfig), ("model", ModelConfig)):
+            if not isinstance(getattr(self, name), cls):
+                raise ValueError(f"DynaPPOConfig.{name} must be a {cls.__name__}, got {getattr(self, name)!r}")
         if not isinstance(self.model_steps, (int, np.integer)) or isinstance(self.model_steps, bool) or self.model_steps < 0:
             raise ValueError(f"DynaPPOConfig.model_steps (N) must be an integer >= 0, got {self.model_steps!r}")
         if self.gate not in GATES:
@@ -400,8 +405,10 @@ def run_experiment(params: dict[str, Any], seed: int, out: str | Path) -> None:
     :func:`make_config` keywords plus ``scale``; the run file goes to ``out``."""
     params = dict(params)
     scale = params.pop("scale", "paper")
+    variant = params.pop("variant", None)  # set by the thesis-rl command line
     cfg = make_config(**params)
-    cmd = f"python -m thesis_rl.dyna_ppo grid  # task {Path(out).name}"
+    cmd = (f"thesis-rl run dyna_ppo --variant {variant} --scale {scale} --seeds {seed}" if variant else
+           f"python -m thesis_rl.dyna_ppo grid  # task {Path(out).name}")
     train(cfg, seed, run_path=out, progress=False, scale=scale, command=cmd)
 
 

@@ -45,6 +45,8 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
+from ._validate import check_field_types
+
 TARGETS = ("next_state", "delta")
 Z_MODES = ("mean", "sample")
 REWARD_INPUTS = ("transition", "state_action")
@@ -80,6 +82,7 @@ class ModelConfig:
     """Members of the ensemble-disagreement model (beyond the thesis; PETS/MBPO use 5-7)."""
 
     def __post_init__(self) -> None:
+        check_field_types(self)  # a wrong type is a ValueError naming the field
         for name in ("hidden_size", "mc_iterations", "minibatch_size", "fit_passes", "ensemble_size"):
             v = getattr(self, name)
             if not isinstance(v, (int, np.integer)) or isinstance(v, bool) or v < 1:

@@ -191,6 +191,23 @@ def run_dsprites(params: Mapping[str, Any], seed: int, out: Path) -> None:
     _finish_checkpoint(out)
 
 
+# ----------------------------------------------------------------------------- Ch. 3: Dyna-PPO
+def dyna_ppo_variants(scale: str) -> dict[str, dict[str, Any]]:
+    """Chapter 3's agents as ``<arm>__<env>`` variants: Table 3.1's three arms on three environments and
+    Hopper's gate readings, Δs model and model-step sweep; paper scale uses the stored grid's budgets
+    (:data:`thesis_rl.dyna_ppo.GRID_STEPS`), which ``python -m thesis_rl.dyna_ppo grid`` runs with its seeds."""
+    from . import dyna_ppo as dp
+
+    small = {"smoke": dict(total_steps=512, horizon=256, model_fit_passes=1, model_mc_iterations=4),
+             "book": dict(total_steps=10 * 2048)}.get(scale)
+    out = {}
+    for env_id, arms in [(e, dp.TABLE31_ARMS) for e in dp.TABLE31_ENVS] + [("Hopper-v5", dp.HOPPER_EXTRA_ARMS)]:
+        for arm in arms:
+            steps = dp.GRID_STEPS["Hopper-v5/extra" if arm in dp.HOPPER_EXTRA_ARMS else env_id]
+            out[f"{arm}__{env_id}"] = {**dp.ARMS[arm], "env_id": env_id, **(small or {"total_steps": steps})}
+    return out
+
+
 # ----------------------------------------------------------------------------- the registry
 REGISTRY: dict[str, Experiment] = {
     "dyna_maze": Experiment("thesis_rl.experiments:run_dyna_maze", "Ch. 2 (S&B Fig. 8.2)",
@@ -205,11 +222,14 @@ REGISTRY: dict[str, Experiment] = {
     "bandit": Experiment("thesis_rl.experiments:run_bandit", "§5.1 (Figs 5.2-5.3)",
                          "static vs entropy-adaptive learning rates on the flipping bandit", bandit_variants,
                          {"smoke": (0,), "book": (0,), "paper": (0,)}),
+    "dyna_ppo": Experiment("thesis_rl.dyna_ppo:run_experiment", "Ch. 3 (Algorithm 1, Table 3.1)",
+                           "PPO, Dyna-PPO and Dyna-PPO with confidence gates on Pendulum, Hopper, Swimmer",
+                           dyna_ppo_variants, {"smoke": (0,), "book": (0, 1), "paper": (0, 1, 2, 3, 4)}),
     "changing_maze": Experiment("thesis_rl.experiments:run_changing_maze", "§5.1 (S&B Figs 8.4-8.5)",
                                 "Dyna-Q, Dyna-Q+ and the entropy-adaptive rate on the blocking and shortcut mazes",
                                 maze_variants, {"smoke": (0,), "book": (0,), "paper": (0,)}),
 }
-"""Experiment name -> :class:`Experiment`. Chapter 3's grid adds one line here."""
+"""Experiment name -> :class:`Experiment`."""
 
 
 def get(name: str) -> Experiment:
