@@ -19,6 +19,8 @@ Modules, one per thesis idea (see the book for the narrative):
 - :mod:`thesis_rl.configdoc` -- hyperparameter tables generated from the config dataclasses
 - :mod:`thesis_rl.data.dsprites`, :mod:`thesis_rl.generative`, :mod:`thesis_rl.disentanglement`
   -- generated dSprites, VAE / beta-VAE / VAE-GAN, disentanglement metrics (Ch. 4)
+- :mod:`thesis_rl.carracing` -- CarRacing-v3 with action repeat 8 that draws only the frames the agent sees,
+  64 x 64 frames, ground-truth car state and resumable random-policy rollouts (§4.3, Table 4.1)
 - :mod:`thesis_rl.bandit`, :mod:`thesis_rl.nonstationary` -- the entropy-adaptive learning rate (Eq. 5.1) on
   the flipping bandit and the blocking / shortcut mazes (§5.1)
 """

@@ -1,0 +1,106 @@
+"""CarRacing decisions per second: the render-skipping env against gymnasium's env with a plain repeat.
+
+Both run ``CarRacing-v3`` with action repeat 8 (Table 4.1) on the same seeds and the
+same actions (the smoothed random policy of ``thesis_rl.carracing``):
+
+- ``reference``: ``gym.make("CarRacing-v3")`` wrapped in ``ActionRepeat(8)``, which
+  draws the 96 x 96 state pixels on every one of the 8 frames;
+- ``render_skip``: ``make_env()``, which draws only the frame the agent sees.
+
+Each repeat times ``--decisions`` decisions of each variant, alternating which goes first,
+so that a change of load on the shared machine hits both alike; the per-repeat ratio
+render_skip / reference gives the median and its spread (min, max and a bootstrap 95 %
+CI of the median over repeats). A third timing, collection, gives rollouts per second of
+:func:`thesis_rl.carracing.rollout` (one process, whole 125-decision episodes unless
+``--quick``), to size the 2,000-rollout collection of §4.3.1. Env construction and reset
+(track generation) are timed apart from stepping. The summary goes to
+``benchmarks/results/carracing.json`` (``carracing_quick.json``) with the load average
+before and after, and is printed.
+
+    python benchmarks/bench_carracing.py [--quick]
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "src"))
+
+from thesis_rl.carracing import ActionRepeat, CarRacingConfig, RandomPolicy, gym, make_env, rollout  # noqa: E402
+from thesis_rl.results import atomic_write_text, package_versions  # noqa: E402
+from thesis_rl.stats import bootstrap_ci  # noqa: E402
+
+
+def time_decisions(variant: str, seed: int, decisions: int) -> tuple[float, float]:
+    """(decisions per second of stepping, seconds of make + reset) for one episode segment."""
+    t0 = time.perf_counter()
+    env = make_env() if variant == "render_skip" else ActionRepeat(gym.make("CarRacing-v3"), 8)
+    env.reset(seed=seed)
+    setup = time.perf_counter() - t0
+    actions = RandomPolicy().actions(decisions, np.random.default_rng(seed))
+    done, t0 = 0, time.perf_counter()
+    for a in actions:
+        _, _, term, trunc, _ = env.step(a)
+        done += 1
+        if term or trunc:
+            break
+    rate = done / (time.perf_counter() - t0)
+    env.close()
+    return rate, setup
+
+
+def main() -> None:
+    quick = "--quick" in sys.argv
+    repeats, decisions, collect_n = (3, 20, 1) if quick else (7, 60, 2)
+    load_before = os.getloadavg()
+    rates: dict[str, list[float]] = {"reference": [], "render_skip": []}
+    setups: dict[str, list[float]] = {"reference": [], "render_skip": []}
+    ratios = []
+    for r in range(repeats):
+        order = ("reference", "render_skip") if r % 2 == 0 else ("render_skip", "reference")
+        got = {}
+        for variant in order:
+            got[variant], setup = time_decisions(variant, seed=100 + r, decisions=decisions)
+            rates[variant].append(got[variant])
+            setups[variant].append(setup)
+        ratios.append(got["render_skip"] / got["reference"])
+    ci = bootstrap_ci(np.asarray(ratios), statistic=np.median, seed=0)
+    t0 = time.perf_counter()
+    n_decisions = sum(len(rollout(1000 + i, CarRacingConfig(), max_decisions=20 if quick else None)["actions"])
+                      for i in range(collect_n))
+    collect_s = time.perf_counter() - t0
+    summary = {
+        "decisions_per_s": {k: statistics.median(v) for k, v in rates.items()},
+        "decisions_per_s_all": rates,
+        "make_and_reset_s": {k: statistics.median(v) for k, v in setups.items()},
+        "ratio_render_skip_over_reference": {"median": statistics.median(ratios), "min": min(ratios),
+                                             "max": max(ratios), "ci95_of_median": [ci.low, ci.high], "all": ratios},
+        "collection": {"rollouts": collect_n, "decisions": n_decisions, "wall_s": collect_s,
+                       "rollouts_per_s_one_process": collect_n / collect_s,
+                       "decisions_per_s_one_process": n_decisions / collect_s},
+        "repeats": repeats, "decisions_per_repeat": decisions, "action_repeat": 8, "cpu_count": os.cpu_count(),
+        "loadavg_before": load_before, "loadavg_after": os.getloadavg(), "versions": package_versions(),
+    }
+    out = ROOT / "benchmarks" / "results" / ("carracing_quick.json" if quick else "carracing.json")
+    atomic_write_text(out, json.dumps(summary, indent=1))
+    for k, v in summary["decisions_per_s"].items():
+        print(f"{k:<12} {v:8.1f} decisions/s   (make + reset {summary['make_and_reset_s'][k]:.2f} s)")
+    q = summary["ratio_render_skip_over_reference"]
+    print(f"render_skip / reference: median {q['median']:.2f}x  (min {q['min']:.2f}, max {q['max']:.2f}, "
+          f"95% CI of median {ci.low:.2f}-{ci.high:.2f}, {repeats} interleaved repeats)")
+    c = summary["collection"]
+    print(f"collection: {c['rollouts_per_s_one_process']:.3f} rollouts/s, {c['decisions_per_s_one_process']:.1f} "
+          f"decisions/s in one process ({c['decisions']} decisions)")
+    print(f"load average before/after: {load_before} / {summary['loadavg_after']}  -> {out}")
+
+
+if __name__ == "__main__":
+    main()
