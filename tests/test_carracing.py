@@ -155,7 +155,9 @@ def test_random_policies_are_seeded_and_within_bounds():
         assert (a >= cr.ACTION_LOW).all() and (a <= cr.ACTION_HIGH).all()
     s = RandomPolicy().actions(2000, np.random.default_rng(1))
     assert np.corrcoef(s[1:, 0], s[:-1, 0])[0, 1] > 0.6  # smoothed steering
-    assert (s[:, 2] == 0).mean() > 0.85 and s[:, 1].min() >= 0.3  # brake rarely, always some gas
+    u = RandomPolicy(kind="uniform").actions(2000, np.random.default_rng(1))
+    assert abs(np.corrcoef(u[1:, 0], u[:-1, 0])[0, 1]) < 0.1  # uniform steering is independent
+    np.testing.assert_allclose(s[:, 1:].mean(axis=0), 0.5, atol=0.03)  # gas and brake uniform in both
     with pytest.raises(ValueError, match="kind"):
         RandomPolicy(kind="greedy")
 

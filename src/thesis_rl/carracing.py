@@ -325,51 +325,45 @@ def car_state(env: gym.Env) -> dict[str, float]:
 class RandomPolicy:
     """The "random policy" of §4.3.1, one action per decision (held for the action repeat).
 
-    The thesis does not say which random policy it used. A uniform random action
-    (steer, gas, brake ~ U(box)) brakes half as hard as it accelerates on average and
-    changes steering every decision, so the car creeps and jitters near the start
-    line (measured: see the benchmark notes in the chapter). We use a *smoothed,
-    brake-light* random policy instead, so that the frames cover driving along the
-    track, curves and leaving the road:
+    The thesis does not say which random policy it used. Ours is the uniform random
+    policy (steer, gas, brake each uniform on its range, independently per decision)
+    with one change: the steering is *smoothed*, a clipped AR(1) process
+    s_t = clip(rho s_{t-1} + sigma e_t, -1, 1), e_t ~ N(0, 1), so that the car follows
+    arcs instead of jittering left and right every decision. Gas and brake stay
+    uniform: the uniform brake (mean 0.5) is what keeps the car slow enough to stay
+    near the road. On four tracks, whole episodes (``benchmarks/bench_carracing.py --part
+    policies``, stored in ``benchmarks/results/carracing_policies.json``), both policies
+    move the car at about 4 speed units and some 80 units from the start; the smoothed one
+    keeps it on the road in slightly more of the frames (3 of the 4 tracks). Variants we
+    tried while choosing (not stored) with little or no braking drove off the road within
+    seconds at 4-10 times that speed, so that most of their frames were grass: fewer road
+    images for the models to learn from.
 
-    - steer is a clipped AR(1) process: s_t = clip(rho s_{t-1} + sigma e_t, -1, 1), e_t ~ N(0, 1);
-    - gas ~ U(gas_low, 1);
-    - brake is 0, except with probability ``brake_prob``, when it is ~ U(0, 1).
-
-    ``kind="uniform"`` gives the plain uniform policy for comparison.
+    ``kind="uniform"`` gives the plain uniform policy.
     """
 
     kind: Literal["smoothed", "uniform"] = "smoothed"
-    """'smoothed' (documented above) or 'uniform' (each action ~ U(action box))"""
+    """'smoothed' (AR(1) steering, uniform gas and brake) or 'uniform' (each action ~ U(action box))"""
     steer_rho: float = 0.8
-    """AR(1) coefficient of the steering"""
-    steer_sigma: float = 0.4
-    """AR(1) innovation scale of the steering"""
-    gas_low: float = 0.3
-    """lower end of the uniform gas"""
-    gas_high: float = 1.0
-    """upper end of the uniform gas"""
-    brake_prob: float = 0.1
-    """probability of braking at a decision"""
+    """AR(1) coefficient of the smoothed steering"""
+    steer_sigma: float = 0.3
+    """AR(1) innovation scale of the smoothed steering (stationary std 0.5 before clipping; uniform's is 0.58)"""
 
     def __post_init__(self) -> None:
         if self.kind not in ("smoothed", "uniform"):
             raise ValueError(f"kind must be 'smoothed' or 'uniform', got {self.kind!r}")
-        if not (0 <= self.steer_rho < 1 and self.steer_sigma >= 0 and 0 <= self.gas_low <= self.gas_high <= 1 and 0 <= self.brake_prob <= 1):
-            raise ValueError(f"need 0 <= steer_rho < 1, steer_sigma >= 0, 0 <= gas_low <= gas_high <= 1, brake_prob in [0, 1]; got {self}")
+        if not (0 <= self.steer_rho < 1 and self.steer_sigma >= 0):
+            raise ValueError(f"need 0 <= steer_rho < 1 and steer_sigma >= 0; got {self}")
 
     def actions(self, n: int, rng: np.random.Generator) -> np.ndarray:
         """(n, 3) float32 actions within the bounds."""
-        if self.kind == "uniform":
-            return rng.uniform(ACTION_LOW, ACTION_HIGH, size=(n, 3)).astype(np.float32)
-        steer = np.empty(n)
-        s = 0.0
-        for t, e in enumerate(rng.standard_normal(n)):
-            s = float(np.clip(self.steer_rho * s + self.steer_sigma * e, -1.0, 1.0))
-            steer[t] = s
-        gas = rng.uniform(self.gas_low, self.gas_high, size=n)
-        brake = np.where(rng.random(n) < self.brake_prob, rng.uniform(0.0, 1.0, size=n), 0.0)
-        return np.stack([steer, gas, brake], axis=1).astype(np.float32)
+        a = rng.uniform(ACTION_LOW, ACTION_HIGH, size=(n, 3))
+        if self.kind == "smoothed":
+            s = 0.0
+            for t, e in enumerate(rng.standard_normal(n)):
+                s = min(1.0, max(-1.0, self.steer_rho * s + self.steer_sigma * float(e)))
+                a[t, 0] = s
+        return a.astype(np.float32)
 
 
 # ----------------------------------------------------------------------------- rollouts
@@ -413,6 +407,23 @@ def rollout(seed: int, cfg: CarRacingConfig = CarRacingConfig(), policy: RandomP
     for name in STATE_NAMES:
         out[name] = np.asarray([s[name] for s in states], dtype=np.float32)
     return out
+
+
+def rollout_stats(data: dict[str, np.ndarray]) -> dict[str, float]:
+    """What a rollout covers: decisions, return, mean speed, fraction of frames on the road and
+    before a curve, mean |heading error|, farthest distance from the start, terminated."""
+    on_road = data["wheels_on_road"] > 0
+    return {
+        "decisions": float(len(data["actions"])),
+        "return": float(data["rewards"].sum()),
+        "mean_speed": float(data["speed"].mean()),
+        "on_road_fraction": float(on_road.mean()),
+        "curve_ahead_fraction_on_road": float((np.abs(data["curvature_ahead"][on_road]) > CURVE_THRESHOLD).mean())
+        if on_road.any() else float("nan"),
+        "mean_abs_heading_error": float(np.abs(data["heading_error"]).mean()),
+        "max_distance_from_start": float(np.hypot(data["x"] - data["x"][0], data["y"] - data["y"][0]).max()),
+        "terminated": float(data["terminated"]),
+    }
 
 
 class ShardError(ValueError):
