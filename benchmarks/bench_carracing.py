@@ -77,10 +77,10 @@ def speed(repeats: int, decisions: int, collect_n: int, quick: bool) -> dict:
             setups[variant].append(setup)
         ratios.append(got["render_skip"] / got["reference"])
     ci = bootstrap_ci(np.asarray(ratios), statistic=np.median, seed=0)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     n_decisions = sum(len(rollout(1000 + i, CarRacingConfig(), max_decisions=20 if quick else None)["actions"])
                       for i in range(collect_n))
-    collect_s = time.perf_counter() - t0
+    collect_s, collect_cpu = time.perf_counter() - t0, time.process_time() - c0
     out = {
         "decisions_per_s": {k: statistics.median(v) for k, v in rates.items()},
         "decisions_per_s_all": rates,
@@ -89,7 +89,8 @@ def speed(repeats: int, decisions: int, collect_n: int, quick: bool) -> dict:
                                              "max": max(ratios), "ci95_of_median": [ci.low, ci.high], "all": ratios},
         "collection": {"rollouts": collect_n, "decisions": n_decisions, "wall_s": collect_s,
                        "rollouts_per_s_one_process": collect_n / collect_s,
-                       "decisions_per_s_one_process": n_decisions / collect_s},
+                       "decisions_per_s_one_process": n_decisions / collect_s,
+                       "cpu_s_per_rollout": collect_cpu / collect_n},
         "repeats": repeats, "decisions_per_repeat": decisions, "action_repeat": 8,
     }
     for k, v in out["decisions_per_s"].items():
@@ -99,7 +100,7 @@ def speed(repeats: int, decisions: int, collect_n: int, quick: bool) -> dict:
           f"95% CI of median {ci.low:.2f}-{ci.high:.2f}, {repeats} interleaved repeats)")
     c = out["collection"]
     print(f"collection: {c['rollouts_per_s_one_process']:.3f} rollouts/s, {c['decisions_per_s_one_process']:.1f} "
-          f"decisions/s in one process ({c['decisions']} decisions)")
+          f"decisions/s in one process ({c['decisions']} decisions, {c['cpu_s_per_rollout']:.1f} CPU s per rollout)")
     return out
 
 

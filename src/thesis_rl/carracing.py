@@ -375,7 +375,9 @@ def rollout(seed: int, cfg: CarRacingConfig = CarRacingConfig(), policy: RandomP
     ``actions`` (T, 3) float32, ``rewards`` (T,) float32 (summed over the repeat),
     ``terminated`` / ``truncated`` () bool (of the last decision), and one (T+1,)
     float32 array per :data:`STATE_NAMES`. ``max_decisions`` stops the episode early
-    (``truncated`` stays as the env said).
+    (``truncated`` stays as the env said). Gymnasium zooms the camera in during the first
+    second (50 frames), so the first 7 frames of a rollout (the reset frame and 6
+    decisions) show the track from farther away than the rest.
     """
     if max_decisions is not None and max_decisions < 1:
         raise ValueError(f"max_decisions must be >= 1 or None, got {max_decisions}")
@@ -475,12 +477,12 @@ def load_shard(path: str | os.PathLike) -> dict[str, Any]:
 
 def _collect_one(index: int, out: str, seed: int, cfg: CarRacingConfig, policy: RandomPolicy,
                  max_decisions: int | None) -> tuple[int, int, float]:
-    t0 = time.perf_counter()
+    t0 = time.process_time()
     data = rollout(seed + index, cfg, policy, max_decisions)
     meta = {"index": index, "seed": seed + index, "config": dataclasses.asdict(cfg),
             "policy": dataclasses.asdict(policy), "max_decisions": max_decisions, "versions": package_versions()}
     save_shard(shard_path(out, index), data, meta)
-    return index, len(data["actions"]), time.perf_counter() - t0
+    return index, len(data["actions"]), time.process_time() - t0  # CPU seconds of this rollout
 
 
 def _is_done(path: Path) -> bool:
@@ -506,7 +508,8 @@ def collect(rollouts: int, out: str | os.PathLike, *, seed: int = 0, workers: in
     interruptions. Shards are written atomically; leftover temporary files of a
     killed run (``.rollout_*.tmp``) are removed first, so run one collection per
     folder at a time. ``workers`` processes (default: one per core); ``workers=1``
-    runs in this process. Returns counts and timings.
+    runs in this process. Returns counts, wall time and CPU seconds per rollout
+    (the figure to size a collection by on a shared machine).
     """
     if rollouts < 1:
         raise ValueError(f"rollouts must be >= 1, got {rollouts}")
@@ -520,24 +523,27 @@ def collect(rollouts: int, out: str | os.PathLike, *, seed: int = 0, workers: in
     workers = max(1, min(workers or os.cpu_count() or 1, len(todo) or 1))
     from tqdm.auto import tqdm
 
-    t0, decisions = time.perf_counter(), 0
+    t0, decisions, cpu = time.perf_counter(), 0, 0.0
     bar = tqdm(total=rollouts, initial=rollouts - len(todo), desc="rollouts", unit="rollout", disable=not progress)
     args = (str(out), seed, cfg, policy, max_decisions)
     try:
         if workers == 1:
             for i in todo:
-                decisions += _collect_one(i, *args)[1]
+                _, n, c = _collect_one(i, *args)
+                decisions, cpu = decisions + n, cpu + c
                 bar.update()
         elif todo:
             with ProcessPoolExecutor(workers) as pool:
                 for fut in as_completed([pool.submit(_collect_one, i, *args) for i in todo]):
-                    decisions += fut.result()[1]
+                    _, n, c = fut.result()
+                    decisions, cpu = decisions + n, cpu + c
                     bar.update()
     finally:
         bar.close()
     wall = time.perf_counter() - t0
     return {"rollouts": rollouts, "collected": len(todo), "skipped": rollouts - len(todo), "decisions": decisions,
-            "workers": workers, "wall_s": wall, "rollouts_per_s": len(todo) / wall if todo else float("nan")}
+            "workers": workers, "wall_s": wall, "rollouts_per_s": len(todo) / wall if todo else float("nan"),
+            "cpu_s_per_rollout": cpu / len(todo) if todo else float("nan")}
 
 
 def load_rollouts(out: str | os.PathLike, indices: Sequence[int] | None = None) -> list[dict[str, Any]]:
