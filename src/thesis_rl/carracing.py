@@ -288,7 +288,7 @@ def _wrap(angle: np.ndarray | float) -> np.ndarray | float:
 def car_state(env: gym.Env) -> dict[str, float]:
     """Ground-truth variables of the current frame, read from the Box2D simulation.
 
-    - ``speed``: |linear velocity| of the hull (what the speed indicator shows);
+    - ``speed``: the norm of the hull's linear velocity (what the speed indicator shows);
     - ``angular_velocity``: of the hull, rad/s (the gyroscope indicator);
     - ``heading_error``: the car's heading minus the direction of the nearest track
       tile, wrapped to [-pi, pi) (both angles in gymnasium's convention: forward is
@@ -413,7 +413,7 @@ def rollout(seed: int, cfg: CarRacingConfig = CarRacingConfig(), policy: RandomP
 
 def rollout_stats(data: dict[str, np.ndarray]) -> dict[str, float]:
     """What a rollout covers: decisions, return, mean speed, fraction of frames on the road and
-    before a curve, mean |heading error|, farthest distance from the start, terminated."""
+    before a curve, mean absolute heading error, farthest distance from the start, terminated."""
     on_road = data["wheels_on_road"] > 0
     return {
         "decisions": float(len(data["actions"])),
