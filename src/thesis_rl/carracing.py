@@ -332,7 +332,7 @@ class RandomPolicy:
     arcs instead of jittering left and right every decision. Gas and brake stay
     uniform: the uniform brake (mean 0.5) is what keeps the car slow enough to stay
     near the road. On four tracks, whole episodes (``benchmarks/bench_carracing.py --part
-    policies``, stored in ``benchmarks/results/carracing_policies.json``), both policies
+    policies``, stored in ``benchmarks/results/carracing.json``), both policies
     move the car at about 4 speed units and some 80 units from the start; the smoothed one
     keeps it on the road in slightly more of the frames (3 of the 4 tracks). Variants we
     tried while choosing (not stored) with little or no braking drove off the road within
