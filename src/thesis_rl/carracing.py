@@ -59,6 +59,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from ._validate import check_field_types
 from .results import atomic_write_bytes, package_versions
 
 ENV_ID = "CarRacing-v3"
@@ -90,6 +91,7 @@ class CarRacingConfig:
     """draw the state pixels only for the frame the agent sees (identical results, several times faster)"""
 
     def __post_init__(self) -> None:
+        check_field_types(self)  # a wrong type is a ValueError naming the field
         if self.action_repeat < 1:
             raise ValueError(f"action_repeat must be >= 1, got {self.action_repeat}")
         if not 8 <= self.image_size <= FRAME_SIZE:
@@ -350,6 +352,7 @@ class RandomPolicy:
     """AR(1) innovation scale of the smoothed steering (stationary std 0.5 before clipping; uniform's is 0.58)"""
 
     def __post_init__(self) -> None:
+        check_field_types(self)  # a wrong type is a ValueError naming the field
         if self.kind not in ("smoothed", "uniform"):
             raise ValueError(f"kind must be 'smoothed' or 'uniform', got {self.kind!r}")
         if not (0 <= self.steer_rho < 1 and self.steer_sigma >= 0):

@@ -22,6 +22,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from ._validate import check_field_types
 from .generative import kl_divergence, reparameterise
 
 
@@ -61,6 +62,7 @@ class DigitsVAEConfig:
     """held-out share of the 1,797 images, for the held-out ELBO"""
 
     def __post_init__(self) -> None:
+        check_field_types(self)  # a wrong type is a ValueError naming the field
         _check_positive(self, ("latent_dim", "hidden", "epochs", "batch_size", "lr"))
         if not 0 < self.test_fraction < 1:
             raise ValueError(f"test_fraction must be in (0, 1), got {self.test_fraction}")
@@ -167,6 +169,7 @@ class MixtureGANConfig:
     """steps at which generated samples are kept for the figure"""
 
     def __post_init__(self) -> None:
+        check_field_types(self)  # a wrong type is a ValueError naming the field
         _check_positive(self, ("modes", "radius", "std", "noise_dim", "hidden", "steps", "batch_size", "lr"))
 
 
@@ -256,6 +259,7 @@ class BimodalConfig:
     """Adam learning rate (Adam betas 0.5, 0.999 for the adversarial pair)"""
 
     def __post_init__(self) -> None:
+        check_field_types(self)  # a wrong type is a ValueError naming the field
         _check_positive(self, ("steps", "batch_size", "hidden", "lr"))
 
 

@@ -443,7 +443,7 @@ class DynaMazeExperiment:
         if self.runs < 1:
             raise ValueError(f"runs must be >= 1, got {self.runs}")
         if any(n < 0 for n in self.planning_steps):
-            raise ValueError(f"planning steps must be >= 0, got {self.planning_steps}")
+            raise ValueError(f"planning_steps must all be >= 0, got {self.planning_steps}")
 
 
 DYNA_MAZE_BUDGETS = Budgets(smoke=dict(runs=2), book=dict(runs=10), paper={})
