@@ -311,7 +311,7 @@ def train_bimodal_predictors(cfg: BimodalConfig, seed: int = 0) -> dict[str, nn.
 
 @torch.no_grad()
 def branch_distance(net: nn.Module, x: np.ndarray) -> np.ndarray:
-    """|f(x)| distance of the prediction to the nearer branch: min_s |f(x) - s g(x)|, (N,)."""
+    """Distance of the prediction to the nearer branch, ``min_s |f(x) - s g(x)|``, one value per row (N,)."""
     pred = net(torch.as_tensor(x, dtype=torch.float32)).numpy()[:, 0]
     g = bimodal_branch(np.asarray(x, dtype=np.float64)[:, 0])
     return np.minimum(np.abs(pred - g), np.abs(pred + g))

@@ -276,7 +276,7 @@ def load_checkpoint(path: str | os.PathLike) -> dict[str, Any] | None:
     """The checkpoint at ``path``, or ``None`` if there is none; a corrupt one raises :class:`RunFileError`.
 
     Loading never runs code from the file: ``torch.load(weights_only=True)`` unpickles only
-    tensors, containers, numbers and strings, plus the NumPy types of :func:`_checkpoint_allow_list`;
+    tensors, containers, numbers and strings, plus the NumPy types of ``_checkpoint_allow_list()``;
     a pickle that asks for anything else (e.g. a crafted ``os.system`` call) is refused with a
     :class:`RunFileError`.
     """
