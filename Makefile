@@ -91,6 +91,8 @@ check: $(STAMP) chromium
 	$(BIN)/python -m pytest -q tests/test_bookcheck.py -p no:cacheprovider
 	THESIS_RL_SCALE=smoke $(MAKE) --no-print-directory book
 	$(BIN)/python -m thesis_rl.bookcheck _build/html --screenshots _build/screenshots --json _build/bookcheck.json
+	# thesis-rl sweep --backend ray on a local Ray instance gives the local backend's results
+	$(MAKE) --no-print-directory check-ray
 
 # Debian's browser for make check: installed with apt-get when absent (as root, e.g. in CI)
 chromium:
