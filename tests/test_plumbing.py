@@ -253,3 +253,18 @@ def test_scorecard_html_groups_by_chapter_and_escapes(tmp_path):
     assert "Chapter 2" in out and "A &lt; B &amp; more" in out
     assert out.count("class='sc-badge'") == 2  # one in the summary, one in the row
     assert "sc-bar" in out and "white-space:nowrap" in out
+
+
+def test_seeds_to_settle_scales_with_the_ci_width():
+    from thesis_rl import claims
+    from thesis_rl.stats import Estimate
+
+    def claim(value, low, high, n):
+        return claims.Claim(id="x", statement="s", source="t", kind="ordering", measure="m",
+                            ours=Estimate(value, low, high, n), scale="paper")
+
+    # effect 1, half-width 2 with 5 runs: the half-width must shrink 2x, so 4x the runs
+    assert claims.seeds_to_settle(claim(1.0, -1.0, 3.0, 5)) == 20
+    assert claims.seeds_to_settle(claim(1.0, 0.5, 1.5, 5)) is None  # already excludes no effect
+    assert claims.seeds_to_settle(claim(0.0, -1.0, 1.0, 5)) is None  # no effect measured
+    assert claims.seeds_to_settle(claim(-0.5, -1.0, 0.1, 3)) == 4  # opposite sign: how many to refute

@@ -29,6 +29,7 @@ import csv
 import dataclasses
 import io
 import json
+import math
 import os
 from pathlib import Path
 from typing import Any, Literal
@@ -144,6 +145,18 @@ def verdict(claim: Claim) -> str:
         if hi < target:  # whole CI short of the thesis's number
             return PARTLY
     return REPRODUCED
+
+
+def seeds_to_settle(claim: Claim) -> int | None:
+    """For a claim whose CI includes "no effect", about how many runs would make the CI exclude it if the
+    effect and the spread stayed as measured: n · (CI half-width / |effect|)², since the half-width
+    shrinks as 1/√n (REPRODUCTION.md asks inconclusive verdicts to say this). ``None`` when the CI
+    already excludes "no effect", or when the measured effect is exactly zero."""
+    effect = claim.ours.value - claim.null
+    if not claim.ours.low <= claim.null <= claim.ours.high or effect == 0 or claim.ours.n < 2:
+        return None
+    half = (claim.ours.high - claim.ours.low) / 2
+    return max(claim.ours.n + 1, math.ceil(claim.ours.n * (half / abs(effect)) ** 2))
 
 
 def verdict_label(claim: Claim) -> str:
@@ -328,6 +341,9 @@ def scorecard_html(directory: str | os.PathLike | None = None) -> str:
             thesis_num = "&mdash;" if c.thesis_value is None else f"{c.thesis_value:g}{esc(unit)}"
             v = verdict(c)
             prov = f"<br><span class='sc-prov'>provisional</span>" if c.provisional else ""
+            settle = seeds_to_settle(c)
+            if settle is not None:
+                prov += f"<br><small>about {settle} runs would settle it</small>"
             reading = (f"<b>{esc(c.reading)}</b><br>" if c.reading else "") + esc(c.measure)
             if c.note:
                 reading += f"<br><small>{esc(c.note)}</small>"
