@@ -149,7 +149,7 @@ def verdict(claim: Claim) -> str:
 
 def seeds_to_settle(claim: Claim) -> int | None:
     """For a claim whose CI includes "no effect", about how many runs would make the CI exclude it if the
-    effect and the spread stayed as measured: n · (CI half-width / |effect|)², since the half-width
+    effect and the spread stayed as measured, ``n * (half_width / abs(effect))**2``, since the half-width
     shrinks as 1/√n (REPRODUCTION.md asks inconclusive verdicts to say this). ``None`` when the CI
     already excludes "no effect", or when the measured effect is exactly zero."""
     effect = claim.ours.value - claim.null
