@@ -81,7 +81,7 @@ class DynaPPOConfig:
         for name, cls in (("ppo", ppo.PPOConfig), ("model", ModelConfig)):
             if not isinstance(getattr(self, name), cls):
                 raise ValueError(f"DynaPPOConfig.{name} must be a {cls.__name__}, got {getattr(self, name)!r}")
-        if not isinstance(self.model_steps, (int, np.integer)) or isinstance(self.model_steps, bool) or self.model_steps < 0:
+        if self.model_steps < 0:
             raise ValueError(f"DynaPPOConfig.model_steps (N) must be an integer >= 0, got {self.model_steps!r}")
         if self.gate not in GATES:
             raise ValueError(f"DynaPPOConfig.gate must be one of {GATES}, got {self.gate!r}")
@@ -91,9 +91,9 @@ class DynaPPOConfig:
             raise ValueError(f"DynaPPOConfig.uncertainty_quantile must lie in (0, 1], got {self.uncertainty_quantile!r}")
         for name in ("max_rejections", "parallel_rollouts", "random_gate_pilot"):
             v = getattr(self, name)
-            if not isinstance(v, (int, np.integer)) or isinstance(v, bool) or v < 1:
+            if v < 1:
                 raise ValueError(f"DynaPPOConfig.{name} must be a positive integer, got {v!r}")
-        if not isinstance(self.diagnostics_every, (int, np.integer)) or self.diagnostics_every < 0:
+        if self.diagnostics_every < 0:
             raise ValueError(f"DynaPPOConfig.diagnostics_every must be an integer >= 0, got {self.diagnostics_every!r}")
 
 
@@ -353,9 +353,7 @@ def train(cfg: DynaPPOConfig, seed: int = 0, *, run_path: str | Path | None = No
     hook = _Dyna(cfg, obs_dim, act_dim, low, high, seed)
     res = ppo.train(cfg.ppo, seed, extra_transitions=hook, progress=progress, scale=scale)
     curve = {**res.curve, **{k: np.asarray(v, dtype=float) for k, v in hook.log.items()}}
-    diag = {"calibration": [{k: np.asarray(v).tolist() if k != "epoch" else v for k, v in d.items()}
-                            for d in hook.diag["calibration"]],
-            "k_step": [{"epoch": d["epoch"], "error": np.asarray(d["error"]).tolist()} for d in hook.diag["k_step"]]}
+    diag = hook.diag  # arrays; save_run writes them as JSON lists
     out = DynaPPOResult(cfg, seed, curve, res.episodes, diag, res.agent, res.wall_time_s)
     if run_path is not None:
         save_run(run_path, curve, config=cfg, seed=seed, scale=scale, wall_time_s=res.wall_time_s, command=command,

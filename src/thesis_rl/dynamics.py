@@ -85,7 +85,7 @@ class ModelConfig:
         check_field_types(self)  # a wrong type is a ValueError naming the field
         for name in ("hidden_size", "mc_iterations", "minibatch_size", "fit_passes", "ensemble_size"):
             v = getattr(self, name)
-            if not isinstance(v, (int, np.integer)) or isinstance(v, bool) or v < 1:
+            if v < 1:
                 raise ValueError(f"ModelConfig.{name} must be a positive integer (>= 1), got {v!r}")
         if not 0.0 <= self.dropout_rate < 1.0:
             raise ValueError(f"ModelConfig.dropout_rate must lie in [0, 1), got {self.dropout_rate!r}")

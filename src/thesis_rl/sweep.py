@@ -112,7 +112,10 @@ BACKENDS = ("local", "ray")
 
 
 def _record(report: SweepReport, out: str, err: str | None) -> None:
-    (report.failed.__setitem__(out, err) if err else report.finished.append(out))
+    if err:
+        report.failed[out] = err
+    else:
+        report.finished.append(out)
 
 
 def run_sweep(tasks: Sequence[Task], *, workers: int | None = None, progress: bool = True,
