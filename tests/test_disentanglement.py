@@ -87,3 +87,25 @@ def test_seeded_evaluation_is_identical_and_uses_images():
 def test_bad_metric_config_raises_valueerror(kwargs):
     with pytest.raises(ValueError, match="MetricConfig"):
         MetricConfig(**kwargs)
+
+
+def test_shape_recovery_scores_identity_blob_and_one_shape():
+    from thesis_rl.disentanglement import shape_recovery
+
+    ds = DSprites()
+    f = ds.sample_factors(300, np.random.default_rng(0))
+    perfect = shape_recovery(lambda x: x, f, ds)
+    assert perfect["accuracy"] == 1.0 and perfect["margin"] == pytest.approx(1.0)
+    mean_image = shape_recovery(lambda x: np.repeat(x.mean(0, keepdims=True), len(x), 0), f, ds)
+    assert mean_image["margin"] < 0.1 and mean_image["accuracy"] < 0.6
+
+    def always_ellipse(x):  # draws the right sprite, but always as an ellipse
+        g = f.copy()
+        g[:, 0] = 1
+        return ds.images(g)
+
+    one = shape_recovery(always_ellipse, f, ds)
+    assert one["per_shape"][1] == 1.0 and one["per_shape"][0] == 0.0 and one["per_shape"][2] == 0.0
+    assert np.asarray(one["confusion"]).sum() == len(f) and one["margin"] < 0.3
+    with pytest.raises(ValueError, match="reconstruct returned shape"):
+        shape_recovery(lambda x: x[:, :, :32], f, ds)

@@ -244,6 +244,51 @@ def dci_disentanglement(z_train, f_train, z_test, f_test, trees: int = 50, seed:
             "informativeness": float(acc.mean())}
 
 
+# ----------------------------------------------------------------------------- does a model keep the shape?
+def shape_recovery(reconstruct: Callable[[np.ndarray], np.ndarray], factors: np.ndarray, dataset,
+                   shape_index: int = 0) -> dict[str, float | list[float]]:
+    """Does a model's reconstruction keep the sprite's *shape*? A number for what a picture shows.
+
+    For each factor row (N, K), render the image, reconstruct it with ``reconstruct`` (images
+    (N, C, 64, 64) -> reconstructions in [0, 1] of the same shape), and render the same sprite in
+    every shape with all other factors unchanged. The reconstruction is assigned the shape whose
+    sprite is nearest in pixel MSE. Returns ``accuracy`` (chance 1/3 for dSprites' three shapes;
+    a model that draws every sprite as a round blob scores the ellipse's share), ``per_shape``
+    (accuracy for each true shape), ``confusion`` (true shape x assigned shape, row counts) and
+    ``margin``: for each wrong shape w, (MSE(rec, w) - MSE(rec, true)) / MSE(true, w), averaged over
+    rows and wrong shapes -- 1 for a perfect reconstruction, 0 for one halfway between the shapes,
+    negative for one nearer a wrong shape. Accuracy alone is lenient (a blurred sprite of the right
+    size is often still nearest its own shape); the margin says by how much. The true image scores
+    1.0 on both by construction.
+    """
+    f = np.asarray(factors)
+    if f.ndim != 2 or len(f) == 0:
+        raise ValueError(f"factors must be a non-empty (N, K) array, got shape {f.shape}")
+    n_shapes = int(dataset.factor_sizes[shape_index])
+    x = dataset.images(f)  # (N, 1, 64, 64)
+    rec = np.asarray(reconstruct(x), dtype=np.float64)
+    if rec.shape != x.shape:
+        raise ValueError(f"reconstruct returned shape {rec.shape}, expected {x.shape}")
+    true = f[:, shape_index].astype(int)
+    dist = np.empty((len(f), n_shapes))  # MSE(rec, sprite of shape k)
+    gap = np.empty((len(f), n_shapes))  # MSE(true image, sprite of shape k)
+    for k in range(n_shapes):
+        g = f.copy()
+        g[:, shape_index] = k
+        alt = dataset.images(g).astype(np.float64)
+        dist[:, k] = ((alt - rec) ** 2).reshape(len(f), -1).mean(1)
+        gap[:, k] = ((alt - x) ** 2).reshape(len(f), -1).mean(1)
+    pred = dist.argmin(1)
+    d_true = dist[np.arange(len(f)), true][:, None]
+    wrong = (np.arange(n_shapes)[None, :] != true[:, None]) & (gap > 0)  # identical sprites (rare) carry no margin
+    margin = float(((dist - d_true) / np.where(gap > 0, gap, 1))[wrong].mean()) if wrong.any() else float("nan")
+    confusion = np.zeros((n_shapes, n_shapes), dtype=int)
+    np.add.at(confusion, (true, pred), 1)
+    per_shape = [float(confusion[k, k] / max(confusion[k].sum(), 1)) for k in range(n_shapes)]
+    return {"accuracy": float((pred == true).mean()), "per_shape": per_shape, "confusion": confusion.tolist(),
+            "margin": margin}
+
+
 # ----------------------------------------------------------------------------- representations
 def ground_truth_encoder(sizes: tuple[int, ...]) -> Represent:
     """Sanity encoder: the factor class indices scaled to [0, 1], one latent per factor."""
