@@ -135,16 +135,22 @@ def make_env(env_id: str):
         near = difflib.get_close_matches(env_id, list(gym.envs.registry), n=3)
         hint = f"; did you mean {', '.join(near)}?" if near else ""
         raise ValueError(f"unknown gymnasium environment id {env_id!r}{hint}")
-    env = gym.make(env_id)
+    return check_env(gym.make(env_id), env_id)
+
+
+def check_env(env, name: str):
+    """``env`` itself if its action space is a Box and its observation space a flat Box; else close it and raise."""
+    import gymnasium as gym
+
     if not isinstance(env.action_space, gym.spaces.Box):
         env.close()
         raise ValueError(
-            f"{env_id} has action space {env.action_space}; this PPO samples Gaussian actions and needs a "
+            f"{name} has action space {env.action_space}; this PPO samples Gaussian actions and needs a "
             "continuous Box action space (e.g. Pendulum-v1, Hopper-v5, Swimmer-v5)"
         )
     if not isinstance(env.observation_space, gym.spaces.Box) or len(env.observation_space.shape) != 1:
         env.close()
-        raise ValueError(f"{env_id} has observation space {env.observation_space}; a flat Box is needed")
+        raise ValueError(f"{name} has observation space {env.observation_space}; a flat Box is needed")
     return env
 
 
@@ -489,8 +495,13 @@ def train(
     checkpoint_path: str | Path | None = None,
     progress: bool | None = None,
     scale: str | None = None,
+    env_fn: Callable[[], object] | None = None,
 ) -> PPOResult:
     """Train PPO on ``cfg.env_id`` for ``cfg.total_steps`` environment steps.
+
+    ``env_fn`` (optional): a function of no arguments that builds the environment instead of
+    ``gymnasium.make(cfg.env_id)`` (e.g. CarRacing seen through frozen latent codes,
+    :func:`thesis_rl.latent.make_latent_env`); ``cfg.env_id`` then only names it.
 
     ``extra_transitions(agent, real_batch, rng)`` (optional, the Dyna seam) may return a
     :class:`Batch` of simulated transitions to add to each update. ``run_path`` writes the
@@ -508,7 +519,7 @@ def train(
 
     scale = get_scale(scale)
     torch.set_num_threads(1)
-    env = make_env(cfg.env_id)
+    env = make_env(cfg.env_id) if env_fn is None else check_env(env_fn(), cfg.env_id)
     rng = seed_everything(seed)
     gen = torch.Generator().manual_seed(seed)
     agent = ActorCritic(env.observation_space.shape[0], env.action_space.shape[0], cfg.hidden_size, cfg.init_log_std)

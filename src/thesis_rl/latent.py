@@ -1,0 +1,436 @@
+"""PPO on frozen latent codes of CarRacing frames (thesis §4.3.2, Figs. 4.7 and 4.9, Table 4.1).
+
+The agent of §4.3.2 does not see pixels: each frame goes through the encoder of a VAE or
+VAE/GAN trained beforehand on random-policy frames (§4.3.1), and the agent observes the
+16-dimensional code, the last four codes concatenated (Table 4.1, "Image stacking 4";
+Fig. 4.7). The encoders stay frozen while PPO learns. What is here, top to bottom:
+
+- **Codes** (:class:`PixelEncoder`, :class:`StateEncoder`): the posterior mean mu of a
+  trained :mod:`thesis_rl.generative` model loaded from a stored stem
+  (:func:`load_encoder`), and two controls the thesis does not have: an *untrained*
+  encoder of the same architecture with a seeded random initialisation
+  (:func:`random_encoder`), and the *ground-truth state* of the simulation
+  (:class:`StateEncoder`, the variables of :func:`thesis_rl.carracing.car_state`,
+  scaled to about unit range). A control tells how much of an arm's return is due to
+  what the generative model learned, rather than to any fixed projection of the frame
+  (random) or to perfect knowledge of the state (state).
+- :class:`LatentObservation` / :func:`make_latent_env` -- CarRacing as the agent of
+  Fig. 4.7 sees it: a 64-d Box observation of four stacked 16-d codes.
+- :class:`LatentRLConfig`, :func:`run_arm` -- Table 4.1's PPO settings and one stored,
+  resumable training run per (arm, seed), for Fig. 4.9.
+- :class:`FrameDataset` and the ``train`` command -- the VAE and VAE/GAN of §4.3.1 trained
+  on the frames of stored rollouts (3 channels, Gaussian likelihood, z = 16, batch 100,
+  lr 1e-4 for all networks: Table 4.1).
+
+Counting. In this code one PPO *step* is one *decision*: an action held for 8 frames
+(Table 4.1, "Action repeat 8"). Table 4.1's horizon T = 2000 therefore collects 2000
+decisions (16,000 frames) per update; ``decisions`` budgets count decisions too. The
+thesis does not say whether its horizon counted frames or decisions.
+
+Command line::
+
+    python -m thesis_rl.latent train --model vaegan --rollouts runs/carracing --steps 20000 --out data/carracing/vaegan
+    python -m thesis_rl.latent ppo --arm vaegan --seed 0 --out runs/carracing_ppo
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import dataclasses
+import os
+import shlex
+import sys
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+import torch
+
+from . import carracing as cr
+from . import generative as gen
+from ._validate import check_field_types
+from .results import load_checkpoint
+from .scale import Budgets
+
+LATENT_DIM = 16
+"""size of the codes z (Table 4.1, "Latent dimension")"""
+STACK = 4
+"""codes concatenated into one observation (Table 4.1, "Image stacking"; Fig. 4.7)"""
+ARMS = ("vae", "vaegan", "random", "state")
+"""the encoders PPO is trained on: the thesis's two (Fig. 4.9) and our two controls"""
+
+
+# ============================================================================ codes
+class PixelEncoder:
+    """A frozen image encoder: 64 x 64 RGB frames -> posterior means mu (the codes of §4.3.2).
+
+    ``encoder``: a 3-channel :class:`thesis_rl.generative.Encoder`; ``name`` says where it came
+    from. :meth:`encode_frames` codes stored frames in batches; :meth:`encode` codes one frame
+    as the wrapper needs it (the ``env`` argument is unused, for the same interface as
+    :class:`StateEncoder`).
+    """
+
+    def __init__(self, encoder: gen.Encoder, name: str):
+        if encoder.channels != 3:
+            raise ValueError(f"{name}: a CarRacing encoder needs 3 input channels (RGB), this one has {encoder.channels}")
+        self.encoder = encoder.eval()
+        for p in self.encoder.parameters():
+            p.requires_grad_(False)
+        self.dim = encoder.head[-1].out_features // 2
+        self.name = name
+
+    def encode_frames(self, frames: np.ndarray, batch: int = 500) -> np.ndarray:
+        """Stored frames (N, 64, 64, 3) uint8 -> codes (N, d) float32."""
+        frames = np.asarray(frames)
+        if frames.ndim != 4 or frames.shape[1:] != (gen.IMAGE_SIZE, gen.IMAGE_SIZE, 3):
+            raise ValueError(f"frames must be (N, 64, 64, 3) uint8 (carracing.preprocess), got shape {frames.shape}")
+        out = [gen.encode(self.encoder, cr.to_model_input(frames[i : i + batch])) for i in range(0, len(frames), batch)]
+        return np.concatenate(out).astype(np.float32) if out else np.zeros((0, self.dim), np.float32)
+
+    def encode(self, frame: np.ndarray, env: Any = None) -> np.ndarray:
+        """One frame (64, 64, 3) uint8 -> its code (d,) float32."""
+        return self.encode_frames(np.asarray(frame)[None])[0]
+
+
+def load_encoder(stem: str | os.PathLike, latent_dim: int = LATENT_DIM) -> PixelEncoder:
+    """The frozen encoder of a model stored by :func:`thesis_rl.generative.save_trained` at ``stem``.
+
+    ``stem`` names ``<stem>.pt`` (weights) and ``<stem>.json`` (provenance). A missing file is a
+    ``FileNotFoundError``; a model that cannot code CarRacing frames (not 3 channels, e.g. a
+    dSprites model, or a latent size other than ``latent_dim``) or whose weights do not fit its
+    own configuration is a ``ValueError`` naming the file.
+    """
+    stem = Path(stem)
+    for suffix in (".pt", ".json"):
+        if not stem.with_name(stem.name + suffix).is_file():
+            raise FileNotFoundError(f"{stem}{suffix}: no such file; train the model first with "
+                                    f"`python -m thesis_rl.latent train --out {stem} ...`")
+    state = load_checkpoint(f"{stem}.pt")
+    cfg = state.get("cfg", {}) if isinstance(state, dict) else {}
+    if cfg.get("channels") != 3:
+        raise ValueError(f"{stem}.pt: a model of {cfg.get('channels')}-channel images; CarRacing frames need a "
+                         "3-channel (RGB) model (a dSprites model is 1-channel)")
+    if cfg.get("latent_dim") != latent_dim:
+        raise ValueError(f"{stem}.pt: latent size {cfg.get('latent_dim')}, expected {latent_dim} (Table 4.1)")
+    try:
+        model = gen.load_trained(stem)
+    except (RuntimeError, TypeError, KeyError) as exc:  # state dict of other shapes, or a config of other fields
+        raise ValueError(f"{stem}.pt: the weights do not fit the model's own configuration ({exc})") from exc
+    return PixelEncoder(model.encoder, f"{cfg.get('model')} {stem}")
+
+
+def random_encoder(seed: int, latent_dim: int = LATENT_DIM) -> PixelEncoder:
+    """An untrained encoder of the same architecture (ours, a control), initialised from ``seed``.
+
+    PyTorch's default initialisation, drawn from a private generator so that global RNG state is
+    untouched; the batch-norm layers, never trained, are the identity in eval mode.
+    """
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(int(seed))
+        enc = gen.Encoder(latent_dim, channels=3)
+    return PixelEncoder(enc, f"random (seed {seed})")
+
+
+STATE_SCALES: dict[str, float] = {"speed": 50.0, "angular_velocity": 5.0, "heading_error": float(np.pi),
+                                  "curvature_ahead": float(np.pi), "wheels_on_road": 4.0}
+"""ground-truth variables of the state control and the fixed scales they are divided by (ours: about unit range
+for a driving car; heading and curvature in units of pi, wheels as a fraction of 4)"""
+
+
+class StateEncoder:
+    """The ground-truth control (ours): the simulation's state instead of a code of the frame.
+
+    The variables of :data:`STATE_SCALES` (from :func:`thesis_rl.carracing.car_state`), each divided
+    by its scale: a (5,) float32 vector. :meth:`encode` reads the env; :meth:`encode_states` reads
+    the arrays stored in a rollout shard, so probes can use the same vectors.
+    """
+
+    name = "state"
+    dim = len(STATE_SCALES)
+
+    def encode(self, frame: np.ndarray, env: Any) -> np.ndarray:
+        s = cr.car_state(env)
+        return np.array([s[k] / v for k, v in STATE_SCALES.items()], np.float32)
+
+    def encode_states(self, data: Mapping[str, np.ndarray]) -> np.ndarray:
+        """A rollout's stored state arrays (each (T+1,)) -> (T+1, 5) float32."""
+        return np.stack([np.asarray(data[k], np.float32) / v for k, v in STATE_SCALES.items()], axis=1)
+
+
+# ============================================================================ the agent's observation
+class LatentObservation(cr.gym.Wrapper):
+    """Frames -> codes -> the last ``stack`` codes concatenated, oldest first (Fig. 4.7; Table 4.1).
+
+    Each observation of the wrapped CarRacing env (one per decision) is preprocessed as the models'
+    training frames were (:func:`thesis_rl.carracing.preprocess`: 64 x 64, indicator bar removed)
+    and coded by ``encoder`` (anything with ``dim`` and ``encode(frame, env) -> (dim,)``). The
+    observation is a (stack * dim,) float32 Box: [z_{t-3}, z_{t-2}, z_{t-1}, z_t]. At reset the
+    first code fills all ``stack`` slots. ``info["frame"]`` holds the 64 x 64 frame.
+    """
+
+    def __init__(self, env: cr.gym.Env, encoder: Any, stack: int = STACK, image_size: int = 64,
+                 indicator: str = "mask"):
+        super().__init__(env)
+        if stack < 1:
+            raise ValueError(f"stack must be >= 1, got {stack}")
+        self.encoder, self.stack, self.image_size, self.indicator = encoder, stack, image_size, indicator
+        self.codes: collections.deque = collections.deque(maxlen=stack)
+        self.observation_space = cr.gym.spaces.Box(-np.inf, np.inf, (stack * encoder.dim,), np.float32)
+
+    def _code(self, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        frame = cr.preprocess(np.asarray(obs)[None], self.image_size, self.indicator)[0]  # (S, S, 3) uint8
+        z = np.asarray(self.encoder.encode(frame, self.env), np.float32).reshape(-1)  # (d,)
+        if z.shape != (self.encoder.dim,):
+            raise ValueError(f"encoder {getattr(self.encoder, 'name', '?')} gave a code of shape {z.shape}, "
+                             f"expected ({self.encoder.dim},)")
+        return frame, z
+
+    def _observation(self) -> np.ndarray:
+        return np.concatenate(list(self.codes)).astype(np.float32)  # (stack * d,), oldest first
+
+    def reset(self, **kwargs):
+        obs, info = self.env.reset(**kwargs)
+        frame, z = self._code(obs)
+        self.codes.clear()
+        self.codes.extend([z] * self.stack)
+        return self._observation(), {**info, "frame": frame}
+
+    def step(self, action):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        frame, z = self._code(obs)
+        self.codes.append(z)
+        return self._observation(), reward, terminated, truncated, {**info, "frame": frame}
+
+
+def make_latent_env(encoder: Any, cfg: cr.CarRacingConfig = cr.CarRacingConfig(), stack: int = STACK) -> LatentObservation:
+    """:func:`thesis_rl.carracing.make_env` (action repeat 8) seen through ``encoder``, ``stack`` codes deep.
+
+    The action space is CarRacing's: steer [-1, 1], gas [0, 1], brake [0, 1] (PPO clips its
+    Gaussian samples to it)."""
+    return LatentObservation(cr.make_env(cfg), encoder, stack, cfg.image_size, cfg.indicator)
+
+
+# ============================================================================ PPO on codes
+@dataclass(frozen=True)
+class LatentRLConfig:
+    """PPO on codes for one arm of Fig. 4.9. Defaults are Table 4.1 where it gives a value."""
+
+    arm: Literal["vae", "vaegan", "random", "state"] = "vaegan"
+    """which codes the agent sees: the thesis's 'vae' and 'vaegan' (Fig. 4.9), or our controls 'random', 'state'"""
+    decisions: int = 400_000
+    """decisions of training, each 8 frames (ours: the thesis gives no budget; 200 updates of T = 2000)"""
+    stack: int = STACK
+    """codes per observation (Table 4.1, "Image stacking")"""
+    latent_dim: int = LATENT_DIM
+    """size of each code of the vae, vaegan and random arms (Table 4.1)"""
+    learning_rate: float = 1e-3
+    """Adam learning rate of the policy and value networks (Table 4.1, "Learning rate for the policy learning")"""
+    gamma: float = 0.99
+    """discount (Table 4.1)"""
+    horizon: int = 2000
+    """decisions collected before each update (Table 4.1, "Horizon (T)"; here decisions, not frames)"""
+    minibatch_size: int = 128
+    """minibatch of the policy update (Table 4.1)"""
+    clip_eps: float = 0.1
+    """PPO clip epsilon (Table 4.1, "Clipping parameter")"""
+    gae_lambda: float = 0.98
+    """GAE lambda (ours: Table 4.1 gives none; Table 3.2's value, Chapter 3's PPO)"""
+    hidden_size: int = 100
+    """width of the two hidden layers of policy and value networks (ours: Table 3.2's, Chapter 3)"""
+    update_epochs: int = 10
+    """passes over each horizon per update (ours: as Chapter 3's PPO, Schulman et al. 2017)"""
+    action_repeat: int = 8
+    """frames per decision (Table 4.1, "Action repeat")"""
+    max_episode_steps: int = 1000
+    """frames per episode before truncation (gymnasium's CarRacing-v3 limit: 125 decisions)"""
+    checkpoint_every: int = 5
+    """updates between checkpoints of a run (ours)"""
+
+    def __post_init__(self) -> None:
+        check_field_types(self)
+        if self.arm not in ARMS:
+            raise ValueError(f"arm must be one of {ARMS}, got {self.arm!r}")
+        if self.stack < 1 or self.latent_dim < 1:
+            raise ValueError(f"stack and latent_dim must be >= 1, got {self.stack}, {self.latent_dim}")
+        self.ppo_config()  # PPOConfig checks the rest (e.g. decisions >= horizon >= minibatch_size)
+        self.env_config()
+
+    def ppo_config(self):
+        """The :class:`thesis_rl.ppo.PPOConfig` of this run (a step is a decision)."""
+        from .ppo import PPOConfig
+
+        return PPOConfig(env_id=f"{cr.ENV_ID}/{self.arm}", total_steps=self.decisions, horizon=self.horizon,
+                         minibatch_size=self.minibatch_size, learning_rate=self.learning_rate, gamma=self.gamma,
+                         hidden_size=self.hidden_size, gae_lambda=self.gae_lambda, clip_eps=self.clip_eps,
+                         update_epochs=self.update_epochs, checkpoint_every=self.checkpoint_every)
+
+    def env_config(self) -> cr.CarRacingConfig:
+        return cr.CarRacingConfig(action_repeat=self.action_repeat, max_episode_steps=self.max_episode_steps)
+
+
+LATENT_RL_BUDGETS = Budgets(
+    smoke=dict(decisions=32, horizon=16, minibatch_size=8, update_epochs=1, max_episode_steps=64),
+    book=dict(decisions=100_000),
+)
+"""smaller runs per scale profile (``thesis_rl.scale.scaled``); ``paper`` is the defaults"""
+
+MODEL_STEMS: dict[str, str] = {"vae": "data/carracing/vae", "vaegan": "data/carracing/vaegan"}
+"""where :func:`run_arm` looks for the trained models by default (the ``--out`` of the ``train`` command)"""
+
+
+def arm_encoder(arm: str, seed: int, stems: Mapping[str, str | os.PathLike] = MODEL_STEMS,
+                latent_dim: int = LATENT_DIM) -> PixelEncoder | StateEncoder:
+    """The encoder of an arm: a stored model (vae, vaegan), a random one seeded by the run (random), or the state."""
+    if arm in ("vae", "vaegan"):
+        if arm not in stems:
+            raise ValueError(f"no stored model given for arm {arm!r}; pass stems={{'{arm}': 'path/stem'}}")
+        return load_encoder(stems[arm], latent_dim)
+    if arm == "random":
+        return random_encoder(seed, latent_dim)
+    if arm == "state":
+        return StateEncoder()
+    raise ValueError(f"arm must be one of {ARMS}, got {arm!r}")
+
+
+def run_path(out: str | os.PathLike, arm: str, seed: int) -> Path:
+    return Path(out) / f"{arm}_seed{seed}.json"
+
+
+def run_arm(arm: str, seed: int, cfg: LatentRLConfig | None = None, *, out: str | os.PathLike = "runs/carracing_ppo",
+            stems: Mapping[str, str | os.PathLike] = MODEL_STEMS, scale: str | None = None,
+            progress: bool | None = None, command: str | None = None):
+    """Train PPO on the codes of ``arm`` with ``seed``; store and return the run (a ``results.Run``).
+
+    ``cfg`` defaults to :class:`LatentRLConfig` scaled to the active profile. The run file
+    ``<out>/<arm>_seed<seed>.json`` (:func:`thesis_rl.results.save_run`) has one row per finished
+    episode (``end_step`` in decisions, ``return``, ``length`` in decisions) and the per-update
+    curve under ``meta["curve"]``. A finished run with the same configuration is loaded, not
+    rerun; one with another configuration is an error (delete it or choose another ``out``). An
+    interrupted run resumes from ``<out>/<arm>_seed<seed>.ckpt``.
+    """
+    from .ppo import train
+    from .results import RunFileError, load_run, save_run
+    from .scale import get_scale, scaled
+
+    scale = get_scale(scale)
+    cfg = scaled(LatentRLConfig(arm=arm), LATENT_RL_BUDGETS, scale) if cfg is None else cfg
+    if cfg.arm != arm:
+        raise ValueError(f"cfg.arm is {cfg.arm!r} but arm is {arm!r}")
+    path = run_path(out, arm, seed)
+    if path.exists():
+        run = load_run(path, required_columns=("end_step", "return", "length"))
+        if run.meta.get("config") != dataclasses.asdict(cfg) or run.meta.get("seed") != seed:
+            raise RunFileError(f"{path}: a finished run of another configuration or seed; delete it or pass another out")
+        return run
+    encoder = arm_encoder(arm, seed, stems, cfg.latent_dim)
+    result = train(cfg.ppo_config(), seed, env_fn=lambda: make_latent_env(encoder, cfg.env_config(), cfg.stack),
+                   checkpoint_path=path.with_suffix(".ckpt"), progress=progress, scale=scale)
+    models = {k: str(v) for k, v in stems.items() if k == arm}
+    save_run(path, result.episodes, config=cfg, seed=seed, scale=scale, wall_time_s=result.wall_time_s,
+             command=command, extra={"encoder": encoder.name, "models": models, "curve": result.curve, "unit": "decision (8 frames)"})
+    return load_run(path)
+
+
+# ============================================================================ training the models
+class FrameDataset:
+    """Frames of stored rollouts for training the models of §4.3.1, with ``sample(n, rng)``.
+
+    ``rollouts``: a folder of shards (:func:`thesis_rl.carracing.collect`). The last ``holdout``
+    rollouts (by index) are held out for figures and probes and never trained on; ``train``
+    selects which part this dataset holds. The frames stay uint8 in memory ((N, 64, 64, 3):
+    12 KB each, 3 GB for 2,000 whole rollouts) and become (n, 3, 64, 64) float32 in [0, 1] per
+    sample.
+    """
+
+    def __init__(self, rollouts: str | os.PathLike, *, holdout: int = 100, train: bool = True,
+                 max_rollouts: int | None = None):
+        folder = Path(rollouts)
+        if not folder.is_dir():
+            raise FileNotFoundError(f"{folder}: no such rollout folder (collect it with "
+                                    "`python -m thesis_rl.carracing collect --out ...`)")
+        paths = sorted(folder.glob("rollout_*.npz"))[: max_rollouts]
+        if not paths:
+            raise cr.ShardError(f"{folder}: no rollout shards in this folder")
+        if not 0 <= holdout < len(paths):
+            raise ValueError(f"holdout must be in [0, {len(paths) - 1}] for {len(paths)} rollouts, got {holdout}")
+        cut = len(paths) - holdout
+        self.paths = paths[:cut] if train else paths[cut:]
+        shards = [cr.load_shard(p) for p in self.paths]
+        self.frames = np.concatenate([s["frames"] for s in shards])  # (N, S, S, 3) uint8
+        if self.frames.shape[1:] != (gen.IMAGE_SIZE, gen.IMAGE_SIZE, 3):
+            raise ValueError(f"{folder}: frames of shape {self.frames.shape[1:]}, the models need (64, 64, 3)")
+        self.rollout = np.concatenate([np.full(len(s["frames"]), i) for i, s in enumerate(shards)])  # (N,)
+
+    def __len__(self) -> int:
+        return len(self.frames)
+
+    def sample(self, n: int, rng: np.random.Generator) -> tuple[np.ndarray, None]:
+        """``n`` frames drawn uniformly with replacement: ((n, 3, 64, 64) float32 in [0, 1], None)."""
+        return cr.to_model_input(self.frames[rng.integers(0, len(self.frames), size=n)]), None
+
+
+def carracing_model_config(model: str, steps: int, **overrides: Any) -> gen.GenerativeConfig:
+    """The models of §4.3.1: 3 channels, Gaussian likelihood, z = 16, batch 100, lr 1e-4 for all networks (Table 4.1)."""
+    return gen.GenerativeConfig(model=model, latent_dim=LATENT_DIM, channels=3, likelihood="gaussian",
+                                batch_size=100, lr=1e-4, steps=steps, **overrides)
+
+
+def train_model(model: str, rollouts: str | os.PathLike, steps: int, out: str | os.PathLike, *, seed: int = 0,
+                holdout: int = 100, max_rollouts: int | None = None, scale: str = "book", command: str | None = None,
+                progress: bool | None = None, **overrides: Any) -> gen.TrainResult:
+    """Train ``model`` on the training frames of ``rollouts``; store it at ``out`` (``.pt`` + ``.json``).
+
+    Resumable: ``<out>.ckpt`` is saved every 100 steps and picked up by a rerun of the same command.
+    """
+    data = FrameDataset(rollouts, holdout=holdout, train=True, max_rollouts=max_rollouts)
+    cfg = carracing_model_config(model, steps, **overrides)
+    Path(out).parent.mkdir(parents=True, exist_ok=True)
+    res = gen.train(cfg, data, seed=seed, checkpoint=f"{out}.ckpt", checkpoint_every=100, progress=progress)
+    gen.save_trained(res, out, seed=seed, scale=scale, command=command or " ".join(sys.argv))
+    return res
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m thesis_rl.latent", description=__doc__.splitlines()[0])
+    sub = p.add_subparsers(dest="command", required=True)
+    t = sub.add_parser("train", help="train a VAE or VAE/GAN on rollout frames (resumes from <out>.ckpt)")
+    t.add_argument("--model", choices=gen.MODELS, required=True)
+    t.add_argument("--rollouts", required=True, help="folder of rollout shards (python -m thesis_rl.carracing collect)")
+    t.add_argument("--steps", type=int, required=True,
+                   help="parameter updates of batch 100 (one epoch is frames / 100; §4.3.1 trains 200 epochs)")
+    t.add_argument("--out", required=True, help="output stem: writes <out>.pt and <out>.json")
+    t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--holdout", type=int, default=100, help="last rollouts held out for figures and probes")
+    t.add_argument("--max-rollouts", type=int, default=None, help="use only the first rollouts (default: all)")
+    t.add_argument("--threads", type=int, default=1, help="torch threads")
+    r = sub.add_parser("ppo", help="train PPO on one arm's codes (skips a finished run, resumes an interrupted one)")
+    r.add_argument("--arm", choices=ARMS, required=True)
+    r.add_argument("--seed", type=int, default=0)
+    r.add_argument("--out", default="runs/carracing_ppo", help="folder for <arm>_seed<seed>.json")
+    r.add_argument("--vae", default=MODEL_STEMS["vae"], help="stem of the stored VAE")
+    r.add_argument("--vaegan", default=MODEL_STEMS["vaegan"], help="stem of the stored VAE/GAN")
+    r.add_argument("--scale", default=None, help="smoke | book | paper (default: $THESIS_RL_SCALE or book)")
+    a = p.parse_args(argv)
+    cmd = "python -m thesis_rl.latent " + " ".join(shlex.quote(s) for s in (sys.argv[1:] if argv is None else argv))
+    try:
+        if a.command == "train":
+            torch.set_num_threads(a.threads)
+            res = train_model(a.model, a.rollouts, a.steps, a.out, seed=a.seed, holdout=a.holdout,
+                              max_rollouts=a.max_rollouts, command=cmd, progress=True)
+            print(f"stored {a.out}.pt and {a.out}.json after {res.wall_time_s:.0f} s")
+        else:
+            run = run_arm(a.arm, a.seed, out=a.out, stems={"vae": a.vae, "vaegan": a.vaegan}, scale=a.scale,
+                          command=cmd)
+            ret = run.table["return"]
+            print(f"{run.path}: {len(ret)} episodes, last-10 mean return "
+                  f"{float(np.mean(ret[-10:])) if len(ret) else float('nan'):.1f}")
+    except (ValueError, OSError) as exc:
+        p.exit(2, f"error: {exc}\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

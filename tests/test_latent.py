@@ -1,0 +1,187 @@
+"""PPO on CarRacing codes (§4.3.2, Table 4.1): frozen encoders, the stacked-code observation, runs per arm,
+frames for training the models (§4.3.1)."""
+
+import sys
+
+import numpy as np
+import pytest
+import torch
+
+from thesis_rl import carracing as cr
+from thesis_rl import generative as gen
+from thesis_rl import latent as L
+from thesis_rl import ppo
+from thesis_rl.results import RunFileError, load_checkpoint, save_checkpoint
+
+torch.set_num_threads(1)
+TINY_ENV = cr.CarRacingConfig(max_episode_steps=16)  # 2 decisions per episode
+
+
+@pytest.fixture(scope="module")
+def shards(tmp_path_factory):
+    """Three tiny random-policy rollouts (3 frames each) in a folder."""
+    out = tmp_path_factory.mktemp("rollouts")
+    cr.collect(3, out, workers=1, max_decisions=2, progress=False)
+    return out
+
+
+def _stored_model(stem, **cfg):
+    images = np.random.default_rng(0).random((4, cfg.get("channels", 1), 64, 64), dtype=np.float32)
+    res = gen.train(gen.GenerativeConfig(steps=0, **cfg), images, seed=0)
+    gen.save_trained(res, stem, seed=0, scale="smoke", command="test")
+    return res.model
+
+
+def test_load_encoder_codes_frames_and_refuses_wrong_models(tmp_path):
+    with pytest.raises(FileNotFoundError, match="no such file"):
+        L.load_encoder(tmp_path / "nothing")
+    _stored_model(tmp_path / "dsprites", channels=1, latent_dim=16)
+    with pytest.raises(ValueError, match="3-channel"):
+        L.load_encoder(tmp_path / "dsprites")
+    _stored_model(tmp_path / "z10", channels=3, latent_dim=10)
+    with pytest.raises(ValueError, match="latent size 10, expected 16"):
+        L.load_encoder(tmp_path / "z10")
+    m = _stored_model(tmp_path / "ok", channels=3, latent_dim=16, likelihood="gaussian")
+    enc = L.load_encoder(tmp_path / "ok")
+    frames = np.random.default_rng(1).integers(0, 256, (5, 64, 64, 3), dtype=np.uint8)
+    z = enc.encode_frames(frames)
+    assert z.shape == (5, 16) and z.dtype == np.float32 and enc.dim == 16
+    np.testing.assert_allclose(z, gen.encode(m.encoder, cr.to_model_input(frames)), atol=5e-2)  # float16 storage
+    np.testing.assert_allclose(enc.encode(frames[2]), z[2], atol=1e-6)  # one frame vs a batch: rounding only
+    with pytest.raises(ValueError, match=r"\(N, 64, 64, 3\)"):
+        enc.encode_frames(frames[:, :32])
+    state = load_checkpoint(tmp_path / "ok.pt")  # weights of another shape under the same config
+    state["encoder"]["head.3.weight"] = torch.zeros(10, 256)
+    save_checkpoint(tmp_path / "ok.pt", state)
+    with pytest.raises(ValueError, match="do not fit"):
+        L.load_encoder(tmp_path / "ok")
+
+
+def test_random_encoder_is_seeded_and_leaves_the_global_rng_alone():
+    frames = np.random.default_rng(2).integers(0, 256, (3, 64, 64, 3), dtype=np.uint8)
+    before = torch.get_rng_state()
+    a, b, c = (L.random_encoder(s).encode_frames(frames) for s in (0, 0, 1))
+    assert torch.equal(before, torch.get_rng_state())
+    np.testing.assert_array_equal(a, b)
+    assert a.shape == (3, 16) and not np.allclose(a, c)
+    assert not np.allclose(a[0], a[1])  # a function of the frame
+
+
+class CountingEncoder:
+    """Code of the i-th call: (i, -i)."""
+
+    dim = 2
+    name = "counting"
+
+    def __init__(self):
+        self.calls, self.frames = 0, []
+
+    def encode(self, frame, env):
+        self.frames.append(frame)
+        z = np.array([self.calls, -self.calls], np.float32)
+        self.calls += 1
+        return z
+
+
+def test_wrapper_stacks_the_last_four_codes_oldest_first():
+    enc = CountingEncoder()
+    env = L.make_latent_env(enc, TINY_ENV)
+    assert env.observation_space.shape == (8,) and env.action_space.shape == (3,)
+    np.testing.assert_array_equal(env.action_space.low, [-1, 0, 0])
+    np.testing.assert_array_equal(env.action_space.high, [1, 1, 1])
+    obs, info = env.reset(seed=0)
+    np.testing.assert_array_equal(obs, [0, 0] * 4)  # the first code repeated
+    assert info["frame"].shape == (64, 64, 3) and info["frame"].dtype == np.uint8
+    obs, _, _, _, _ = env.step(np.array([0, 0.5, 0], np.float32))
+    np.testing.assert_array_equal(obs, [0, 0, 0, 0, 0, 0, 1, -1])
+    obs, _, term, trunc, info = env.step(np.array([0, 0.5, 0], np.float32))
+    np.testing.assert_array_equal(obs, [0, 0, 0, 0, 1, -1, 2, -2])
+    assert trunc and not term  # 16 frames = 2 decisions of 8
+    assert obs.dtype == np.float32 and env.observation_space.contains(obs)
+    assert all(f.shape == (64, 64, 3) and f.dtype == np.uint8 for f in enc.frames)
+    assert np.all(enc.frames[-1][56:] == 0)  # the indicator bar is masked as in the models' training frames
+    np.testing.assert_array_equal(info["frame"], enc.frames[-1])
+    env.close()
+
+
+def test_state_encoder_in_the_env_and_from_a_shard(shards):
+    env = L.make_latent_env(L.StateEncoder(), TINY_ENV)
+    obs, _ = env.reset(seed=0)
+    s = cr.car_state(env)
+    assert obs.shape == (4 * 5,)
+    np.testing.assert_allclose(obs[-5:], [s[k] / v for k, v in L.STATE_SCALES.items()], rtol=1e-6)
+    env.close()
+    data = cr.load_rollouts(shards)[0]
+    z = L.StateEncoder().encode_states(data)
+    assert z.shape == (len(data["frames"]), 5)
+    np.testing.assert_allclose(z[:, 0], data["speed"] / 50.0, rtol=1e-6)
+
+
+def test_config_is_table_4_1_and_validates():
+    cfg = L.LatentRLConfig()
+    p = cfg.ppo_config()
+    assert (p.learning_rate, p.gamma, p.horizon, p.minibatch_size, p.clip_eps) == (1e-3, 0.99, 2000, 128, 0.1)
+    assert cfg.stack == 4 and cfg.latent_dim == 16 and cfg.action_repeat == 8
+    with pytest.raises(ValueError, match="arm"):
+        L.LatentRLConfig(arm="pixels")
+    with pytest.raises(ValueError, match="total_steps"):
+        L.LatentRLConfig(decisions=100)  # fewer decisions than one horizon
+
+
+def test_ppo_env_fn_is_checked_like_a_gym_id():
+    import gymnasium as gym
+
+    with pytest.raises(ValueError, match="continuous Box action space"):
+        ppo.train(ppo.PPOConfig(env_id="cartpole-here", total_steps=8, horizon=8, minibatch_size=4), 0,
+                  env_fn=lambda: gym.make("CartPole-v1"), scale="smoke")
+
+
+def test_run_arm_trains_two_updates_stores_episodes_and_skips_a_finished_run(tmp_path, monkeypatch):
+    cfg = L.LatentRLConfig(arm="random", decisions=16, horizon=8, minibatch_size=4, update_epochs=1,
+                           max_episode_steps=32, hidden_size=8)
+    run = L.run_arm("random", 0, cfg, out=tmp_path, scale="smoke")
+    assert run.path == L.run_path(tmp_path, "random", 0)
+    np.testing.assert_array_equal(run.table["end_step"], [4, 8, 12, 16])  # 4 decisions per episode
+    assert np.all(run.table["length"] == 4) and np.all(np.isfinite(run.table["return"]))
+    assert run.meta["curve"]["update"] == [1, 2] and run.meta["encoder"] == "random (seed 0)"
+    assert run.meta["config"]["arm"] == "random" and run.meta["seed"] == 0
+
+    def must_not_train(*a, **k):
+        raise AssertionError("a finished run was trained again")
+    monkeypatch.setattr(ppo, "train", must_not_train)
+    again = L.run_arm("random", 0, cfg, out=tmp_path, scale="smoke")
+    np.testing.assert_array_equal(again.table["return"], run.table["return"])
+    with pytest.raises(RunFileError, match="another configuration"):
+        L.run_arm("random", 0, L.LatentRLConfig(arm="random", decisions=16, horizon=8, minibatch_size=4,
+                                                 update_epochs=1, max_episode_steps=32), out=tmp_path, scale="smoke")
+    with pytest.raises(FileNotFoundError, match="train the model first"):
+        L.run_arm("vaegan", 0, L.LatentRLConfig(arm="vaegan", decisions=16, horizon=8, minibatch_size=4),
+                  out=tmp_path, stems={"vaegan": tmp_path / "missing"}, scale="smoke")
+
+
+def test_frame_dataset_holds_out_the_last_rollouts(shards):
+    train, held = L.FrameDataset(shards, holdout=1), L.FrameDataset(shards, holdout=1, train=False)
+    assert len(train) == 6 and len(held) == 3  # 3 frames per rollout
+    assert [p.name for p in held.paths] == ["rollout_00002.npz"]
+    x, _ = train.sample(5, np.random.default_rng(0))
+    assert x.shape == (5, 3, 64, 64) and x.dtype == np.float32 and 0 <= x.min() and x.max() <= 1
+    with pytest.raises(ValueError, match="holdout"):
+        L.FrameDataset(shards, holdout=3)
+    with pytest.raises(FileNotFoundError, match="no such rollout folder"):
+        L.FrameDataset(shards / "nope")
+
+
+def test_train_command_stores_a_model_the_encoder_loads(shards, tmp_path, capsys):
+    stem = tmp_path / "m" / "vaegan"
+    args = ["train", "--model", "vaegan", "--rollouts", str(shards), "--steps", "2", "--out", str(stem), "--holdout", "1"]
+    assert L.main(args) == 0
+    assert stem.with_suffix(".pt").is_file() and stem.with_name("vaegan.ckpt").is_file()
+    cfg = load_checkpoint(stem.with_name("vaegan.pt"))["cfg"]
+    assert (cfg["channels"], cfg["latent_dim"], cfg["likelihood"], cfg["batch_size"], cfg["lr"]) == (
+        3, 16, "gaussian", 100, 1e-4)
+    enc = L.load_encoder(stem)
+    assert enc.encode_frames(cr.load_rollouts(shards)[0]["frames"]).shape == (3, 16)
+    assert L.main(args) == 0  # resumes: the checkpoint is at the last step already
+    with pytest.raises(SystemExit):
+        L.main(["train", "--model", "vae", "--rollouts", str(shards / "nope"), "--steps", "1", "--out", str(stem)])
+    assert "no such rollout folder" in capsys.readouterr().err
