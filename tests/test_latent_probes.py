@@ -1,0 +1,156 @@
+"""Probes of CarRacing codes, t-SNE maps and their cluster quality (§4.3.1, Figs. 4.5-4.6), and the latent
+forward model against copy-last (§5.2, Fig. 5.5)."""
+
+import re
+
+import numpy as np
+import pytest
+import torch
+
+from thesis_rl import carracing as cr
+from thesis_rl import latent_forward as F
+from thesis_rl import latent_probes as P
+from thesis_rl._optional import MissingDependency
+
+torch.set_num_threads(1)
+
+
+def _synthetic(n_groups=20, per=30, seed=0):
+    """Codes where column 0 carries a binary label and column 1 is noise; continuous target in column 2."""
+    rng = np.random.default_rng(seed)
+    groups = np.repeat(np.arange(n_groups), per)
+    y = rng.random(len(groups)) < 0.4
+    c = rng.standard_normal(len(groups))
+    z = np.stack([y + 0.2 * rng.standard_normal(len(y)), rng.standard_normal(len(y)), c + 0.1 * rng.standard_normal(len(y))], 1)
+    return z, y, c, groups
+
+
+def test_split_by_rollout_is_disjoint_and_deterministic():
+    groups = np.repeat(np.arange(10), 5)
+    tr, te = P.split_by_rollout(groups, 0.3, seed=1)
+    assert set(groups[tr]).isdisjoint(groups[te]) and len(set(groups[te])) == 3
+    assert sorted(np.concatenate([tr, te])) == list(range(50))
+    np.testing.assert_array_equal(te, P.split_by_rollout(groups, 0.3, seed=1)[1])
+    assert any(not np.array_equal(te, P.split_by_rollout(groups, 0.3, seed=s)[1]) for s in range(2, 6))
+    with pytest.raises(ValueError, match="at least 2 rollouts"):
+        P.split_by_rollout(np.zeros(5), 0.3)
+
+
+def test_probes_find_the_informative_code_and_not_the_noise():
+    z, y, c, groups = _synthetic()
+    good = P.probe(z[:, :1], y, groups, kind="binary", seed=0)
+    noise = P.probe(z[:, 1:2], y, groups, kind="binary", seed=0)
+    assert good["knn_accuracy"] > 0.95 and good["linear_accuracy"] > 0.95 and good["linear_balanced_accuracy"] > 0.95
+    assert noise["linear_accuracy"] <= noise["chance"] + 0.05 and noise["knn_balanced_accuracy"] < 0.6
+    assert 0.5 < good["chance"] < 0.75  # the majority class, about 60%
+    r_good = P.probe(z[:, 2:], c, groups, kind="continuous")
+    r_noise = P.probe(z[:, 1:2], c, groups, kind="continuous")
+    assert r_good["linear_r2"] > 0.95 and r_good["knn_r2"] > 0.9
+    assert r_noise["linear_r2"] < 0.05 and r_noise["knn_r2"] < 0.1
+    with pytest.raises(ValueError, match="kind"):
+        P.probe(z, y, groups, kind="ordinal")
+    with pytest.raises(ValueError, match=r"codes \(N, d\)"):
+        P.probe(z[:, 0], y, groups, kind="binary")
+
+
+def test_map_quality_separated_blobs_versus_mixed_points():
+    z, y, _, groups = _synthetic()
+    rng = np.random.default_rng(3)
+    blobs = np.stack([4.0 * y, np.zeros(len(y))], 1) + 0.5 * rng.standard_normal((len(y), 2))
+    mixed = rng.standard_normal((len(y), 2))
+    good, bad = P.map_quality(blobs, y, groups), P.map_quality(mixed, y, groups)
+    assert good["silhouette"] > 0.5 and good["knn_accuracy"] > 0.95
+    assert abs(bad["silhouette"]) < 0.1 and bad["knn_balanced_accuracy"] < 0.65
+    with pytest.raises(ValueError, match="one class"):
+        P.map_quality(blobs, np.ones(len(y), bool), groups)
+
+
+def test_frame_labels_from_shards(tmp_path):
+    cr.collect(2, tmp_path, workers=1, max_decisions=1, progress=False)
+    rolls = cr.load_rollouts(tmp_path)
+    lab = P.frame_labels(rolls)
+    assert all(len(v) == 4 for v in lab.values())  # 2 rollouts x 2 frames
+    np.testing.assert_array_equal(lab["rollout"], [0, 0, 1, 1])
+    np.testing.assert_array_equal(lab["curve"], np.abs(np.concatenate([r["curvature_ahead"] for r in rolls])) > 0.35)
+    assert lab["on_road"].dtype == bool and lab["on_road"].all()  # the car starts on the road
+
+
+def test_tsne_same_seed_same_map_and_missing_extra(monkeypatch):
+    pytest.importorskip("openTSNE")
+    z = _synthetic(n_groups=6, per=20)[0]
+    a, b = P.tsne_map(z, seed=0, n_iter=100), P.tsne_map(z, seed=0, n_iter=100)
+    assert a.shape == (120, 2) and np.all(np.isfinite(a))
+    np.testing.assert_array_equal(a, b)
+    monkeypatch.setitem(__import__("sys").modules, "openTSNE", None)
+    with pytest.raises(MissingDependency, match="'tsne' extra"):
+        P.tsne_map(z)
+
+
+def test_thumbnail_plot_places_thumbnails_at_spread_points():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from matplotlib.offsetbox import AnnotationBbox
+
+    rng = np.random.default_rng(0)
+    y2 = rng.standard_normal((200, 2))
+    frames = rng.integers(0, 256, (200, 64, 64, 3), dtype=np.uint8)
+    idx = P.spread_sample(y2, 12, seed=0)
+    assert len(idx) == len(set(idx)) and 6 <= len(idx) <= 12
+    np.testing.assert_array_equal(idx, P.spread_sample(y2, 12, seed=0))
+    fig = P.thumbnail_plot(y2, frames, rng.random(200) < 0.5, n_thumbnails=12)
+    assert sum(isinstance(a, AnnotationBbox) for a in fig.axes[0].artists) == len(idx)
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
+
+
+def test_interactive_map_is_self_contained(tmp_path):
+    rng = np.random.default_rng(0)
+    y2 = rng.standard_normal((30, 2))
+    frames = rng.integers(0, 256, (30, 64, 64, 3), dtype=np.uint8)
+    caps = [f"frame {i} </script><b>" for i in range(30)]
+    frag = P.interactive_map_html(y2, frames, rng.random(30) < 0.5, captions=caps, title="VAE/GAN",
+                                  max_points=20, element_id="m1", path=tmp_path / "map.html")
+    assert not re.search(r"<script[^>]*\bsrc\s*=", frag) and not re.search(r"https?://", frag)
+    assert frag.count("data:image/png;base64,") == 20 and frag.count("<circle") == 20
+    assert frag.count("</script>") == 2  # a caption cannot close the data element
+    page = (tmp_path / "map.html").read_text()
+    assert page.startswith("<!DOCTYPE html>") and frag in page
+    with pytest.raises(ValueError, match="element_id"):
+        P.interactive_map_html(y2, frames, element_id="a b")
+
+
+def _linear_system(n_seq, steps, seed):
+    """z' = A z + B a with a stable rotation A and random actions."""
+    rng = np.random.default_rng(seed)
+    th = 0.3
+    rot = np.array([[np.cos(th), -np.sin(th)], [np.sin(th), np.cos(th)]])
+    A = 0.95 * np.block([[rot, np.zeros((2, 2))], [np.zeros((2, 2)), rot.T]])
+    B = np.random.default_rng(99).standard_normal((4, 2)) * 0.5
+    codes, actions = [], []
+    for _ in range(n_seq):
+        a = rng.uniform(-1, 1, (steps, 2))
+        z = [rng.standard_normal(4)]
+        for t in range(steps):
+            z.append(A @ z[-1] + B @ a[t])
+        codes.append(np.asarray(z, np.float32))
+        actions.append(a.astype(np.float32))
+    return codes, actions
+
+
+def test_forward_model_beats_copy_last_on_a_linear_latent_system():
+    codes, actions = _linear_system(40, 30, seed=0)
+    test_codes, test_actions = _linear_system(8, 30, seed=1)
+    cfg = F.ForwardModelConfig(hidden_size=32, seq_len=10, batch_size=16, steps=300, learning_rate=3e-3)
+    model, hist = F.train_forward_model(codes, actions, cfg, seed=0)
+    assert hist["loss"][-1] < 0.3 * hist["loss"][0]
+    err = F.prediction_errors(model, test_codes, test_actions, horizons=(1, 5), context=4)
+    assert err["ratio_k1"] < 0.3 and err["ratio_k5"] < 0.5, err
+    assert err["n_k1"] == 8 * (30 - 5 - 4 + 2)
+    _, hist2 = F.train_forward_model(codes, actions, cfg, seed=0)
+    assert hist2["loss"] == hist["loss"]  # deterministic given the seed
+    one = F.rollout_open_loop(model, test_codes[0][:4], test_actions[0][:3], test_actions[0][3:8])
+    assert one.shape == (5, 4)
+    with pytest.raises(ValueError, match="sequence 0"):
+        F.train_forward_model([codes[0][:-1]], [actions[0]], cfg)
