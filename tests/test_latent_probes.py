@@ -113,7 +113,7 @@ def test_interactive_map_is_self_contained(tmp_path):
     frag = P.interactive_map_html(y2, frames, rng.random(30) < 0.5, captions=caps, title="VAE/GAN",
                                   max_points=20, element_id="m1", path=tmp_path / "map.html")
     assert not re.search(r"<script[^>]*\bsrc\s*=", frag) and not re.search(r"https?://", frag)
-    assert frag.count("data:image/png;base64,") == 20 and frag.count("<circle") == 20
+    assert frag.count("data:image/png;base64,") == 21 and frag.count("<circle") == 20  # + the first, shown at load
     assert frag.count("</script>") == 2  # a caption cannot close the data element
     page = (tmp_path / "map.html").read_text()
     assert page.startswith("<!DOCTYPE html>") and frag in page
@@ -154,3 +154,34 @@ def test_forward_model_beats_copy_last_on_a_linear_latent_system():
     assert one.shape == (5, 4)
     with pytest.raises(ValueError, match="sequence 0"):
         F.train_forward_model([codes[0][:-1]], [actions[0]], cfg)
+
+
+def test_interactive_map_loads_without_console_errors_and_shows_the_hovered_frame(tmp_path):
+    from thesis_rl import bookcheck
+
+    why = bookcheck.browser_available()
+    if why:
+        pytest.skip(f"needs Chromium: {why}")
+    rng = np.random.default_rng(0)
+    y2 = rng.standard_normal((40, 2))
+    frames = rng.integers(0, 256, (40, 64, 64, 3), dtype=np.uint8)
+    a = P.interactive_map_html(y2, frames, rng.random(40) < 0.5, element_id="map-a", max_points=40)
+    b = P.interactive_map_html(y2[:10], frames[:10], element_id="map-b")  # two maps on one page
+    (tmp_path / "index.html").write_text(f'<!DOCTYPE html><html lang="en"><head><meta charset="utf-8"></head>'
+                                         f"<body>{a}{b}</body></html>")
+    report = bookcheck.check_site(tmp_path, pages=["index.html"])
+    assert report.ok, report.problems
+    from selenium.webdriver.common.action_chains import ActionChains
+    from selenium.webdriver.common.by import By
+
+    drv = bookcheck._driver(tmp_path / "profile")
+    try:
+        drv.get((tmp_path / "index.html").as_uri())
+        point = drv.find_elements(By.CSS_SELECTOR, "#map-a circle")[7]
+        ActionChains(drv).move_to_element(point).perform()
+        src = drv.find_element(By.CSS_SELECTOR, "#map-a img").get_attribute("src")
+        assert src == P.png_data_uri(frames[7])
+        assert drv.find_element(By.CSS_SELECTOR, "#map-a .tl-map-caption").text == "frame 7"
+        assert bookcheck._console_errors(drv) == []
+    finally:
+        drv.quit()

@@ -253,7 +253,6 @@ _MAP_JS = """(function () {
     var i = ev.target.getAttribute("data-i");
     if (i === null) return;
     img.src = data.thumbs[+i];
-    img.style.visibility = "visible";
     cap.textContent = data.captions[+i];
   }
   root.querySelector("svg").addEventListener("mouseover", show);
@@ -270,6 +269,7 @@ def interactive_map_html(y2: np.ndarray, frames: np.ndarray, label: np.ndarray |
     Plain SVG and a few lines of inline JavaScript, no library and no external resource (works
     offline; thumbnails are base64 PNG data URIs inside the fragment). At most ``max_points`` points
     (a spread sample drawn with ``seed``) keep the page small: about 3-6 KB per 64 x 64 thumbnail.
+    The frame of the first point is shown until the pointer moves over another.
     ``element_id`` must be unique on its page. ``captions`` (N strings) are shown under the frame.
     Returns the fragment; also writes it as a whole HTML page to ``path`` if given.
     """
@@ -300,10 +300,9 @@ def interactive_map_html(y2: np.ndarray, frames: np.ndarray, label: np.ndarray |
         f'style="border:1px solid #ccc;background:#fff;cursor:crosshair">{"".join(circles)}</svg>'
         f'<div style="min-width:160px"><div style="font-weight:bold">{html.escape(title)}</div>'
         f'<div>{legend}</div><p>Hover over a point to see its frame.</p>'
-        f'<img alt="frame under the pointer" width="128" height="128" '
-        f'src="data:image/gif;base64,R0lGODlhAQABAAAAACH5BAEKAAEALAAAAAABAAEAAAICTAEAOw==" '
-        f'style="image-rendering:pixelated;visibility:hidden;border:1px solid #ccc"/>'
-        f'<div class="tl-map-caption"></div></div>'
+        f'<img alt="frame under the pointer" width="128" height="128" src="{data["thumbs"][0]}" '
+        f'style="image-rendering:pixelated;border:1px solid #ccc"/>'
+        f'<div class="tl-map-caption">{html.escape(caps[0])}</div></div>'
         f'<script type="application/json">{payload}</script>'
         f'<script>{_MAP_JS % {"id": json.dumps(element_id)}}</script></div>'
     )
