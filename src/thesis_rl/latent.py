@@ -152,6 +152,7 @@ class StateEncoder:
     dim = len(STATE_SCALES)
 
     def encode(self, frame: np.ndarray, env: Any) -> np.ndarray:
+        """The scaled state (5,) float32 of the env's current frame (``frame`` is unused)."""
         s = cr.car_state(env)
         return np.array([s[k] / v for k, v in STATE_SCALES.items()], np.float32)
 
