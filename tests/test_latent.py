@@ -65,6 +65,14 @@ def test_random_encoder_is_seeded_and_leaves_the_global_rng_alone():
     np.testing.assert_array_equal(a, b)
     assert a.shape == (3, 16) and not np.allclose(a, c)
     assert not np.allclose(a[0], a[1])  # a function of the frame
+    frames = np.random.default_rng(3).integers(0, 256, (20, 64, 64, 3), dtype=np.uint8)
+    std = L.random_encoder(0).standardised(frames)
+    z = std.encode_frames(frames)
+    np.testing.assert_allclose(z.mean(0), 0, atol=1e-4)
+    np.testing.assert_allclose(z.std(0), 1, rtol=1e-3)
+    np.testing.assert_allclose(std.standardised(frames).encode_frames(frames), z, atol=1e-4)  # idempotent
+    with pytest.raises(ValueError, match="at least 2 frames"):
+        std.standardised(frames[:1])
 
 
 class CountingEncoder:
@@ -138,12 +146,12 @@ def test_ppo_env_fn_is_checked_like_a_gym_id():
 
 def test_run_arm_trains_two_updates_stores_episodes_and_skips_a_finished_run(tmp_path, monkeypatch):
     cfg = L.LatentRLConfig(arm="random", decisions=16, horizon=8, minibatch_size=4, update_epochs=1,
-                           max_episode_steps=32, hidden_size=8)
+                           max_episode_steps=32, hidden_size=8, calibration_decisions=2)
     run = L.run_arm("random", 0, cfg, out=tmp_path, scale="smoke")
     assert run.path == L.run_path(tmp_path, "random", 0)
     np.testing.assert_array_equal(run.table["end_step"], [4, 8, 12, 16])  # 4 decisions per episode
     assert np.all(run.table["length"] == 4) and np.all(np.isfinite(run.table["return"]))
-    assert run.meta["curve"]["update"] == [1, 2] and run.meta["encoder"] == "random (seed 0)"
+    assert run.meta["curve"]["update"] == [1, 2] and run.meta["encoder"] == "random (seed 0), standardised on 3 frames"
     assert run.meta["config"]["arm"] == "random" and run.meta["seed"] == 0
 
     def must_not_train(*a, **k):
@@ -153,7 +161,8 @@ def test_run_arm_trains_two_updates_stores_episodes_and_skips_a_finished_run(tmp
     np.testing.assert_array_equal(again.table["return"], run.table["return"])
     with pytest.raises(RunFileError, match="another configuration"):
         L.run_arm("random", 0, L.LatentRLConfig(arm="random", decisions=16, horizon=8, minibatch_size=4,
-                                                 update_epochs=1, max_episode_steps=32), out=tmp_path, scale="smoke")
+                                                 update_epochs=1, max_episode_steps=32, calibration_decisions=2),
+                  out=tmp_path, scale="smoke")
     with pytest.raises(FileNotFoundError, match="train the model first"):
         L.run_arm("vaegan", 0, L.LatentRLConfig(arm="vaegan", decisions=16, horizon=8, minibatch_size=4),
                   out=tmp_path, stems={"vaegan": tmp_path / "missing"}, scale="smoke")

@@ -47,6 +47,10 @@ def test_probes_find_the_informative_code_and_not_the_noise():
     r_noise = P.probe(z[:, 1:2], c, groups, kind="continuous")
     assert r_good["linear_r2"] > 0.95 and r_good["knn_r2"] > 0.9
     assert r_noise["linear_r2"] < 0.05 and r_noise["knn_r2"] < 0.1
+    res = P.probe_all(z[:, :2], {"curve": y, "on_road": np.ones(len(y), bool), "speed": c, "heading_error": c,
+                                 "rollout": groups})
+    assert res["curve"]["linear_accuracy"] > 0.95 and np.isnan(res["on_road"]["linear_accuracy"])
+    assert set(res) == {"curve", "on_road", "speed", "heading_error"}
     with pytest.raises(ValueError, match="kind"):
         P.probe(z, y, groups, kind="ordinal")
     with pytest.raises(ValueError, match=r"codes \(N, d\)"):

@@ -73,7 +73,8 @@ class PixelEncoder:
     :class:`StateEncoder`).
     """
 
-    def __init__(self, encoder: gen.Encoder, name: str):
+    def __init__(self, encoder: gen.Encoder, name: str, shift: np.ndarray | None = None,
+                 scale: np.ndarray | None = None):
         if encoder.channels != 3:
             raise ValueError(f"{name}: a CarRacing encoder needs 3 input channels (RGB), this one has {encoder.channels}")
         self.encoder = encoder.eval()
@@ -81,14 +82,29 @@ class PixelEncoder:
             p.requires_grad_(False)
         self.dim = encoder.head[-1].out_features // 2
         self.name = name
+        self.shift = np.zeros(self.dim, np.float32) if shift is None else np.asarray(shift, np.float32)
+        self.scale = np.ones(self.dim, np.float32) if scale is None else np.asarray(scale, np.float32)
+        if self.shift.shape != (self.dim,) or self.scale.shape != (self.dim,) or not np.all(self.scale > 0):
+            raise ValueError(f"{name}: shift and scale must be ({self.dim},) with scale > 0")
+
+    def standardised(self, frames: np.ndarray) -> "PixelEncoder":
+        """This encoder with codes shifted and scaled to mean 0, std 1 per dimension over ``frames`` (N, 64, 64, 3)."""
+        z = self.encode_frames(frames)
+        if len(z) < 2:
+            raise ValueError(f"need at least 2 frames to standardise codes, got {len(z)}")
+        mean, std = (z * self.scale + self.shift).mean(0), (z * self.scale).std(0)
+        return PixelEncoder(self.encoder, f"{self.name}, standardised on {len(z)} frames", mean,
+                            np.maximum(std, 1e-6))
 
     def encode_frames(self, frames: np.ndarray, batch: int = 500) -> np.ndarray:
-        """Stored frames (N, 64, 64, 3) uint8 -> codes (N, d) float32."""
+        """Stored frames (N, 64, 64, 3) uint8 -> codes (N, d) float32 (mu, shifted and scaled if standardised)."""
         frames = np.asarray(frames)
         if frames.ndim != 4 or frames.shape[1:] != (gen.IMAGE_SIZE, gen.IMAGE_SIZE, 3):
             raise ValueError(f"frames must be (N, 64, 64, 3) uint8 (carracing.preprocess), got shape {frames.shape}")
         out = [gen.encode(self.encoder, cr.to_model_input(frames[i : i + batch])) for i in range(0, len(frames), batch)]
-        return np.concatenate(out).astype(np.float32) if out else np.zeros((0, self.dim), np.float32)
+        if not out:
+            return np.zeros((0, self.dim), np.float32)
+        return ((np.concatenate(out) - self.shift) / self.scale).astype(np.float32)  # (N, d)
 
     def encode(self, frame: np.ndarray, env: Any = None) -> np.ndarray:
         """One frame (64, 64, 3) uint8 -> its code (d,) float32."""
@@ -249,13 +265,16 @@ class LatentRLConfig:
     """frames per episode before truncation (gymnasium's CarRacing-v3 limit: 125 decisions)"""
     checkpoint_every: int = 5
     """updates between checkpoints of a run (ours)"""
+    calibration_decisions: int = 100
+    """random arm: decisions of the rollout whose frames standardise its codes (ours, see ``arm_encoder``)"""
 
     def __post_init__(self) -> None:
         check_field_types(self)
         if self.arm not in ARMS:
             raise ValueError(f"arm must be one of {ARMS}, got {self.arm!r}")
-        if self.stack < 1 or self.latent_dim < 1:
-            raise ValueError(f"stack and latent_dim must be >= 1, got {self.stack}, {self.latent_dim}")
+        if min(self.stack, self.latent_dim, self.calibration_decisions) < 1:
+            raise ValueError(f"stack, latent_dim and calibration_decisions must be >= 1, got {self.stack}, "
+                             f"{self.latent_dim}, {self.calibration_decisions}")
         self.ppo_config()  # PPOConfig checks the rest (e.g. decisions >= horizon >= minibatch_size)
         self.env_config()
 
@@ -273,7 +292,8 @@ class LatentRLConfig:
 
 
 LATENT_RL_BUDGETS = Budgets(
-    smoke=dict(decisions=32, horizon=16, minibatch_size=8, update_epochs=1, max_episode_steps=64),
+    smoke=dict(decisions=32, horizon=16, minibatch_size=8, update_epochs=1, max_episode_steps=64,
+               calibration_decisions=2),
     book=dict(decisions=100_000),
 )
 """smaller runs per scale profile (``thesis_rl.scale.scaled``); ``paper`` is the defaults"""
@@ -282,15 +302,28 @@ MODEL_STEMS: dict[str, str] = {"vae": "data/carracing/vae", "vaegan": "data/carr
 """where :func:`run_arm` looks for the trained models by default (the ``--out`` of the ``train`` command)"""
 
 
+CALIBRATION_SEED = 1_000_000
+"""the random arm's codes are standardised on the frames of the random-policy rollout of seed CALIBRATION_SEED + run
+seed (ours: a track no training rollout of ``carracing.collect`` with fewer than a million rollouts uses)"""
+
+
 def arm_encoder(arm: str, seed: int, stems: Mapping[str, str | os.PathLike] = MODEL_STEMS,
-                latent_dim: int = LATENT_DIM) -> PixelEncoder | StateEncoder:
-    """The encoder of an arm: a stored model (vae, vaegan), a random one seeded by the run (random), or the state."""
+                latent_dim: int = LATENT_DIM, calibration_decisions: int = 100) -> PixelEncoder | StateEncoder:
+    """The encoder of an arm: a stored model (vae, vaegan), a random one seeded by the run (random), or the state.
+
+    The random arm's codes are standardised per dimension (mean 0, std 1) over the frames of one
+    random-policy rollout of ``calibration_decisions`` decisions (:data:`CALIBRATION_SEED`): an
+    untrained encoder's raw codes differ between frames by a few hundredths only, while a VAE's
+    posterior means have about unit spread (the N(0, I) prior); PPO, which does not normalise
+    its inputs, would otherwise see an almost constant observation. The trained models' codes
+    are used as they are, as the thesis does."""
     if arm in ("vae", "vaegan"):
         if arm not in stems:
             raise ValueError(f"no stored model given for arm {arm!r}; pass stems={{'{arm}': 'path/stem'}}")
         return load_encoder(stems[arm], latent_dim)
     if arm == "random":
-        return random_encoder(seed, latent_dim)
+        frames = cr.rollout(CALIBRATION_SEED + seed, max_decisions=calibration_decisions)["frames"]
+        return random_encoder(seed, latent_dim).standardised(frames)
     if arm == "state":
         return StateEncoder()
     raise ValueError(f"arm must be one of {ARMS}, got {arm!r}")
@@ -326,7 +359,7 @@ def run_arm(arm: str, seed: int, cfg: LatentRLConfig | None = None, *, out: str 
         if run.meta.get("config") != dataclasses.asdict(cfg) or run.meta.get("seed") != seed:
             raise RunFileError(f"{path}: a finished run of another configuration or seed; delete it or pass another out")
         return run
-    encoder = arm_encoder(arm, seed, stems, cfg.latent_dim)
+    encoder = arm_encoder(arm, seed, stems, cfg.latent_dim, cfg.calibration_decisions)
     result = train(cfg.ppo_config(), seed, env_fn=lambda: make_latent_env(encoder, cfg.env_config(), cfg.stack),
                    checkpoint_path=path.with_suffix(".ckpt"), progress=progress, scale=scale)
     models = {k: str(v) for k, v in stems.items() if k == arm}

@@ -131,11 +131,22 @@ def probe(z: np.ndarray, y: np.ndarray, groups: np.ndarray, *, kind: str, k: int
 
 def probe_all(z: np.ndarray, labels: Mapping[str, np.ndarray], *, k: int = 10, seed: int = 0,
               test_fraction: float = 0.3) -> dict[str, dict[str, float]]:
-    """:func:`probe` of every label of :func:`frame_labels` (binary and continuous) on codes ``z`` (N, d)."""
+    """:func:`probe` of every label of :func:`frame_labels` (binary and continuous) on codes ``z`` (N, d).
+
+    A binary label with one class only among the training rollouts (e.g. ``on_road`` when the car
+    never leaves the road) gets NaN scores instead of an error."""
     out = {}
     for name in BINARY_LABELS + CONTINUOUS_LABELS:
         kind = "binary" if name in BINARY_LABELS else "continuous"
-        out[name] = probe(z, labels[name], labels["rollout"], kind=kind, k=k, seed=seed, test_fraction=test_fraction)
+        try:
+            out[name] = probe(z, labels[name], labels["rollout"], kind=kind, k=k, seed=seed,
+                              test_fraction=test_fraction)
+        except ValueError as exc:
+            if "only one class" not in str(exc):
+                raise
+            nan = float("nan")
+            out[name] = {key: nan for key in ("chance", "n_train", "n_test", "knn_accuracy",
+                                               "knn_balanced_accuracy", "linear_accuracy", "linear_balanced_accuracy")}
     return out
 
 
