@@ -132,7 +132,7 @@ def test_config_is_table_4_1_and_validates():
     assert cfg.stack == 4 and cfg.latent_dim == 16 and cfg.action_repeat == 8
     with pytest.raises(ValueError, match="arm"):
         L.LatentRLConfig(arm="pixels")
-    with pytest.raises(ValueError, match="total_steps"):
+    with pytest.raises(ValueError, match="decisions"):
         L.LatentRLConfig(decisions=100)  # fewer decisions than one horizon
 
 

@@ -189,3 +189,16 @@ def test_interactive_map_loads_without_console_errors_and_shows_the_hovered_fram
         assert bookcheck._console_errors(drv) == []
     finally:
         drv.quit()
+
+
+def test_prediction_strip_has_the_three_rows_of_fig_5_5():
+    from thesis_rl.generative import Decoder
+
+    codes, actions = _linear_system(1, 20, seed=2)
+    model = F.ForwardModel(4, 2, hidden_size=8).eval()
+    frames = np.random.default_rng(0).integers(0, 256, (21, 64, 64, 3), dtype=np.uint8)
+    rows = F.prediction_strip(model, Decoder(4, channels=3).eval(), codes[0], actions[0], frames, t=5, k=3, context=4)
+    assert all(v.shape == (3, 64, 64, 3) and v.dtype == np.uint8 for v in rows.values())
+    np.testing.assert_array_equal(rows["truth"], frames[6:9])
+    with pytest.raises(ValueError, match="t=18"):
+        F.prediction_strip(model, Decoder(4, channels=3), codes[0], actions[0], frames, t=18, k=3)

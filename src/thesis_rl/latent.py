@@ -275,7 +275,9 @@ class LatentRLConfig:
         if min(self.stack, self.latent_dim, self.calibration_decisions) < 1:
             raise ValueError(f"stack, latent_dim and calibration_decisions must be >= 1, got {self.stack}, "
                              f"{self.latent_dim}, {self.calibration_decisions}")
-        self.ppo_config()  # PPOConfig checks the rest (e.g. decisions >= horizon >= minibatch_size)
+        if self.decisions < max(1, self.horizon):
+            raise ValueError(f"decisions ({self.decisions}) must be >= horizon ({self.horizon}) and >= 1")
+        self.ppo_config()  # PPOConfig checks the rest under the same field names (e.g. horizon >= minibatch_size)
         self.env_config()
 
     def ppo_config(self):

@@ -10,7 +10,9 @@ it numbers:
   since the next frame depends on it, ``use_actions=False`` drops it);
 - :func:`train_forward_model` -- teacher-forced training on windows of rollout sequences;
 - :func:`prediction_errors` -- one-step and k-step open-loop errors on held-out sequences,
-  beside the *copy-last* baseline z_{t+k} = z_t, which any useful model must beat.
+  beside the *copy-last* baseline z_{t+k} = z_t, which any useful model must beat;
+- :func:`prediction_strip` -- the three rows of Fig. 5.5 (true next frames, decoded predictions,
+  decoded true codes).
 """
 
 from __future__ import annotations
@@ -190,3 +192,30 @@ def prediction_errors(model: ForwardModel, codes: Sequence[np.ndarray], actions:
         out.update({f"model_k{k}": m, f"copy_k{k}": cm, f"ratio_k{k}": m / cm if cm > 0 else float("nan"),
                     f"n_k{k}": float(len(e))})
     return out
+
+
+def prediction_strip(model: ForwardModel, decoder, codes: np.ndarray, actions: np.ndarray, frames: np.ndarray,
+                     t: int, k: int = 8, context: int = 8) -> dict[str, np.ndarray]:
+    """The three rows of Fig. 5.5 for one rollout, from step ``t``: (k, S, S, 3) uint8 images each.
+
+    ``truth``: the frames of z_{t+1..t+k}; ``predicted``: the decoder's images of the model's open-loop
+    predictions of those codes (:func:`rollout_open_loop`, ``context`` true codes up to z_t);
+    ``encoded``: the decoder's images of the true codes. ``codes`` (T+1, d), ``actions`` (T, d_a),
+    ``frames`` (T+1, S, S, 3) of one rollout; ``decoder`` a :class:`thesis_rl.generative.Decoder`.
+    """
+    from .generative import decode
+
+    codes, actions, frames = np.asarray(codes, np.float32), np.asarray(actions, np.float32), np.asarray(frames)
+    _check_sequences([codes], [actions])
+    if len(frames) != len(codes):
+        raise ValueError(f"need one frame per code, got {len(frames)} frames and {len(codes)} codes")
+    if not (context - 1 <= t and t + k <= len(actions)):
+        raise ValueError(f"t={t} needs {context} codes before it and {k} actions after it; the rollout has "
+                         f"{len(actions)} decisions")
+    pred = rollout_open_loop(model, codes[t - context + 1 : t + 1], actions[t - context + 1 : t], actions[t : t + k])
+
+    def images(z: np.ndarray) -> np.ndarray:
+        x = decode(decoder, z)  # (k, C, 64, 64) in [0, 1]
+        return np.clip(np.rint(x.transpose(0, 2, 3, 1) * 255), 0, 255).astype(np.uint8)
+
+    return {"truth": frames[t + 1 : t + k + 1], "predicted": images(pred), "encoded": images(codes[t + 1 : t + k + 1])}
