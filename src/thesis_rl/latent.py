@@ -290,6 +290,7 @@ class LatentRLConfig:
                          update_epochs=self.update_epochs, checkpoint_every=self.checkpoint_every)
 
     def env_config(self) -> cr.CarRacingConfig:
+        """The :class:`thesis_rl.carracing.CarRacingConfig` of this run (Table 4.1's 64 x 64 frames, indicator masked)."""
         return cr.CarRacingConfig(action_repeat=self.action_repeat, max_episode_steps=self.max_episode_steps)
 
 
@@ -332,6 +333,7 @@ def arm_encoder(arm: str, seed: int, stems: Mapping[str, str | os.PathLike] = MO
 
 
 def run_path(out: str | os.PathLike, arm: str, seed: int) -> Path:
+    """The run file of one (arm, seed) in ``out``: ``<out>/<arm>_seed<seed>.json``."""
     return Path(out) / f"{arm}_seed{seed}.json"
 
 
