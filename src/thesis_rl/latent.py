@@ -379,8 +379,8 @@ class FrameDataset:
     ``rollouts``: a folder of shards (:func:`thesis_rl.carracing.collect`). The last ``holdout``
     rollouts (by index) are held out for figures and probes and never trained on; ``train``
     selects which part this dataset holds. The frames stay uint8 in memory ((N, 64, 64, 3):
-    12 KB each, 3 GB for 2,000 whole rollouts) and become (n, 3, 64, 64) float32 in [0, 1] per
-    sample.
+    12 KB each, 3 GB for 2,000 whole rollouts, twice that for a moment while loading) and become
+    (n, 3, 64, 64) float32 in [0, 1] per sample.
     """
 
     def __init__(self, rollouts: str | os.PathLike, *, holdout: int = 100, train: bool = True,
@@ -396,11 +396,11 @@ class FrameDataset:
             raise ValueError(f"holdout must be in [0, {len(paths) - 1}] for {len(paths)} rollouts, got {holdout}")
         cut = len(paths) - holdout
         self.paths = paths[:cut] if train else paths[cut:]
-        shards = [cr.load_shard(p) for p in self.paths]
-        self.frames = np.concatenate([s["frames"] for s in shards])  # (N, S, S, 3) uint8
+        shards = [cr.load_shard(p)["frames"] for p in self.paths]  # keep only the frames of each shard
+        self.frames = np.concatenate(shards)  # (N, S, S, 3) uint8
         if self.frames.shape[1:] != (gen.IMAGE_SIZE, gen.IMAGE_SIZE, 3):
             raise ValueError(f"{folder}: frames of shape {self.frames.shape[1:]}, the models need (64, 64, 3)")
-        self.rollout = np.concatenate([np.full(len(s["frames"]), i) for i, s in enumerate(shards)])  # (N,)
+        self.rollout = np.concatenate([np.full(len(f), i) for i, f in enumerate(shards)])  # (N,) index in paths
 
     def __len__(self) -> int:
         return len(self.frames)
