@@ -10,7 +10,7 @@ from thesis_rl.data import DSprites
 from thesis_rl.generative import (Decoder, Discriminator, Encoder, GenerativeConfig, balance, build,
                                   collapse_check, collapse_stats, decode, encode, feature_matching_loss, kl_divergence,
                                   load_trained, save_trained, train, vaegan_step)
-from thesis_rl.results import load_checkpoint, project_root
+from thesis_rl.results import project_root
 
 torch.set_num_threads(1)
 TINY = dict(batch_size=8, log_every=1)
@@ -156,18 +156,13 @@ def test_the_first_recipe_vaegan_fails_the_collapse_check(probe):
         assert_not_collapsed(c)
 
 
-@pytest.mark.parametrize("name", ["vae_beta1", "vae_beta4", "vaegan"])
+@pytest.mark.parametrize("name", ["vae_beta1", "vae_beta4", "vaegan", "vaegan_pixel"])
 def test_stored_models_are_not_collapsed(probe, name):
-    """Every stored model trained with the current step must pass the collapse check. A stored VAE/GAN of the
-    first recipe (its config has no balance rule, ``margin``) is still expected to fail it."""
-    stored = load_trained(STORE / name)
-    first_recipe = name == "vaegan" and "margin" not in load_checkpoint(STORE / f"{name}.pt")["cfg"]
-    c = collapse_check(stored, probe)
-    if first_recipe:
-        with pytest.raises(AssertionError):
-            assert_not_collapsed(c)
-    else:
-        assert_not_collapsed(c)
+    """Every stored dSprites model of Chapter 4.1 must pass the collapse check (the first-recipe VAE/GAN above
+    fails it)."""
+    if name == "vaegan_pixel" and not (STORE / f"{name}.json").exists():
+        pytest.skip("no stored run of the optional pixel-term reading")
+    assert_not_collapsed(collapse_check(load_trained(STORE / name), probe))
 
 
 @pytest.mark.parametrize("model", ["vae", "vaegan"])
