@@ -194,3 +194,15 @@ def test_train_command_stores_a_model_the_encoder_loads(shards, tmp_path, capsys
     with pytest.raises(SystemExit):
         L.main(["train", "--model", "vae", "--rollouts", str(shards / "nope"), "--steps", "1", "--out", str(stem)])
     assert "no such rollout folder" in capsys.readouterr().err
+
+
+def test_ppo_command_runs_the_smoke_profile_of_the_state_arm(tmp_path, capsys):
+    args = ["ppo", "--arm", "state", "--seed", "1", "--out", str(tmp_path), "--scale", "smoke"]
+    assert L.main(args) == 0
+    out = capsys.readouterr().out
+    assert "state_seed1.json: 4 episodes" in out  # 32 decisions of 8-decision episodes (smoke budget)
+    from thesis_rl.results import load_run
+
+    run = load_run(tmp_path / "state_seed1.json")
+    assert run.meta["scale"] == "smoke" and run.meta["command"].startswith("python -m thesis_rl.latent ppo --arm state")
+    assert run.meta["config"]["decisions"] == 32 and run.meta["encoder"] == "state"
