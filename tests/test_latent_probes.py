@@ -202,3 +202,21 @@ def test_prediction_strip_has_the_three_rows_of_fig_5_5():
     np.testing.assert_array_equal(rows["truth"], frames[6:9])
     with pytest.raises(ValueError, match="t=18"):
         F.prediction_strip(model, Decoder(4, channels=3), codes[0], actions[0], frames, t=18, k=3)
+
+
+def test_reconstruction_scores_see_blur_and_error():
+    rng = np.random.default_rng(0)
+    frames = (rng.random((4, 16, 16, 3)) * 255).astype(np.uint8)
+    same = P.reconstruction_scores(frames, frames)
+    np.testing.assert_allclose(same["mse"], 0.0)
+    np.testing.assert_allclose(same["sharpness"], 1.0)
+    f = frames.astype(np.float64) / 255
+    blurred = (f + np.roll(f, 1, 1) + np.roll(f, -1, 1) + np.roll(f, 1, 2) + np.roll(f, -1, 2)) / 5
+    blur = P.reconstruction_scores(frames, blurred)
+    assert np.all(blur["sharpness"] < 0.5) and np.all(blur["mse"] > 0)
+    flat = P.reconstruction_scores(frames, np.full(frames.shape, 0.5))
+    np.testing.assert_allclose(flat["sharpness"], 0.0, atol=1e-12)
+    with pytest.raises(ValueError, match="same shape"):
+        P.reconstruction_scores(frames, frames[:2])
+    with pytest.raises(ValueError, match=r"\(N, S, S, 3\)"):
+        P.laplacian_variance(frames[..., 0])

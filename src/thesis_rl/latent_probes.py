@@ -13,6 +13,9 @@ Here the claims become numbers, against ground truth stored with every frame
   ridge regression R^2 for the continuous ones), trained and tested on disjoint rollouts
   (:func:`split_by_rollout`), so that neighbouring frames of one drive cannot carry a label
   from the training set into the test set.
+- :func:`reconstruction_scores` -- Fig. 4.4's "both reconstruct equally well" and "the adversarial
+  loss provides sharp reconstruction" as numbers per frame: pixel MSE and the sharpness ratio
+  (:func:`laplacian_variance` of the reconstruction over that of the original).
 - :func:`map_quality` -- the clusters of a 2-d map against a label: silhouette and k-NN
   accuracy in the map itself.
 - :func:`tsne_map` -- the 2-d map (openTSNE; the ``tsne`` extra), deterministic given a seed;
@@ -173,6 +176,40 @@ def map_quality(y2: np.ndarray, label: np.ndarray, groups: np.ndarray, *, k: int
     p = probe(y2, label, groups, kind="binary", k=k, seed=seed, test_fraction=test_fraction)
     return {"silhouette": float(sil), "knn_accuracy": p["knn_accuracy"],
             "knn_balanced_accuracy": p["knn_balanced_accuracy"], "chance": p["chance"]}
+
+
+# ============================================================================ reconstructions (Fig. 4.4)
+def laplacian_variance(images: np.ndarray) -> np.ndarray:
+    """Sharpness of each image: the variance of its discrete Laplacian (N,) float64 (ours, a standard focus measure).
+
+    ``images`` (N, S, S, 3) uint8 or float in [0, 1] (uint8 is divided by 255); the Laplacian
+    4 x[i, j] - x[i-1, j] - x[i+1, j] - x[i, j-1] - x[i, j+1] of the grey image (channel mean) on
+    the interior pixels. Blur lowers it; edges and texture raise it.
+    """
+    x = np.asarray(images)
+    if x.ndim != 4 or x.shape[-1] != 3 or min(x.shape[1:3]) < 3:
+        raise ValueError(f"images must be (N, S, S, 3) with S >= 3, got shape {x.shape}")
+    x = x.astype(np.float64) / (255.0 if x.dtype == np.uint8 else 1.0)
+    g = x.mean(-1)  # (N, S, S)
+    lap = 4 * g[:, 1:-1, 1:-1] - g[:, :-2, 1:-1] - g[:, 2:, 1:-1] - g[:, 1:-1, :-2] - g[:, 1:-1, 2:]
+    return lap.reshape(len(g), -1).var(1)
+
+
+def reconstruction_scores(frames: np.ndarray, reconstructions: np.ndarray) -> dict[str, np.ndarray]:
+    """Per-frame quality of reconstructions: ``mse`` (pixel MSE, intensities in [0, 1]) and ``sharpness``.
+
+    ``frames`` (N, S, S, 3) uint8 originals, ``reconstructions`` the same shape (uint8, or float in
+    [0, 1]). ``sharpness`` is :func:`laplacian_variance` of the reconstruction divided by that of the
+    original (1: as sharp as the frame; below 1: blurred); ``lap_original`` and ``lap_reconstruction``
+    are the two variances. All (N,) float64.
+    """
+    frames, rec = np.asarray(frames), np.asarray(reconstructions)
+    if frames.shape != rec.shape:
+        raise ValueError(f"need one reconstruction per frame of the same shape, got {frames.shape} and {rec.shape}")
+    to01 = lambda a: a.astype(np.float64) / (255.0 if a.dtype == np.uint8 else 1.0)  # noqa: E731
+    mse = ((to01(frames) - to01(rec)) ** 2).reshape(len(frames), -1).mean(1)
+    lo, lr = laplacian_variance(frames), laplacian_variance(rec)
+    return {"mse": mse, "sharpness": lr / np.maximum(lo, 1e-12), "lap_original": lo, "lap_reconstruction": lr}
 
 
 # ============================================================================ t-SNE
