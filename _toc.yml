@@ -15,6 +15,7 @@ parts:
       - file: book/04_disentanglement
         sections:
           - file: book/04a_dsprites
+          - file: book/04b_carracing
       - file: book/05_future
         sections:
           - file: book/05a_entropy_lr
