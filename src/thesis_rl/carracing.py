@@ -524,7 +524,7 @@ def collect(rollouts: int, out: str | os.PathLike, *, seed: int = 0, workers: in
         tmp.unlink()
     todo = [i for i in range(rollouts) if not _is_done(shard_path(out, i))]
     workers = max(1, min(workers or os.cpu_count() or 1, len(todo) or 1))
-    from tqdm.auto import tqdm
+    from tqdm import tqdm  # plain bar: tqdm.auto warns in notebooks without ipywidgets
 
     t0, decisions, cpu = time.perf_counter(), 0, 0.0
     bar = tqdm(total=rollouts, initial=rollouts - len(todo), desc="rollouts", unit="rollout", disable=not progress)

@@ -142,7 +142,7 @@ def run_sweep(tasks: Sequence[Task], *, workers: int | None = None, progress: bo
     if not todo:
         return report
     workers = max(1, min(workers or os.cpu_count() or 1, len(todo)))
-    from tqdm.auto import tqdm
+    from tqdm import tqdm  # plain bar: tqdm.auto warns in notebooks without ipywidgets
 
     bar = tqdm(total=len(todo), desc="runs", disable=not progress, file=sys.stderr)
     if backend == "ray":
