@@ -238,3 +238,12 @@ def test_bad_paths_and_arguments_are_clear_errors(tmp_path):
     with pytest.raises(SystemExit) as exc:
         cr.main(["collect", "--rollouts", "1", "--out", str(tmp_path / "file")])
     assert exc.value.code == 2
+
+
+def test_limit_threads_sets_blas_and_torch_to_one_thread_in_a_fresh_process():
+    code = ("import threadpoolctl, torch, numpy; from thesis_rl import carracing as cr; cr.limit_threads(1); "
+            "print(sorted({d['num_threads'] for d in threadpoolctl.threadpool_info()}), torch.get_num_threads())")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    assert out == ["[1]", "1"]
+    with pytest.raises(ValueError, match="threads must be >= 1"):
+        cr.limit_threads(0)

@@ -206,3 +206,39 @@ def test_ppo_command_runs_the_smoke_profile_of_the_state_arm(tmp_path, capsys):
     run = load_run(tmp_path / "state_seed1.json")
     assert run.meta["scale"] == "smoke" and run.meta["command"].startswith("python -m thesis_rl.latent ppo --arm state")
     assert run.meta["config"]["decisions"] == 32 and run.meta["encoder"] == "state"
+
+
+def _fake_run(path, arm, seed, returns, cfg=None):
+    from thesis_rl.results import save_run
+
+    cfg = cfg or L.LatentRLConfig(arm=arm, decisions=16, horizon=8, minibatch_size=4)
+    n = len(returns)
+    save_run(path, {"end_step": np.arange(1, n + 1) * 4, "return": returns, "length": np.full(n, 4)},
+             config=cfg, seed=seed, scale="smoke", command="test")
+    return cfg
+
+
+def test_arm_runs_are_read_back_as_fig_4_9_curves_and_scores(tmp_path):
+    from thesis_rl.results import RunFileError
+
+    cfg = _fake_run(L.run_path(tmp_path, "vae", 0), "vae", 0, [1.0, 2.0, 3.0, 4.0])
+    _fake_run(L.run_path(tmp_path, "vae", 1), "vae", 1, [0.0, 0.0, 6.0])
+    (tmp_path / "vaegan_seed0.ckpt").write_bytes(b"unfinished")  # an interrupted run is not a run
+    runs = L.load_arm_runs(tmp_path, ("vae", "vaegan"), (0, 1, 2), cfg={"vae": cfg})
+    assert sorted(runs["vae"]) == [0, 1] and runs["vaegan"] == {}
+    y = L.episode_returns([runs["vae"][0], runs["vae"][1]])
+    np.testing.assert_array_equal(y, [[1, 2, 3], [0, 0, 6]])  # cut to the shortest run
+    with pytest.raises(ValueError, match="episodes must be in"):
+        L.episode_returns([runs["vae"][0]], episodes=5)
+    np.testing.assert_allclose(L.moving_average(y, 2), [[1, 1.5, 2.5], [0, 0, 3]])
+    np.testing.assert_allclose(L.final_returns([runs["vae"][0], runs["vae"][1]], last=2), [3.5, 3.0])
+    with pytest.raises(RunFileError, match="another configuration"):
+        L.load_arm_runs(tmp_path, ("vae",), (0,), cfg={"vae": L.LatentRLConfig(arm="vae")})
+    _fake_run(L.run_path(tmp_path, "random", 0), "state", 0, [1.0])  # a file under another arm's name
+    with pytest.raises(RunFileError, match="holds arm 'state'"):
+        L.load_arm_runs(tmp_path, ("random",), (0,))
+    L.run_path(tmp_path, "vae", 1).write_text('{"format": "thesis-rl-run", "vers')  # truncated
+    with pytest.raises(RunFileError, match="vae_seed1.json"):
+        L.load_arm_runs(tmp_path, ("vae",), (0, 1))
+    with pytest.raises(ValueError, match="unknown arm"):
+        L.load_arm_runs(tmp_path, ("pixels",))

@@ -501,6 +501,25 @@ def _is_done(path: Path) -> bool:
     return True
 
 
+def limit_threads(n: int = 1) -> None:
+    """Run this process's BLAS and OpenMP libraries (numpy's, via threadpoolctl) and torch on ``n`` threads.
+
+    One frame at a time gains nothing from threads, and processes that each start one BLAS
+    thread per core spin against one another: on this book's 2-core machine, two CarRacing
+    agents running side by side took about 28 ms per decision each (9 ms alone) until each
+    was limited to one thread (9-11 ms each). Rollout workers and the command-line runs of
+    :mod:`thesis_rl.latent` call this; a notebook that runs one agent at a time need not.
+    """
+    if n < 1:
+        raise ValueError(f"threads must be >= 1, got {n}")
+    from threadpoolctl import threadpool_limits
+
+    import torch
+
+    threadpool_limits(n)
+    torch.set_num_threads(n)
+
+
 def collect(rollouts: int, out: str | os.PathLike, *, seed: int = 0, workers: int | None = None,
             cfg: CarRacingConfig = CarRacingConfig(), policy: RandomPolicy = RandomPolicy(),
             max_decisions: int | None = None, progress: bool = True) -> dict[str, Any]:
@@ -536,7 +555,7 @@ def collect(rollouts: int, out: str | os.PathLike, *, seed: int = 0, workers: in
                 decisions, cpu = decisions + n, cpu + c
                 bar.update()
         elif todo:
-            with ProcessPoolExecutor(workers) as pool:
+            with ProcessPoolExecutor(workers, initializer=limit_threads) as pool:
                 for fut in as_completed([pool.submit(_collect_one, i, *args) for i in todo]):
                     _, n, c = fut.result()
                     decisions, cpu = decisions + n, cpu + c

@@ -17,7 +17,9 @@ Fig. 4.7). The encoders stay frozen while PPO learns. What is here, top to botto
 - :class:`LatentObservation` / :func:`make_latent_env` -- CarRacing as the agent of
   Fig. 4.7 sees it: a 64-d Box observation of four stacked 16-d codes.
 - :class:`LatentRLConfig`, :func:`run_arm` -- Table 4.1's PPO settings and one stored,
-  resumable training run per (arm, seed), for Fig. 4.9.
+  resumable training run per (arm, seed), for Fig. 4.9; :func:`load_arm_runs`,
+  :func:`episode_returns`, :func:`moving_average` and :func:`final_returns` read the stored
+  runs back as Fig. 4.9's curves and end-of-training scores.
 - :class:`FrameDataset` and the ``train`` command -- the VAE and VAE/GAN of §4.3.1 trained
   on the frames of stored rollouts (3 channels, Gaussian likelihood, z = 16, batch 100,
   lr 1e-4 for all networks: Table 4.1).
@@ -372,6 +374,68 @@ def run_arm(arm: str, seed: int, cfg: LatentRLConfig | None = None, *, out: str 
     return load_run(path)
 
 
+def load_arm_runs(out: str | os.PathLike, arms: Sequence[str] = ARMS, seeds: Sequence[int] = (0, 1, 2), *,
+                  cfg: Mapping[str, LatentRLConfig] | None = None) -> dict[str, dict[int, Any]]:
+    """The finished runs of Fig. 4.9 in ``out``: ``{arm: {seed: Run}}`` for each ``<arm>_seed<seed>.json`` there.
+
+    A run that is not there (not started, or not finished: an interrupted run has only its
+    ``.ckpt``) is left out, so a caller can report it as missing. A file that is there but
+    corrupt is a :class:`thesis_rl.results.RunFileError` naming it; so is one whose arm or seed
+    is not its name's, or, where ``cfg`` gives an arm's expected configuration, one trained
+    with another (runs of different budgets are not averaged together).
+    """
+    from .results import RunFileError, load_run
+
+    unknown = [a for a in arms if a not in ARMS]
+    if unknown:
+        raise ValueError(f"unknown arm(s) {unknown}; arms are {ARMS}")
+    found: dict[str, dict[int, Any]] = {a: {} for a in arms}
+    for arm in arms:
+        for seed in seeds:
+            path = run_path(out, arm, seed)
+            if not path.exists():
+                continue
+            run = load_run(path, required_columns=("end_step", "return", "length"))
+            got = run.meta.get("config") or {}
+            if got.get("arm") != arm or run.meta.get("seed") != seed:
+                raise RunFileError(f"{path}: holds arm {got.get('arm')!r}, seed {run.meta.get('seed')!r}")
+            if cfg is not None and arm in cfg and got != dataclasses.asdict(cfg[arm]):
+                diff = {k: (v, got.get(k)) for k, v in dataclasses.asdict(cfg[arm]).items() if got.get(k) != v}
+                raise RunFileError(f"{path}: trained with another configuration (expected, found): {diff}")
+            found[arm][seed] = run
+    return found
+
+
+def episode_returns(runs: Sequence[Any], episodes: int | None = None) -> np.ndarray:
+    """Returns per episode of several runs as one (runs, episodes) array, cut to the shortest run
+    (or to ``episodes``, which must not exceed it): the y-values of Fig. 4.9 before averaging."""
+    if not runs:
+        raise ValueError("episode_returns needs at least one run")
+    shortest = min(len(r.table["return"]) for r in runs)
+    n = shortest if episodes is None else int(episodes)
+    if not 1 <= n <= shortest:
+        raise ValueError(f"episodes must be in [1, {shortest}] (the shortest run's episodes), got {episodes}")
+    return np.stack([np.asarray(r.table["return"][:n], dtype=float) for r in runs])
+
+
+def moving_average(x: np.ndarray, window: int) -> np.ndarray:
+    """Trailing mean over the last axis: entry i is the mean of entries max(0, i - window + 1) .. i."""
+    x = np.asarray(x, dtype=float)
+    if window < 1:
+        raise ValueError(f"window must be >= 1, got {window}")
+    c = np.cumsum(x, axis=-1)
+    out = c.copy()
+    out[..., window:] = c[..., window:] - c[..., :-window]
+    return out / np.minimum(np.arange(1, x.shape[-1] + 1), window)
+
+
+def final_returns(runs: Sequence[Any], last: int) -> np.ndarray:
+    """Mean return of each run's last ``last`` finished episodes: (runs,) (ours, the score of Fig. 4.9's end)."""
+    if last < 1:
+        raise ValueError(f"last must be >= 1, got {last}")
+    return np.array([float(np.mean(r.table["return"][-last:])) for r in runs])
+
+
 # ============================================================================ training the models
 class FrameDataset:
     """Frames of stored rollouts for training the models of §4.3.1, with ``sample(n, rng)``.
@@ -451,11 +515,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     r.add_argument("--vae", default=MODEL_STEMS["vae"], help="stem of the stored VAE")
     r.add_argument("--vaegan", default=MODEL_STEMS["vaegan"], help="stem of the stored VAE/GAN")
     r.add_argument("--scale", default=None, help="smoke | book | paper (default: $THESIS_RL_SCALE or book)")
+    r.add_argument("--threads", type=int, default=1, help="torch threads (one run per core: 1)")
     a = p.parse_args(argv)
     cmd = "python -m thesis_rl.latent " + " ".join(shlex.quote(s) for s in (sys.argv[1:] if argv is None else argv))
     try:
+        cr.limit_threads(a.threads)  # BLAS threads of parallel runs would spin against each other
         if a.command == "train":
-            torch.set_num_threads(a.threads)
             res = train_model(a.model, a.rollouts, a.steps, a.out, seed=a.seed, holdout=a.holdout,
                               max_rollouts=a.max_rollouts, command=cmd, progress=True)
             print(f"stored {a.out}.pt and {a.out}.json after {res.wall_time_s:.0f} s")
