@@ -159,6 +159,18 @@ def test_bootstrap_diff_and_iqm():
     assert stats.iqm(np.array([0, 1, 2, 3, 100.0])) == pytest.approx(2.0)
 
 
+def test_t_interval_is_wider_than_the_bootstrap_with_three_runs():
+    x = np.array([-23.1, -64.8, -9.2])
+    t = stats.t_interval(x)
+    assert t.value == pytest.approx(x.mean()) and t.n == 3
+    # mean ± t(0.975, 2) · s / √3, with t(0.975, 2) = 4.303
+    assert t.high - t.value == pytest.approx(4.3027 * x.std(ddof=1) / np.sqrt(3), rel=1e-4)
+    b = stats.bootstrap_ci(x)
+    assert t.low < b.low and b.high < t.high
+    with pytest.raises(ValueError, match="at least two"):
+        stats.t_interval(np.array([1.0]))
+
+
 # ----------------------------------------------------------------------------- claims
 def make_claim(value, low, high, kind="ordering", thesis_value=None, direction=1, scale_="paper"):
     return claims.Claim(id="test.claim", statement="A beats B", source="Fig. 0", kind=kind,

@@ -2,7 +2,8 @@
 
 Following ``REPRODUCTION.md``: every "our number" comes with a 95 % CI across
 independent runs/seeds (percentile bootstrap), and with few seeds the IQM
-(Agarwal et al. 2021) is reported beside the mean.
+(Agarwal et al. 2021) is reported beside the mean. :func:`t_interval` is the check beside a
+bootstrap over very few runs, whose interval is then too narrow.
 """
 
 from __future__ import annotations
@@ -92,3 +93,21 @@ def bootstrap_diff(
     q = (1 - confidence) / 2
     lo, hi = np.quantile(boots, [q, 1 - q])
     return Estimate(float(statistic(a) - statistic(b)), float(lo), float(hi), min(len(a), len(b)))
+
+
+def t_interval(samples: np.ndarray, *, confidence: float = 0.95) -> Estimate:
+    """Student-t CI of the mean of ``samples`` (1-D): the check beside a bootstrap when runs are few.
+
+    With three seeds a percentile bootstrap can only resample ten distinct means, and its
+    interval is too narrow (it ignores that the spread itself is estimated from three
+    values); the t-interval allows for that, and is much wider."""
+    from scipy.stats import t
+
+    x = np.asarray(samples, dtype=float).reshape(-1)
+    if x.size < 2:
+        raise ValueError(f"t_interval needs at least two samples, got {x.size}")
+    if not 0 < confidence < 1:
+        raise ValueError(f"confidence must be in (0, 1), got {confidence}")
+    half = float(t.ppf((1 + confidence) / 2, x.size - 1) * x.std(ddof=1) / np.sqrt(x.size))
+    m = float(x.mean())
+    return Estimate(m, m - half, m + half, int(x.size))
