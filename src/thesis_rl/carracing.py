@@ -61,6 +61,7 @@ import numpy as np
 
 from ._validate import check_field_types
 from .results import atomic_write_bytes, package_versions
+from .seeding import limit_threads  # rollout workers run on one thread
 
 ENV_ID = "CarRacing-v3"
 FRAME_SIZE = 96
@@ -499,25 +500,6 @@ def _is_done(path: Path) -> bool:
         print(f"warning: {exc}; moved aside to {bad.name} and collecting it again", file=sys.stderr)
         return False
     return True
-
-
-def limit_threads(n: int = 1) -> None:
-    """Run this process's BLAS and OpenMP libraries (numpy's, via threadpoolctl) and torch on ``n`` threads.
-
-    One frame at a time gains nothing from threads, and processes that each start one BLAS
-    thread per core spin against one another: on this book's 2-core machine, two CarRacing
-    agents running side by side took about 28 ms per decision each (9 ms alone) until each
-    was limited to one thread (9-11 ms each). Rollout workers and the command-line runs of
-    :mod:`thesis_rl.latent` call this; a notebook that runs one agent at a time need not.
-    """
-    if n < 1:
-        raise ValueError(f"threads must be >= 1, got {n}")
-    from threadpoolctl import threadpool_limits
-
-    import torch
-
-    threadpool_limits(n)
-    torch.set_num_threads(n)
 
 
 def collect(rollouts: int, out: str | os.PathLike, *, seed: int = 0, workers: int | None = None,

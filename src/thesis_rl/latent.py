@@ -431,9 +431,11 @@ def moving_average(x: np.ndarray, window: int) -> np.ndarray:
 
 def final_returns(runs: Sequence[Any], last: int) -> np.ndarray:
     """Mean return of each run's last ``last`` finished episodes: (runs,) (ours, the score of Fig. 4.9's end)."""
+    from .ppo import final_return
+
     if last < 1:
         raise ValueError(f"last must be >= 1, got {last}")
-    return np.array([float(np.mean(r.table["return"][-last:])) for r in runs])
+    return np.array([final_return(r.table, last) for r in runs])
 
 
 # ============================================================================ training the models
@@ -507,7 +509,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--holdout", type=int, default=100, help="last rollouts held out for figures and probes")
     t.add_argument("--max-rollouts", type=int, default=None, help="use only the first rollouts (default: all)")
-    t.add_argument("--threads", type=int, default=1, help="torch threads")
+    t.add_argument("--threads", type=int, default=1, help="torch and BLAS threads")
     r = sub.add_parser("ppo", help="train PPO on one arm's codes (skips a finished run, resumes an interrupted one)")
     r.add_argument("--arm", choices=ARMS, required=True)
     r.add_argument("--seed", type=int, default=0)
@@ -515,7 +517,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     r.add_argument("--vae", default=MODEL_STEMS["vae"], help="stem of the stored VAE")
     r.add_argument("--vaegan", default=MODEL_STEMS["vaegan"], help="stem of the stored VAE/GAN")
     r.add_argument("--scale", default=None, help="smoke | book | paper (default: $THESIS_RL_SCALE or book)")
-    r.add_argument("--threads", type=int, default=1, help="torch threads (one run per core: 1)")
+    r.add_argument("--threads", type=int, default=1, help="torch and BLAS threads (one run per core: 1)")
     a = p.parse_args(argv)
     cmd = "python -m thesis_rl.latent " + " ".join(shlex.quote(s) for s in (sys.argv[1:] if argv is None else argv))
     try:

@@ -4,7 +4,9 @@
 global state, torch (if installed), and -- when given -- a gymnasium
 environment's reset and action-space RNGs. It returns a fresh
 ``numpy.random.Generator`` that library code should thread through
-explicitly instead of touching global state.
+explicitly instead of touching global state. ``limit_threads(n)`` sets the thread
+count that CPU runs are repeatable for, and keeps parallel processes from spinning
+against each other's BLAS threads.
 """
 
 from __future__ import annotations
@@ -44,3 +46,23 @@ def seed_everything(seed: int, env: Any | None = None, *, deterministic_torch: b
         if hasattr(env, "observation_space"):
             env.observation_space.seed(seed)
     return np.random.default_rng(seed)
+
+
+def limit_threads(n: int = 1) -> None:
+    """Run this process's BLAS and OpenMP libraries (numpy's, via threadpoolctl) and torch on ``n`` threads.
+
+    One frame at a time gains nothing from threads, and processes that each start one BLAS
+    thread per core spin against one another: on this book's 2-core machine, two CarRacing
+    agents running side by side took about 28 ms per decision each (9 ms alone) until each
+    was limited to one thread (9-11 ms each). CarRacing's rollout workers and the command-line
+    runs of :mod:`thesis_rl.latent` call this (``thesis_rl.carracing.limit_threads`` is this
+    function); a notebook that runs one agent at a time need not.
+    """
+    if n < 1:
+        raise ValueError(f"threads must be >= 1, got {n}")
+    from threadpoolctl import threadpool_limits
+
+    import torch
+
+    threadpool_limits(n)
+    torch.set_num_threads(n)
