@@ -90,7 +90,7 @@ check: $(STAMP) chromium
 	# the checker itself: each assertion must fail on a deliberately broken page
 	$(BIN)/python -m pytest -q tests/test_bookcheck.py -p no:cacheprovider
 	THESIS_RL_SCALE=smoke $(MAKE) --no-print-directory book
-	$(BIN)/python -m thesis_rl.bookcheck _build/html --screenshots _build/screenshots --json _build/bookcheck.json
+	$(BIN)/python tools/bookcheck.py _build/html --screenshots _build/screenshots --json _build/bookcheck.json
 	# thesis-rl sweep --backend ray on a local Ray instance gives the local backend's results
 	$(MAKE) --no-print-directory check-ray
 

@@ -1,7 +1,7 @@
 """CarRacing decisions per second: the render-skipping env against gymnasium's env with a plain repeat.
 
 Both run ``CarRacing-v3`` with action repeat 8 (Table 4.1) on the same seeds and the
-same actions (the smoothed random policy of ``thesis_rl.carracing``):
+same actions (the smoothed random policy of ``thesis_rl.representation.carracing``):
 
 - ``reference``: ``gym.make("CarRacing-v3")`` wrapped in ``ActionRepeat(8)``, which
   draws the 96 x 96 state pixels on every one of the 8 frames;
@@ -11,14 +11,14 @@ Each repeat times ``--decisions`` decisions of each variant, alternating which g
 so that a change of load on the shared machine hits both alike; the per-repeat ratio
 render_skip / reference gives the median and its spread (min, max and a bootstrap 95 %
 CI of the median over repeats). A third timing, collection, gives rollouts per second of
-:func:`thesis_rl.carracing.rollout` (one process, whole 125-decision episodes unless
+:func:`thesis_rl.representation.carracing.rollout` (one process, whole 125-decision episodes unless
 ``--quick``), to size the 2,000-rollout collection of §4.3.1. Env construction and reset
 (track generation) are timed apart from stepping. The summary goes to
 ``benchmarks/results/carracing.json`` (``carracing_quick.json``) with the load average
 before and after, and is printed.
 
 A fourth part, ``policies``, says what the random policies of §4.3.1 do: for the uniform
-and the smoothed policy, the statistics of :func:`thesis_rl.carracing.rollout_stats` (mean
+and the smoothed policy, the statistics of :func:`thesis_rl.representation.carracing.rollout_stats` (mean
 speed, fraction of frames on the road, distance from the start, ...) over whole episodes.
 
     python benchmarks/bench_carracing.py [--quick] [--part all|speed|policies] [--repeats R] [--decisions D]
@@ -40,10 +40,10 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
-from thesis_rl.carracing import (ActionRepeat, CarRacingConfig, RandomPolicy, gym, make_env, rollout,  # noqa: E402
+from thesis_rl.representation.carracing import (ActionRepeat, CarRacingConfig, RandomPolicy, gym, make_env, rollout,  # noqa: E402
                                  rollout_stats)
-from thesis_rl.results import atomic_write_text, package_versions  # noqa: E402
-from thesis_rl.stats import bootstrap_ci  # noqa: E402
+from thesis_rl.core.results import atomic_write_text, package_versions  # noqa: E402
+from thesis_rl.core.stats import bootstrap_ci  # noqa: E402
 
 
 def time_decisions(variant: str, seed: int, decisions: int) -> tuple[float, float]:

@@ -34,12 +34,12 @@ import torch
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
-from thesis_rl.data import DSprites  # noqa: E402
-from thesis_rl.data.dsprites import render  # noqa: E402
-from thesis_rl.generative import (GenerativeConfig, Model, build, discriminator_loss,  # noqa: E402
+from thesis_rl.representation.data import DSprites  # noqa: E402
+from thesis_rl.representation.data.dsprites import render  # noqa: E402
+from thesis_rl.representation.generative import (GenerativeConfig, Model, build, discriminator_loss,  # noqa: E402
                                   feature_matching_loss, kl_divergence, reconstruction_loss, reparameterise,
                                   vae_step, vaegan_step)
-from thesis_rl.results import atomic_write_text, package_versions  # noqa: E402
+from thesis_rl.core.results import atomic_write_text, package_versions  # noqa: E402
 
 
 def sampling(n: int, rng: np.random.Generator, one_by_one: bool) -> float:

@@ -27,8 +27,8 @@ import torch
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
-from thesis_rl import dynamics, dyna_ppo, ppo  # noqa: E402
-from thesis_rl.results import atomic_write_text, package_versions  # noqa: E402
+from thesis_rl.rl import dynamics, dyna_ppo, ppo  # noqa: E402
+from thesis_rl.core.results import atomic_write_text, package_versions  # noqa: E402
 
 
 def epoch_costs(epochs: int, seed: int = 0) -> dict[str, list[float]]:

@@ -1,4 +1,4 @@
-"""Our PPO (``thesis_rl.ppo``) against Stable-Baselines3 PPO: throughput and learning.
+"""Our PPO (``thesis_rl.rl.ppo``) against Stable-Baselines3 PPO: throughput and learning.
 
 Both use the same hyperparameters: Table 3.2 (horizon 2048, minibatch 16, lr 3e-4, γ 0.99,
 λ 0.98, ε 0.2, two hidden layers of 100 tanh units for actor and critic) and our choices
@@ -16,7 +16,7 @@ independent with log σ = 0 at start, orthogonal init), one environment, CPU, on
    ``total_steps // 2048`` updates, the difference paired by seed.
 
 Learning runs are stored one file per (implementation, env, seed) under ``data/ppo/bench``
-(``--quick``: ``data/ppo/bench_quick``) with :func:`thesis_rl.results.save_run`; an existing
+(``--quick``: ``data/ppo/bench_quick``) with :func:`thesis_rl.core.results.save_run`; an existing
 file is reused unless ``--fresh``, so an interrupted benchmark resumes. ``--jobs 2`` runs
 the learning runs in two processes (throughput is always measured alone, single-threaded).
 The summary goes to ``benchmarks/results/ppo.json`` (``ppo_quick.json``) and is printed.
@@ -41,9 +41,9 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
-from thesis_rl import ppo  # noqa: E402
-from thesis_rl.results import atomic_write_text, load_run, package_versions, save_run  # noqa: E402
-from thesis_rl.stats import bootstrap_ci, bootstrap_diff  # noqa: E402
+from thesis_rl.rl import ppo  # noqa: E402
+from thesis_rl.core.results import atomic_write_text, load_run, package_versions, save_run  # noqa: E402
+from thesis_rl.core.stats import bootstrap_ci, bootstrap_diff  # noqa: E402
 
 THROUGHPUT_ENVS = ("Hopper-v5", "Pendulum-v1")
 LEARNING = {"full": {"Pendulum-v1": 100_000, "Hopper-v5": 200_000}, "quick": {"Pendulum-v1": 20_480, "Hopper-v5": 20_480}}

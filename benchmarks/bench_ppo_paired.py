@@ -1,7 +1,7 @@
 """Our PPO against Stable-Baselines3 PPO, paired seeds, two evaluation protocols.
 
 Both implementations run the same hyperparameters (Table 3.2 plus the choices marked "ours"
-in :class:`thesis_rl.ppo.PPOConfig`, which are SB3's defaults where SB3 has one) for exactly
+in :class:`thesis_rl.rl.ppo.PPOConfig`, which are SB3's defaults where SB3 has one) for exactly
 the same number of updates: ``updates × 2048`` environment steps each (SB3's ``learn(T)``
 collects ``ceil(T / 2048)`` rollouts, so an unrounded ``T`` would give it one more update than
 ours). Seed ``s`` means: our ``train(cfg, s)``, and SB3's ``PPO(..., seed=s)``; the pairing is
@@ -16,7 +16,7 @@ Two protocols per run:
   ``10_000 + s`` (the same starts for both implementations).
 
 One run file per (implementation, env, budget, seed) under ``data/ppo/paired`` (written with
-:func:`thesis_rl.results.save_run`; an existing file is skipped, so the script resumes). For the
+:func:`thesis_rl.core.results.save_run`; an existing file is skipped, so the script resumes). For the
 training protocol, a seed without such a file but with a longer stored run of ``bench_ppo.py``
 (``data/ppo/bench``) is read from that run, cut at the same number of steps: runs are
 deterministic and nothing in either implementation depends on the total budget (constant
@@ -50,9 +50,9 @@ sys.path.insert(0, str(ROOT / "src"))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 from bench_ppo import sb3_model  # noqa: E402
-from thesis_rl import ppo  # noqa: E402
-from thesis_rl.results import atomic_write_text, load_run, package_versions, save_run  # noqa: E402
-from thesis_rl.stats import bootstrap_ci, bootstrap_diff  # noqa: E402
+from thesis_rl.rl import ppo  # noqa: E402
+from thesis_rl.core.results import atomic_write_text, load_run, package_versions, save_run  # noqa: E402
+from thesis_rl.core.stats import bootstrap_ci, bootstrap_diff  # noqa: E402
 
 IMPLS = ("ours", "sb3")
 # updates of 2048 steps: Pendulum-v1 48 (98,304 steps, as the stored 100k runs of bench_ppo.py), Hopper-v5 50 (102,400)
@@ -111,7 +111,7 @@ def run_one(impl: str, env_id: str, updates: int, seed: int, path: Path) -> floa
         def mean_action(obs):
             return model.predict(obs, deterministic=True)[0]
     eval_returns = evaluate(env_id, mean_action, seed)
-    extra = {"implementation": "thesis_rl.ppo" if impl == "ours" else "stable-baselines3",
+    extra = {"implementation": "thesis_rl.rl.ppo" if impl == "ours" else "stable-baselines3",
              "updates": updates, "eval_returns": eval_returns, "eval_seed": EVAL_SEED0 + seed,
              "eval_protocol": f"{EVAL_EPISODES} episodes, mean action clipped to the bounds"}
     if impl == "sb3":

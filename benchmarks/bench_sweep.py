@@ -21,10 +21,10 @@ from pathlib import Path
 
 import numpy as np
 
-from thesis_rl import experiments
-from thesis_rl._optional import MissingDependency, require
-from thesis_rl.results import atomic_write_text, load_run
-from thesis_rl.sweep import run_sweep
+from thesis_rl.repro import experiments
+from thesis_rl.core.optional import MissingDependency, require
+from thesis_rl.core.results import atomic_write_text, load_run
+from thesis_rl.repro.sweep import run_sweep
 
 
 def grid(root: Path):

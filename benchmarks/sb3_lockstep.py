@@ -5,7 +5,7 @@ noise of each rollout, the minibatch order of each epoch and the environment's r
 implementations are given the same streams, any difference between them is a difference in
 the algorithm. Here SB3 is given ours:
 
-- *weights*: SB3's initial policy is copied into our :class:`~thesis_rl.ppo.ActorCritic`;
+- *weights*: SB3's initial policy is copied into our :class:`~thesis_rl.rl.ppo.ActorCritic`;
 - *action noise*: SB3's policy samples ``a = μ(s) + ε_t`` with the ε our ``collect`` draws;
 - *minibatch order*: SB3's buffer uses the permutations our ``ppo_update`` draws;
 - *resets*: both environments are first reset with the same seed, later resets unseeded.
@@ -38,7 +38,7 @@ import torch
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
-from thesis_rl import ppo  # noqa: E402
+from thesis_rl.rl import ppo  # noqa: E402
 
 NAMES = {"actor.0": "mlp_extractor.policy_net.0", "actor.2": "mlp_extractor.policy_net.2", "actor.4": "action_net",
          "critic.0": "mlp_extractor.value_net.0", "critic.2": "mlp_extractor.value_net.2", "critic.4": "value_net"}

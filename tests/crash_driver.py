@@ -9,7 +9,9 @@ import json
 import sys
 from pathlib import Path
 
-from thesis_rl import experiments, generative, ppo
+from thesis_rl.repro import experiments
+from thesis_rl.representation import generative
+from thesis_rl.rl import ppo
 
 N_UPDATES = {"ppo": 30, "dsprites": 40}
 PARAMS = {

@@ -3,7 +3,7 @@
 import os
 from pathlib import Path
 
-from thesis_rl.results import save_run
+from thesis_rl.core.results import save_run
 
 
 def count(params, seed, out):

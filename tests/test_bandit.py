@@ -1,12 +1,12 @@
-"""Checks of thesis_rl.bandit (thesis §5.1, Eq. 5.1): closed forms, the flip, convergence, seeding, errors."""
+"""Checks of thesis_rl.rl.bandit (thesis §5.1, Eq. 5.1): closed forms, the flip, convergence, seeding, errors."""
 
 import math
 
 import numpy as np
 import pytest
 
-from thesis_rl import bandit
-from thesis_rl.bandit import BanditConfig, Scheme
+from thesis_rl.rl import bandit
+from thesis_rl.rl.bandit import BanditConfig, Scheme
 
 
 def small(**kw) -> BanditConfig:

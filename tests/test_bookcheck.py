@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from thesis_rl import bookcheck
+from tools import bookcheck
 
 why = bookcheck.browser_available()
 pytestmark = pytest.mark.skipif(why is not None, reason=f"browser check needs Chromium: {why}")

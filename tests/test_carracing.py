@@ -8,8 +8,8 @@ import textwrap
 import numpy as np
 import pytest
 
-from thesis_rl import carracing as cr
-from thesis_rl.carracing import (ActionRepeat, CarRacingConfig, RandomPolicy, ShardError, car_state, collect, gym,
+from thesis_rl.representation import carracing as cr
+from thesis_rl.representation.carracing import (ActionRepeat, CarRacingConfig, RandomPolicy, ShardError, car_state, collect, gym,
                                  load_rollouts, load_shard, make_env, preprocess, shard_path, to_model_input)
 
 
@@ -181,7 +181,8 @@ def test_shards_roundtrip_and_workers_do_not_change_them(tmp_path):
 
 _KILLER = """
 import os, signal, sys
-from thesis_rl import carracing, results
+from thesis_rl.representation import carracing
+from thesis_rl.core import results
 real_fsync, calls = os.fsync, [0]
 def fsync_then_die(fd):
     calls[0] += 1
@@ -241,7 +242,7 @@ def test_bad_paths_and_arguments_are_clear_errors(tmp_path):
 
 
 def test_limit_threads_sets_blas_and_torch_to_one_thread_in_a_fresh_process():
-    code = ("import threadpoolctl, torch, numpy; from thesis_rl import carracing as cr; cr.limit_threads(1); "
+    code = ("import threadpoolctl, torch, numpy; from thesis_rl.core.seeding import limit_threads; limit_threads(1); "
             "print(sorted({d['num_threads'] for d in threadpoolctl.threadpool_info()}), torch.get_num_threads())")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
     assert out == ["[1]", "1"]

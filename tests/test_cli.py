@@ -8,14 +8,14 @@ from pathlib import Path
 
 import pytest
 
-from thesis_rl import claims, cli, experiments
-from thesis_rl.results import load_run
-from thesis_rl.stats import Estimate
+from thesis_rl.repro import claims, cli, experiments
+from thesis_rl.core.results import load_run
+from thesis_rl.core.stats import Estimate
 
 
 def thesis_rl(*args, cwd=None, env=None):
     """Run the command line in a fresh interpreter, as a user would."""
-    return subprocess.run([sys.executable, "-m", "thesis_rl.cli", *args], capture_output=True, text=True,
+    return subprocess.run([sys.executable, "-m", "thesis_rl.repro.cli", *args], capture_output=True, text=True,
                           cwd=cwd, env={**os.environ, **(env or {})}, timeout=300)
 
 
@@ -101,7 +101,7 @@ def test_a_failed_run_exits_1_and_names_it(tmp_path, monkeypatch, capsys):
     # a PPO run on an environment that does not exist fails inside the worker; the CLI reports it
     monkeypatch.setitem(experiments.PPO_BUDGETS, "NoSuchEnv-v0", experiments.PPO_BUDGETS["Pendulum-v1"])
     tasks = experiments.tasks("dyna_maze", "smoke", (0,), tmp_path, ["n0"])
-    bad = experiments.Task("thesis_rl.experiments:run_ppo", 0, {"env_id": "NoSuchEnv-v0", "scale": "smoke"},
+    bad = experiments.Task("thesis_rl.repro.experiments:run_ppo", 0, {"env_id": "NoSuchEnv-v0", "scale": "smoke"},
                            tmp_path / "ppo" / "broken.json")
     args = argparse.Namespace(dry_run=False, out_dir=str(tmp_path), workers=1, quiet=True)
     assert cli._run_grid(tasks + [bad], args) == 1

@@ -100,7 +100,7 @@ def test_defaults_are_valid(qualname):
 
 
 def test_a_wrong_type_is_a_value_error_naming_the_field():
-    from thesis_rl.ppo import PPOConfig
+    from thesis_rl.rl.ppo import PPOConfig
 
     with pytest.raises(ValueError, match=r"PPOConfig\.gamma must be a real number, got '0.9'"):
         PPOConfig(gamma="0.9")

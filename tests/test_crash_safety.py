@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from thesis_rl.results import atomic_write_text, load_checkpoint, load_run
+from thesis_rl.core.results import atomic_write_text, load_checkpoint, load_run
 
 DRIVER = Path(__file__).with_name("crash_driver.py")
 sys.path.insert(0, str(DRIVER.parent))

@@ -11,8 +11,9 @@ import numpy as np
 import pytest
 import torch
 
-from thesis_rl import bandit, disentanglement as dis, generative as gen, mdp, nonstationary as ns, ppo
-from thesis_rl.data import DSprites
+from thesis_rl.rl import bandit, mdp, nonstationary as ns, ppo
+from thesis_rl.representation import disentanglement as dis, generative as gen
+from thesis_rl.representation.data import DSprites
 
 
 def _same(a: dict, b: dict) -> None:

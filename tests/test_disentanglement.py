@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 import torch
 
-from thesis_rl.data import DSprites, FACTOR_SIZES
-from thesis_rl.disentanglement import (MetricConfig, constant_encoder, evaluate, evaluate_seeds, fixed_factor_batches,
+from thesis_rl.representation.data import DSprites, FACTOR_SIZES
+from thesis_rl.representation.disentanglement import (MetricConfig, constant_encoder, evaluate, evaluate_seeds, fixed_factor_batches,
                                        fixed_factor_pairs, ground_truth_encoder, higgins_inputs, mig,
                                        mutual_information, noise_encoder, random_projection)
 
@@ -90,7 +90,7 @@ def test_bad_metric_config_raises_valueerror(kwargs):
 
 
 def test_shape_recovery_scores_identity_blob_and_one_shape():
-    from thesis_rl.disentanglement import shape_recovery
+    from thesis_rl.representation.disentanglement import shape_recovery
 
     ds = DSprites()
     f = ds.sample_factors(300, np.random.default_rng(0))

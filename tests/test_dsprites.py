@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from thesis_rl.data import DSprites, DSpritesNpz, FACTOR_NAMES, FACTOR_SIZES, factor_values
-from thesis_rl.data.dsprites import HALF_SIZE, MARGIN, render
+from thesis_rl.representation.data import DSprites, DSpritesNpz, FACTOR_NAMES, FACTOR_SIZES, factor_values
+from thesis_rl.representation.data.dsprites import HALF_SIZE, MARGIN, render
 
 
 def test_factor_grid_is_the_original():

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 import torch
 
-from thesis_rl import dynamics, dyna_ppo, ppo
-from thesis_rl.dynamics import EnvModel, ModelConfig, TransitionVAE
+from thesis_rl.rl import dynamics, dyna_ppo, ppo
+from thesis_rl.rl.dynamics import EnvModel, ModelConfig, TransitionVAE
 
 
 # ----------------------------------------------------------------------------- MC-dropout

@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 import torch
 
-from thesis_rl.data import DSprites
-from thesis_rl.generative import (Decoder, Discriminator, Encoder, GenerativeConfig, balance, build,
+from thesis_rl.representation.data import DSprites
+from thesis_rl.representation.generative import (Decoder, Discriminator, Encoder, GenerativeConfig, balance, build,
                                   collapse_check, collapse_stats, decode, encode, feature_matching_loss, kl_divergence,
                                   load_trained, save_trained, train, vaegan_step)
-from thesis_rl.results import project_root
+from thesis_rl.core.results import project_root
 
 torch.set_num_threads(1)
 TINY = dict(batch_size=8, log_every=1)

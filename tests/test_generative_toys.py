@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from thesis_rl import generative_toys as toys
+from thesis_rl.representation import generative_toys as toys
 
 torch.set_num_threads(1)
 

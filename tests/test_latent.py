@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 import torch
 
-from thesis_rl import carracing as cr
-from thesis_rl import generative as gen
-from thesis_rl import latent as L
-from thesis_rl import ppo
-from thesis_rl.results import RunFileError, load_checkpoint, save_checkpoint
+from thesis_rl.representation import carracing as cr
+from thesis_rl.representation import generative as gen
+from thesis_rl.representation import latent as L
+from thesis_rl.rl import ppo
+from thesis_rl.core.results import RunFileError, load_checkpoint, save_checkpoint
 
 torch.set_num_threads(1)
 TINY_ENV = cr.CarRacingConfig(max_episode_steps=16)  # 2 decisions per episode
@@ -201,15 +201,15 @@ def test_ppo_command_runs_the_smoke_profile_of_the_state_arm(tmp_path, capsys):
     assert L.main(args) == 0
     out = capsys.readouterr().out
     assert "state_seed1.json: 4 episodes" in out  # 32 decisions of 8-decision episodes (smoke budget)
-    from thesis_rl.results import load_run
+    from thesis_rl.core.results import load_run
 
     run = load_run(tmp_path / "state_seed1.json")
-    assert run.meta["scale"] == "smoke" and run.meta["command"].startswith("python -m thesis_rl.latent ppo --arm state")
+    assert run.meta["scale"] == "smoke" and run.meta["command"].startswith("python -m thesis_rl.representation.latent ppo --arm state")
     assert run.meta["config"]["decisions"] == 32 and run.meta["encoder"] == "state"
 
 
 def _fake_run(path, arm, seed, returns, cfg=None):
-    from thesis_rl.results import save_run
+    from thesis_rl.core.results import save_run
 
     cfg = cfg or L.LatentRLConfig(arm=arm, decisions=16, horizon=8, minibatch_size=4)
     n = len(returns)
@@ -219,7 +219,7 @@ def _fake_run(path, arm, seed, returns, cfg=None):
 
 
 def test_arm_runs_are_read_back_as_fig_4_9_curves_and_scores(tmp_path):
-    from thesis_rl.results import RunFileError
+    from thesis_rl.core.results import RunFileError
 
     cfg = _fake_run(L.run_path(tmp_path, "vae", 0), "vae", 0, [1.0, 2.0, 3.0, 4.0])
     _fake_run(L.run_path(tmp_path, "vae", 1), "vae", 1, [0.0, 0.0, 6.0])

@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 import torch
 
-from thesis_rl import carracing as cr
-from thesis_rl import latent_forward as F
-from thesis_rl import latent_probes as P
-from thesis_rl._optional import MissingDependency
+from thesis_rl.representation import carracing as cr
+from thesis_rl.representation import latent_forward as F
+from thesis_rl.representation import latent_probes as P
+from thesis_rl.core.optional import MissingDependency
 
 torch.set_num_threads(1)
 
@@ -161,7 +161,7 @@ def test_forward_model_beats_copy_last_on_a_linear_latent_system():
 
 
 def test_interactive_map_loads_without_console_errors_and_shows_the_hovered_frame(tmp_path):
-    from thesis_rl import bookcheck
+    from tools import bookcheck
 
     why = bookcheck.browser_available()
     if why:
@@ -192,7 +192,7 @@ def test_interactive_map_loads_without_console_errors_and_shows_the_hovered_fram
 
 
 def test_prediction_strip_has_the_three_rows_of_fig_5_5():
-    from thesis_rl.generative import Decoder
+    from thesis_rl.representation.generative import Decoder
 
     codes, actions = _linear_system(1, 20, seed=2)
     model = F.ForwardModel(4, 2, hidden_size=8).eval()

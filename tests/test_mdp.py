@@ -1,12 +1,12 @@
-"""Exact checks of thesis_rl.mdp against closed forms, plus seeded smoke runs (Chapter 2)."""
+"""Exact checks of thesis_rl.rl.mdp against closed forms, plus seeded smoke runs (Chapter 2)."""
 
 import dataclasses
 
 import numpy as np
 import pytest
 
-from thesis_rl import mdp
-from thesis_rl.mdp import DYNA_MAZE, DynaQConfig, FiniteMDP, Maze
+from thesis_rl.rl import mdp
+from thesis_rl.rl.mdp import DYNA_MAZE, DynaQConfig, FiniteMDP, Maze
 
 
 def two_state_mdp(gamma=0.9):

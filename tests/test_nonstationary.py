@@ -1,4 +1,4 @@
-"""Checks of thesis_rl.nonstationary: the changing mazes, the Dyna-Q+ bonus, Eq. 5.1 in a maze, seeding, errors."""
+"""Checks of thesis_rl.rl.nonstationary: the changing mazes, the Dyna-Q+ bonus, Eq. 5.1 in a maze, seeding, errors."""
 
 import dataclasses
 import math
@@ -6,9 +6,9 @@ import math
 import numpy as np
 import pytest
 
-from thesis_rl import bandit
-from thesis_rl import nonstationary as ns
-from thesis_rl.nonstationary import BLOCKING, BLOCKING_MAZE, SHORTCUT, SHORTCUT_MAZE, NonstationaryConfig
+from thesis_rl.rl import bandit
+from thesis_rl.rl import nonstationary as ns
+from thesis_rl.rl.nonstationary import BLOCKING, BLOCKING_MAZE, SHORTCUT, SHORTCUT_MAZE, NonstationaryConfig
 
 
 def test_blocking_maze_changes_its_wall_at_the_configured_step():
@@ -131,8 +131,8 @@ def test_unknown_agent_raises_value_error():
 
 
 def test_dyna_q_agent_matches_mdp_dyna_q_on_a_maze_that_never_changes(monkeypatch):
-    """Against the independent episode-based implementation in thesis_rl.mdp (same seed, same RNG calls)."""
-    from thesis_rl import mdp
+    """Against the independent episode-based implementation in thesis_rl.rl.mdp (same seed, same RNG calls)."""
+    from thesis_rl.rl import mdp
 
     monkeypatch.setitem(ns.TASKS, "dyna", ns.ChangingMaze("dyna", mdp.DYNA_MAZE, mdp.DYNA_MAZE, change_at=1))
     ref = mdp.dyna_q(mdp.DYNA_MAZE, mdp.DynaQConfig(planning_steps=5, episodes=8), seed=3)
@@ -143,7 +143,7 @@ def test_dyna_q_agent_matches_mdp_dyna_q_on_a_maze_that_never_changes(monkeypatc
 
 
 def test_command_line_writes_a_valid_run_file_and_resumes(tmp_path, monkeypatch):
-    from thesis_rl.results import load_run
+    from thesis_rl.core.results import load_run
 
     monkeypatch.setenv("THESIS_RL_SCALE", "smoke")
     path = ns.main(["--task", "blocking", "--out", str(tmp_path)])

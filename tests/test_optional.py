@@ -4,7 +4,7 @@ import sys
 
 import pytest
 
-from thesis_rl._optional import EXTRAS, MissingDependency, require
+from thesis_rl.core.optional import EXTRAS, MissingDependency, require
 
 
 @pytest.fixture
@@ -52,8 +52,8 @@ def test_unknown_module_without_extra_is_a_programming_error():
 
 
 def test_ray_backend_names_the_extra_when_ray_is_missing(hide, tmp_path):
-    from thesis_rl import experiments
-    from thesis_rl.sweep import run_sweep
+    from thesis_rl.repro import experiments
+    from thesis_rl.repro.sweep import run_sweep
 
     hide("ray")
     tasks = experiments.tasks("dyna_maze", "smoke", (0,), tmp_path, ["n0"])

@@ -7,8 +7,9 @@ import json
 import numpy as np
 import pytest
 
-from thesis_rl import claims, results, scale, seeding, stats
-from thesis_rl.stats import Estimate
+from thesis_rl.repro import claims, scorecard
+from thesis_rl.core import results, scale, seeding, stats
+from thesis_rl.core.stats import Estimate
 
 
 @dataclasses.dataclass(frozen=True)
@@ -209,7 +210,7 @@ def test_non_paper_scale_is_labelled_provisional(tmp_path):
     c = make_claim(2.0, 1.0, 3.0, scale_="book")
     assert claims.verdict_label(c).startswith("not yet measured at paper scale")
     claims.record(c, tmp_path)
-    table = claims.scorecard(tmp_path)
+    table = scorecard.table(tmp_path)
     assert list(table["claim"]) == ["test.claim"]
     assert "provisional" in table["verdict"].iloc[0]
 
@@ -246,30 +247,30 @@ def test_other_readings_roundtrip_get_their_own_verdict_and_export(tmp_path):
     claims.record(c, tmp_path / "rec")
     (loaded,) = claims.load_all(tmp_path / "rec")
     assert loaded == c
-    json_path, csv_path = claims.export(tmp_path / "out", tmp_path / "rec")
+    json_path, csv_path = scorecard.export(tmp_path / "out", tmp_path / "rec")
     doc = json.loads(json_path.read_text())
     assert doc[0]["verdict"] == claims.REPRODUCED and doc[0]["other_readings"][0]["verdict"] == claims.NOT_REPRODUCED
     rows = list(csv.DictReader(csv_path.open()))
     assert rows[0]["id"] == "test.claim" and float(rows[0]["ci_low"]) == 1.0 and "pseudo-code" in rows[0]["other_readings"]
-    html = claims.scorecard_html(tmp_path / "rec")
+    html = scorecard.html(tmp_path / "rec")
     assert "<details>" in html and "pseudo-code reading" in html and "text reading" in html
     with pytest.raises(ValueError, match="inside its own interval"):
         claims.Reading("bad", Estimate(5.0, 0.0, 1.0, 3))
 
 
 def test_scorecard_html_groups_by_chapter_and_escapes(tmp_path):
-    assert claims.scorecard_html(tmp_path) == ""
+    assert scorecard.html(tmp_path) == ""
     c = dataclasses.replace(make_claim(2.0, 1.0, 3.0), id="ch2.a", statement="A < B & more")
     claims.record(c, tmp_path)
-    out = claims.scorecard_html(tmp_path)
+    out = scorecard.html(tmp_path)
     assert "Chapter 2" in out and "A &lt; B &amp; more" in out
     assert out.count("class='sc-badge'") == 2  # one in the summary, one in the row
     assert "sc-bar" in out and "white-space:nowrap" in out
 
 
 def test_seeds_to_settle_scales_with_the_ci_width():
-    from thesis_rl import claims
-    from thesis_rl.stats import Estimate
+    from thesis_rl.repro import claims
+    from thesis_rl.core.stats import Estimate
 
     def claim(value, low, high, n):
         return claims.Claim(id="x", statement="s", source="t", kind="ordering", measure="m",

@@ -1,4 +1,4 @@
-"""Tests of thesis_rl.ppo: exact checks of the equations, the Dyna seam, and tiny real runs."""
+"""Tests of thesis_rl.rl.ppo: exact checks of the equations, the Dyna seam, and tiny real runs."""
 
 from __future__ import annotations
 
@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 import torch
 
-from thesis_rl import ppo
-from thesis_rl.results import load_run
+from thesis_rl.rl import ppo
+from thesis_rl.core.results import load_run
 
 TINY = ppo.PPOConfig(env_id="Pendulum-v1", total_steps=512, horizon=256, minibatch_size=64, update_epochs=2)
 

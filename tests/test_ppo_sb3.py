@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 import torch
 
-from thesis_rl import ppo
+from thesis_rl.rl import ppo
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 

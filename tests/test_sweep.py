@@ -1,4 +1,4 @@
-"""thesis_rl.sweep: resumable grids (skip finished, redo corrupt, report failures, refuse bad names)."""
+"""thesis_rl.repro.sweep: resumable grids (skip finished, redo corrupt, report failures, refuse bad names)."""
 
 import json
 from pathlib import Path
@@ -6,9 +6,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from thesis_rl import experiments
-from thesis_rl.results import load_run
-from thesis_rl.sweep import Task, is_done, resolve, run_sweep
+from thesis_rl.repro import experiments
+from thesis_rl.core.results import load_run
+from thesis_rl.repro.sweep import Task, is_done, resolve, run_sweep
 
 COUNT = "sweep_fixtures:count"
 
@@ -72,7 +72,7 @@ def test_a_task_that_writes_no_run_file_fails(tmp_path):
 
 @pytest.mark.parametrize("name, match", [
     ("thesis_rl.nope:run", "cannot import module 'thesis_rl.nope'"),
-    ("thesis_rl.results:no_such_function", "has no function 'no_such_function'"),
+    ("thesis_rl.core.results:no_such_function", "has no function 'no_such_function'"),
     ("no_colon_here", "must be 'module:function'"),
     (":run", "must be 'module:function'"),
 ])

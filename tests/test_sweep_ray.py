@@ -1,4 +1,4 @@
-"""The Ray backend of thesis_rl.sweep on a local Ray instance: the same run files (same numbers for the
+"""The Ray backend of thesis_rl.repro.sweep on a local Ray instance: the same run files (same numbers for the
 same seeds) as the local backend, finished runs skipped, a failing run reported.
 
 Runs in ``make check-ray`` (called by ``make check``), which installs the ``ray`` extra and sets
@@ -12,9 +12,9 @@ import time
 import numpy as np
 import pytest
 
-from thesis_rl import experiments
-from thesis_rl.results import load_run
-from thesis_rl.sweep import Task, run_sweep
+from thesis_rl.repro import experiments
+from thesis_rl.core.results import load_run
+from thesis_rl.repro.sweep import Task, run_sweep
 
 if os.environ.get("THESIS_RL_TEST_RAY") != "1":
     pytest.skip("the Ray backend is tested by `make check-ray` (part of `make check`), which installs the "
@@ -56,7 +56,7 @@ def test_ray_gives_the_same_results_as_local_processes(tmp_path):
 
 def test_ray_reports_a_failing_run_and_finishes_the_others(tmp_path):
     good = experiments.tasks("dyna_maze", "smoke", (0,), tmp_path, ["n0"])
-    bad = Task("thesis_rl.experiments:run_ppo", 0, {"env_id": "NoSuchEnv-v0", "scale": "smoke"}, tmp_path / "bad.json")
+    bad = Task("thesis_rl.repro.experiments:run_ppo", 0, {"env_id": "NoSuchEnv-v0", "scale": "smoke"}, tmp_path / "bad.json")
     rep = run_sweep(good + [bad], workers=2, progress=False, backend="ray")
     assert rep.finished == [str(good[0].out)]
     assert "unknown gymnasium environment id 'NoSuchEnv-v0'" in rep.failed[str(bad.out)]

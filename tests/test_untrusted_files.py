@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import torch
 
-from thesis_rl import results
+from thesis_rl.core import results
 
 
 class _Payload:

@@ -4,10 +4,10 @@
 corner images at the bottom left cluster or straight courses at the upper left part", and
 hypothesises that RL agents benefit from this separation. The thesis judges the maps by eye.
 Here the claims become numbers, against ground truth stored with every frame
-(:func:`thesis_rl.carracing.car_state`):
+(:func:`thesis_rl.representation.carracing.car_state`):
 
 - :func:`frame_labels` -- per frame: curve ahead vs straight (``|curvature_ahead| >``
-  :data:`thesis_rl.carracing.CURVE_THRESHOLD`), on / off the road, speed, heading error.
+  :data:`thesis_rl.representation.carracing.CURVE_THRESHOLD`), on / off the road, speed, heading error.
 - :func:`probe` / :func:`probe_all` -- how well each label can be read from the codes
   Z (N, d): k-nearest-neighbour and linear probes (logistic regression for the binary labels,
   ridge regression R^2 for the continuous ones), trained and tested on disjoint rollouts
@@ -37,7 +37,7 @@ from typing import Any
 
 import numpy as np
 
-from . import carracing as cr
+from thesis_rl.representation import carracing as cr
 
 BINARY_LABELS = ("curve", "on_road")
 """labels probed by classification (accuracy)"""
@@ -47,7 +47,7 @@ CONTINUOUS_LABELS = ("speed", "heading_error")
 
 # ============================================================================ labels and splits
 def frame_labels(rollouts: Sequence[Mapping[str, np.ndarray]]) -> dict[str, np.ndarray]:
-    """Ground truth of every frame of ``rollouts`` (shards of :func:`thesis_rl.carracing.load_rollouts`).
+    """Ground truth of every frame of ``rollouts`` (shards of :func:`thesis_rl.representation.carracing.load_rollouts`).
 
     Returns (N,) arrays, N the total number of frames, in the order of the rollouts' frames:
     ``curve`` (bool: the road ahead turns by more than ``CURVE_THRESHOLD`` radians), ``on_road``
@@ -219,7 +219,7 @@ def tsne_map(z: np.ndarray, seed: int = 0, *, perplexity: float = 30.0, n_iter: 
     openTSNE with PCA initialisation, one thread and ``random_state=seed``: the same seed and
     codes give the same map. Needs the ``tsne`` extra. The perplexity is capped below N / 3.
     """
-    from ._optional import require
+    from thesis_rl.core.optional import require
 
     openTSNE = require("openTSNE", feature="t-SNE maps of latent codes")
     z = np.asarray(z, dtype=np.float64)
@@ -355,7 +355,7 @@ def interactive_map_html(y2: np.ndarray, frames: np.ndarray, label: np.ndarray |
         f'<script>{_MAP_JS % {"id": json.dumps(element_id)}}</script></div>'
     )
     if path is not None:
-        from .results import atomic_write_text
+        from thesis_rl.core.results import atomic_write_text
 
         page = (f'<!DOCTYPE html><html lang="en"><head><meta charset="utf-8"><title>{html.escape(title or "map")}'
                 f"</title></head><body>{frag}</body></html>")
@@ -366,8 +366,8 @@ def interactive_map_html(y2: np.ndarray, frames: np.ndarray, label: np.ndarray |
 def encode_rollouts(encoder: Any, rollouts: Sequence[Mapping[str, np.ndarray]]) -> list[np.ndarray]:
     """Codes of every frame of each rollout: a list of (T+1, d) float32 arrays.
 
-    ``encoder``: a :class:`thesis_rl.latent.PixelEncoder` (``encode_frames``) or
-    :class:`thesis_rl.latent.StateEncoder` (``encode_states``, from the stored state arrays).
+    ``encoder``: a :class:`thesis_rl.representation.latent.PixelEncoder` (``encode_frames``) or
+    :class:`thesis_rl.representation.latent.StateEncoder` (``encode_states``, from the stored state arrays).
     """
     if hasattr(encoder, "encode_frames"):
         return [encoder.encode_frames(r["frames"]) for r in rollouts]

@@ -2,18 +2,18 @@
 
 Each entry of :data:`REGISTRY` names a *run function* ``fn(params, seed, out)`` (as
 ``"module:function"``, so a worker process or a Ray node can import it) that runs one seed
-of one configuration and writes the run file ``out`` with :func:`thesis_rl.results.save_run`,
+of one configuration and writes the run file ``out`` with :func:`thesis_rl.core.results.save_run`,
 and a *variants* function ``scale -> {variant: params}``: the configurations of the
-experiment at that scale, sized by the same :class:`~thesis_rl.scale.Budgets` the chapters
-use. :func:`tasks` turns an experiment, a scale and seeds into :class:`~thesis_rl.sweep.Task`
-objects for :func:`thesis_rl.sweep.run_sweep`, which skips runs already finished.
+experiment at that scale, sized by the same :class:`~thesis_rl.core.scale.Budgets` the chapters
+use. :func:`tasks` turns an experiment, a scale and seeds into :class:`~thesis_rl.repro.sweep.Task`
+objects for :func:`thesis_rl.repro.sweep.run_sweep`, which skips runs already finished.
 
 Long runs (PPO, the dSprites models, the changing mazes) checkpoint next to their run file
 (``<out>.ckpt``) and resume from it; the checkpoint is removed once the run file is written.
 
 To add an experiment, add one line to :data:`REGISTRY`, e.g. Chapter 3's grid::
 
-    "dyna_ppo": Experiment("thesis_rl.dyna_ppo:run_experiment", "Ch. 3", "Dyna-PPO vs PPO", dyna_ppo_variants),
+    "dyna_ppo": Experiment("thesis_rl.rl.dyna_ppo:run_experiment", "Ch. 3", "Dyna-PPO vs PPO", dyna_ppo_variants),
 """
 
 from __future__ import annotations
@@ -25,8 +25,8 @@ from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from .scale import Budgets, check_scale, scaled
-from .sweep import Task
+from thesis_rl.core.scale import Budgets, check_scale, scaled
+from thesis_rl.repro.sweep import Task
 
 Variants = Callable[[str], dict[str, dict[str, Any]]]
 
@@ -65,15 +65,15 @@ def _finish_checkpoint(out: Path) -> None:
 
 # ----------------------------------------------------------------------------- Chapter 2: Dyna maze
 def dyna_maze_variants(scale: str) -> dict[str, dict[str, Any]]:
-    from .mdp import DynaMazeExperiment
+    from thesis_rl.rl.mdp import DynaMazeExperiment
 
     return {f"n{n}": {"planning_steps": n} for n in DynaMazeExperiment().planning_steps}
 
 
 def run_dyna_maze(params: Mapping[str, Any], seed: int, out: Path) -> None:
     """One run of tabular Dyna-Q with ``planning_steps`` n on the Dyna maze (S&B Fig. 8.2, thesis §2.2.1)."""
-    from . import mdp
-    from .results import save_run
+    from thesis_rl.rl import mdp
+    from thesis_rl.core.results import save_run
 
     t0 = time.perf_counter()
     cfg = mdp.DynaQConfig(planning_steps=int(params["planning_steps"]))
@@ -91,8 +91,8 @@ def bandit_variants(scale: str) -> dict[str, dict[str, Any]]:
 def run_bandit(params: Mapping[str, Any], seed: int, out: Path) -> None:
     """Figs 5.2-5.3: every static rate and Eq. 5.1's dynamic rate, ``n_runs`` runs (common random numbers
     from ``seed``); one row per (scheme, run) with the metrics (a)-(c) of §5.1's chapter."""
-    from . import bandit
-    from .results import save_run
+    from thesis_rl.rl import bandit
+    from thesis_rl.core.results import save_run
 
     t0 = time.perf_counter()
     cfg = scaled(bandit.BanditConfig(seed=seed), bandit.BANDIT_BUDGETS, params["scale"])
@@ -117,8 +117,8 @@ def maze_variants(scale: str) -> dict[str, dict[str, Any]]:
 def run_changing_maze(params: Mapping[str, Any], seed: int, out: Path) -> None:
     """S&B Figs 8.4/8.5 with Dyna-Q, Dyna-Q+ and the entropy-adaptive step size (§5.1); runs i use seed + i.
     Checkpoints after every (agent, run) to ``<out>.ckpt``."""
-    from . import nonstationary as ns
-    from .results import save_run
+    from thesis_rl.rl import nonstationary as ns
+    from thesis_rl.core.results import save_run
 
     t0 = time.perf_counter()
     base = {"blocking": ns.BLOCKING, "shortcut": ns.SHORTCUT}[params["task"]]
@@ -152,7 +152,7 @@ def ppo_variants(scale: str) -> dict[str, dict[str, Any]]:
 def run_ppo(params: Mapping[str, Any], seed: int, out: Path) -> None:
     """PPO with Table 3.2's hyperparameters on ``env_id`` (other ``PPOConfig`` fields in ``params`` override
     the scale's budget); checkpoints to ``<out>.ckpt`` every ``checkpoint_every`` updates and resumes from it."""
-    from . import ppo
+    from thesis_rl.rl import ppo
 
     budgets = PPO_BUDGETS.get(params["env_id"], Budgets(smoke=dict(total_steps=2048), book=dict(total_steps=16_384)))
     cfg = scaled(ppo.PPOConfig(env_id=params["env_id"]), budgets, params["scale"])
@@ -175,11 +175,11 @@ def dsprites_variants(scale: str) -> dict[str, dict[str, Any]]:
 
 def run_dsprites(params: Mapping[str, Any], seed: int, out: Path) -> None:
     """Train one generative model on generated dSprites (Eq. 4.1-4.4, Algorithm 2); ``out`` is ``<stem>.json``
-    and the weights go to ``<stem>.pt`` (:func:`thesis_rl.generative.save_trained`)."""
+    and the weights go to ``<stem>.pt`` (:func:`thesis_rl.representation.generative.save_trained`)."""
     import torch
 
-    from . import generative as gen
-    from .data import DSprites
+    from thesis_rl.representation import generative as gen
+    from thesis_rl.representation.data import DSprites
 
     cfg = scaled(gen.GenerativeConfig(), DSPRITES_BUDGETS, params["scale"])
     cfg = dataclasses.replace(cfg, **_overrides(cfg, params))  # the variant's model, beta, ... and any other field
@@ -195,8 +195,8 @@ def run_dsprites(params: Mapping[str, Any], seed: int, out: Path) -> None:
 def dyna_ppo_variants(scale: str) -> dict[str, dict[str, Any]]:
     """Chapter 3's agents as ``<arm>__<env>`` variants: Table 3.1's three arms on three environments and
     Hopper's gate readings, Δs model and model-step sweep; paper scale uses the stored grid's budgets
-    (:data:`thesis_rl.dyna_ppo.GRID_STEPS`), which ``python -m thesis_rl.dyna_ppo grid`` runs with its seeds."""
-    from . import dyna_ppo as dp
+    (:data:`thesis_rl.rl.dyna_ppo.GRID_STEPS`), which ``python -m thesis_rl.rl.dyna_ppo grid`` runs with its seeds."""
+    from thesis_rl.rl import dyna_ppo as dp
 
     small = {"smoke": dict(total_steps=512, horizon=256, model_fit_passes=1, model_mc_iterations=4),
              "book": dict(total_steps=10 * 2048)}.get(scale)
@@ -210,22 +210,22 @@ def dyna_ppo_variants(scale: str) -> dict[str, dict[str, Any]]:
 
 # ----------------------------------------------------------------------------- the registry
 REGISTRY: dict[str, Experiment] = {
-    "dyna_maze": Experiment("thesis_rl.experiments:run_dyna_maze", "Ch. 2 (S&B Fig. 8.2)",
+    "dyna_maze": Experiment("thesis_rl.repro.experiments:run_dyna_maze", "Ch. 2 (S&B Fig. 8.2)",
                             "tabular Dyna-Q on the Dyna maze, n = 0, 5, 50 planning steps", dyna_maze_variants,
                             {"smoke": (0, 1), "book": tuple(range(10)), "paper": tuple(range(30))}),
-    "ppo": Experiment("thesis_rl.experiments:run_ppo", "§2.4 (Table 3.2)",
+    "ppo": Experiment("thesis_rl.repro.experiments:run_ppo", "§2.4 (Table 3.2)",
                       "PPO on Pendulum-v1, Hopper-v5, Swimmer-v5", ppo_variants,
                       {"smoke": (0, 1), "book": (0, 1, 2), "paper": (0, 1, 2, 3, 4)}),
-    "dsprites": Experiment("thesis_rl.experiments:run_dsprites", "Ch. 4 (Eq. 4.1-4.4, Alg. 2)",
+    "dsprites": Experiment("thesis_rl.repro.experiments:run_dsprites", "Ch. 4 (Eq. 4.1-4.4, Alg. 2)",
                            "VAE, beta-VAE and VAE/GAN trained on generated dSprites", dsprites_variants,
                            {"smoke": (0,), "book": (0,), "paper": (0,)}),
-    "bandit": Experiment("thesis_rl.experiments:run_bandit", "§5.1 (Figs 5.2-5.3)",
+    "bandit": Experiment("thesis_rl.repro.experiments:run_bandit", "§5.1 (Figs 5.2-5.3)",
                          "static vs entropy-adaptive learning rates on the flipping bandit", bandit_variants,
                          {"smoke": (0,), "book": (0,), "paper": (0,)}),
-    "dyna_ppo": Experiment("thesis_rl.dyna_ppo:run_experiment", "Ch. 3 (Algorithm 1, Table 3.1)",
+    "dyna_ppo": Experiment("thesis_rl.rl.dyna_ppo:run_experiment", "Ch. 3 (Algorithm 1, Table 3.1)",
                            "PPO, Dyna-PPO and Dyna-PPO with confidence gates on Pendulum, Hopper, Swimmer",
                            dyna_ppo_variants, {"smoke": (0,), "book": (0, 1), "paper": (0, 1, 2, 3, 4)}),
-    "changing_maze": Experiment("thesis_rl.experiments:run_changing_maze", "§5.1 (S&B Figs 8.4-8.5)",
+    "changing_maze": Experiment("thesis_rl.repro.experiments:run_changing_maze", "§5.1 (S&B Figs 8.4-8.5)",
                                 "Dyna-Q, Dyna-Q+ and the entropy-adaptive rate on the blocking and shortcut mazes",
                                 maze_variants, {"smoke": (0,), "book": (0,), "paper": (0,)}),
 }

@@ -40,10 +40,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._validate import check_field_types
-from .scale import Budgets
-from .seeding import seed_everything
-from .stats import Estimate, bootstrap_ci, bootstrap_diff
+from thesis_rl.core.validation import check_field_types
+from thesis_rl.core.scale import Budgets
+from thesis_rl.core.seeding import seed_everything
+from thesis_rl.core.stats import Estimate, bootstrap_ci, bootstrap_diff
 
 LN2 = math.log(2.0)
 

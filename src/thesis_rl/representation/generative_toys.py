@@ -22,8 +22,8 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from ._validate import check_field_types
-from .generative import kl_divergence, reparameterise
+from thesis_rl.core.validation import check_field_types
+from thesis_rl.representation.generative import kl_divergence, reparameterise
 
 
 def _mlp(sizes: tuple[int, ...], out_act: nn.Module | None = None) -> nn.Sequential:

@@ -5,7 +5,7 @@ Barto's Blocking Maze and Shortcut Maze, where a wall moves after some steps, an
 with Dyna-Q+ as the classical answer -- but tests the idea only on a bandit. This
 module runs the thesis's proposed direction:
 
-- :class:`ChangingMaze` -- two :class:`thesis_rl.mdp.Maze` layouts and the time step
+- :class:`ChangingMaze` -- two :class:`thesis_rl.rl.mdp.Maze` layouts and the time step
   at which the first is replaced by the second. :data:`BLOCKING_MAZE` is S&B's
   Example 8.2 / Fig. 8.4 (the short path on the right is blocked after 1000 steps,
   a longer one opens on the left); :data:`SHORTCUT_MAZE` is Example 8.3 / Fig. 8.5
@@ -19,8 +19,8 @@ module runs the thesis's proposed direction:
   ``"dyna_q_plus_alpha1"`` (step size 1: the largest valid rate, a reference for "just learn faster").
 - :func:`train` -- every agent, ``runs`` seeds, with a progress bar and an optional
   checkpoint so an interrupted long run resumes.
-- :func:`main` -- ``python -m thesis_rl.nonstationary --task shortcut --out runs/``:
-  a checkpointed run at the active scale, saved as a run file (``thesis_rl.results``).
+- :func:`main` -- ``python -m thesis_rl.rl.nonstationary --task shortcut --out runs/``:
+  a checkpointed run at the active scale, saved as a run file (``thesis_rl.core.results``).
 
 S&B give the layouts, the change times and the horizons, not alpha, epsilon, n or
 kappa; the values below are our choices and are stated in each field's docstring.
@@ -38,10 +38,10 @@ from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
-from ._validate import check_field_types
-from .bandit import entropy_adaptive_lr
-from .mdp import Maze, check_gamma, epsilon_greedy, td_error
-from .scale import Budgets
+from thesis_rl.core.validation import check_field_types
+from thesis_rl.rl.bandit import entropy_adaptive_lr
+from thesis_rl.rl.mdp import Maze, check_gamma, epsilon_greedy, td_error
+from thesis_rl.core.scale import Budgets
 
 LN4 = math.log(4.0)
 AGENTS: tuple[str, ...] = ("dyna_q", "dyna_q_plus", "entropy_dyna_q", "dyna_q_alpha1", "dyna_q_plus_alpha1")
@@ -276,7 +276,7 @@ def train(
     """
     from tqdm import tqdm
 
-    from .results import load_checkpoint, save_checkpoint
+    from thesis_rl.core.results import load_checkpoint, save_checkpoint
 
     unknown = [a for a in agents if a not in AGENTS]
     if unknown:
@@ -304,18 +304,18 @@ def train(
 
 # ============================================================================ command line
 def main(argv: list[str] | None = None) -> str:
-    """``python -m thesis_rl.nonstationary --task blocking --out runs/``: one task at the active scale.
+    """``python -m thesis_rl.rl.nonstationary --task blocking --out runs/``: one task at the active scale.
 
     Checkpoints after every (agent, run) to ``OUT/<task>_<scale>.ckpt`` (rerun the same command
     to resume) and writes the per-run results to ``OUT/<task>_<scale>.json`` with
-    :func:`thesis_rl.results.save_run`. Returns the run file's path.
+    :func:`thesis_rl.core.results.save_run`. Returns the run file's path.
     """
     import argparse
     import time
     from pathlib import Path
 
-    from .results import save_run
-    from .scale import get_scale, scaled
+    from thesis_rl.core.results import save_run
+    from thesis_rl.core.scale import get_scale, scaled
 
     parser = argparse.ArgumentParser(description=main.__doc__.splitlines()[0])
     parser.add_argument("--task", choices=sorted(TASKS), default="blocking")

@@ -102,7 +102,7 @@ def project_root() -> Path:
     """The checkout this package runs from (``$THESIS_RL_ROOT`` overrides): where ``data/``
     (stored runs) and ``benchmarks/results/`` live, whatever the current directory is."""
     env = os.environ.get("THESIS_RL_ROOT")
-    return Path(env) if env else Path(__file__).resolve().parents[2]  # src/thesis_rl/results.py
+    return Path(env) if env else Path(__file__).resolve().parents[3]  # src/thesis_rl/core/results.py
 
 
 # ----------------------------------------------------------------------------- provenance
@@ -194,7 +194,7 @@ def save_run(
     ``table`` maps column names to equal-length sequences (a tidy table, e.g.
     one row per episode). ``config`` is typically the frozen config dataclass.
     """
-    from .scale import check_scale
+    from thesis_rl.core.scale import check_scale
 
     check_scale(scale)
     cols = {str(k): _jsonable(np.asarray(v).reshape(-1)) for k, v in table.items()}

@@ -7,7 +7,7 @@ images from the same factor grid, on demand and vectorised (the 737,280-image
 set is never materialised). :class:`DSpritesNpz` reads the original
 ``dsprites_ndarray_co1sh3sc6or40x32y32_64x64.npz`` for users who have it, and
 both expose the same interface (``factor_sizes``, ``sample_factors``,
-``images``), so the metrics of :mod:`thesis_rl.disentanglement` accept either.
+``images``), so the metrics of :mod:`thesis_rl.representation.disentanglement` accept either.
 
 The factor grid is the original's (colour, constant, is left out)::
 

@@ -21,8 +21,8 @@ import os
 import sys
 from pathlib import Path
 
-from . import experiments
-from .scale import SCALES, get_scale
+from thesis_rl.repro import experiments
+from thesis_rl.core.scale import SCALES, get_scale
 
 EXIT_USAGE, EXIT_FAILED = 2, 1
 
@@ -133,7 +133,7 @@ def _tasks(names, args):
 
 
 def _run_grid(tasks, args, backend: str = "local", address: str | None = None) -> int:
-    from .sweep import is_done, run_sweep
+    from thesis_rl.repro.sweep import is_done, run_sweep
 
     if args.dry_run:
         for t in tasks:
@@ -164,8 +164,8 @@ def cmd_sweep(args) -> int:
 
 
 def _claims_dir(arg: str | None) -> Path:
-    from .claims import ENV_VAR
-    from .results import project_root
+    from thesis_rl.repro.claims import ENV_VAR
+    from thesis_rl.core.results import project_root
 
     if arg:
         return Path(arg)
@@ -181,7 +181,7 @@ def cmd_claims(args) -> int:
     import json
     import textwrap
 
-    from . import claims
+    from thesis_rl.repro import claims
 
     directory = _claims_dir(args.dir)
     recs = claims.load_all(directory) if directory.is_dir() else []
@@ -190,7 +190,9 @@ def cmd_claims(args) -> int:
               "(to _build/claims), or pass --dir", file=sys.stderr)
         return EXIT_FAILED
     if args.format != "table":
-        frame = claims.scorecard(directory)
+        from thesis_rl.repro import scorecard
+
+        frame = scorecard.table(directory)
         if args.format == "csv":
             frame.to_csv(sys.stdout, index=False)
         else:
@@ -221,7 +223,7 @@ COMMANDS = {"list": cmd_list, "run": cmd_run, "sweep": cmd_sweep, "claims": cmd_
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``thesis-rl``; returns the exit status (2: bad input, 1: a run failed)."""
-    from ._optional import MissingDependency
+    from thesis_rl.core.optional import MissingDependency
 
     parser = build_parser()
     args = parser.parse_args(argv)  # bad flags: argparse prints usage and exits with 2

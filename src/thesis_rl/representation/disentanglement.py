@@ -37,7 +37,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from ._validate import check_field_types
+from thesis_rl.core.validation import check_field_types
 
 Represent = Callable[[np.ndarray], np.ndarray]  # factor classes (N, 5) -> codes (N, d)
 
@@ -396,7 +396,7 @@ def evaluate_seeds(reps: Mapping[str, Represent], cfg: MetricConfig, sizes: tupl
 
 def standard_representations(models: Mapping[str, object], sizes: tuple[int, ...], latent_dim: int = 10):
     """The representations the chapter scores: the trained models' posterior means plus four sanity encoders."""
-    from .generative import encode
+    from thesis_rl.representation.generative import encode
 
     reps = {"ground truth": ground_truth_encoder(sizes), "constant": constant_encoder(latent_dim),
             "noise": noise_encoder(latent_dim)}
@@ -411,21 +411,21 @@ BOOK_METRICS = MetricConfig(higgins_pairs=16, higgins_train=250, higgins_eval=10
 
 
 def main(argv: list[str] | None = None) -> None:
-    """``python -m thesis_rl.disentanglement --models data/dsprites/vae_beta1 ... --out data/dsprites/metrics``:
+    """``python -m thesis_rl.representation.disentanglement --models data/dsprites/vae_beta1 ... --out data/dsprites/metrics``:
     score stored models and the sanity encoders with all four metrics; writes <out>_scores.json and
-    <out>_curves.json (via :func:`thesis_rl.results.save_run`)."""
+    <out>_curves.json (via :func:`thesis_rl.core.results.save_run`)."""
     import argparse
     import dataclasses
     import os
     import shlex
     import sys
 
-    from .data import DSprites
-    from .generative import load_trained
-    from .results import save_run
+    from thesis_rl.representation.data import DSprites
+    from thesis_rl.representation.generative import load_trained
+    from thesis_rl.core.results import save_run
 
     p = argparse.ArgumentParser(description=main.__doc__)
-    p.add_argument("--models", nargs="+", required=True, help="stems of models stored by thesis_rl.generative")
+    p.add_argument("--models", nargs="+", required=True, help="stems of models stored by thesis_rl.representation.generative")
     p.add_argument("--seeds", type=int, nargs=2, default=(0, BOOK_METRICS.seeds), help="seed range [a, b)")
     p.add_argument("--out", required=True)
     p.add_argument("--no-sanity", action="store_true", help="score only the models (e.g. one added later)")
@@ -439,7 +439,7 @@ def main(argv: list[str] | None = None) -> None:
     t0 = time.perf_counter()
     scores, curves = evaluate_seeds(reps, BOOK_METRICS, data.factor_sizes, data, image_reps,
                                     seeds=range(*a.seeds), progress=True)
-    cmd = "python -m thesis_rl.disentanglement " + " ".join(shlex.quote(s) for s in (argv or sys.argv[1:]))
+    cmd = "python -m thesis_rl.representation.disentanglement " + " ".join(shlex.quote(s) for s in (argv or sys.argv[1:]))
     extra = {"models": list(a.models), "seeds": list(a.seeds), "metric_config": dataclasses.asdict(BOOK_METRICS)}
     for kind, table in (("scores", scores), ("curves", curves)):
         save_run(f"{a.out}_{kind}.json", table, config=BOOK_METRICS, seed=a.seeds[0], scale="book",

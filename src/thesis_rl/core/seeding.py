@@ -55,7 +55,7 @@ def limit_threads(n: int = 1) -> None:
     thread per core spin against one another: on this book's 2-core machine, two CarRacing
     agents running side by side took about 28 ms per decision each (9 ms alone) until each
     was limited to one thread (9-11 ms each). CarRacing's rollout workers and the command-line
-    runs of :mod:`thesis_rl.latent` call this (``thesis_rl.carracing.limit_threads`` is this
+    runs of :mod:`thesis_rl.representation.latent` call this (``thesis_rl.representation.carracing.limit_threads`` is this
     function); a notebook that runs one agent at a time need not.
     """
     if n < 1:

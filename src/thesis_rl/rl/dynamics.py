@@ -45,7 +45,7 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
-from ._validate import check_field_types
+from thesis_rl.core.validation import check_field_types
 
 TARGETS = ("next_state", "delta")
 Z_MODES = ("mean", "sample")
@@ -209,7 +209,7 @@ class EnvModel:
         self.termination = relu_mlp(r_in, cfg.hidden_size, 1, layers=2)
         params = [p for m in (*self.transitions, self.reward, self.termination) for p in m.parameters()]
         # one flat Adam for the three models (the same optimiser as PPO's: few whole-buffer operations)
-        from .ppo import FlatAdam
+        from thesis_rl.core.optim import FlatAdam
 
         self.opt = FlatAdam(params, cfg.learning_rate, eps=1e-8)
         self.obs_norm, self.target_norm, self.reward_norm = RunningNorm(obs_dim), RunningNorm(obs_dim), RunningNorm(1)

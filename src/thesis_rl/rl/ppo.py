@@ -58,7 +58,8 @@ import numpy as np
 import torch
 from torch import nn
 
-from ._validate import check_field_types
+from thesis_rl.core.optim import FlatAdam
+from thesis_rl.core.validation import check_field_types
 
 LOG_SQRT_2PI = 0.5 * math.log(2 * math.pi)
 
@@ -293,53 +294,6 @@ def concat_batches(*batches: Batch) -> Batch:
     return Batch(*(torch.cat([getattr(b, f.name) for b in batches]) for f in dataclasses.fields(Batch)))
 
 
-# ============================================================================ optimiser
-class FlatAdam:
-    """Adam (Kingma & Ba 2015) with global-norm gradient clipping on one flat parameter buffer.
-
-    The parameters' ``.data`` and ``.grad`` are re-pointed to views of two flat tensors, so
-    autograd accumulates straight into the flat gradient and zeroing, clipping and the Adam
-    update are a few whole-buffer operations. Numerically it is ``torch.optim.Adam`` plus
-    ``clip_grad_norm_`` (tested); it exists because with minibatch 16 the per-tensor loops of
-    those two dominated the update step.
-    """
-
-    def __init__(self, params, lr: float, eps: float, betas: tuple[float, float] = (0.9, 0.999), max_grad_norm: float = 0.0):
-        self.params = [p for p in params if p.requires_grad]
-        sizes = [p.numel() for p in self.params]
-        self.flat = torch.cat([p.detach().reshape(-1) for p in self.params])
-        self.grad = torch.zeros_like(self.flat)
-        offset = 0
-        for p, n in zip(self.params, sizes):
-            p.data = self.flat[offset:offset + n].view_as(p)
-            p.grad = self.grad[offset:offset + n].view_as(p)
-            offset += n
-        self.lr, self.eps, self.betas, self.max_grad_norm = lr, eps, betas, max_grad_norm
-        self.m, self.v, self.t = torch.zeros_like(self.flat), torch.zeros_like(self.flat), 0
-
-    def zero_grad(self) -> None:
-        self.grad.zero_()  # for autograd use; ppo_step overwrites every gradient instead
-
-    @torch.no_grad()
-    def step(self) -> None:
-        g = self.grad
-        if self.max_grad_norm > 0:  # clip_grad_norm_: scale by max_norm / (norm + 1e-6) if larger
-            g.mul_(torch.clamp(self.max_grad_norm / (torch.linalg.vector_norm(g) + 1e-6), max=1.0))
-        b1, b2 = self.betas
-        self.t += 1
-        self.m.lerp_(g, 1 - b1)
-        self.v.mul_(b2).addcmul_(g, g, value=1 - b2)
-        denom = (self.v.sqrt() / math.sqrt(1 - b2 ** self.t)).add_(self.eps)
-        self.flat.addcdiv_(self.m, denom, value=-self.lr / (1 - b1 ** self.t))
-
-    def state_dict(self) -> dict:
-        return {"m": self.m.clone(), "v": self.v.clone(), "t": self.t}
-
-    def load_state_dict(self, state: dict) -> None:
-        self.m.copy_(state["m"]), self.v.copy_(state["v"])
-        self.t = int(state["t"])
-
-
 # ============================================================================ update step
 def ppo_loss(agent: ActorCritic, obs, actions, old_log_probs, advantages, returns, cfg: PPOConfig) -> torch.Tensor:
     """-L^CLIP (Eq. 2.12) + c_v · value MSE - c_H · entropy on one minibatch (the definition, via autograd).
@@ -380,7 +334,7 @@ def mlp_backward(net: nn.Sequential, x: torch.Tensor, hidden: tuple[torch.Tensor
 
 
 @torch.no_grad()
-def ppo_step(agent: ActorCritic, opt: "FlatAdam", obs, actions, old_log_probs, advantages, returns, cfg: PPOConfig) -> None:
+def ppo_step(agent: ActorCritic, opt: FlatAdam, obs, actions, old_log_probs, advantages, returns, cfg: PPOConfig) -> None:
     """One Adam step on :func:`ppo_loss` for one minibatch, with the gradient written out by hand.
 
     For B rows, with m_i = 1 where the unclipped term of Eq. 2.12 is the minimum::
@@ -501,11 +455,11 @@ def train(
 
     ``env_fn`` (optional): a function of no arguments that builds the environment instead of
     ``gymnasium.make(cfg.env_id)`` (e.g. CarRacing seen through frozen latent codes,
-    :func:`thesis_rl.latent.make_latent_env`); ``cfg.env_id`` then only names it.
+    :func:`thesis_rl.representation.latent.make_latent_env`); ``cfg.env_id`` then only names it.
 
     ``extra_transitions(agent, real_batch, rng)`` (optional, the Dyna seam) may return a
     :class:`Batch` of simulated transitions to add to each update. ``run_path`` writes the
-    curve with :func:`thesis_rl.results.save_run`. ``checkpoint_path`` saves every
+    curve with :func:`thesis_rl.core.results.save_run`. ``checkpoint_path`` saves every
     ``cfg.checkpoint_every`` updates and resumes from an existing checkpoint; a resumed run
     restarts the interrupted episode from a fresh, seeded reset, so it continues the same
     agent but is not bit-identical to an uninterrupted run. ``progress``: a tqdm bar (default:
@@ -513,9 +467,9 @@ def train(
     """
     from tqdm import tqdm
 
-    from .results import load_checkpoint, save_checkpoint, save_run
-    from .scale import get_scale
-    from .seeding import seed_everything
+    from thesis_rl.core.results import load_checkpoint, save_checkpoint, save_run
+    from thesis_rl.core.scale import get_scale
+    from thesis_rl.core.seeding import seed_everything
 
     scale = get_scale(scale)
     torch.set_num_threads(1)

@@ -6,11 +6,11 @@ VAE/GAN trained beforehand on random-policy frames (§4.3.1), and the agent obse
 Fig. 4.7). The encoders stay frozen while PPO learns. What is here, top to bottom:
 
 - **Codes** (:class:`PixelEncoder`, :class:`StateEncoder`): the posterior mean mu of a
-  trained :mod:`thesis_rl.generative` model loaded from a stored stem
+  trained :mod:`thesis_rl.representation.generative` model loaded from a stored stem
   (:func:`load_encoder`), and two controls the thesis does not have: an *untrained*
   encoder of the same architecture with a seeded random initialisation
   (:func:`random_encoder`), and the *ground-truth state* of the simulation
-  (:class:`StateEncoder`, the variables of :func:`thesis_rl.carracing.car_state`,
+  (:class:`StateEncoder`, the variables of :func:`thesis_rl.representation.carracing.car_state`,
   scaled to about unit range). A control tells how much of an arm's return is due to
   what the generative model learned, rather than to any fixed projection of the frame
   (random) or to perfect knowledge of the state (state).
@@ -31,8 +31,8 @@ thesis does not say whether its horizon counted frames or decisions.
 
 Command line::
 
-    python -m thesis_rl.latent train --model vaegan --rollouts runs/carracing --steps 20000 --out data/carracing/vaegan
-    python -m thesis_rl.latent ppo --arm vaegan --seed 0 --out runs/carracing_ppo
+    python -m thesis_rl.representation.latent train --model vaegan --rollouts runs/carracing --steps 20000 --out data/carracing/vaegan
+    python -m thesis_rl.representation.latent ppo --arm vaegan --seed 0 --out runs/carracing_ppo
 """
 
 from __future__ import annotations
@@ -51,11 +51,11 @@ from typing import Any, Literal
 import numpy as np
 import torch
 
-from . import carracing as cr
-from . import generative as gen
-from ._validate import check_field_types
-from .results import load_checkpoint
-from .scale import Budgets
+from thesis_rl.representation import carracing as cr
+from thesis_rl.representation import generative as gen
+from thesis_rl.core.validation import check_field_types
+from thesis_rl.core.results import load_checkpoint
+from thesis_rl.core.scale import Budgets
 
 LATENT_DIM = 16
 """size of the codes z (Table 4.1, "Latent dimension")"""
@@ -69,7 +69,7 @@ ARMS = ("vae", "vaegan", "random", "state")
 class PixelEncoder:
     """A frozen image encoder: 64 x 64 RGB frames -> posterior means mu (the codes of §4.3.2).
 
-    ``encoder``: a 3-channel :class:`thesis_rl.generative.Encoder`; ``name`` says where it came
+    ``encoder``: a 3-channel :class:`thesis_rl.representation.generative.Encoder`; ``name`` says where it came
     from. :meth:`encode_frames` codes stored frames in batches; :meth:`encode` codes one frame
     as the wrapper needs it (the ``env`` argument is unused, for the same interface as
     :class:`StateEncoder`).
@@ -114,7 +114,7 @@ class PixelEncoder:
 
 
 def load_encoder(stem: str | os.PathLike, latent_dim: int = LATENT_DIM) -> PixelEncoder:
-    """The frozen encoder of a model stored by :func:`thesis_rl.generative.save_trained` at ``stem``.
+    """The frozen encoder of a model stored by :func:`thesis_rl.representation.generative.save_trained` at ``stem``.
 
     ``stem`` names ``<stem>.pt`` (weights) and ``<stem>.json`` (provenance). A missing file is a
     ``FileNotFoundError``; a model that cannot code CarRacing frames (not 3 channels, e.g. a
@@ -125,7 +125,7 @@ def load_encoder(stem: str | os.PathLike, latent_dim: int = LATENT_DIM) -> Pixel
     for suffix in (".pt", ".json"):
         if not stem.with_name(stem.name + suffix).is_file():
             raise FileNotFoundError(f"{stem}{suffix}: no such file; train the model first with "
-                                    f"`python -m thesis_rl.latent train --out {stem} ...`")
+                                    f"`python -m thesis_rl.representation.latent train --out {stem} ...`")
     state = load_checkpoint(f"{stem}.pt")
     cfg = state.get("cfg", {}) if isinstance(state, dict) else {}
     if cfg.get("channels") != 3:
@@ -161,7 +161,7 @@ for a driving car; heading and curvature in units of pi, wheels as a fraction of
 class StateEncoder:
     """The ground-truth control (ours): the simulation's state instead of a code of the frame.
 
-    The variables of :data:`STATE_SCALES` (from :func:`thesis_rl.carracing.car_state`), each divided
+    The variables of :data:`STATE_SCALES` (from :func:`thesis_rl.representation.carracing.car_state`), each divided
     by its scale: a (5,) float32 vector. :meth:`encode` reads the env; :meth:`encode_states` reads
     the arrays stored in a rollout shard, so probes can use the same vectors.
     """
@@ -184,7 +184,7 @@ class LatentObservation(cr.gym.Wrapper):
     """Frames -> codes -> the last ``stack`` codes concatenated, oldest first (Fig. 4.7; Table 4.1).
 
     Each observation of the wrapped CarRacing env (one per decision) is preprocessed as the models'
-    training frames were (:func:`thesis_rl.carracing.preprocess`: 64 x 64, indicator bar removed)
+    training frames were (:func:`thesis_rl.representation.carracing.preprocess`: 64 x 64, indicator bar removed)
     and coded by ``encoder`` (anything with ``dim`` and ``encode(frame, env) -> (dim,)``). The
     observation is a (stack * dim,) float32 Box: [z_{t-3}, z_{t-2}, z_{t-1}, z_t]. At reset the
     first code fills all ``stack`` slots. ``info["frame"]`` holds the 64 x 64 frame.
@@ -225,7 +225,7 @@ class LatentObservation(cr.gym.Wrapper):
 
 
 def make_latent_env(encoder: Any, cfg: cr.CarRacingConfig = cr.CarRacingConfig(), stack: int = STACK) -> LatentObservation:
-    """:func:`thesis_rl.carracing.make_env` (action repeat 8) seen through ``encoder``, ``stack`` codes deep.
+    """:func:`thesis_rl.representation.carracing.make_env` (action repeat 8) seen through ``encoder``, ``stack`` codes deep.
 
     The action space is CarRacing's: steer [-1, 1], gas [0, 1], brake [0, 1] (PPO clips its
     Gaussian samples to it)."""
@@ -283,8 +283,8 @@ class LatentRLConfig:
         self.env_config()
 
     def ppo_config(self):
-        """The :class:`thesis_rl.ppo.PPOConfig` of this run (a step is a decision)."""
-        from .ppo import PPOConfig
+        """The :class:`thesis_rl.rl.ppo.PPOConfig` of this run (a step is a decision)."""
+        from thesis_rl.rl.ppo import PPOConfig
 
         return PPOConfig(env_id=f"{cr.ENV_ID}/{self.arm}", total_steps=self.decisions, horizon=self.horizon,
                          minibatch_size=self.minibatch_size, learning_rate=self.learning_rate, gamma=self.gamma,
@@ -292,7 +292,7 @@ class LatentRLConfig:
                          update_epochs=self.update_epochs, checkpoint_every=self.checkpoint_every)
 
     def env_config(self) -> cr.CarRacingConfig:
-        """The :class:`thesis_rl.carracing.CarRacingConfig` of this run (Table 4.1's 64 x 64 frames, indicator masked)."""
+        """The :class:`thesis_rl.representation.carracing.CarRacingConfig` of this run (Table 4.1's 64 x 64 frames, indicator masked)."""
         return cr.CarRacingConfig(action_repeat=self.action_repeat, max_episode_steps=self.max_episode_steps)
 
 
@@ -301,7 +301,7 @@ LATENT_RL_BUDGETS = Budgets(
                calibration_decisions=2),
     book=dict(decisions=100_000),
 )
-"""smaller runs per scale profile (``thesis_rl.scale.scaled``); ``paper`` is the defaults"""
+"""smaller runs per scale profile (``thesis_rl.core.scale.scaled``); ``paper`` is the defaults"""
 
 MODEL_STEMS: dict[str, str] = {"vae": "data/carracing/vae", "vaegan": "data/carracing/vaegan"}
 """where :func:`run_arm` looks for the trained models by default (the ``--out`` of the ``train`` command)"""
@@ -345,15 +345,15 @@ def run_arm(arm: str, seed: int, cfg: LatentRLConfig | None = None, *, out: str 
     """Train PPO on the codes of ``arm`` with ``seed``; store and return the run (a ``results.Run``).
 
     ``cfg`` defaults to :class:`LatentRLConfig` scaled to the active profile. The run file
-    ``<out>/<arm>_seed<seed>.json`` (:func:`thesis_rl.results.save_run`) has one row per finished
+    ``<out>/<arm>_seed<seed>.json`` (:func:`thesis_rl.core.results.save_run`) has one row per finished
     episode (``end_step`` in decisions, ``return``, ``length`` in decisions) and the per-update
     curve under ``meta["curve"]``. A finished run with the same configuration is loaded, not
     rerun; one with another configuration is an error (delete it or choose another ``out``). An
     interrupted run resumes from ``<out>/<arm>_seed<seed>.ckpt``.
     """
-    from .ppo import train
-    from .results import RunFileError, load_run, save_run
-    from .scale import get_scale, scaled
+    from thesis_rl.rl.ppo import train
+    from thesis_rl.core.results import RunFileError, load_run, save_run
+    from thesis_rl.core.scale import get_scale, scaled
 
     scale = get_scale(scale)
     cfg = scaled(LatentRLConfig(arm=arm), LATENT_RL_BUDGETS, scale) if cfg is None else cfg
@@ -380,11 +380,11 @@ def load_arm_runs(out: str | os.PathLike, arms: Sequence[str] = ARMS, seeds: Seq
 
     A run that is not there (not started, or not finished: an interrupted run has only its
     ``.ckpt``) is left out, so a caller can report it as missing. A file that is there but
-    corrupt is a :class:`thesis_rl.results.RunFileError` naming it; so is one whose arm or seed
+    corrupt is a :class:`thesis_rl.core.results.RunFileError` naming it; so is one whose arm or seed
     is not its name's, or, where ``cfg`` gives an arm's expected configuration, one trained
     with another (runs of different budgets are not averaged together).
     """
-    from .results import RunFileError, load_run
+    from thesis_rl.core.results import RunFileError, load_run
 
     unknown = [a for a in arms if a not in ARMS]
     if unknown:
@@ -431,7 +431,7 @@ def moving_average(x: np.ndarray, window: int) -> np.ndarray:
 
 def final_returns(runs: Sequence[Any], last: int) -> np.ndarray:
     """Mean return of each run's last ``last`` finished episodes: (runs,) (ours, the score of Fig. 4.9's end)."""
-    from .ppo import final_return
+    from thesis_rl.rl.ppo import final_return
 
     if last < 1:
         raise ValueError(f"last must be >= 1, got {last}")
@@ -442,7 +442,7 @@ def final_returns(runs: Sequence[Any], last: int) -> np.ndarray:
 class FrameDataset:
     """Frames of stored rollouts for training the models of §4.3.1, with ``sample(n, rng)``.
 
-    ``rollouts``: a folder of shards (:func:`thesis_rl.carracing.collect`). The last ``holdout``
+    ``rollouts``: a folder of shards (:func:`thesis_rl.representation.carracing.collect`). The last ``holdout``
     rollouts (by index) are held out for figures and probes and never trained on; ``train``
     selects which part this dataset holds. The frames stay uint8 in memory ((N, 64, 64, 3):
     12 KB each, 3 GB for 2,000 whole rollouts, twice that for a moment while loading) and become
@@ -454,7 +454,7 @@ class FrameDataset:
         folder = Path(rollouts)
         if not folder.is_dir():
             raise FileNotFoundError(f"{folder}: no such rollout folder (collect it with "
-                                    "`python -m thesis_rl.carracing collect --out ...`)")
+                                    "`python -m thesis_rl.representation.carracing collect --out ...`)")
         paths = sorted(folder.glob("rollout_*.npz"))[: max_rollouts]
         if not paths:
             raise cr.ShardError(f"{folder}: no rollout shards in this folder")
@@ -498,11 +498,11 @@ def train_model(model: str, rollouts: str | os.PathLike, steps: int, out: str | 
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m thesis_rl.latent", description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(prog="python -m thesis_rl.representation.latent", description=__doc__.splitlines()[0])
     sub = p.add_subparsers(dest="command", required=True)
     t = sub.add_parser("train", help="train a VAE or VAE/GAN on rollout frames (resumes from <out>.ckpt)")
     t.add_argument("--model", choices=gen.MODELS, required=True)
-    t.add_argument("--rollouts", required=True, help="folder of rollout shards (python -m thesis_rl.carracing collect)")
+    t.add_argument("--rollouts", required=True, help="folder of rollout shards (python -m thesis_rl.representation.carracing collect)")
     t.add_argument("--steps", type=int, required=True,
                    help="parameter updates of batch 100 (one epoch is frames / 100; §4.3.1 trains 200 epochs)")
     t.add_argument("--out", required=True, help="output stem: writes <out>.pt and <out>.json")
@@ -519,7 +519,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     r.add_argument("--scale", default=None, help="smoke | book | paper (default: $THESIS_RL_SCALE or book)")
     r.add_argument("--threads", type=int, default=1, help="torch and BLAS threads (one run per core: 1)")
     a = p.parse_args(argv)
-    cmd = "python -m thesis_rl.latent " + " ".join(shlex.quote(s) for s in (sys.argv[1:] if argv is None else argv))
+    cmd = "python -m thesis_rl.representation.latent " + " ".join(shlex.quote(s) for s in (sys.argv[1:] if argv is None else argv))
     try:
         cr.limit_threads(a.threads)  # BLAS threads of parallel runs would spin against each other
         if a.command == "train":

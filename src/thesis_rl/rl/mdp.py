@@ -31,8 +31,8 @@ from typing import Protocol
 
 import numpy as np
 
-from ._validate import check_field_types
-from .scale import Budgets
+from thesis_rl.core.validation import check_field_types
+from thesis_rl.core.scale import Budgets
 
 
 # ============================================================================ finite MDPs

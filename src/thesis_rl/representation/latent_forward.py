@@ -24,7 +24,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from ._validate import check_field_types
+from thesis_rl.core.validation import check_field_types
 
 
 @dataclass(frozen=True)
@@ -201,9 +201,9 @@ def prediction_strip(model: ForwardModel, decoder, codes: np.ndarray, actions: n
     ``truth``: the frames of z_{t+1..t+k}; ``predicted``: the decoder's images of the model's open-loop
     predictions of those codes (:func:`rollout_open_loop`, ``context`` true codes up to z_t);
     ``encoded``: the decoder's images of the true codes. ``codes`` (T+1, d), ``actions`` (T, d_a),
-    ``frames`` (T+1, S, S, 3) of one rollout; ``decoder`` a :class:`thesis_rl.generative.Decoder`.
+    ``frames`` (T+1, S, S, 3) of one rollout; ``decoder`` a :class:`thesis_rl.representation.generative.Decoder`.
     """
-    from .generative import decode
+    from thesis_rl.representation.generative import decode
 
     codes, actions, frames = np.asarray(codes, np.float32), np.asarray(actions, np.float32), np.asarray(frames)
     _check_sequences([codes], [actions])

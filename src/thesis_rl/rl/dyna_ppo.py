@@ -2,7 +2,7 @@
 
 Every epoch (Algorithm 1): PPO collects T = 2048 real steps (l. 6-10); the epoch's real states give a
 mean μ and standard deviation σ per state dimension (l. 11, Fig. 3.2); the three models of
-:mod:`thesis_rl.dynamics` are fitted on that epoch's transitions (l. 4 empties the dataset every
+:mod:`thesis_rl.rl.dynamics` are fitted on that epoch's transitions (l. 4 empties the dataset every
 epoch; l. 13); then N model steps are simulated (l. 15-26) and the policy is updated on real and
 accepted simulated transitions together (l. 27).
 
@@ -31,7 +31,7 @@ Gates (``gate``), each a reading of the text or a control:
 - ``"none"``: plain Dyna-PPO.
 
 With ``model_steps = 0`` no model is fitted: that is the PPO baseline ("no model steps", §3.3.2).
-Simulated transitions reach PPO through the :func:`thesis_rl.ppo.train` seam, labelled with the
+Simulated transitions reach PPO through the :func:`thesis_rl.rl.ppo.train` seam, labelled with the
 current policy's log-probabilities and values and flagged ``simulated``.
 """
 
@@ -45,9 +45,9 @@ from typing import Any
 import numpy as np
 import torch
 
-from . import dynamics, ppo
-from ._validate import check_field_types
-from .dynamics import GATES, EnvModel, ModelConfig
+from thesis_rl.rl import dynamics, ppo
+from thesis_rl.core.validation import check_field_types
+from thesis_rl.rl.dynamics import GATES, EnvModel, ModelConfig
 
 
 # ============================================================================ configuration
@@ -56,7 +56,7 @@ class DynaPPOConfig:
     """Dyna-PPO: PPO (Table 3.2), the models (Table 3.2) and the simulation and gate (§3.2.4, §3.3)."""
 
     ppo: ppo.PPOConfig = ppo.PPOConfig()
-    """The model-free learner (Table 3.2; :class:`thesis_rl.ppo.PPOConfig`)."""
+    """The model-free learner (Table 3.2; :class:`thesis_rl.rl.ppo.PPOConfig`)."""
     model: ModelConfig = ModelConfig()
     """The transition, reward and termination models (§3.2.3, Table 3.2)."""
     model_steps: int = 128
@@ -243,7 +243,7 @@ EPOCH_COLUMNS = ("real_reward_sum", "sim_kept", "sim_candidates", "sim_accepted"
 
 
 class _Dyna:
-    """The ``extra_transitions`` hook of :func:`thesis_rl.ppo.train`: fit, simulate, gate, log."""
+    """The ``extra_transitions`` hook of :func:`thesis_rl.rl.ppo.train`: fit, simulate, gate, log."""
 
     def __init__(self, cfg: DynaPPOConfig, obs_dim: int, act_dim: int, low, high, seed: int):
         self.cfg, self.low, self.high = cfg, low, high
@@ -339,11 +339,11 @@ def train(cfg: DynaPPOConfig, seed: int = 0, *, run_path: str | Path | None = No
     """Algorithm 1: PPO on ``cfg.ppo.env_id`` with ``cfg.model_steps`` gated model steps per epoch.
 
     ``run_path`` stores the merged per-epoch table (PPO's curve plus the model's columns) and the
-    episodes and diagnostics with :func:`thesis_rl.results.save_run`. A whole run is the unit of
-    resumption: a grid skips finished run files (:mod:`thesis_rl.sweep`).
+    episodes and diagnostics with :func:`thesis_rl.core.results.save_run`. A whole run is the unit of
+    resumption: a grid skips finished run files (:mod:`thesis_rl.repro.sweep`).
     """
-    from .results import save_run
-    from .scale import get_scale
+    from thesis_rl.core.results import save_run
+    from thesis_rl.core.scale import get_scale
 
     scale = get_scale(scale)
     env = ppo.make_env(cfg.ppo.env_id)
@@ -399,28 +399,28 @@ def run_file(store: str | Path, arm: str, env_id: str, seed: int) -> Path:
 
 
 def run_experiment(params: dict[str, Any], seed: int, out: str | Path) -> None:
-    """One run of the grid (the :mod:`thesis_rl.sweep` experiment signature): ``params`` are
+    """One run of the grid (the :mod:`thesis_rl.repro.sweep` experiment signature): ``params`` are
     :func:`make_config` keywords plus ``scale``; the run file goes to ``out``."""
     params = dict(params)
     scale = params.pop("scale", "paper")
     variant = params.pop("variant", None)  # set by the thesis-rl command line
     cfg = make_config(**params)
     cmd = (f"thesis-rl run dyna_ppo --variant {variant} --scale {scale} --seeds {seed}" if variant else
-           f"python -m thesis_rl.dyna_ppo grid  # task {Path(out).name}")
+           f"python -m thesis_rl.rl.dyna_ppo grid  # task {Path(out).name}")
     train(cfg, seed, run_path=out, progress=False, scale=scale, command=cmd)
 
 
 def grid_tasks(store: str | Path | None = None, *, steps: dict[str, int] | None = None,
                seeds: dict[str, tuple[int, ...]] | None = None, scale: str = "paper"):
-    """The stored grid as :class:`thesis_rl.sweep.Task` s, most important first, seed by seed:
+    """The stored grid as :class:`thesis_rl.repro.sweep.Task` s, most important first, seed by seed:
     Table 3.1's three arms on three environments (5 seeds), then Hopper's gate readings, the Δs
     model and the model-step sweep (3 seeds, 100k steps)."""
-    from .results import project_root
-    from .sweep import Task
+    from thesis_rl.core.results import project_root
+    from thesis_rl.repro.sweep import Task
 
     store = Path(store) if store is not None else project_root() / STORE
     steps, seeds = steps or GRID_STEPS, seeds or GRID_SEEDS
-    fn = "thesis_rl.dyna_ppo:run_experiment"
+    fn = "thesis_rl.rl.dyna_ppo:run_experiment"
     tasks = []
     for seed in seeds["table31"]:
         for env_id in TABLE31_ENVS:
@@ -436,7 +436,7 @@ def grid_tasks(store: str | Path | None = None, *, steps: dict[str, int] | None 
 
 def load_grid(store: str | Path | None = None) -> dict[tuple[str, str, int], Any]:
     """Every stored run file of the grid, keyed by (arm, env_id, seed); missing runs are absent."""
-    from .results import load_run, project_root
+    from thesis_rl.core.results import load_run, project_root
 
     store = Path(store) if store is not None else project_root() / STORE
     runs = {}
@@ -510,9 +510,9 @@ def on_episode_grid(runs: list, n_points: int = 60) -> tuple[np.ndarray, np.ndar
 def _main(argv: list[str] | None = None) -> None:
     import argparse
 
-    from .sweep import run_sweep
+    from thesis_rl.repro.sweep import run_sweep
 
-    ap = argparse.ArgumentParser(prog="python -m thesis_rl.dyna_ppo",
+    ap = argparse.ArgumentParser(prog="python -m thesis_rl.rl.dyna_ppo",
                                  description="Chapter 3's stored grid: Table 3.1, the ablation, the gate readings, the sweep.")
     ap.add_argument("command", choices=["grid", "list"], help="grid: run what is missing; list: show tasks and status")
     ap.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
@@ -520,7 +520,7 @@ def _main(argv: list[str] | None = None) -> None:
     args = ap.parse_args(argv)
     tasks = grid_tasks(args.store)
     if args.command == "list":
-        from .sweep import is_done
+        from thesis_rl.repro.sweep import is_done
 
         for t in tasks:
             print(("done " if is_done(t) else "todo ") + Path(t.out).name)

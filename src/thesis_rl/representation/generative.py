@@ -32,8 +32,8 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from ._validate import check_field_types
-from .results import load_checkpoint, save_checkpoint
+from thesis_rl.core.validation import check_field_types
+from thesis_rl.core.results import load_checkpoint, save_checkpoint
 
 MODELS = ("vae", "vaegan")
 IMAGE_SIZE = 64
@@ -360,7 +360,7 @@ def train(cfg: GenerativeConfig, data, *, seed: int = 0, checkpoint: str | os.Pa
     every other field and the seed must match."""
     from tqdm import tqdm
 
-    from .seeding import seed_everything
+    from thesis_rl.core.seeding import seed_everything
 
     rng = seed_everything(seed)
     m = build(cfg)
@@ -455,8 +455,8 @@ def collapse_check(m: Model, images: np.ndarray) -> dict[str, float]:
 # ----------------------------------------------------------------------------- stored runs
 def save_trained(result: TrainResult, stem: str | os.PathLike, *, seed: int, scale: str, command: str) -> None:
     """Store a trained model for the chapter: ``<stem>.pt`` (encoder + decoder weights) and ``<stem>.json``
-    (loss history and provenance, via :func:`thesis_rl.results.save_run`)."""
-    from .results import save_run
+    (loss history and provenance, via :func:`thesis_rl.core.results.save_run`)."""
+    from thesis_rl.core.results import save_run
 
     m = result.model
     half = lambda net: {k: v.half() if v.is_floating_point() else v for k, v in net.state_dict().items()}  # noqa: E731
@@ -468,7 +468,7 @@ def save_trained(result: TrainResult, stem: str | os.PathLike, *, seed: int, sca
 
 def load_trained(stem: str | os.PathLike) -> Model:
     """The model stored by :func:`save_trained` (encoder and decoder, in eval mode)."""
-    from .results import RunFileError, load_run
+    from thesis_rl.core.results import RunFileError, load_run
 
     load_run(f"{stem}.json")  # validates provenance and checksum
     state = load_checkpoint(f"{stem}.pt")
@@ -483,13 +483,13 @@ def load_trained(stem: str | os.PathLike) -> Model:
 
 
 def main(argv: list[str] | None = None) -> None:
-    """``python -m thesis_rl.generative --model vae --beta 4 --steps 2000 --seed 0 --out data/dsprites/bvae``:
+    """``python -m thesis_rl.representation.generative --model vae --beta 4 --steps 2000 --seed 0 --out data/dsprites/bvae``:
     train on generated dSprites (one thread by default) and store the model with :func:`save_trained`."""
     import argparse
     import shlex
     import sys
 
-    from .data import DSprites
+    from thesis_rl.representation.data import DSprites
 
     p = argparse.ArgumentParser(description=main.__doc__)
     p.add_argument("--model", choices=MODELS, default="vae")
@@ -513,7 +513,7 @@ def main(argv: list[str] | None = None) -> None:
                            pixel_weight=a.pixel_weight, feature_layer=a.feature_layer)
     res = train(cfg, DSprites(), seed=a.seed, checkpoint=a.checkpoint or f"{a.out}.ckpt", checkpoint_every=100,
                 progress=True)
-    cmd = "python -m thesis_rl.generative " + " ".join(shlex.quote(s) for s in (argv or sys.argv[1:]))
+    cmd = "python -m thesis_rl.representation.generative " + " ".join(shlex.quote(s) for s in (argv or sys.argv[1:]))
     save_trained(res, a.out, seed=a.seed, scale="book", command=cmd)
     print(f"stored {a.out}.pt and {a.out}.json after {res.wall_time_s:.0f} s")
 

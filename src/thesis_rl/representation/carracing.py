@@ -27,7 +27,7 @@ What is here, top to bottom:
   ahead, wheels on the road), for probing the learned codes later.
 - :class:`RandomPolicy` -- what "a random policy" (§4.3.1) means here.
 - :func:`collect` -- rollouts in parallel processes, one compressed ``.npz`` shard
-  per rollout, written atomically, resumable; ``python -m thesis_rl.carracing
+  per rollout, written atomically, resumable; ``python -m thesis_rl.representation.carracing
   collect --rollouts 2000 --out runs/carracing``.
 
 The indicator bar is the bottom 12 rows of the 96-row frame (``CarRacing._render_indicators``
@@ -59,9 +59,9 @@ from typing import Any, Literal
 
 import numpy as np
 
-from ._validate import check_field_types
-from .results import atomic_write_bytes, package_versions
-from .seeding import limit_threads  # rollout workers run on one thread
+from thesis_rl.core.validation import check_field_types
+from thesis_rl.core.results import atomic_write_bytes, package_versions
+from thesis_rl.core.seeding import limit_threads  # rollout workers run on one thread
 
 ENV_ID = "CarRacing-v3"
 FRAME_SIZE = 96
@@ -452,7 +452,7 @@ def load_shard(path: str | os.PathLike) -> dict[str, Any]:
     """Read and check a shard; returns its arrays and ``meta`` (dict). A bad file raises :class:`ShardError`."""
     path = Path(path)
     if not path.is_file():
-        raise ShardError(f"{path}: no such rollout shard (collect it with `python -m thesis_rl.carracing collect`)")
+        raise ShardError(f"{path}: no such rollout shard (collect it with `python -m thesis_rl.representation.carracing collect`)")
     try:
         with np.load(path, allow_pickle=False) as z:
             data = {k: z[k] for k in z.files}
@@ -554,7 +554,7 @@ def load_rollouts(out: str | os.PathLike, indices: Sequence[int] | None = None) 
     """The shards in ``out`` (all, or those of ``indices``), checked by :func:`load_shard`."""
     out = Path(out)
     if not out.is_dir():
-        raise FileNotFoundError(f"{out}: no such rollout folder (collect it with `python -m thesis_rl.carracing collect`)")
+        raise FileNotFoundError(f"{out}: no such rollout folder (collect it with `python -m thesis_rl.representation.carracing collect`)")
     paths = sorted(out.glob("rollout_*.npz")) if indices is None else [shard_path(out, i) for i in indices]
     if not paths:
         raise ShardError(f"{out}: no rollout shards in this folder")
@@ -563,7 +563,7 @@ def load_rollouts(out: str | os.PathLike, indices: Sequence[int] | None = None) 
 
 # ----------------------------------------------------------------------------- command line
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m thesis_rl.carracing", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="python -m thesis_rl.representation.carracing", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
     c = sub.add_parser("collect", help="collect random-policy rollouts (resumes: finished shards are skipped)")
     c.add_argument("--rollouts", type=int, default=2000, help="number of rollouts (§4.3.1: 2,000)")

@@ -1,7 +1,7 @@
 """Grids of experiments x seeds, run as separate processes, resumable.
 
 A *task* is one run: an experiment (a function ``fn(params, seed, out) -> None`` that
-writes the run file ``out`` through :mod:`thesis_rl.results`), its parameters and a seed.
+writes the run file ``out`` through :mod:`thesis_rl.core.results`), its parameters and a seed.
 :func:`run_sweep` skips every task whose run file already exists and loads cleanly, so a
 grid killed half-way (the end of a session kills every process) is finished by running the
 same command again. Each task runs in its own process with one torch thread, one
@@ -9,7 +9,7 @@ process per core by default, so two cores run two seeds side by side.
 
 Experiments are named by ``"module:function"`` so that a worker process can import them::
 
-    tasks = [Task("thesis_rl.dyna_ppo:run_experiment", seed=s, params={"env_id": "Hopper-v5"},
+    tasks = [Task("thesis_rl.rl.dyna_ppo:run_experiment", seed=s, params={"env_id": "Hopper-v5"},
                   out=f"data/dyna_ppo/hopper_s{s}.json") for s in range(5)]
     run_sweep(tasks, workers=2)
 
@@ -33,7 +33,7 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Any
 
-from .results import RunFileError, load_run
+from thesis_rl.core.results import RunFileError, load_run
 
 
 @dataclasses.dataclass(frozen=True)
@@ -167,7 +167,7 @@ def run_sweep(tasks: Sequence[Task], *, workers: int | None = None, progress: bo
 
 def _run_ray(todo: Sequence[Task], workers: int, address: str | None, report: SweepReport, bar) -> None:
     """The Ray backend: one ``num_cpus=1`` Ray task per run, results collected as they finish."""
-    from ._optional import require
+    from thesis_rl.core.optional import require
 
     ray = require("ray", "ray", feature="run_sweep(backend='ray') / thesis-rl sweep --backend ray")
     started = not ray.is_initialized()

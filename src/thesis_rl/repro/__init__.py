@@ -1,0 +1,1 @@
+"""The reproduction machinery: claims and the scorecard, the experiment registry, sweeps, the command line."""
