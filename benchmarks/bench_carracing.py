@@ -40,10 +40,17 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
-from thesis_rl.representation.carracing import (ActionRepeat, CarRacingConfig, RandomPolicy, gym, make_env, rollout,  # noqa: E402
-                                 rollout_stats)
 from thesis_rl.core.results import atomic_write_text, package_versions  # noqa: E402
 from thesis_rl.core.stats import bootstrap_ci  # noqa: E402
+from thesis_rl.representation.carracing import (
+    ActionRepeat,
+    CarRacingConfig,
+    RandomPolicy,
+    gym,
+    make_env,
+    rollout,  # noqa: E402
+    rollout_stats,
+)
 
 
 def time_decisions(variant: str, seed: int, decisions: int) -> tuple[float, float]:
@@ -78,44 +85,72 @@ def speed(repeats: int, decisions: int, collect_n: int, quick: bool) -> dict:
         ratios.append(got["render_skip"] / got["reference"])
     ci = bootstrap_ci(np.asarray(ratios), statistic=np.median, seed=0)
     t0, c0 = time.perf_counter(), time.process_time()
-    n_decisions = sum(len(rollout(1000 + i, CarRacingConfig(), max_decisions=20 if quick else None)["actions"])
-                      for i in range(collect_n))
+    n_decisions = sum(
+        len(rollout(1000 + i, CarRacingConfig(), max_decisions=20 if quick else None)["actions"])
+        for i in range(collect_n)
+    )
     collect_s, collect_cpu = time.perf_counter() - t0, time.process_time() - c0
     out = {
         "decisions_per_s": {k: statistics.median(v) for k, v in rates.items()},
         "decisions_per_s_all": rates,
         "make_and_reset_s": {k: statistics.median(v) for k, v in setups.items()},
-        "ratio_render_skip_over_reference": {"median": statistics.median(ratios), "min": min(ratios),
-                                             "max": max(ratios), "ci95_of_median": [ci.low, ci.high], "all": ratios},
-        "collection": {"rollouts": collect_n, "decisions": n_decisions, "wall_s": collect_s,
-                       "rollouts_per_s_one_process": collect_n / collect_s,
-                       "decisions_per_s_one_process": n_decisions / collect_s,
-                       "cpu_s_per_rollout": collect_cpu / collect_n},
-        "repeats": repeats, "decisions_per_repeat": decisions, "action_repeat": 8,
+        "ratio_render_skip_over_reference": {
+            "median": statistics.median(ratios),
+            "min": min(ratios),
+            "max": max(ratios),
+            "ci95_of_median": [ci.low, ci.high],
+            "all": ratios,
+        },
+        "collection": {
+            "rollouts": collect_n,
+            "decisions": n_decisions,
+            "wall_s": collect_s,
+            "rollouts_per_s_one_process": collect_n / collect_s,
+            "decisions_per_s_one_process": n_decisions / collect_s,
+            "cpu_s_per_rollout": collect_cpu / collect_n,
+        },
+        "repeats": repeats,
+        "decisions_per_repeat": decisions,
+        "action_repeat": 8,
     }
     for k, v in out["decisions_per_s"].items():
         print(f"{k:<12} {v:8.1f} decisions/s   (make + reset {out['make_and_reset_s'][k]:.2f} s)")
     q = out["ratio_render_skip_over_reference"]
-    print(f"render_skip / reference: median {q['median']:.2f}x  (min {q['min']:.2f}, max {q['max']:.2f}, "
-          f"95% CI of median {ci.low:.2f}-{ci.high:.2f}, {repeats} interleaved repeats)")
+    print(
+        f"render_skip / reference: median {q['median']:.2f}x  (min {q['min']:.2f}, max {q['max']:.2f}, "
+        f"95% CI of median {ci.low:.2f}-{ci.high:.2f}, {repeats} interleaved repeats)"
+    )
     c = out["collection"]
-    print(f"collection: {c['rollouts_per_s_one_process']:.3f} rollouts/s, {c['decisions_per_s_one_process']:.1f} "
-          f"decisions/s in one process ({c['decisions']} decisions, {c['cpu_s_per_rollout']:.1f} CPU s per rollout)")
+    print(
+        f"collection: {c['rollouts_per_s_one_process']:.3f} rollouts/s, {c['decisions_per_s_one_process']:.1f} "
+        f"decisions/s in one process ({c['decisions']} decisions, {c['cpu_s_per_rollout']:.1f} CPU s per rollout)"
+    )
     return out
 
 
 def policies(n: int, quick: bool) -> dict:
     out = {}
     for kind in ("uniform", "smoothed"):
-        rows = [rollout_stats(rollout(2000 + i, policy=RandomPolicy(kind=kind), max_decisions=20 if quick else None))
-                for i in range(n)]
-        out[kind] = {"policy": dataclasses.asdict(RandomPolicy(kind=kind)), "rollouts": n,
-                     "mean": {k: float(np.mean([r[k] for r in rows])) for k in rows[0]},
-                     "per_rollout": rows}
+        rows = [
+            rollout_stats(
+                rollout(
+                    2000 + i, policy=RandomPolicy(kind=kind), max_decisions=20 if quick else None
+                )
+            )
+            for i in range(n)
+        ]
+        out[kind] = {
+            "policy": dataclasses.asdict(RandomPolicy(kind=kind)),
+            "rollouts": n,
+            "mean": {k: float(np.mean([r[k] for r in rows])) for k in rows[0]},
+            "per_rollout": rows,
+        }
         m = out[kind]["mean"]
-        print(f"{kind:<9} speed {m['mean_speed']:5.1f}  on road {m['on_road_fraction']:.2f}  "
-              f"curve ahead (on road) {m['curve_ahead_fraction_on_road']:.2f}  farthest {m['max_distance_from_start']:5.1f}  "
-              f"return {m['return']:7.1f}  ({n} rollouts)")
+        print(
+            f"{kind:<9} speed {m['mean_speed']:5.1f}  on road {m['on_road_fraction']:.2f}  "
+            f"curve ahead (on road) {m['curve_ahead_fraction_on_road']:.2f}  farthest {m['max_distance_from_start']:5.1f}  "
+            f"return {m['return']:7.1f}  ({n} rollouts)"
+        )
     return out
 
 
@@ -128,16 +163,24 @@ def main() -> None:
     args = ap.parse_args()
     repeats, decisions, collect_n, policy_n = (3, 20, 1, 1) if args.quick else (7, 60, 2, 4)
     repeats, decisions = args.repeats or repeats, args.decisions or decisions
-    name = "carracing" + ("_quick" if args.quick else "") + ("" if args.part == "all" else f"_{args.part}")
+    name = (
+        "carracing"
+        + ("_quick" if args.quick else "")
+        + ("" if args.part == "all" else f"_{args.part}")
+    )
     summary: dict = {"cpu_count": os.cpu_count(), "loadavg_before": os.getloadavg()}
     if args.part in ("all", "speed"):
         summary["speed"] = speed(repeats, decisions, collect_n, args.quick)
     if args.part in ("all", "policies"):
         summary["policies"] = policies(policy_n, args.quick)
-    summary.update(loadavg_after=os.getloadavg(), versions=package_versions(), command=" ".join(sys.argv))
+    summary.update(
+        loadavg_after=os.getloadavg(), versions=package_versions(), command=" ".join(sys.argv)
+    )
     out = ROOT / "benchmarks" / "results" / f"{name}.json"
     atomic_write_text(out, json.dumps(summary, indent=1))
-    print(f"load average before/after: {summary['loadavg_before']} / {summary['loadavg_after']}  -> {out}")
+    print(
+        f"load average before/after: {summary['loadavg_before']} / {summary['loadavg_after']}  -> {out}"
+    )
 
 
 if __name__ == "__main__":

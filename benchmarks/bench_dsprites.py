@@ -34,12 +34,21 @@ import torch
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
+from thesis_rl.core.results import atomic_write_text, package_versions  # noqa: E402
 from thesis_rl.representation.data import DSprites  # noqa: E402
 from thesis_rl.representation.data.dsprites import render  # noqa: E402
-from thesis_rl.representation.generative import (GenerativeConfig, Model, build, discriminator_loss,  # noqa: E402
-                                  feature_matching_loss, kl_divergence, reconstruction_loss, reparameterise,
-                                  vae_step, vaegan_step)
-from thesis_rl.core.results import atomic_write_text, package_versions  # noqa: E402
+from thesis_rl.representation.generative import (
+    GenerativeConfig,
+    Model,
+    build,
+    discriminator_loss,  # noqa: E402
+    feature_matching_loss,
+    kl_divergence,
+    reconstruction_loss,
+    reparameterise,
+    vae_step,
+    vaegan_step,
+)
 
 
 def sampling(n: int, rng: np.random.Generator, one_by_one: bool) -> float:
@@ -59,7 +68,10 @@ def reference_vae_step(m: Model, x: torch.Tensor) -> dict[str, float]:
     """The beta-VAE update as first written (same math as ``vae_step``)."""
     mu, logvar = m.encoder(x)
     logits = m.decoder(reparameterise(mu, logvar))
-    rec, kl = reconstruction_loss(logits, x, m.cfg.likelihood).mean(), kl_divergence(mu, logvar).mean()
+    rec, kl = (
+        reconstruction_loss(logits, x, m.cfg.likelihood).mean(),
+        kl_divergence(mu, logvar).mean(),
+    )
     loss = rec + m.cfg.beta * kl
     for opt in m.optimisers.values():
         opt.zero_grad(set_to_none=True)
@@ -97,7 +109,9 @@ def reference_vaegan_step(m: Model, x: torch.Tensor) -> dict[str, float]:
     return {"loss": (enc_loss + dec_loss).item()}
 
 
-def training(model: str, threads: int, steps: int, reference: bool = False, fp32: bool = False) -> float:
+def training(
+    model: str, threads: int, steps: int, reference: bool = False, fp32: bool = False
+) -> float:
     """Training images per second of the library's step (or the reference step, on NCHW networks
     with the discriminator's features taken from its last block, as first written; or the library's
     step in float32, to show what bfloat16 adds)."""
@@ -116,11 +130,15 @@ def training(model: str, threads: int, steps: int, reference: bool = False, fp32
     for _ in range(steps):
         step(m, torch.from_numpy(data.sample(cfg.batch_size, rng)[0]))
     key = (model, threads, "_reference" if reference else ("_fp32" if fp32 else ""))
-    CPU_SECONDS[key] = CPU_SECONDS.get(key, []) + [(time.process_time() - c0) / (steps * cfg.batch_size)]
+    CPU_SECONDS[key] = CPU_SECONDS.get(key, []) + [
+        (time.process_time() - c0) / (steps * cfg.batch_size)
+    ]
     return steps * cfg.batch_size / (time.perf_counter() - t0)
 
 
-CPU_SECONDS: dict[tuple, list[float]] = {}  # CPU seconds per image (all threads), a load-robust companion
+CPU_SECONDS: dict[
+    tuple, list[float]
+] = {}  # CPU seconds per image (all threads), a load-robust companion
 THREADS = (1, 2)
 
 
@@ -128,7 +146,9 @@ def main() -> None:
     global THREADS
     quick = "--quick" in sys.argv
     repeats, steps = (2, 3) if quick else (3, 10)
-    THREADS = (1,) if quick else (1, 2)  # --quick: one thread only (two are slow on a shared machine)
+    THREADS = (
+        (1,) if quick else (1, 2)
+    )  # --quick: one thread only (two are slow on a shared machine)
     rng = np.random.default_rng(0)
     load_before = os.getloadavg()
     res: dict[str, list[float]] = {}
@@ -137,33 +157,53 @@ def main() -> None:
         res.setdefault("sampling_one_by_one", []).append(sampling(200, rng, one_by_one=True))
         for model in ("vae", "vaegan"):
             for threads in THREADS:
-                for tag, ref, fp32 in (("", False, False), ("_reference", True, False), ("_fp32", False, True)):
+                for tag, ref, fp32 in (
+                    ("", False, False),
+                    ("_reference", True, False),
+                    ("_fp32", False, True),
+                ):
                     if fp32 and threads != 1:
                         continue
                     res.setdefault(f"{model}{tag}_train_{threads}thread", []).append(
-                        training(model, threads, steps, reference=ref, fp32=fp32))
+                        training(model, threads, steps, reference=ref, fp32=fp32)
+                    )
     med = {k: statistics.median(v) for k, v in res.items()}
-    ratios = {"sampling_batched_over_one_by_one": med["sampling_batched"] / med["sampling_one_by_one"]}
+    ratios = {
+        "sampling_batched_over_one_by_one": med["sampling_batched"] / med["sampling_one_by_one"]
+    }
     for model in ("vae", "vaegan"):
         for t in THREADS:
-            ratios[f"{model}_new_over_reference_{t}thread"] = (med[f"{model}_train_{t}thread"]
-                                                               / med[f"{model}_reference_train_{t}thread"])
-        ratios[f"{model}_bf16_over_fp32_1thread"] = med[f"{model}_train_1thread"] / med[f"{model}_fp32_train_1thread"]
+            ratios[f"{model}_new_over_reference_{t}thread"] = (
+                med[f"{model}_train_{t}thread"] / med[f"{model}_reference_train_{t}thread"]
+            )
+        ratios[f"{model}_bf16_over_fp32_1thread"] = (
+            med[f"{model}_train_1thread"] / med[f"{model}_fp32_train_1thread"]
+        )
         if 2 in THREADS:
-            ratios[f"{model}_2threads_over_1"] = med[f"{model}_train_2thread"] / med[f"{model}_train_1thread"]
-        ratios[f"{model}_best_new_over_best_reference"] = (
-            max(med[f"{model}_train_{t}thread"] for t in THREADS)
-            / max(med[f"{model}_reference_train_{t}thread"] for t in THREADS))
-    per_cpu_s = {f"{m}{tag}_train_{t}thread": 1 / statistics.median(v) for (m, t, tag), v in CPU_SECONDS.items()}
+            ratios[f"{model}_2threads_over_1"] = (
+                med[f"{model}_train_2thread"] / med[f"{model}_train_1thread"]
+            )
+        ratios[f"{model}_best_new_over_best_reference"] = max(
+            med[f"{model}_train_{t}thread"] for t in THREADS
+        ) / max(med[f"{model}_reference_train_{t}thread"] for t in THREADS)
+    per_cpu_s = {
+        f"{m}{tag}_train_{t}thread": 1 / statistics.median(v)
+        for (m, t, tag), v in CPU_SECONDS.items()
+    }
     for model in ("vae", "vaegan"):
-        ratios[f"{model}_new_over_reference_per_cpu_s_1thread"] = (per_cpu_s[f"{model}_train_1thread"]
-                                                                   / per_cpu_s[f"{model}_reference_train_1thread"])
+        ratios[f"{model}_new_over_reference_per_cpu_s_1thread"] = (
+            per_cpu_s[f"{model}_train_1thread"] / per_cpu_s[f"{model}_reference_train_1thread"]
+        )
     summary = {
         "images_per_s": med,
         "images_per_cpu_s": per_cpu_s,
         "ratios": ratios,
-        "repeats": repeats, "train_steps_per_repeat": steps, "cpu_count": os.cpu_count(),
-        "loadavg_before": load_before, "loadavg_after": os.getloadavg(), "versions": package_versions(),
+        "repeats": repeats,
+        "train_steps_per_repeat": steps,
+        "cpu_count": os.cpu_count(),
+        "loadavg_before": load_before,
+        "loadavg_after": os.getloadavg(),
+        "versions": package_versions(),
     }
     out = ROOT / "benchmarks" / "results" / ("dsprites_quick.json" if quick else "dsprites.json")
     atomic_write_text(out, json.dumps(summary, indent=1))

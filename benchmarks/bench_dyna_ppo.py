@@ -27,24 +27,54 @@ import torch
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
-from thesis_rl.rl import dynamics, dyna_ppo, ppo  # noqa: E402
 from thesis_rl.core.results import atomic_write_text, package_versions  # noqa: E402
+from thesis_rl.rl import dyna_ppo, dynamics, ppo  # noqa: E402
 
 
 def epoch_costs(epochs: int, seed: int = 0) -> dict[str, list[float]]:
     """Interleaved epochs of a PPO agent and a Dyna-PPO (+ gate) agent, each with its own env."""
     cfg = dyna_ppo.DynaPPOConfig()
-    out = {k: [] for k in ("ppo_collect", "ppo_update", "dyna_collect", "dyna_fit", "dyna_sim", "dyna_update")}
+    out = {
+        k: []
+        for k in (
+            "ppo_collect",
+            "ppo_update",
+            "dyna_collect",
+            "dyna_fit",
+            "dyna_sim",
+            "dyna_update",
+        )
+    }
     agents = {}
     for name in ("ppo", "dyna"):
         env = ppo.make_env("Hopper-v5")
         obs, _ = env.reset(seed=seed)
         torch.manual_seed(seed)
-        agent = ppo.ActorCritic(env.observation_space.shape[0], env.action_space.shape[0], cfg.ppo.hidden_size)
-        opt = ppo.FlatAdam(agent.parameters(), cfg.ppo.learning_rate, cfg.ppo.adam_eps, max_grad_norm=cfg.ppo.max_grad_norm)
-        hook = dyna_ppo._Dyna(cfg, env.observation_space.shape[0], env.action_space.shape[0],
-                              env.action_space.low.astype(np.float64), env.action_space.high.astype(np.float64), seed)
-        agents[name] = (env, agent, opt, ppo._EnvState(obs), torch.Generator().manual_seed(seed), hook)
+        agent = ppo.ActorCritic(
+            env.observation_space.shape[0], env.action_space.shape[0], cfg.ppo.hidden_size
+        )
+        opt = ppo.FlatAdam(
+            agent.parameters(),
+            cfg.ppo.learning_rate,
+            cfg.ppo.adam_eps,
+            max_grad_norm=cfg.ppo.max_grad_norm,
+        )
+        hook = dyna_ppo._Dyna(
+            cfg,
+            env.observation_space.shape[0],
+            env.action_space.shape[0],
+            env.action_space.low.astype(np.float64),
+            env.action_space.high.astype(np.float64),
+            seed,
+        )
+        agents[name] = (
+            env,
+            agent,
+            opt,
+            ppo._EnvState(obs),
+            torch.Generator().manual_seed(seed),
+            hook,
+        )
     rng = np.random.default_rng(seed)
     episodes = {"end_step": [], "return": [], "length": []}
     for _ in range(epochs):
@@ -95,9 +125,17 @@ def main() -> None:
     ppo_epoch = med["ppo_collect"] + med["ppo_update"]
     dyna_epoch = med["dyna_collect"] + med["dyna_fit"] + med["dyna_sim"] + med["dyna_update"]
     summary = {
-        "format": "thesis-rl-bench-dyna-ppo", "mode": "quick" if quick else "full", "versions": package_versions(),
-        "cpu_count": os.cpu_count(), "load_avg_at_start": load0, "env_id": "Hopper-v5", "epochs": len(costs["ppo_update"]),
-        "median_seconds": med, "ppo_epoch_s": ppo_epoch, "dyna_epoch_s": dyna_epoch, "ratio_dyna_over_ppo": dyna_epoch / ppo_epoch,
+        "format": "thesis-rl-bench-dyna-ppo",
+        "mode": "quick" if quick else "full",
+        "versions": package_versions(),
+        "cpu_count": os.cpu_count(),
+        "load_avg_at_start": load0,
+        "env_id": "Hopper-v5",
+        "epochs": len(costs["ppo_update"]),
+        "median_seconds": med,
+        "ppo_epoch_s": ppo_epoch,
+        "dyna_epoch_s": dyna_epoch,
+        "ratio_dyna_over_ppo": dyna_epoch / ppo_epoch,
         "mc_dropout": {f"B={b}": mc_throughput(b, repeats=50 if quick else 200) for b in (1, 256)},
         "load_avg_at_end": os.getloadavg(),
     }

@@ -41,12 +41,15 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
-from thesis_rl.rl import ppo  # noqa: E402
 from thesis_rl.core.results import atomic_write_text, load_run, package_versions, save_run  # noqa: E402
 from thesis_rl.core.stats import bootstrap_ci, bootstrap_diff  # noqa: E402
+from thesis_rl.rl import ppo  # noqa: E402
 
 THROUGHPUT_ENVS = ("Hopper-v5", "Pendulum-v1")
-LEARNING = {"full": {"Pendulum-v1": 100_000, "Hopper-v5": 200_000}, "quick": {"Pendulum-v1": 20_480, "Hopper-v5": 20_480}}
+LEARNING = {
+    "full": {"Pendulum-v1": 100_000, "Hopper-v5": 200_000},
+    "quick": {"Pendulum-v1": 20_480, "Hopper-v5": 20_480},
+}
 SEEDS = {"full": (0, 1, 2, 3, 4), "quick": (0, 1)}
 
 
@@ -59,14 +62,28 @@ def sb3_model(cfg: ppo.PPOConfig, seed: int):
 
     env = Monitor(gym.make(cfg.env_id))
     return PPO(
-        "MlpPolicy", env, n_steps=cfg.horizon, batch_size=cfg.minibatch_size, n_epochs=cfg.update_epochs,
-        learning_rate=cfg.learning_rate, gamma=cfg.gamma, gae_lambda=cfg.gae_lambda, clip_range=cfg.clip_eps,
-        ent_coef=cfg.entropy_coef, vf_coef=cfg.value_coef, max_grad_norm=cfg.max_grad_norm,
+        "MlpPolicy",
+        env,
+        n_steps=cfg.horizon,
+        batch_size=cfg.minibatch_size,
+        n_epochs=cfg.update_epochs,
+        learning_rate=cfg.learning_rate,
+        gamma=cfg.gamma,
+        gae_lambda=cfg.gae_lambda,
+        clip_range=cfg.clip_eps,
+        ent_coef=cfg.entropy_coef,
+        vf_coef=cfg.value_coef,
+        max_grad_norm=cfg.max_grad_norm,
         normalize_advantage=cfg.normalize_advantages,
-        policy_kwargs=dict(net_arch=dict(pi=[cfg.hidden_size] * 2, vf=[cfg.hidden_size] * 2),
-                           activation_fn=torch.nn.Tanh, log_std_init=cfg.init_log_std,
-                           optimizer_kwargs=dict(eps=cfg.adam_eps)),
-        device="cpu", seed=seed, verbose=0,
+        policy_kwargs=dict(
+            net_arch=dict(pi=[cfg.hidden_size] * 2, vf=[cfg.hidden_size] * 2),
+            activation_fn=torch.nn.Tanh,
+            log_std_init=cfg.init_log_std,
+            optimizer_kwargs=dict(eps=cfg.adam_eps),
+        ),
+        device="cpu",
+        seed=seed,
+        verbose=0,
     ), env
 
 
@@ -86,13 +103,29 @@ def run_sb3(cfg: ppo.PPOConfig, seed: int, path: Path | None = None) -> tuple[fl
     torch.set_num_threads(1)
     model, env = sb3_model(cfg, seed)
     t0 = time.perf_counter()
-    model.learn(updates_steps(cfg))  # learn(T) would run ceil(T / horizon) rollouts, one more update than ours
+    model.learn(
+        updates_steps(cfg)
+    )  # learn(T) would run ceil(T / horizon) rollouts, one more update than ours
     wall = time.perf_counter() - t0
     lengths = np.asarray(env.get_episode_lengths())
-    episodes = {"end_step": np.cumsum(lengths), "return": np.asarray(env.get_episode_rewards()), "length": lengths}
+    episodes = {
+        "end_step": np.cumsum(lengths),
+        "return": np.asarray(env.get_episode_rewards()),
+        "length": lengths,
+    }
     if path is not None:
-        save_run(path, episodes, config=cfg, seed=seed, scale="book", wall_time_s=wall,
-                 extra={"implementation": "stable-baselines3", "sb3_version": metadata.version("stable-baselines3")})
+        save_run(
+            path,
+            episodes,
+            config=cfg,
+            seed=seed,
+            scale="book",
+            wall_time_s=wall,
+            extra={
+                "implementation": "stable-baselines3",
+                "sb3_version": metadata.version("stable-baselines3"),
+            },
+        )
     return wall, episodes
 
 
@@ -109,11 +142,22 @@ def throughput(repeats: int, updates: int) -> list[dict]:
             for impl, w in walls.items():
                 sps[impl].append(cfg.total_steps / w)
             ratios.append(walls["sb3"] / walls["ours"])
-            print(f"  throughput {env_id} repeat {rep}: ours {sps['ours'][-1]:.0f} steps/s, "
-                  f"sb3 {sps['sb3'][-1]:.0f} steps/s, ratio {ratios[-1]:.2f}", flush=True)
-        rows.append({"env_id": env_id, "steps_per_repeat": cfg.total_steps, "repeats": repeats,
-                     "ours_steps_per_s": statistics.median(sps["ours"]), "sb3_steps_per_s": statistics.median(sps["sb3"]),
-                     "ratio_median": statistics.median(ratios), "ratios": ratios})
+            print(
+                f"  throughput {env_id} repeat {rep}: ours {sps['ours'][-1]:.0f} steps/s, "
+                f"sb3 {sps['sb3'][-1]:.0f} steps/s, ratio {ratios[-1]:.2f}",
+                flush=True,
+            )
+        rows.append(
+            {
+                "env_id": env_id,
+                "steps_per_repeat": cfg.total_steps,
+                "repeats": repeats,
+                "ours_steps_per_s": statistics.median(sps["ours"]),
+                "sb3_steps_per_s": statistics.median(sps["sb3"]),
+                "ratio_median": statistics.median(ratios),
+                "ratios": ratios,
+            }
+        )
     return rows
 
 
@@ -140,27 +184,35 @@ def step_costs(calls: int = 500, blocks: int = 5) -> list[dict]:
             ppo.ppo_loss(agent, obs, act, old, adv, ret, cfg).backward()
             torch.nn.utils.clip_grad_norm_(agent.parameters(), cfg.max_grad_norm)
             opt.step()
+
         return step
 
     def autograd_flat_adam():
         agent = copy.deepcopy(base)
-        opt = ppo.FlatAdam(agent.parameters(), cfg.learning_rate, cfg.adam_eps, max_grad_norm=cfg.max_grad_norm)
+        opt = ppo.FlatAdam(
+            agent.parameters(), cfg.learning_rate, cfg.adam_eps, max_grad_norm=cfg.max_grad_norm
+        )
 
         def step():
             opt.zero_grad()
             ppo.ppo_loss(agent, obs, act, old, adv, ret, cfg).backward()
             opt.step()
+
         return step
 
     def hand_flat_adam():
         agent = copy.deepcopy(base)
-        opt = ppo.FlatAdam(agent.parameters(), cfg.learning_rate, cfg.adam_eps, max_grad_norm=cfg.max_grad_norm)
+        opt = ppo.FlatAdam(
+            agent.parameters(), cfg.learning_rate, cfg.adam_eps, max_grad_norm=cfg.max_grad_norm
+        )
         return lambda: ppo.ppo_step(agent, opt, obs, act, old, adv, ret, cfg)
 
     rows = []
-    for name, make in (("autograd loss + torch.optim.Adam + clip_grad_norm_", autograd_torch_adam),
-                       ("autograd loss + FlatAdam", autograd_flat_adam),
-                       ("hand-written gradient + FlatAdam (ours)", hand_flat_adam)):
+    for name, make in (
+        ("autograd loss + torch.optim.Adam + clip_grad_norm_", autograd_torch_adam),
+        ("autograd loss + FlatAdam", autograd_flat_adam),
+        ("hand-written gradient + FlatAdam (ours)", hand_flat_adam),
+    ):
         step = make()
         step()
         times = []
@@ -190,7 +242,10 @@ def learning(mode: str, fresh: bool, jobs: int) -> list[dict]:
                 path = folder / f"{impl}_{env_id}_s{seed}.json"
                 if fresh or not path.exists():
                     todo.append((impl, env_id, steps, seed, str(path)))
-    print(f"  learning: {len(todo)} run(s) to do, results under {folder.relative_to(ROOT)}", flush=True)
+    print(
+        f"  learning: {len(todo)} run(s) to do, results under {folder.relative_to(ROOT)}",
+        flush=True,
+    )
     if jobs > 1 and len(todo) > 1:
         with ProcessPoolExecutor(jobs) as pool:
             for impl, env_id, seed, wall in pool.map(_learning_job, todo):
@@ -209,19 +264,39 @@ def learning(mode: str, fresh: bool, jobs: int) -> list[dict]:
                 # SB3 runs stored before the budgets were matched ran one update more: cut them at ours' steps
                 end = updates_steps(ppo.PPOConfig(env_id=env_id, total_steps=steps))
                 keep = np.asarray(eps["end_step"]) <= end
-                finals[impl].append(ppo.final_return({k: np.asarray(v)[keep] for k, v in eps.items()}))
-                late = keep & (np.asarray(eps["end_step"]) > end - 10 * 2048)  # episodes of the last 10 updates
+                finals[impl].append(
+                    ppo.final_return({k: np.asarray(v)[keep] for k, v in eps.items()})
+                )
+                late = keep & (
+                    np.asarray(eps["end_step"]) > end - 10 * 2048
+                )  # episodes of the last 10 updates
                 lates[impl].append(float(np.asarray(eps["return"], dtype=float)[late].mean()))
-        diff = bootstrap_diff(np.array(finals["ours"]), np.array(finals["sb3"]), paired=True)  # same seeds
-        rows.append({"env_id": env_id, "total_steps": steps, "seeds": list(SEEDS[mode]),
-                     "ours_final": finals["ours"], "sb3_final": finals["sb3"],
-                     "ours_mean": float(np.mean(finals["ours"])), "sb3_mean": float(np.mean(finals["sb3"])),
-                     "ours_ci": list(_ci(finals["ours"])), "sb3_ci": list(_ci(finals["sb3"])),
-                     "diff": diff.value, "diff_low": diff.low, "diff_high": diff.high, "diff_paired": True,
-                     "ours_last10_updates": lates["ours"], "sb3_last10_updates": lates["sb3"],
-                     "diff_last10_updates": _estimate(bootstrap_diff(np.array(lates["ours"]), np.array(lates["sb3"]),
-                                                                     paired=True)),
-                     "env_steps_each": updates_steps(ppo.PPOConfig(env_id=env_id, total_steps=steps))})
+        diff = bootstrap_diff(
+            np.array(finals["ours"]), np.array(finals["sb3"]), paired=True
+        )  # same seeds
+        rows.append(
+            {
+                "env_id": env_id,
+                "total_steps": steps,
+                "seeds": list(SEEDS[mode]),
+                "ours_final": finals["ours"],
+                "sb3_final": finals["sb3"],
+                "ours_mean": float(np.mean(finals["ours"])),
+                "sb3_mean": float(np.mean(finals["sb3"])),
+                "ours_ci": list(_ci(finals["ours"])),
+                "sb3_ci": list(_ci(finals["sb3"])),
+                "diff": diff.value,
+                "diff_low": diff.low,
+                "diff_high": diff.high,
+                "diff_paired": True,
+                "ours_last10_updates": lates["ours"],
+                "sb3_last10_updates": lates["sb3"],
+                "diff_last10_updates": _estimate(
+                    bootstrap_diff(np.array(lates["ours"]), np.array(lates["sb3"]), paired=True)
+                ),
+                "env_steps_each": updates_steps(ppo.PPOConfig(env_id=env_id, total_steps=steps)),
+            }
+        )
     return rows
 
 
@@ -236,7 +311,11 @@ def _ci(x) -> tuple[float, float]:
 
 def main(argv: list[str] | None = None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="small budgets (minutes) instead of the full comparison")
+    ap.add_argument(
+        "--quick",
+        action="store_true",
+        help="small budgets (minutes) instead of the full comparison",
+    )
     ap.add_argument("--part", choices=("all", "throughput", "steps", "learning"), default="all")
     ap.add_argument("--fresh", action="store_true", help="recompute learning runs even if stored")
     ap.add_argument("--jobs", type=int, default=1, help="processes for the learning runs")
@@ -245,10 +324,19 @@ def main(argv: list[str] | None = None) -> dict:
     out_path = ROOT / "benchmarks" / "results" / ("ppo_quick.json" if args.quick else "ppo.json")
     summary = json.loads(out_path.read_text()) if out_path.exists() else {}
     versions = {**package_versions(), "stable-baselines3": metadata.version("stable-baselines3")}
-    summary.update({"format": "thesis-rl-bench-ppo", "mode": mode, "versions": versions, "cpu_count": os.cpu_count()})
+    summary.update(
+        {
+            "format": "thesis-rl-bench-ppo",
+            "mode": mode,
+            "versions": versions,
+            "cpu_count": os.cpu_count(),
+        }
+    )
     if args.part in ("all", "throughput"):
         summary["load_avg_at_start"] = os.getloadavg()  # the load the throughput was timed under
-        summary["throughput"] = throughput(repeats=3 if args.quick else 5, updates=1 if args.quick else 2)
+        summary["throughput"] = throughput(
+            repeats=3 if args.quick else 5, updates=1 if args.quick else 2
+        )
         summary["throughput_load_avg_after"] = os.getloadavg()
     if args.part in ("all", "steps"):
         summary["step_cost"] = step_costs()
@@ -257,14 +345,18 @@ def main(argv: list[str] | None = None) -> dict:
     atomic_write_text(out_path, json.dumps(summary, indent=1))
     print(f"\nPPO vs Stable-Baselines3 ({mode}); written to {out_path.relative_to(ROOT)}")
     for r in summary.get("throughput", []):
-        print(f"  {r['env_id']:<12} throughput: ours {r['ours_steps_per_s']:.0f} steps/s, SB3 "
-              f"{r['sb3_steps_per_s']:.0f} steps/s, median ratio {r['ratio_median']:.2f} ({r['repeats']} repeats)")
+        print(
+            f"  {r['env_id']:<12} throughput: ours {r['ours_steps_per_s']:.0f} steps/s, SB3 "
+            f"{r['sb3_steps_per_s']:.0f} steps/s, median ratio {r['ratio_median']:.2f} ({r['repeats']} repeats)"
+        )
     for r in summary.get("step_cost", []):
         print(f"  one minibatch step (B = 16), {r['variant']}: {r['us_per_step']:.0f} µs")
     for r in summary.get("learning", []):
-        print(f"  {r['env_id']:<12} final return at {r['total_steps']} steps: ours {r['ours_mean']:.1f} "
-              f"[{r['ours_ci'][0]:.1f}, {r['ours_ci'][1]:.1f}], SB3 {r['sb3_mean']:.1f} [{r['sb3_ci'][0]:.1f}, "
-              f"{r['sb3_ci'][1]:.1f}]; ours - SB3 = {r['diff']:.1f} [{r['diff_low']:.1f}, {r['diff_high']:.1f}]")
+        print(
+            f"  {r['env_id']:<12} final return at {r['total_steps']} steps: ours {r['ours_mean']:.1f} "
+            f"[{r['ours_ci'][0]:.1f}, {r['ours_ci'][1]:.1f}], SB3 {r['sb3_mean']:.1f} [{r['sb3_ci'][0]:.1f}, "
+            f"{r['sb3_ci'][1]:.1f}]; ours - SB3 = {r['diff']:.1f} [{r['diff_low']:.1f}, {r['diff_high']:.1f}]"
+        )
     return summary
 
 

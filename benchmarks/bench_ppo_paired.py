@@ -50,13 +50,17 @@ sys.path.insert(0, str(ROOT / "src"))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 from bench_ppo import sb3_model  # noqa: E402
-from thesis_rl.rl import ppo  # noqa: E402
+
 from thesis_rl.core.results import atomic_write_text, load_run, package_versions, save_run  # noqa: E402
 from thesis_rl.core.stats import bootstrap_ci, bootstrap_diff  # noqa: E402
+from thesis_rl.rl import ppo  # noqa: E402
 
 IMPLS = ("ours", "sb3")
 # updates of 2048 steps: Pendulum-v1 48 (98,304 steps, as the stored 100k runs of bench_ppo.py), Hopper-v5 50 (102,400)
-BUDGETS = {"full": {"Pendulum-v1": 48, "Hopper-v5": 50}, "quick": {"Pendulum-v1": 2, "Hopper-v5": 2}}
+BUDGETS = {
+    "full": {"Pendulum-v1": 48, "Hopper-v5": 50},
+    "quick": {"Pendulum-v1": 2, "Hopper-v5": 2},
+}
 SEEDS = {"full": tuple(range(10)), "quick": (0, 1)}
 EVAL_EPISODES = 10
 EVAL_SEED0 = 10_000
@@ -106,14 +110,23 @@ def run_one(impl: str, env_id: str, updates: int, seed: int, path: Path) -> floa
         if model.num_timesteps != cfg.total_steps:
             raise RuntimeError(f"SB3 ran {model.num_timesteps} steps, expected {cfg.total_steps}")
         lengths = np.asarray(env.get_episode_lengths())
-        episodes = {"end_step": np.cumsum(lengths), "return": np.asarray(env.get_episode_rewards()), "length": lengths}
+        episodes = {
+            "end_step": np.cumsum(lengths),
+            "return": np.asarray(env.get_episode_rewards()),
+            "length": lengths,
+        }
 
         def mean_action(obs):
             return model.predict(obs, deterministic=True)[0]
+
     eval_returns = evaluate(env_id, mean_action, seed)
-    extra = {"implementation": "thesis_rl.rl.ppo" if impl == "ours" else "stable-baselines3",
-             "updates": updates, "eval_returns": eval_returns, "eval_seed": EVAL_SEED0 + seed,
-             "eval_protocol": f"{EVAL_EPISODES} episodes, mean action clipped to the bounds"}
+    extra = {
+        "implementation": "thesis_rl.rl.ppo" if impl == "ours" else "stable-baselines3",
+        "updates": updates,
+        "eval_returns": eval_returns,
+        "eval_seed": EVAL_SEED0 + seed,
+        "eval_protocol": f"{EVAL_EPISODES} episodes, mean action clipped to the bounds",
+    }
     if impl == "sb3":
         extra["sb3_version"] = metadata.version("stable-baselines3")
     save_run(path, episodes, config=cfg, seed=seed, scale="book", wall_time_s=wall, extra=extra)
@@ -139,14 +152,19 @@ def training_stats(episodes, steps: int) -> tuple[float, float]:
     return ppo.final_return(eps), late_return(eps, steps)
 
 
-def stored_training_return(impl: str, env_id: str, steps: int, seed: int) -> tuple[float, float] | None:
+def stored_training_return(
+    impl: str, env_id: str, steps: int, seed: int
+) -> tuple[float, float] | None:
     """:func:`training_stats` of a stored ``bench_ppo.py`` run cut at ``steps``, if that run is long enough."""
     p = ROOT / "data" / "ppo" / "bench" / f"{impl}_{env_id}_s{seed}.json"
     if not p.exists():
         return None
     run = load_run(p)
     eps = run.meta["episodes"] if impl == "ours" else run.table
-    ran = (run.meta["config"]["total_steps"] // 2048 + (impl == "sb3" and run.meta["config"]["total_steps"] % 2048 > 0)) * 2048
+    ran = (
+        run.meta["config"]["total_steps"] // 2048
+        + (impl == "sb3" and run.meta["config"]["total_steps"] % 2048 > 0)
+    ) * 2048
     return training_stats(eps, steps) if ran >= steps else None
 
 
@@ -155,9 +173,17 @@ def _paired(a: np.ndarray, b: np.ndarray) -> dict:
     if len(a):
         d = bootstrap_diff(a, b, paired=True)
         ea, eb = bootstrap_ci(a), bootstrap_ci(b)
-        out.update({"ours_mean": ea.value, "ours_ci": [ea.low, ea.high], "sb3_mean": eb.value,
-                    "sb3_ci": [eb.low, eb.high], "diff": d.value, "diff_ci": [d.low, d.high],
-                    "ours_better": int((a > b).sum())})
+        out.update(
+            {
+                "ours_mean": ea.value,
+                "ours_ci": [ea.low, ea.high],
+                "sb3_mean": eb.value,
+                "sb3_ci": [eb.low, eb.high],
+                "diff": d.value,
+                "diff_ci": [d.low, d.high],
+                "ours_better": int((a > b).sum()),
+            }
+        )
     return out
 
 
@@ -172,10 +198,19 @@ def summarise(folder: Path, budgets: dict[str, int], seeds) -> list[dict]:
                 p = run_path(folder, impl, env_id, updates, s)
                 if p.exists():
                     run = load_run(p)
-                    per[impl][s] = (training_stats(run.table, steps), float(np.mean(run.meta["eval_returns"])),
-                                    float(run.meta["wall_time_s"]))
+                    per[impl][s] = (
+                        training_stats(run.table, steps),
+                        float(np.mean(run.meta["eval_returns"])),
+                        float(run.meta["wall_time_s"]),
+                    )
         done = sorted(set(per["ours"]) & set(per["sb3"]))
-        row = {"env_id": env_id, "updates": updates, "env_steps": steps, "seeds": done, "seeds_planned": list(seeds)}
+        row = {
+            "env_id": env_id,
+            "updates": updates,
+            "env_steps": steps,
+            "seeds": done,
+            "seeds_planned": list(seeds),
+        }
         # training protocol: new runs, else the stored longer runs cut at the same step
         train, source, check = {impl: {} for impl in IMPLS}, {}, []
         for s in seeds:
@@ -184,7 +219,9 @@ def summarise(folder: Path, budgets: dict[str, int], seeds) -> list[dict]:
                 for impl in IMPLS:
                     train[impl][s] = per[impl][s][0]
                     if stored[impl] is not None:
-                        check.append(float(np.max(np.abs(np.subtract(stored[impl], per[impl][s][0])))))
+                        check.append(
+                            float(np.max(np.abs(np.subtract(stored[impl], per[impl][s][0]))))
+                        )
                 source[s] = "new"
             elif None not in stored.values():
                 for impl in IMPLS:
@@ -192,10 +229,20 @@ def summarise(folder: Path, budgets: dict[str, int], seeds) -> list[dict]:
                 source[s] = "stored bench run, cut"
         ts = sorted(train["ours"])
         for k, protocol in enumerate(("training", "training_last_10_updates")):
-            row[protocol] = _paired(np.array([train["ours"][s][k] for s in ts]), np.array([train["sb3"][s][k] for s in ts]))
-            row[protocol].update({"seeds": ts, "source": {str(s): source[s] for s in ts},
-                                  "stored_vs_new_max_abs_diff": max(check) if check else None})
-        row["evaluation"] = _paired(np.array([per["ours"][s][1] for s in done]), np.array([per["sb3"][s][1] for s in done]))
+            row[protocol] = _paired(
+                np.array([train["ours"][s][k] for s in ts]),
+                np.array([train["sb3"][s][k] for s in ts]),
+            )
+            row[protocol].update(
+                {
+                    "seeds": ts,
+                    "source": {str(s): source[s] for s in ts},
+                    "stored_vs_new_max_abs_diff": max(check) if check else None,
+                }
+            )
+        row["evaluation"] = _paired(
+            np.array([per["ours"][s][1] for s in done]), np.array([per["sb3"][s][1] for s in done])
+        )
         row["evaluation"]["seeds"] = done
         row["wall_time_s"] = {impl: [per[impl][s][2] for s in done] for impl in IMPLS}
         rows.append(row)
@@ -204,9 +251,8 @@ def summarise(folder: Path, budgets: dict[str, int], seeds) -> list[dict]:
 
 def lockstep_part(mode: str, run_missing: bool = True) -> list[dict]:
     """Swapped halves (one full update) and a few lockstep updates per env, stored under data/ppo/lockstep."""
-    import torch
-
     import sb3_lockstep as L
+    import torch
 
     torch.set_num_threads(1)
     folder = ROOT / "data" / "ppo" / ("lockstep" if mode == "full" else "lockstep_quick")
@@ -220,17 +266,35 @@ def lockstep_part(mode: str, run_missing: bool = True) -> list[dict]:
             continue
         if not path.exists():
             t0 = time.perf_counter()
-            swap = {"sb3_rollout_our_update": L.sb3_rollout_our_update(cfg, 0),
-                    "our_rollout_sb3_update": L.our_rollout_sb3_update(cfg, 0)}
+            swap = {
+                "sb3_rollout_our_update": L.sb3_rollout_our_update(cfg, 0),
+                "our_rollout_sb3_update": L.our_rollout_sb3_update(cfg, 0),
+            }
             steps = L.lockstep(cfg, 0, n)
             steps["ours_episodes"] = [e[0] for e in steps.pop("episodes")]
-            save_run(path, steps, config=cfg, seed=0, scale="book", wall_time_s=time.perf_counter() - t0,
-                     extra={"swap": swap, "sb3_version": metadata.version("stable-baselines3")})
+            save_run(
+                path,
+                steps,
+                config=cfg,
+                seed=0,
+                scale="book",
+                wall_time_s=time.perf_counter() - t0,
+                extra={"swap": swap, "sb3_version": metadata.version("stable-baselines3")},
+            )
         run = load_run(path)
-        rows.append({"env_id": env_id, "swap": run.meta["swap"], "lockstep": {k: v.tolist() for k, v in run.table.items()}})
+        rows.append(
+            {
+                "env_id": env_id,
+                "swap": run.meta["swap"],
+                "lockstep": {k: v.tolist() for k, v in run.table.items()},
+            }
+        )
         print(f"  lockstep {env_id}: swapped halves {run.meta['swap']}", flush=True)
-        print(f"  lockstep {env_id}: mean return per update ours {np.round(run.table['ours_mean_return'], 3).tolist()}"
-              f" vs SB3 {np.round(run.table['sb3_mean_return'], 3).tolist()}", flush=True)
+        print(
+            f"  lockstep {env_id}: mean return per update ours {np.round(run.table['ours_mean_return'], 3).tolist()}"
+            f" vs SB3 {np.round(run.table['sb3_mean_return'], 3).tolist()}",
+            flush=True,
+        )
     return rows
 
 
@@ -243,10 +307,16 @@ def _seeds(text: str) -> tuple[int, ...]:
 
 def main(argv: list[str] | None = None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="2 updates, 2 seeds (minutes): a check of the script")
+    ap.add_argument(
+        "--quick", action="store_true", help="2 updates, 2 seeds (minutes): a check of the script"
+    )
     ap.add_argument("--seeds", type=_seeds, default=None, help="e.g. 0-9 or 0,3,5")
-    ap.add_argument("--budget", nargs="*", default=None, help="ENV=UPDATES, e.g. Pendulum-v1=48 Hopper-v5=50")
-    ap.add_argument("--summary-only", action="store_true", help="summarise stored runs, train nothing")
+    ap.add_argument(
+        "--budget", nargs="*", default=None, help="ENV=UPDATES, e.g. Pendulum-v1=48 Hopper-v5=50"
+    )
+    ap.add_argument(
+        "--summary-only", action="store_true", help="summarise stored runs, train nothing"
+    )
     ap.add_argument("--part", choices=("runs", "lockstep", "all"), default="all")
     args = ap.parse_args(argv)
     mode = "quick" if args.quick else "full"
@@ -255,32 +325,55 @@ def main(argv: list[str] | None = None) -> dict:
         budgets = {k: int(v) for k, v in (b.split("=") for b in args.budget)}
     seeds = args.seeds or SEEDS[mode]
     folder = FOLDER[mode]
-    out = ROOT / "benchmarks" / "results" / ("ppo_paired_quick.json" if args.quick else "ppo_paired.json")
+    out = (
+        ROOT
+        / "benchmarks"
+        / "results"
+        / ("ppo_paired_quick.json" if args.quick else "ppo_paired.json")
+    )
     lock = None
     if args.part in ("lockstep", "all") and not args.summary_only:
         lock = lockstep_part(mode)
     if args.part in ("runs", "all") and not args.summary_only:
-        todo = [(impl, env_id, u, s) for s in seeds for env_id, u in budgets.items() for impl in IMPLS
-                if not run_path(folder, impl, env_id, u, s).exists()]
+        todo = [
+            (impl, env_id, u, s)
+            for s in seeds
+            for env_id, u in budgets.items()
+            for impl in IMPLS
+            if not run_path(folder, impl, env_id, u, s).exists()
+        ]
         print(f"  paired: {len(todo)} run(s) to do under {folder.relative_to(ROOT)}", flush=True)
         for impl, env_id, u, s in todo:
             wall = run_one(impl, env_id, u, s, run_path(folder, impl, env_id, u, s))
-            print(f"  done {impl} {env_id} {u} updates seed {s}: {wall:.0f} s  ({time.strftime('%H:%M:%S')})", flush=True)
+            print(
+                f"  done {impl} {env_id} {u} updates seed {s}: {wall:.0f} s  ({time.strftime('%H:%M:%S')})",
+                flush=True,
+            )
     if lock is None:  # the stored lockstep runs, without running the missing ones
         lock = lockstep_part(mode, run_missing=False) or None
-    summary = {"format": "thesis-rl-bench-ppo-paired", "mode": mode,
-               "versions": {**package_versions(), "stable-baselines3": metadata.version("stable-baselines3")},
-               "eval_episodes": EVAL_EPISODES, "rows": summarise(folder, budgets, seeds), "lockstep": lock}
+    summary = {
+        "format": "thesis-rl-bench-ppo-paired",
+        "mode": mode,
+        "versions": {
+            **package_versions(),
+            "stable-baselines3": metadata.version("stable-baselines3"),
+        },
+        "eval_episodes": EVAL_EPISODES,
+        "rows": summarise(folder, budgets, seeds),
+        "lockstep": lock,
+    }
     atomic_write_text(out, json.dumps(summary, indent=1))
     print(f"\nPPO vs Stable-Baselines3, paired seeds ({mode}); written to {out.relative_to(ROOT)}")
     for r in summary["rows"]:
         for protocol in ("training", "training_last_10_updates", "evaluation"):
             p = r[protocol]
             if "diff" in p:
-                print(f"  {r['env_id']:<12} {r['env_steps']:>7} steps, {protocol:<24} ({len(p['seeds'])} seeds): ours "
-                      f"{p['ours_mean']:.1f} [{p['ours_ci'][0]:.1f}, {p['ours_ci'][1]:.1f}], SB3 {p['sb3_mean']:.1f} "
-                      f"[{p['sb3_ci'][0]:.1f}, {p['sb3_ci'][1]:.1f}]; ours - SB3 = {p['diff']:.1f} "
-                      f"[{p['diff_ci'][0]:.1f}, {p['diff_ci'][1]:.1f}] (paired)")
+                print(
+                    f"  {r['env_id']:<12} {r['env_steps']:>7} steps, {protocol:<24} ({len(p['seeds'])} seeds): ours "
+                    f"{p['ours_mean']:.1f} [{p['ours_ci'][0]:.1f}, {p['ours_ci'][1]:.1f}], SB3 {p['sb3_mean']:.1f} "
+                    f"[{p['sb3_ci'][0]:.1f}, {p['sb3_ci'][1]:.1f}]; ours - SB3 = {p['diff']:.1f} "
+                    f"[{p['diff_ci'][0]:.1f}, {p['diff_ci'][1]:.1f}] (paired)"
+                )
     return summary
 
 

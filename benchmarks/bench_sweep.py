@@ -21,16 +21,18 @@ from pathlib import Path
 
 import numpy as np
 
-from thesis_rl.repro import experiments
 from thesis_rl.core.optional import MissingDependency, require
 from thesis_rl.core.results import atomic_write_text, load_run
+from thesis_rl.repro import experiments
 from thesis_rl.repro.sweep import run_sweep
 
 
 def grid(root: Path):
-    return (experiments.tasks("dyna_maze", "smoke", (0, 1, 2, 3), root)
-            + experiments.tasks("bandit", "smoke", (0, 1, 2, 3), root)
-            + experiments.tasks("ppo", "smoke", (0, 1), root, ["pendulum"]))
+    return (
+        experiments.tasks("dyna_maze", "smoke", (0, 1, 2, 3), root)
+        + experiments.tasks("bandit", "smoke", (0, 1, 2, 3), root)
+        + experiments.tasks("ppo", "smoke", (0, 1), root, ["pendulum"])
+    )
 
 
 def main() -> None:
@@ -58,15 +60,23 @@ def main() -> None:
                 assert not rep.failed, rep.failed
             for ta, tb in zip(grid(tmp / "local"), grid(tmp / "ray")):
                 ra, rb = load_run(ta.out), load_run(tb.out)
-                same &= all(np.array_equal(ra.table[k], rb.table[k]) for k in ra.table if k != "wall_time_s")
+                same &= all(
+                    np.array_equal(ra.table[k], rb.table[k]) for k in ra.table if k != "wall_time_s"
+                )
         finally:
             shutil.rmtree(tmp, ignore_errors=True)
-        print(f"repeat {r}: local {times['local'][-1]:.1f} s, ray {times['ray'][-1]:.1f} s", flush=True)
+        print(
+            f"repeat {r}: local {times['local'][-1]:.1f} s, ray {times['ray'][-1]:.1f} s",
+            flush=True,
+        )
     n = len(grid(Path("x")))
     res = {
         "grid": f"{n} runs: dyna_maze 3 variants x 4 seeds, bandit x 4 seeds, ppo pendulum x 2 seeds (smoke scale)",
-        "workers": a.workers, "cpu_count": os.cpu_count(), "repeats": repeats,
-        "local_s": times["local"], "ray_s": times["ray"],
+        "workers": a.workers,
+        "cpu_count": os.cpu_count(),
+        "repeats": repeats,
+        "local_s": times["local"],
+        "ray_s": times["ray"],
         "ray_over_local": float(np.median(times["ray"]) / np.median(times["local"])),
         "same_numbers": bool(same),
         "versions": {"python": platform.python_version(), "ray": ray.__version__},

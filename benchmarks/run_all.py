@@ -13,7 +13,9 @@ import sys
 from pathlib import Path
 
 args = sys.argv[1:]
-names, passthrough = (args[: args.index("--")], args[args.index("--") + 1 :]) if "--" in args else (args, [])
+names, passthrough = (
+    (args[: args.index("--")], args[args.index("--") + 1 :]) if "--" in args else (args, [])
+)
 here = Path(__file__).resolve().parent
 scripts = sorted(here.glob("bench_*.py"))
 selected = [s for s in scripts if not names or any(n in s.name for n in names)]

@@ -40,8 +40,14 @@ sys.path.insert(0, str(ROOT / "src"))
 
 from thesis_rl.rl import ppo  # noqa: E402
 
-NAMES = {"actor.0": "mlp_extractor.policy_net.0", "actor.2": "mlp_extractor.policy_net.2", "actor.4": "action_net",
-         "critic.0": "mlp_extractor.value_net.0", "critic.2": "mlp_extractor.value_net.2", "critic.4": "value_net"}
+NAMES = {
+    "actor.0": "mlp_extractor.policy_net.0",
+    "actor.2": "mlp_extractor.policy_net.2",
+    "actor.4": "action_net",
+    "critic.0": "mlp_extractor.value_net.0",
+    "critic.2": "mlp_extractor.value_net.2",
+    "critic.4": "value_net",
+}
 
 
 def sb3_model(cfg: ppo.PPOConfig, seed: int):
@@ -61,8 +67,12 @@ def our_agent_from_sb3(model, cfg: ppo.PPOConfig) -> ppo.ActorCritic:
     sd = model.policy.state_dict()
     d_s, d_a = model.observation_space.shape[0], model.action_space.shape[0]
     agent = ppo.ActorCritic(d_s, d_a, cfg.hidden_size, cfg.init_log_std)
-    agent.load_state_dict({"log_std": sd["log_std"], **{f"{o}.{w}": sd[f"{s}.{w}"] for o, s in NAMES.items()
-                                                       for w in ("weight", "bias")}})
+    agent.load_state_dict(
+        {
+            "log_std": sd["log_std"],
+            **{f"{o}.{w}": sd[f"{s}.{w}"] for o, s in NAMES.items() for w in ("weight", "bias")},
+        }
+    )
     return agent
 
 
@@ -71,7 +81,11 @@ def max_param_diff(agent: ppo.ActorCritic, model) -> float:
     sd = model.policy.state_dict()
     ours = agent.state_dict()
     diffs = [(ours["log_std"] - sd["log_std"]).abs().max()]
-    diffs += [(ours[f"{o}.{w}"] - sd[f"{s}.{w}"]).abs().max() for o, s in NAMES.items() for w in ("weight", "bias")]
+    diffs += [
+        (ours[f"{o}.{w}"] - sd[f"{s}.{w}"]).abs().max()
+        for o, s in NAMES.items()
+        for w in ("weight", "bias")
+    ]
     return float(max(diffs))
 
 
@@ -79,7 +93,9 @@ def max_param_diff(agent: ppo.ActorCritic, model) -> float:
 def sb3_permutations(perms: list[torch.Tensor]):
     """Make SB3's ``RolloutBuffer.get`` use ``perms`` (one per epoch, in order) as its minibatch order."""
     it = iter(perms)
-    with mock.patch("stable_baselines3.common.buffers.np.random.permutation", lambda n: next(it).numpy()):
+    with mock.patch(
+        "stable_baselines3.common.buffers.np.random.permutation", lambda n: next(it).numpy()
+    ):
         yield
 
 
@@ -147,11 +163,14 @@ def sb3_rollout_our_update(cfg: ppo.PPOConfig, seed: int) -> dict[str, float]:
     term = np.array([r[2] for r in rec.rows])
     ends = term | np.array([r[3] for r in rec.rows])
     ends[-1] = True
-    batch = ppo.label_batch(agent, buf.observations[:, 0], buf.actions[:, 0], rewards, next_obs, term, ends)
+    batch = ppo.label_batch(
+        agent, buf.observations[:, 0], buf.actions[:, 0], rewards, next_obs, term, ends
+    )
     adv, ret = batch.advantages(cfg.gamma, cfg.gae_lambda)
     out = {
         "episodes_in_rollout": int((term | np.array([r[3] for r in rec.rows])).sum()),
-        "truncations": int(np.array([r[3] for r in rec.rows]).sum()), "terminations": int(term.sum()),
+        "truncations": int(np.array([r[3] for r in rec.rows]).sum()),
+        "terminations": int(term.sum()),
         "log_prob_max_abs_diff": float(np.abs(batch.log_probs.numpy() - buf.log_probs[:, 0]).max()),
         "value_max_abs_diff": float(np.abs(batch.values.numpy() - buf.values[:, 0]).max()),
         "advantage_max_abs_diff": float(np.abs(adv.numpy() - buf.advantages[:, 0]).max()),
@@ -161,7 +180,9 @@ def sb3_rollout_our_update(cfg: ppo.PPOConfig, seed: int) -> dict[str, float]:
     gen = torch.Generator().manual_seed(seed)
     with sb3_permutations(our_permutations(gen, len(batch), cfg.update_epochs)):
         model.train()
-    opt = ppo.FlatAdam(agent.parameters(), cfg.learning_rate, cfg.adam_eps, max_grad_norm=cfg.max_grad_norm)
+    opt = ppo.FlatAdam(
+        agent.parameters(), cfg.learning_rate, cfg.adam_eps, max_grad_norm=cfg.max_grad_norm
+    )
     ppo.ppo_update(agent, opt, batch, cfg, gen)
     out["param_max_abs_diff_after_update"] = max_param_diff(agent, model)
     return out
@@ -178,14 +199,26 @@ def _fill_sb3_buffer(model, obs: np.ndarray, actions: np.ndarray, rows: list) ->
     buf.reset()
     with torch.no_grad():
         values, log_probs, _ = pol.evaluate_actions(torch.as_tensor(obs), torch.as_tensor(actions))
-        next_v = pol.predict_values(torch.as_tensor(np.stack([r[0] for r in rows]))).reshape(-1).numpy()
+        next_v = (
+            pol.predict_values(torch.as_tensor(np.stack([r[0] for r in rows]))).reshape(-1).numpy()
+        )
     done = np.array([r[2] or r[3] for r in rows])
-    rewards = np.array([r[1] for r in rows], np.float32) + model.gamma * next_v * np.array([r[3] for r in rows])
+    rewards = np.array([r[1] for r in rows], np.float32) + model.gamma * next_v * np.array(
+        [r[3] for r in rows]
+    )
     starts = np.concatenate([[True], done[:-1]]).astype(np.float32)
     for t in range(len(rows)):
-        buf.add(obs[t:t + 1], actions[t:t + 1], rewards[t:t + 1], starts[t:t + 1], values[t:t + 1].reshape(1, 1),
-                log_probs[t:t + 1])
-    buf.compute_returns_and_advantage(last_values=torch.as_tensor(next_v[-1:]).reshape(1, 1), dones=done[-1:])
+        buf.add(
+            obs[t : t + 1],
+            actions[t : t + 1],
+            rewards[t : t + 1],
+            starts[t : t + 1],
+            values[t : t + 1].reshape(1, 1),
+            log_probs[t : t + 1],
+        )
+    buf.compute_returns_and_advantage(
+        last_values=torch.as_tensor(next_v[-1:]).reshape(1, 1), dones=done[-1:]
+    )
 
 
 def our_rollout_sb3_update(cfg: ppo.PPOConfig, seed: int) -> dict[str, float]:
@@ -203,16 +236,21 @@ def our_rollout_sb3_update(cfg: ppo.PPOConfig, seed: int) -> dict[str, float]:
     _fill_sb3_buffer(model, batch.obs.numpy(), batch.actions.numpy(), rec.rows)
     adv, ret = batch.advantages(cfg.gamma, cfg.gae_lambda)
     buf = model.rollout_buffer
-    out = {"episodes_in_rollout": len(episodes["return"]),
-           "truncations": int(sum(r[3] for r in rec.rows)), "terminations": int(sum(r[2] for r in rec.rows)),
-           "log_prob_max_abs_diff": float(np.abs(batch.log_probs.numpy() - buf.log_probs[:, 0]).max()),
-           "value_max_abs_diff": float(np.abs(batch.values.numpy() - buf.values[:, 0]).max()),
-           "advantage_max_abs_diff": float(np.abs(adv.numpy() - buf.advantages[:, 0]).max()),
-           "return_max_abs_diff": float(np.abs(ret.numpy() - buf.returns[:, 0]).max()),
-           "advantage_scale": float(np.abs(buf.advantages).max())}
+    out = {
+        "episodes_in_rollout": len(episodes["return"]),
+        "truncations": int(sum(r[3] for r in rec.rows)),
+        "terminations": int(sum(r[2] for r in rec.rows)),
+        "log_prob_max_abs_diff": float(np.abs(batch.log_probs.numpy() - buf.log_probs[:, 0]).max()),
+        "value_max_abs_diff": float(np.abs(batch.values.numpy() - buf.values[:, 0]).max()),
+        "advantage_max_abs_diff": float(np.abs(adv.numpy() - buf.advantages[:, 0]).max()),
+        "return_max_abs_diff": float(np.abs(ret.numpy() - buf.returns[:, 0]).max()),
+        "advantage_scale": float(np.abs(buf.advantages).max()),
+    }
     with sb3_permutations(our_permutations(gen, len(batch), cfg.update_epochs)):
         model.train()
-    opt = ppo.FlatAdam(agent.parameters(), cfg.learning_rate, cfg.adam_eps, max_grad_norm=cfg.max_grad_norm)
+    opt = ppo.FlatAdam(
+        agent.parameters(), cfg.learning_rate, cfg.adam_eps, max_grad_norm=cfg.max_grad_norm
+    )
     ppo.ppo_update(agent, opt, batch, cfg, gen)
     out["param_max_abs_diff_after_update"] = max_param_diff(agent, model)
     env.close()
@@ -228,21 +266,35 @@ def lockstep(cfg: ppo.PPOConfig, seed: int, updates: int) -> dict[str, list]:
     """
     model, monitor = sb3_model(cfg, seed)
     agent = our_agent_from_sb3(model, cfg)
-    opt = ppo.FlatAdam(agent.parameters(), cfg.learning_rate, cfg.adam_eps, max_grad_norm=cfg.max_grad_norm)
+    opt = ppo.FlatAdam(
+        agent.parameters(), cfg.learning_rate, cfg.adam_eps, max_grad_norm=cfg.max_grad_norm
+    )
     env = ppo.make_env(cfg.env_id)
     obs, _ = env.reset(seed=seed)  # SB3: DummyVecEnv's first reset uses the model's seed
     state = ppo._EnvState(obs)
     gen = torch.Generator().manual_seed(seed)
     episodes = {"end_step": [], "return": [], "length": []}
     total, callback = model._setup_learn(updates * cfg.horizon, None)
-    out = {k: [] for k in ("update", "obs_max_abs_diff", "action_max_abs_diff", "ours_mean_return", "sb3_mean_return",
-                           "episodes", "param_max_abs_diff")}
+    out = {
+        k: []
+        for k in (
+            "update",
+            "obs_max_abs_diff",
+            "action_max_abs_diff",
+            "ours_mean_return",
+            "sb3_mean_return",
+            "episodes",
+            "param_max_abs_diff",
+        )
+    }
     n_sb3 = 0
     for u in range(updates):
         g = torch.Generator().manual_seed(0)
         g.set_state(gen.get_state())
         with torch.no_grad():  # the ε that collect() is about to draw
-            noise = (torch.randn((cfg.horizon, agent.log_std.numel()), generator=g) * agent.log_std.exp()).numpy()
+            noise = (
+                torch.randn((cfg.horizon, agent.log_std.numel()), generator=g) * agent.log_std.exp()
+            ).numpy()
         n_ep0 = len(episodes["return"])
         batch = ppo.collect(env, agent, state, cfg.horizon, gen, episodes, u * cfg.horizon)
         with sb3_noise(model, noise):
@@ -254,9 +306,15 @@ def lockstep(cfg: ppo.PPOConfig, seed: int, updates: int) -> dict[str, list]:
         n_sb3 = len(monitor.get_episode_rewards())
         ours_returns = episodes["return"][n_ep0:]
         out["update"].append(u + 1)
-        out["obs_max_abs_diff"].append(float(np.abs(batch.obs.numpy() - buf.observations[:, 0]).max()))
-        out["action_max_abs_diff"].append(float(np.abs(batch.actions.numpy() - buf.actions[:, 0]).max()))
-        out["ours_mean_return"].append(float(np.mean(ours_returns)) if ours_returns else float("nan"))
+        out["obs_max_abs_diff"].append(
+            float(np.abs(batch.obs.numpy() - buf.observations[:, 0]).max())
+        )
+        out["action_max_abs_diff"].append(
+            float(np.abs(batch.actions.numpy() - buf.actions[:, 0]).max())
+        )
+        out["ours_mean_return"].append(
+            float(np.mean(ours_returns)) if ours_returns else float("nan")
+        )
         out["sb3_mean_return"].append(float(np.mean(sb3_returns)) if sb3_returns else float("nan"))
         out["episodes"].append((len(ours_returns), len(sb3_returns)))
         with sb3_permutations(our_permutations(gen, len(batch), cfg.update_epochs)):

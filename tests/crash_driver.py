@@ -9,16 +9,29 @@ import json
 import sys
 from pathlib import Path
 
-from thesis_rl.repro import experiments
 from thesis_rl.representation import generative
+from thesis_rl.repro import experiments
 from thesis_rl.rl import ppo
 
 N_UPDATES = {"ppo": 30, "dsprites": 40}
 PARAMS = {
-    "ppo": {"env_id": "Pendulum-v1", "scale": "smoke", "total_steps": 256 * N_UPDATES["ppo"], "horizon": 256,
-            "minibatch_size": 64, "update_epochs": 2, "checkpoint_every": 1},
-    "dsprites": {"model": "vae", "scale": "smoke", "steps": N_UPDATES["dsprites"], "batch_size": 8, "log_every": 1,
-                 "checkpoint_every": 2},
+    "ppo": {
+        "env_id": "Pendulum-v1",
+        "scale": "smoke",
+        "total_steps": 256 * N_UPDATES["ppo"],
+        "horizon": 256,
+        "minibatch_size": 64,
+        "update_epochs": 2,
+        "checkpoint_every": 1,
+    },
+    "dsprites": {
+        "model": "vae",
+        "scale": "smoke",
+        "steps": N_UPDATES["dsprites"],
+        "batch_size": 8,
+        "log_every": 1,
+        "checkpoint_every": 2,
+    },
 }
 
 
@@ -29,6 +42,7 @@ def main(kind: str, out: str) -> None:
         def wrapper(*a, **k):
             calls["n"] += 1
             return fn(*a, **k)
+
         return wrapper
 
     if kind == "ppo":

@@ -12,8 +12,14 @@ def count(params, seed, out):
         fh.write(f"{seed}\n")
     if seed in params.get("fail", ()):
         raise RuntimeError(f"seed {seed} fails on purpose")
-    save_run(out, {"x": [seed, seed * 2], "pid": [os.getpid()] * 2}, config=dict(params), seed=seed, scale="smoke",
-             command="sweep_fixtures.count")
+    save_run(
+        out,
+        {"x": [seed, seed * 2], "pid": [os.getpid()] * 2},
+        config=dict(params),
+        seed=seed,
+        scale="smoke",
+        command="sweep_fixtures.count",
+    )
 
 
 def writes_nothing(params, seed, out):

@@ -32,12 +32,18 @@ def test_softmax_is_a_distribution_and_favours_the_larger_value():
 
 def test_eq_5_1_at_known_inputs():
     assert bandit.entropy_adaptive_lr(0.5, 0.01, 0.2, 0.1) == pytest.approx(0.01 + 0.3 * 0.1)
-    assert bandit.entropy_adaptive_lr(0.0, 0.01, 0.2, 0.1) == pytest.approx(0.0)  # 0.01 - 0.02 clipped at 0
+    assert bandit.entropy_adaptive_lr(0.0, 0.01, 0.2, 0.1) == pytest.approx(
+        0.0
+    )  # 0.01 - 0.02 clipped at 0
     assert bandit.entropy_adaptive_lr(5.0, 0.5, 0.0, 1.0) == 1.0  # clipped at lr_max
     cfg = BanditConfig()
     # the default constants make the dynamic rate span the static range [0.001, 0.005] (Fig. 5.3)
-    assert bandit.entropy_adaptive_lr(math.log(2), cfg.base_lr, cfg.const, cfg.uncertainty_weight) == pytest.approx(0.005)
-    assert bandit.entropy_adaptive_lr(0.0, cfg.base_lr, cfg.const, cfg.uncertainty_weight) == pytest.approx(0.001)
+    assert bandit.entropy_adaptive_lr(
+        math.log(2), cfg.base_lr, cfg.const, cfg.uncertainty_weight
+    ) == pytest.approx(0.005)
+    assert bandit.entropy_adaptive_lr(
+        0.0, cfg.base_lr, cfg.const, cfg.uncertainty_weight
+    ) == pytest.approx(0.001)
 
 
 def test_flip_happens_exactly_at_the_configured_iteration():
@@ -150,7 +156,9 @@ def test_estimates_versus_and_best_static():
 
 def test_sensitivity_grid_shapes_and_rate_ranges():
     cfg = small(n_runs=10, static_lrs=(0.002, 0.005))
-    out = bandit.sensitivity(cfg, weights=[0.0, cfg.uncertainty_weight], consts=[0.0, bandit.LN2 / 2, bandit.LN2])
+    out = bandit.sensitivity(
+        cfg, weights=[0.0, cfg.uncertainty_weight], consts=[0.0, bandit.LN2 / 2, bandit.LN2]
+    )
     assert all(v.shape == (3, 2) for v in out.values())
     assert ((0 <= out["wins"]) & (out["wins"] <= 3)).all()
     np.testing.assert_allclose(out["lr_at_uniform"][:, 0], cfg.base_lr)  # weight 0 = static base_lr

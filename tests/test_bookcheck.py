@@ -50,26 +50,39 @@ def _page(body: str, extra: str = "") -> str:
 @pytest.fixture(scope="module")
 def report(tmp_path_factory):
     site = tmp_path_factory.mktemp("site")
-    mj = Path(importlib.import_module("sphinx-mathjax-offline").__file__).parent / "static" / "mathjax"
+    mj = (
+        Path(importlib.import_module("sphinx-mathjax-offline").__file__).parent
+        / "static"
+        / "mathjax"
+    )
     os.symlink(mj, site / "mathjax")
     (site / "opaque.png").write_bytes(_png(transparent=False))
     (site / "transparent.png").write_bytes(_png(transparent=True))
     pages = {
-        "index.html": _page('<h1 id="top">Sound page</h1><img src="opaque.png">'
-                            '<p>Inline <span class="math">\\(x^2 + \\frac{1}{2}\\)</span> and a price of $5.</p>'
-                            '<div class="math">\\[\\mathrm{lr} = \\alpha\\]</div>'
-                            '<p><a href="other.html#sec">a section</a> <a href="#top">top</a> '
-                            '<a href="https://example.org/x">external</a></p>'
-                            '<div class="cell_output"><div class="output stream"><pre>ok</pre></div></div>', MATHJAX),
+        "index.html": _page(
+            '<h1 id="top">Sound page</h1><img src="opaque.png">'
+            '<p>Inline <span class="math">\\(x^2 + \\frac{1}{2}\\)</span> and a price of $5.</p>'
+            '<div class="math">\\[\\mathrm{lr} = \\alpha\\]</div>'
+            '<p><a href="other.html#sec">a section</a> <a href="#top">top</a> '
+            '<a href="https://example.org/x">external</a></p>'
+            '<div class="cell_output"><div class="output stream"><pre>ok</pre></div></div>',
+            MATHJAX,
+        ),
         "other.html": _page('<h2 id="sec">Section</h2>'),
         "console.html": _page("<p>fine text</p><script>undefinedFunction();</script>"),
         "image.html": _page('<img src="missing.png">'),
         "math.html": _page('<p><span class="math">\\(x^2\\)</span></p>'),  # no MathJax loaded
         "rawtex.html": _page("<p>The rate $\\alpha_t$ is \\[ x \\]</p>"),
-        "link.html": _page('<a href="nowhere.html">a</a> <a href="other.html#gone">b</a> <a href="#missing">c</a>'),
-        "traceback.html": _page('<div class="cell_output"><div class="output traceback highlight-ipythontb">'
-                                "<pre>Traceback (most recent call last):\nValueError</pre></div></div>"),
-        "stderr.html": _page('<div class="cell_output"><div class="output stderr"><pre>warning: x</pre></div></div>'),
+        "link.html": _page(
+            '<a href="nowhere.html">a</a> <a href="other.html#gone">b</a> <a href="#missing">c</a>'
+        ),
+        "traceback.html": _page(
+            '<div class="cell_output"><div class="output traceback highlight-ipythontb">'
+            "<pre>Traceback (most recent call last):\nValueError</pre></div></div>"
+        ),
+        "stderr.html": _page(
+            '<div class="cell_output"><div class="output stderr"><pre>warning: x</pre></div></div>'
+        ),
         "dark.html": _page('<img src="transparent.png">'),
     }
     for name, html in pages.items():
@@ -86,14 +99,17 @@ def test_sound_page_passes(report):
     assert Path(light.screenshot).stat().st_size > 1000
 
 
-@pytest.mark.parametrize("page, field, expect", [
-    ("console.html", "console_errors", "undefinedFunction"),
-    ("image.html", "broken_images", "missing.png"),
-    ("math.html", "untypeset_math", "x^2"),
-    ("rawtex.html", "raw_tex", "alpha"),
-    ("traceback.html", "cell_errors", "Traceback"),
-    ("stderr.html", "cell_errors", "warning"),
-])
+@pytest.mark.parametrize(
+    "page, field, expect",
+    [
+        ("console.html", "console_errors", "undefinedFunction"),
+        ("image.html", "broken_images", "missing.png"),
+        ("math.html", "untypeset_math", "x^2"),
+        ("rawtex.html", "raw_tex", "alpha"),
+        ("traceback.html", "cell_errors", "Traceback"),
+        ("stderr.html", "cell_errors", "warning"),
+    ],
+)
 def test_each_assertion_fails_on_a_broken_page(report, page, field, expect):
     found = getattr(report.by_page(page), field)
     assert any(expect in str(item) for item in found), found

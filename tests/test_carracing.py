@@ -9,8 +9,21 @@ import numpy as np
 import pytest
 
 from thesis_rl.representation import carracing as cr
-from thesis_rl.representation.carracing import (ActionRepeat, CarRacingConfig, RandomPolicy, ShardError, car_state, collect, gym,
-                                 load_rollouts, load_shard, make_env, preprocess, shard_path, to_model_input)
+from thesis_rl.representation.carracing import (
+    ActionRepeat,
+    CarRacingConfig,
+    RandomPolicy,
+    ShardError,
+    car_state,
+    collect,
+    gym,
+    load_rollouts,
+    load_shard,
+    make_env,
+    preprocess,
+    shard_path,
+    to_model_input,
+)
 
 
 def _run_both(seed, actions, max_episode_steps=1000, before_steps=None):
@@ -61,7 +74,9 @@ def _move_car_off_the_playfield(env):
 def test_render_skip_is_identical_when_the_car_leaves_the_playfield():
     actions = RandomPolicy().actions(5, np.random.default_rng(0))
     ref, fast = _run_both(seed=11, actions=actions, before_steps=_move_car_off_the_playfield)
-    assert len(ref) == 2 and ref[-1][2] and ref[-1][1] == -100  # terminated on the first frame, -100 (§4.3)
+    assert (
+        len(ref) == 2 and ref[-1][2] and ref[-1][1] == -100
+    )  # terminated on the first frame, -100 (§4.3)
     _assert_identical(ref, fast)
 
 
@@ -109,7 +124,9 @@ def test_indicator_bar_is_masked_or_cropped():
     for mode in ("mask", "crop"):
         np.testing.assert_array_equal(preprocess(a, indicator=mode), preprocess(b, indicator=mode))
     masked = preprocess(a, indicator="mask")
-    assert (masked[56:] == 0).all() and (masked[55] > 0).any()  # rows 84..95 of 96 -> rows 56..63 of 64
+    assert (masked[56:] == 0).all() and (
+        masked[55] > 0
+    ).any()  # rows 84..95 of 96 -> rows 56..63 of 64
     cropped = preprocess(a, indicator="crop")
     assert cropped.shape == (64, 64, 3) and (cropped[56:] > 0).any()
     # the real bar: the bottom 12 rows of an env frame are the black band, the row above is track/grass
@@ -119,9 +136,14 @@ def test_indicator_bar_is_masked_or_cropped():
     assert obs[84:].mean() < 30 and obs[83].mean() > 80
 
 
-@pytest.mark.parametrize("bad, match", [(np.zeros((96, 96), np.uint8), "RGB"),
-                                        (np.zeros((64, 64, 3), np.uint8), "RGB"),
-                                        (np.zeros((96, 96, 3), np.float32), "uint8")])
+@pytest.mark.parametrize(
+    "bad, match",
+    [
+        (np.zeros((96, 96), np.uint8), "RGB"),
+        (np.zeros((64, 64, 3), np.uint8), "RGB"),
+        (np.zeros((96, 96, 3), np.float32), "uint8"),
+    ],
+)
 def test_preprocess_rejects_wrong_input(bad, match):
     with pytest.raises(ValueError, match=match):
         preprocess(bad)
@@ -157,7 +179,9 @@ def test_random_policies_are_seeded_and_within_bounds():
     assert np.corrcoef(s[1:, 0], s[:-1, 0])[0, 1] > 0.6  # smoothed steering
     u = RandomPolicy(kind="uniform").actions(2000, np.random.default_rng(1))
     assert abs(np.corrcoef(u[1:, 0], u[:-1, 0])[0, 1]) < 0.1  # uniform steering is independent
-    np.testing.assert_allclose(s[:, 1:].mean(axis=0), 0.5, atol=0.03)  # gas and brake uniform in both
+    np.testing.assert_allclose(
+        s[:, 1:].mean(axis=0), 0.5, atol=0.03
+    )  # gas and brake uniform in both
     with pytest.raises(ValueError, match="kind"):
         RandomPolicy(kind="greedy")
 
@@ -170,7 +194,9 @@ def test_shards_roundtrip_and_workers_do_not_change_them(tmp_path):
     for i in range(2):
         a, b = load_shard(shard_path(tmp_path / "a", i)), load_shard(shard_path(tmp_path / "b", i))
         assert a["frames"].shape == (3, 64, 64, 3) and a["frames"].dtype == np.uint8
-        assert a["actions"].shape == (2, 3) and a["rewards"].shape == (2,) and a["speed"].shape == (3,)
+        assert (
+            a["actions"].shape == (2, 3) and a["rewards"].shape == (2,) and a["speed"].shape == (3,)
+        )
         assert a["meta"]["seed"] == i and a["meta"]["config"]["action_repeat"] == 8
         for k in a:
             if k != "meta":
@@ -196,11 +222,18 @@ carracing.collect(3, sys.argv[1], workers=1, max_decisions=2, progress=False)
 
 def test_a_shard_killed_mid_write_is_never_half_written_and_resume_completes(tmp_path):
     out = tmp_path / "killed"
-    proc = subprocess.run([sys.executable, "-c", textwrap.dedent(_KILLER), str(out)], capture_output=True, text=True,
-                          env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}, timeout=120)
+    proc = subprocess.run(
+        [sys.executable, "-c", textwrap.dedent(_KILLER), str(out)],
+        capture_output=True,
+        text=True,
+        env={**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)},
+        timeout=120,
+    )
     assert proc.returncode == -9, proc.stderr
     assert shard_path(out, 0).exists() and not shard_path(out, 1).exists()
-    assert len(list(out.glob(".rollout_00001.npz.*.tmp"))) == 1  # the half-finished write, under a temporary name
+    assert (
+        len(list(out.glob(".rollout_00001.npz.*.tmp"))) == 1
+    )  # the half-finished write, under a temporary name
     load_shard(shard_path(out, 0))
     summary = collect(3, out, workers=1, max_decisions=2, progress=False)
     assert summary["skipped"] == 1 and summary["collected"] == 2 and not list(out.glob(".*.tmp"))
@@ -221,7 +254,9 @@ def test_a_corrupt_shard_is_a_clear_error_and_is_collected_again(tmp_path):
         load_shard(p)
     assert collect(1, tmp_path, workers=1, max_decisions=1, progress=False)["collected"] == 1
     assert (tmp_path / "rollout_00000.npz.corrupt").exists()  # kept aside, not lost
-    np.testing.assert_array_equal(load_shard(p)["frames"], np.load(__import__("io").BytesIO(good))["frames"])
+    np.testing.assert_array_equal(
+        load_shard(p)["frames"], np.load(__import__("io").BytesIO(good))["frames"]
+    )
 
 
 def test_bad_paths_and_arguments_are_clear_errors(tmp_path):
@@ -242,9 +277,13 @@ def test_bad_paths_and_arguments_are_clear_errors(tmp_path):
 
 
 def test_limit_threads_sets_blas_and_torch_to_one_thread_in_a_fresh_process():
-    code = ("import threadpoolctl, torch, numpy; from thesis_rl.core.seeding import limit_threads; limit_threads(1); "
-            "print(sorted({d['num_threads'] for d in threadpoolctl.threadpool_info()}), torch.get_num_threads())")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
+    code = (
+        "import threadpoolctl, torch, numpy; from thesis_rl.core.seeding import limit_threads; limit_threads(1); "
+        "print(sorted({d['num_threads'] for d in threadpoolctl.threadpool_info()}), torch.get_num_threads())"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True
+    ).stdout.split()
     assert out == ["[1]", "1"]
     with pytest.raises(ValueError, match="threads must be >= 1"):
         cr.limit_threads(0)

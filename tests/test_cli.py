@@ -8,19 +8,33 @@ from pathlib import Path
 
 import pytest
 
-from thesis_rl.repro import claims, cli, experiments
 from thesis_rl.core.results import load_run
 from thesis_rl.core.stats import Estimate
+from thesis_rl.repro import claims, cli, experiments
 
 
 def thesis_rl(*args, cwd=None, env=None):
     """Run the command line in a fresh interpreter, as a user would."""
-    return subprocess.run([sys.executable, "-m", "thesis_rl.repro.cli", *args], capture_output=True, text=True,
-                          cwd=cwd, env={**os.environ, **(env or {})}, timeout=300)
+    return subprocess.run(
+        [sys.executable, "-m", "thesis_rl.repro.cli", *args],
+        capture_output=True,
+        text=True,
+        cwd=cwd,
+        env={**os.environ, **(env or {})},
+        timeout=300,
+    )
 
 
-@pytest.mark.parametrize("text, seeds", [("0-4", (0, 1, 2, 3, 4)), ("3", (3,)), ("0,3,7", (0, 3, 7)),
-                                         ("0-2,9", (0, 1, 2, 9)), (" 5 - 6 ", (5, 6))])
+@pytest.mark.parametrize(
+    "text, seeds",
+    [
+        ("0-4", (0, 1, 2, 3, 4)),
+        ("3", (3,)),
+        ("0,3,7", (0, 3, 7)),
+        ("0-2,9", (0, 1, 2, 9)),
+        (" 5 - 6 ", (5, 6)),
+    ],
+)
 def test_parse_seeds(text, seeds):
     assert cli.parse_seeds(text) == seeds
 
@@ -39,18 +53,21 @@ def test_list_shows_every_experiment(capsys):
     assert "pendulum" in out and "vae_beta4" in out  # variants are listed
 
 
-@pytest.mark.parametrize("args, message", [
-    (["run", "ppo2"], "unknown experiment 'ppo2' (did you mean 'ppo'?)"),
-    (["run", "dyna_maze", "--seeds", "4-1"], "invalid seed range '4-1'"),
-    (["run", "dyna_maze", "--scale", "huge"], "invalid choice: 'huge'"),
-    (["run", "dyna_maze", "--frobnicate"], "unrecognized arguments: --frobnicate"),
-    (["run", "dyna_maze", "--workers", "0"], "expected a positive integer"),
-    (["run", "dyna_maze", "--variant", "n7", "--scale", "smoke"], "has no variant(s) ['n7']"),
-    (["sweep", "dyna_maze", "--address", "auto"], "--address needs --backend ray"),
-    (["sweep", "dyna_maze", "--backend", "spark"], "invalid choice: 'spark'"),
-    (["fly"], "invalid choice: 'fly'"),
-    ([], "the following arguments are required"),
-])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["run", "ppo2"], "unknown experiment 'ppo2' (did you mean 'ppo'?)"),
+        (["run", "dyna_maze", "--seeds", "4-1"], "invalid seed range '4-1'"),
+        (["run", "dyna_maze", "--scale", "huge"], "invalid choice: 'huge'"),
+        (["run", "dyna_maze", "--frobnicate"], "unrecognized arguments: --frobnicate"),
+        (["run", "dyna_maze", "--workers", "0"], "expected a positive integer"),
+        (["run", "dyna_maze", "--variant", "n7", "--scale", "smoke"], "has no variant(s) ['n7']"),
+        (["sweep", "dyna_maze", "--address", "auto"], "--address needs --backend ray"),
+        (["sweep", "dyna_maze", "--backend", "spark"], "invalid choice: 'spark'"),
+        (["fly"], "invalid choice: 'fly'"),
+        ([], "the following arguments are required"),
+    ],
+)
 def test_bad_input_exits_2_with_a_message(tmp_path, capsys, args, message):
     argv = [*args, "--out-dir", str(tmp_path)] if args[:1] in (["run"], ["sweep"]) else args
     try:
@@ -62,8 +79,13 @@ def test_bad_input_exits_2_with_a_message(tmp_path, capsys, args, message):
     assert not any(tmp_path.iterdir())  # nothing was created
 
 
-@pytest.mark.parametrize("args, message", [(["run", "ppo2"], "unknown experiment 'ppo2'"),
-                                           (["run", "dyna_maze", "--variant", "n7"], "has no variant(s)")])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["run", "ppo2"], "unknown experiment 'ppo2'"),
+        (["run", "dyna_maze", "--variant", "n7"], "has no variant(s)"),
+    ],
+)
 def test_bad_input_in_a_real_process_prints_no_traceback(args, message):
     r = thesis_rl(*args)
     assert r.returncode == 2 and message in r.stderr
@@ -71,10 +93,23 @@ def test_bad_input_in_a_real_process_prints_no_traceback(args, message):
 
 
 def test_run_writes_every_variant_and_seed_and_resumes(tmp_path, capsys):
-    argv = ["run", "dyna_maze", "--scale", "smoke", "--seeds", "0-1", "--out-dir", str(tmp_path), "--workers", "1"]
+    argv = [
+        "run",
+        "dyna_maze",
+        "--scale",
+        "smoke",
+        "--seeds",
+        "0-1",
+        "--out-dir",
+        str(tmp_path),
+        "--workers",
+        "1",
+    ]
     assert cli.main(argv) == 0
     files = sorted((tmp_path / "dyna_maze").glob("*.json"))
-    assert [f.name for f in files] == sorted(f"n{n}_smoke_s{s}.json" for n in (0, 5, 50) for s in (0, 1))
+    assert [f.name for f in files] == sorted(
+        f"n{n}_smoke_s{s}.json" for n in (0, 5, 50) for s in (0, 1)
+    )
     run = load_run(tmp_path / "dyna_maze" / "n50_smoke_s1.json")
     assert run.meta["seed"] == 1 and run.meta["config"]["planning_steps"] == 50
     assert run.meta["command"] == "thesis-rl run dyna_maze --scale smoke --seeds 1 --variant n50"
@@ -87,43 +122,115 @@ def test_run_writes_every_variant_and_seed_and_resumes(tmp_path, capsys):
 
 
 def test_sweep_runs_a_grid_of_experiments_and_seeds(tmp_path):
-    assert cli.main(["sweep", "dyna_maze", "bandit", "--scale", "smoke", "--seeds", "0,1", "--variant", "n5",
-                     "--variant", "fig5_3", "--out-dir", str(tmp_path), "--quiet", "--workers", "1"]) == 0
+    assert (
+        cli.main(
+            [
+                "sweep",
+                "dyna_maze",
+                "bandit",
+                "--scale",
+                "smoke",
+                "--seeds",
+                "0,1",
+                "--variant",
+                "n5",
+                "--variant",
+                "fig5_3",
+                "--out-dir",
+                str(tmp_path),
+                "--quiet",
+                "--workers",
+                "1",
+            ]
+        )
+        == 0
+    )
     names = sorted(str(p.relative_to(tmp_path)) for p in tmp_path.rglob("*.json"))
-    assert names == ["bandit/fig5_3_smoke_s0.json", "bandit/fig5_3_smoke_s1.json",
-                     "dyna_maze/n5_smoke_s0.json", "dyna_maze/n5_smoke_s1.json"]
+    assert names == [
+        "bandit/fig5_3_smoke_s0.json",
+        "bandit/fig5_3_smoke_s1.json",
+        "dyna_maze/n5_smoke_s0.json",
+        "dyna_maze/n5_smoke_s1.json",
+    ]
     bandit = load_run(tmp_path / "bandit" / "fig5_3_smoke_s1.json")
-    assert set(bandit.table["scheme"]) == {"static 0.001", "static 0.002", "static 0.003", "static 0.004",
-                                           "static 0.005", "dynamic"}
+    assert set(bandit.table["scheme"]) == {
+        "static 0.001",
+        "static 0.002",
+        "static 0.003",
+        "static 0.004",
+        "static 0.005",
+        "dynamic",
+    }
 
 
 def test_a_failed_run_exits_1_and_names_it(tmp_path, monkeypatch, capsys):
     # a PPO run on an environment that does not exist fails inside the worker; the CLI reports it
-    monkeypatch.setitem(experiments.PPO_BUDGETS, "NoSuchEnv-v0", experiments.PPO_BUDGETS["Pendulum-v1"])
+    monkeypatch.setitem(
+        experiments.PPO_BUDGETS, "NoSuchEnv-v0", experiments.PPO_BUDGETS["Pendulum-v1"]
+    )
     tasks = experiments.tasks("dyna_maze", "smoke", (0,), tmp_path, ["n0"])
-    bad = experiments.Task("thesis_rl.repro.experiments:run_ppo", 0, {"env_id": "NoSuchEnv-v0", "scale": "smoke"},
-                           tmp_path / "ppo" / "broken.json")
+    bad = experiments.Task(
+        "thesis_rl.repro.experiments:run_ppo",
+        0,
+        {"env_id": "NoSuchEnv-v0", "scale": "smoke"},
+        tmp_path / "ppo" / "broken.json",
+    )
     args = argparse.Namespace(dry_run=False, out_dir=str(tmp_path), workers=1, quiet=True)
     assert cli._run_grid(tasks + [bad], args) == 1
     err = capsys.readouterr().err
-    assert "FAILED" in err and "broken.json" in err and "unknown gymnasium environment id 'NoSuchEnv-v0'" in err
+    assert (
+        "FAILED" in err
+        and "broken.json" in err
+        and "unknown gymnasium environment id 'NoSuchEnv-v0'" in err
+    )
 
 
-@pytest.mark.skipif(__import__("importlib").util.find_spec("ray") is not None, reason="ray is installed here")
+@pytest.mark.skipif(
+    __import__("importlib").util.find_spec("ray") is not None, reason="ray is installed here"
+)
 def test_ray_backend_without_ray_names_the_extra(tmp_path):
-    r = thesis_rl("sweep", "dyna_maze", "--backend", "ray", "--scale", "smoke", "--seeds", "0", "--out-dir",
-                  str(tmp_path))
+    r = thesis_rl(
+        "sweep",
+        "dyna_maze",
+        "--backend",
+        "ray",
+        "--scale",
+        "smoke",
+        "--seeds",
+        "0",
+        "--out-dir",
+        str(tmp_path),
+    )
     assert r.returncode == 2 and "Traceback" not in r.stderr
     assert "'ray' is not installed" in r.stderr and '".[ray]"' in r.stderr
 
 
 def _record_claims(directory: Path):
-    claims.record(claims.Claim(id="ch2.demo_effect", statement="planning helps a lot", source="Fig. 8.2",
-                               kind="ordering", measure="m", ours=Estimate(5.0, 1.0, 9.0, 10), scale="smoke"),
-                  directory)
-    claims.record(claims.Claim(id="ch5.demo_size", statement="the rate is 0.3", source="Eq. 5.1", kind="magnitude",
-                               measure="m", ours=Estimate(0.1, 0.05, 0.2, 10), scale="paper", thesis_value=0.3),
-                  directory)
+    claims.record(
+        claims.Claim(
+            id="ch2.demo_effect",
+            statement="planning helps a lot",
+            source="Fig. 8.2",
+            kind="ordering",
+            measure="m",
+            ours=Estimate(5.0, 1.0, 9.0, 10),
+            scale="smoke",
+        ),
+        directory,
+    )
+    claims.record(
+        claims.Claim(
+            id="ch5.demo_size",
+            statement="the rate is 0.3",
+            source="Eq. 5.1",
+            kind="magnitude",
+            measure="m",
+            ours=Estimate(0.1, 0.05, 0.2, 10),
+            scale="paper",
+            thesis_value=0.3,
+        ),
+        directory,
+    )
 
 
 def test_claims_prints_the_scorecard(tmp_path, capsys, monkeypatch):
@@ -149,6 +256,8 @@ def test_claims_without_records_says_where_they_come_from(tmp_path, capsys):
 def test_the_console_script_is_installed():
     exe = Path(sys.executable).with_name("thesis-rl")
     if not exe.exists():
-        pytest.skip("the package was not installed with its console script (pip install -e . installs it)")
+        pytest.skip(
+            "the package was not installed with its console script (pip install -e . installs it)"
+        )
     r = subprocess.run([str(exe), "list"], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0 and "dyna_maze" in r.stdout

@@ -5,7 +5,6 @@ import dataclasses
 import importlib
 import inspect
 import pkgutil
-import typing
 
 import numpy as np
 import pytest
@@ -19,24 +18,40 @@ def _config_classes():
     """Every frozen config dataclass of the library: the classes named *Config or *Experiment, and Scheme."""
     out = {}
     for mod in pkgutil.walk_packages(thesis_rl.__path__, "thesis_rl."):
-        if mod.name.endswith(("cli", "__main__", "experiments", "sweep")):  # registries, not configs
+        if mod.name.endswith(
+            ("cli", "__main__", "experiments", "sweep")
+        ):  # registries, not configs
             continue
         m = importlib.import_module(mod.name)
         for name, obj in vars(m).items():
-            if (inspect.isclass(obj) and dataclasses.is_dataclass(obj) and obj.__module__ == m.__name__
-                    and (name.endswith(("Config", "Experiment")) or name == "Scheme")):
+            if (
+                inspect.isclass(obj)
+                and dataclasses.is_dataclass(obj)
+                and obj.__module__ == m.__name__
+                and (name.endswith(("Config", "Experiment")) or name == "Scheme")
+            ):
                 out[f"{m.__name__}.{name}"] = obj
     return out
 
 
 CONFIGS = _config_classes()
-_REQUIRED = {"Scheme": dict(name="s", base_lr=0.1)}  # the one config without defaults for every field
+_REQUIRED = {
+    "Scheme": dict(name="s", base_lr=0.1)
+}  # the one config without defaults for every field
 
 
 def test_every_known_config_is_fuzzed():
     names = {k.rsplit(".", 1)[1] for k in CONFIGS}
-    assert {"PPOConfig", "GenerativeConfig", "DynaQConfig", "DynaMazeExperiment", "BanditConfig", "Scheme",
-            "NonstationaryConfig", "MetricConfig"} <= names, names
+    assert {
+        "PPOConfig",
+        "GenerativeConfig",
+        "DynaQConfig",
+        "DynaMazeExperiment",
+        "BanditConfig",
+        "Scheme",
+        "NonstationaryConfig",
+        "MetricConfig",
+    } <= names, names
 
 
 ANY = st.one_of(
@@ -73,11 +88,15 @@ def test_config_accepts_or_names_the_field(qualname):
     base = _REQUIRED.get(cls.__name__, {})
     names = [f.name for f in dataclasses.fields(cls)]
 
-    @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow], database=None)
+    @settings(
+        max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow], database=None
+    )
     @given(data=st.data())
     def check(data):
         n = data.draw(st.integers(1, 3), label="fields changed")
-        chosen = data.draw(st.lists(st.sampled_from(names), min_size=n, max_size=n, unique=True), label="fields")
+        chosen = data.draw(
+            st.lists(st.sampled_from(names), min_size=n, max_size=n, unique=True), label="fields"
+        )
         kwargs = dict(base)
         for name in chosen:
             kwargs[name] = data.draw(st.one_of(ANY, _values_near_defaults(cls)), label=name)
@@ -87,7 +106,9 @@ def test_config_accepts_or_names_the_field(qualname):
             msg = str(exc)
             # the message names a field; when one field was changed it must be that one (cross-field
             # rules such as horizon >= minibatch_size name both fields)
-            assert any(name in msg for name in chosen), f"{cls.__name__}({kwargs}): {msg!r} names no changed field"
+            assert any(name in msg for name in chosen), (
+                f"{cls.__name__}({kwargs}): {msg!r} names no changed field"
+            )
         # any other exception type propagates and fails the test
 
     check()

@@ -19,8 +19,13 @@ import crash_driver  # noqa: E402
 
 
 def _start(kind, out):
-    return subprocess.Popen([sys.executable, str(DRIVER), kind, str(out)], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, env={**os.environ, "OMP_NUM_THREADS": "1"})
+    return subprocess.Popen(
+        [sys.executable, str(DRIVER), kind, str(out)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env={**os.environ, "OMP_NUM_THREADS": "1"},
+    )
 
 
 @pytest.mark.parametrize("kind", ["ppo", "dsprites"])
@@ -30,10 +35,14 @@ def test_sigkill_mid_run_then_rerun_resumes(tmp_path, kind):
     proc = _start(kind, out)
     deadline = time.monotonic() + 240
     while not ckpt.exists():  # wait for the first checkpoint, then kill without warning
-        assert proc.poll() is None, f"the run ended before its first checkpoint: {proc.communicate()}"
+        assert proc.poll() is None, (
+            f"the run ended before its first checkpoint: {proc.communicate()}"
+        )
         assert time.monotonic() < deadline, "no checkpoint within 240 s"
         time.sleep(0.02)
-    time.sleep(0.1)  # let it go on a little, so the kill lands in the middle of training (or of a write)
+    time.sleep(
+        0.1
+    )  # let it go on a little, so the kill lands in the middle of training (or of a write)
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     assert proc.returncode == -signal.SIGKILL
@@ -46,7 +55,9 @@ def test_sigkill_mid_run_then_rerun_resumes(tmp_path, kind):
     rerun = _start(kind, out)
     stdout, stderr = rerun.communicate(timeout=300)
     assert rerun.returncode == 0, stderr
-    assert json.loads(stdout.strip().splitlines()[-1])["updates"] == total - done  # resumed, not restarted
+    assert (
+        json.loads(stdout.strip().splitlines()[-1])["updates"] == total - done
+    )  # resumed, not restarted
     run = load_run(out)  # valid: format, checksum, column lengths
     if kind == "ppo":
         assert run.table["update"].tolist() == list(range(1, total + 1))
@@ -56,7 +67,9 @@ def test_sigkill_mid_run_then_rerun_resumes(tmp_path, kind):
         assert run.table["step"].tolist() == [float(s) for s in range(total)]
         assert Path(f"{str(out)[:-5]}.pt").exists()
     leftovers = sorted(p.name for p in tmp_path.iterdir() if p.name.endswith((".tmp", ".ckpt")))
-    assert leftovers == [], leftovers  # no checkpoint (the run file holds the result) and no temporary file
+    assert leftovers == [], (
+        leftovers
+    )  # no checkpoint (the run file holds the result) and no temporary file
 
 
 def test_a_dead_writers_temporary_file_is_removed_on_the_next_write(tmp_path):

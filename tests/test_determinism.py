@@ -11,9 +11,11 @@ import numpy as np
 import pytest
 import torch
 
-from thesis_rl.rl import bandit, mdp, nonstationary as ns, ppo
-from thesis_rl.representation import disentanglement as dis, generative as gen
+from thesis_rl.representation import disentanglement as dis
+from thesis_rl.representation import generative as gen
 from thesis_rl.representation.data import DSprites
+from thesis_rl.rl import bandit, mdp, ppo
+from thesis_rl.rl import nonstationary as ns
 
 
 def _same(a: dict, b: dict) -> None:
@@ -34,7 +36,9 @@ def test_dyna_q():
 
 
 def test_changing_maze_agents():
-    cfg = dataclasses.replace(ns.BLOCKING, runs=1)  # 3000 steps: long enough to reach the goal many times
+    cfg = dataclasses.replace(
+        ns.BLOCKING, runs=1
+    )  # 3000 steps: long enough to reach the goal many times
     for agent in ("dyna_q_plus", "entropy_dyna_q"):
         run = lambda s: dataclasses.asdict(ns.run(cfg, agent, s))  # noqa: E731
         _same(run(0), run(0))
@@ -43,14 +47,18 @@ def test_changing_maze_agents():
 
 def test_bandit():
     def run(seed):
-        r = bandit.train(bandit.BanditConfig(n_runs=4, n_iterations=400, flip_at=200, window=50, seed=seed))
+        r = bandit.train(
+            bandit.BanditConfig(n_runs=4, n_iterations=400, flip_at=200, window=50, seed=seed)
+        )
         return {"q_a": r.q_a, "p_a": r.p_a, "lr": r.lr_mean, "reward": r.reward_mean}
 
     _same(run(0), run(0))
     assert _differs(run(0), run(1))
 
 
-PPO_CFG = ppo.PPOConfig(env_id="Pendulum-v1", total_steps=512, horizon=256, minibatch_size=64, update_epochs=2)
+PPO_CFG = ppo.PPOConfig(
+    env_id="Pendulum-v1", total_steps=512, horizon=256, minibatch_size=64, update_epochs=2
+)
 
 
 def _ppo(seed: int) -> dict:
@@ -69,9 +77,19 @@ def test_ppo_in_process_and_in_a_fresh_interpreter(tmp_path):
         "import json, sys; sys.path.insert(0, %r); import test_determinism as t; "
         "r = t._ppo(0); json.dump({k: v.tolist() for k, v in r.items()}, open(%r, 'w'))"
     ) % (str(__import__("pathlib").Path(__file__).parent), str(tmp_path / "r.json"))
-    subprocess.run([sys.executable, "-c", code], check=True, timeout=300, env={"PYTHONHASHSEED": "123",
-                   **{k: v for k, v in __import__("os").environ.items() if k != "PYTHONHASHSEED"}})
-    b = {k: np.asarray(v, dtype=a[k].dtype) for k, v in json.loads((tmp_path / "r.json").read_text()).items()}
+    subprocess.run(
+        [sys.executable, "-c", code],
+        check=True,
+        timeout=300,
+        env={
+            "PYTHONHASHSEED": "123",
+            **{k: v for k, v in __import__("os").environ.items() if k != "PYTHONHASHSEED"},
+        },
+    )
+    b = {
+        k: np.asarray(v, dtype=a[k].dtype)
+        for k, v in json.loads((tmp_path / "r.json").read_text()).items()
+    }
     _same(a, b)
 
 
@@ -89,8 +107,18 @@ def test_generative(model):
     assert _differs(run(0), run(1))
 
 
-METRICS = dis.MetricConfig(higgins_pairs=2, higgins_train=40, higgins_eval=20, higgins_epochs=10, factorvae_batch=8,
-                           factorvae_train=20, factorvae_eval=10, n_samples=200, dci_trees=3, seeds=1)
+METRICS = dis.MetricConfig(
+    higgins_pairs=2,
+    higgins_train=40,
+    higgins_eval=20,
+    higgins_epochs=10,
+    factorvae_batch=8,
+    factorvae_train=20,
+    factorvae_eval=10,
+    n_samples=200,
+    dci_trees=3,
+    seeds=1,
+)
 
 
 def test_disentanglement_metrics():
@@ -98,10 +126,17 @@ def test_disentanglement_metrics():
 
     def run(seed):
         # fresh encoders each time: the noise encoder draws from its own generator as it is called
-        reps = {"ground truth": dis.ground_truth_encoder(sizes), "noise": dis.noise_encoder(10, seed=0)}
+        reps = {
+            "ground truth": dis.ground_truth_encoder(sizes),
+            "noise": dis.noise_encoder(10, seed=0),
+        }
         out = dis.evaluate(reps, METRICS, seed, sizes)
-        return {f"{name}/{k}": np.asarray(v if not isinstance(v, dict) else v["eval_accuracy"])
-                for name, r in out.items() for k, v in r.items() if k != "seconds"}
+        return {
+            f"{name}/{k}": np.asarray(v if not isinstance(v, dict) else v["eval_accuracy"])
+            for name, r in out.items()
+            for k, v in r.items()
+            if k != "seconds"
+        }
 
     _same(run(0), run(0))
     assert _differs(run(0), run(1))

@@ -4,20 +4,44 @@ import numpy as np
 import pytest
 import torch
 
-from thesis_rl.representation.data import DSprites, FACTOR_SIZES
-from thesis_rl.representation.disentanglement import (MetricConfig, constant_encoder, evaluate, evaluate_seeds, fixed_factor_batches,
-                                       fixed_factor_pairs, ground_truth_encoder, higgins_inputs, mig,
-                                       mutual_information, noise_encoder, random_projection)
+from thesis_rl.representation.data import FACTOR_SIZES, DSprites
+from thesis_rl.representation.disentanglement import (
+    MetricConfig,
+    constant_encoder,
+    evaluate,
+    evaluate_seeds,
+    fixed_factor_batches,
+    fixed_factor_pairs,
+    ground_truth_encoder,
+    higgins_inputs,
+    mig,
+    mutual_information,
+    noise_encoder,
+    random_projection,
+)
 
 torch.set_num_threads(1)
-CFG = MetricConfig(higgins_pairs=8, higgins_train=200, higgins_eval=100, higgins_epochs=60, factorvae_batch=32,
-                   factorvae_train=100, factorvae_eval=60, n_samples=1500, dci_trees=10, seeds=1)
+CFG = MetricConfig(
+    higgins_pairs=8,
+    higgins_train=200,
+    higgins_eval=100,
+    higgins_epochs=60,
+    factorvae_batch=32,
+    factorvae_train=100,
+    factorvae_eval=60,
+    n_samples=1500,
+    dci_trees=10,
+    seeds=1,
+)
 
 
 @pytest.fixture(scope="module")
 def sanity():
-    reps = {"ground truth": ground_truth_encoder(FACTOR_SIZES), "constant": constant_encoder(10),
-            "noise": noise_encoder(10, seed=0)}
+    reps = {
+        "ground truth": ground_truth_encoder(FACTOR_SIZES),
+        "constant": constant_encoder(10),
+        "noise": noise_encoder(10, seed=0),
+    }
     return evaluate(reps, CFG, seed=0, sizes=FACTOR_SIZES)
 
 
@@ -50,7 +74,9 @@ def test_ground_truth_scores_high(sanity):
     r = sanity["ground truth"]
     assert r["higgins"]["eval_accuracy"] >= 0.95
     assert r["factorvae"] >= 0.95
-    assert r["mig"] >= 0.8  # the 20-bin histogram limits x, y (32 values) and orientation (40) below 1
+    assert (
+        r["mig"] >= 0.8
+    )  # the 20-bin histogram limits x, y (32 values) and orientation (40) below 1
     assert (r["mig_per_factor"][:2] >= 0.95).all()  # shape and scale fit in 20 bins: MIG ~ 1
     assert r["dci_disentanglement"] >= 0.9
     assert r["higgins"]["eval_ce"][-1] < r["higgins"]["eval_ce"][0]
@@ -66,14 +92,28 @@ def test_uninformative_encoders_score_at_chance(sanity, name):
 
 
 def test_mig_of_a_perfect_code_is_one():
-    f = np.stack(np.meshgrid(np.arange(3), np.arange(6), indexing="ij"), -1).reshape(-1, 2).repeat(5, 0)
+    f = (
+        np.stack(np.meshgrid(np.arange(3), np.arange(6), indexing="ij"), -1)
+        .reshape(-1, 2)
+        .repeat(5, 0)
+    )
     value, gaps = mig(f.astype(float), f, bins=20)
     assert value == pytest.approx(1.0)
 
 
 def test_seeded_evaluation_is_identical_and_uses_images():
-    cfg = MetricConfig(higgins_pairs=2, higgins_train=20, higgins_eval=10, higgins_epochs=3, factorvae_batch=4,
-                       factorvae_train=10, factorvae_eval=10, n_samples=40, dci_trees=2, seeds=1)
+    cfg = MetricConfig(
+        higgins_pairs=2,
+        higgins_train=20,
+        higgins_eval=10,
+        higgins_epochs=3,
+        factorvae_batch=4,
+        factorvae_train=10,
+        factorvae_eval=10,
+        n_samples=40,
+        dci_trees=2,
+        seeds=1,
+    )
     reps = {"ground truth": ground_truth_encoder(FACTOR_SIZES)}
     img = {"random projection": random_projection(10)}
     a = evaluate_seeds(reps, cfg, FACTOR_SIZES, DSprites(), img, seeds=range(2))
@@ -83,7 +123,9 @@ def test_seeded_evaluation_is_identical_and_uses_images():
     assert len(a[1]["epoch"]) == 2 * 2 * 3
 
 
-@pytest.mark.parametrize("kwargs", [dict(higgins_pairs=0), dict(seeds=0), dict(higgins_lr=0.0), dict(n_samples=5)])
+@pytest.mark.parametrize(
+    "kwargs", [dict(higgins_pairs=0), dict(seeds=0), dict(higgins_lr=0.0), dict(n_samples=5)]
+)
 def test_bad_metric_config_raises_valueerror(kwargs):
     with pytest.raises(ValueError, match="MetricConfig"):
         MetricConfig(**kwargs)

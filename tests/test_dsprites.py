@@ -3,7 +3,13 @@
 import numpy as np
 import pytest
 
-from thesis_rl.representation.data import DSprites, DSpritesNpz, FACTOR_NAMES, FACTOR_SIZES, factor_values
+from thesis_rl.representation.data import (
+    FACTOR_NAMES,
+    FACTOR_SIZES,
+    DSprites,
+    DSpritesNpz,
+    factor_values,
+)
 from thesis_rl.representation.data.dsprites import HALF_SIZE, MARGIN, render
 
 
@@ -25,15 +31,21 @@ def test_square_has_expected_centroid_and_area(scale_idx, side, xi, yi):
     img = render(np.array([[0, scale_idx, 0, xi, yi]]))[0, 0]
     assert set(np.unique(img)) <= {0.0, 1.0}
     rows, cols = np.nonzero(img)
-    assert abs(len(rows) - side**2) <= 2 * side + 1  # area up to one pixel row/column of rasterisation
+    assert (
+        abs(len(rows) - side**2) <= 2 * side + 1
+    )  # area up to one pixel row/column of rasterisation
     cx, cy = MARGIN + xi / 31 * (64 - 2 * MARGIN), MARGIN + yi / 31 * (64 - 2 * MARGIN)
-    assert abs(cols.mean() + 0.5 - cx) <= 0.5 and abs(rows.mean() + 0.5 - cy) <= 0.5  # pixel centres at i+0.5
+    assert (
+        abs(cols.mean() + 0.5 - cx) <= 0.5 and abs(rows.mean() + 0.5 - cy) <= 0.5
+    )  # pixel centres at i+0.5
 
 
 def test_shapes_differ_and_ellipse_is_smaller_than_square():
     imgs = render(np.array([[s, 5, 7, 16, 16] for s in range(3)]))
     areas = imgs.sum(axis=(1, 2, 3))
-    assert areas[1] < areas[2] < areas[0]  # ellipse (pi/2 of the box) < heart < square (the full box)
+    assert (
+        areas[1] < areas[2] < areas[0]
+    )  # ellipse (pi/2 of the box) < heart < square (the full box)
     assert abs(areas[1] / areas[0] - np.pi / 8) < 0.05
 
 
@@ -65,15 +77,18 @@ def test_sampling_is_seeded_and_uniform_on_the_grid():
     assert (f.min(0) == 0).all() and (f.max(0) == np.array(FACTOR_SIZES) - 1).all()
 
 
-@pytest.mark.parametrize("bad, match", [
-    (np.array([[3, 0, 0, 0, 0]]), "shape"),
-    (np.array([[0, 6, 0, 0, 0]]), "scale"),
-    (np.array([[0, 0, 40, 0, 0]]), "orientation"),
-    (np.array([[0, 0, 0, -1, 0]]), "'x'"),
-    (np.array([[0, 0, 0, 0, 32]]), "'y'"),
-    (np.zeros((2, 4), dtype=int), "shape \\(N, 5\\)"),
-    (np.zeros((2, 5)) + 0.5, "integer"),
-])
+@pytest.mark.parametrize(
+    "bad, match",
+    [
+        (np.array([[3, 0, 0, 0, 0]]), "shape"),
+        (np.array([[0, 6, 0, 0, 0]]), "scale"),
+        (np.array([[0, 0, 40, 0, 0]]), "orientation"),
+        (np.array([[0, 0, 0, -1, 0]]), "'x'"),
+        (np.array([[0, 0, 0, 0, 32]]), "'y'"),
+        (np.zeros((2, 4), dtype=int), "shape \\(N, 5\\)"),
+        (np.zeros((2, 5)) + 0.5, "integer"),
+    ],
+)
 def test_bad_factors_raise_valueerror(bad, match):
     with pytest.raises(ValueError, match=match):
         DSprites().images(bad)
@@ -109,6 +124,10 @@ def test_npz_loader_errors(tmp_path, monkeypatch):
         DSpritesNpz()
     with pytest.raises(ValueError, match="no such file"):
         DSpritesNpz(tmp_path / "missing.npz")
-    np.savez(tmp_path / "bad.npz", imgs=np.zeros((2, 32, 32), np.uint8), latents_classes=np.zeros((2, 6), np.int64))
+    np.savez(
+        tmp_path / "bad.npz",
+        imgs=np.zeros((2, 32, 32), np.uint8),
+        latents_classes=np.zeros((2, 6), np.int64),
+    )
     with pytest.raises(ValueError, match="64, 64"):
         DSpritesNpz(tmp_path / "bad.npz")

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from thesis_rl.rl import dynamics, dyna_ppo, ppo
+from thesis_rl.rl import dyna_ppo, dynamics, ppo
 from thesis_rl.rl.dynamics import EnvModel, ModelConfig, TransitionVAE
 
 
@@ -22,7 +22,9 @@ def test_batched_mc_passes_equal_separate_passes_with_the_same_masks():
     gen = torch.Generator().manual_seed(3)
     m1, m2 = vae.masks(iters * b, gen)
     z = vae.encode(x)[0]
-    passes = torch.stack([vae.decode(z, (m1[i * b:(i + 1) * b], m2[i * b:(i + 1) * b])) for i in range(iters)])
+    passes = torch.stack(
+        [vae.decode(z, (m1[i * b : (i + 1) * b], m2[i * b : (i + 1) * b])) for i in range(iters)]
+    )
     torch.testing.assert_close(mean, passes.mean(0))
     torch.testing.assert_close(std, passes.std(0, unbiased=False))
 
@@ -53,7 +55,10 @@ def test_transition_model_error_falls_on_a_linear_system():
     s_test, a_test, y_test = data()
 
     def error():
-        pred = model.predict(torch.as_tensor(s_test, dtype=torch.float32), torch.as_tensor(a_test, dtype=torch.float32))[0]
+        pred = model.predict(
+            torch.as_tensor(s_test, dtype=torch.float32),
+            torch.as_tensor(a_test, dtype=torch.float32),
+        )[0]
         return float(np.sqrt(((pred.numpy() - y_test) ** 2).mean()))
 
     s, a, y = data()
@@ -76,7 +81,9 @@ def test_centred_gate_needs_every_dimension_inside_k_sigma():
 def test_literal_gate_is_not_centred_on_the_mean():
     sigma = np.array([1.0, 2.0])
     # the state at the empirical mean (10, -5) is rejected by the printed -σ < ŝ < σ
-    assert dynamics.literal_gate(np.array([[10.0, -5.0], [0.5, -1.9], [0.5, 2.1]]), sigma).tolist() == [False, True, False]
+    assert dynamics.literal_gate(
+        np.array([[10.0, -5.0], [0.5, -1.9], [0.5, 2.1]]), sigma
+    ).tolist() == [False, True, False]
 
 
 def test_uncertainty_gate_compares_the_scaled_spread_with_its_threshold():
@@ -104,7 +111,12 @@ class CountingModel:
 
     def predict(self, obs, act):
         nxt = obs + 1.0
-        return nxt, torch.zeros_like(obs), torch.ones(obs.shape[0]), (nxt[:, 0] >= self.horizon).float()
+        return (
+            nxt,
+            torch.zeros_like(obs),
+            torch.ones(obs.shape[0]),
+            (nxt[:, 0] >= self.horizon).float(),
+        )
 
 
 def _agent():
@@ -118,18 +130,36 @@ def _cfg(**kw):
 
 def test_simulated_segments_end_at_predicted_terminations_with_correct_gae_boundaries():
     agent, starts = _agent(), np.zeros((4, 2))
-    res = dyna_ppo.simulate(agent, CountingModel(3), starts, _cfg(model_steps=7), lambda x, s: np.ones(len(x), bool),
-                            -np.ones(1), np.ones(1), np.random.default_rng(0))
+    res = dyna_ppo.simulate(
+        agent,
+        CountingModel(3),
+        starts,
+        _cfg(model_steps=7),
+        lambda x, s: np.ones(len(x), bool),
+        -np.ones(1),
+        np.ones(1),
+        np.random.default_rng(0),
+    )
     b = res.batch
     assert not res.skipped and len(b) == 7 and bool(b.simulated.all())
     assert b.terminated.tolist() == [False, False, True, False, False, True, False]
     assert b.ends.tolist() == [False, False, True, False, False, True, True]
-    assert b.obs[:, 0].tolist() == [0, 1, 2, 0, 1, 2, 0]  # restart from a real state after each termination
+    assert b.obs[:, 0].tolist() == [
+        0,
+        1,
+        2,
+        0,
+        1,
+        2,
+        0,
+    ]  # restart from a real state after each termination
     gamma, lam = 0.99, 0.95
     adv, _ = b.advantages(gamma, lam)
     v, nv = b.values.numpy(), b.next_values.numpy()
     assert adv[2].item() == pytest.approx(1.0 - v[2], abs=1e-5)  # terminal: no bootstrap
-    assert adv[6].item() == pytest.approx(1.0 + gamma * nv[6] - v[6], abs=1e-5)  # cut: bootstrap from V(ŝ')
+    assert adv[6].item() == pytest.approx(
+        1.0 + gamma * nv[6] - v[6], abs=1e-5
+    )  # cut: bootstrap from V(ŝ')
     d1 = 1.0 + gamma * nv[1] - v[1]
     assert adv[1].item() == pytest.approx(d1 + gamma * lam * adv[2].item(), abs=1e-5)
 
@@ -141,21 +171,45 @@ def test_rejected_transitions_are_simulated_again():
         calls["n"] += 1
         return np.full(len(x), calls["n"] > 3)
 
-    res = dyna_ppo.simulate(_agent(), CountingModel(100), np.zeros((4, 2)), _cfg(model_steps=5, max_rejections=10), gate,
-                            -np.ones(1), np.ones(1), np.random.default_rng(0))
+    res = dyna_ppo.simulate(
+        _agent(),
+        CountingModel(100),
+        np.zeros((4, 2)),
+        _cfg(model_steps=5, max_rejections=10),
+        gate,
+        -np.ones(1),
+        np.ones(1),
+        np.random.default_rng(0),
+    )
     assert not res.skipped and len(res.batch) == 5
     assert (res.candidates, res.accepted) == (8, 5)
 
 
 def test_model_steps_are_skipped_after_r_rejections_in_a_row():
-    res = dyna_ppo.simulate(_agent(), CountingModel(100), np.zeros((4, 2)), _cfg(model_steps=5, max_rejections=4),
-                            lambda x, s: np.zeros(len(x), bool), -np.ones(1), np.ones(1), np.random.default_rng(0))
+    res = dyna_ppo.simulate(
+        _agent(),
+        CountingModel(100),
+        np.zeros((4, 2)),
+        _cfg(model_steps=5, max_rejections=4),
+        lambda x, s: np.zeros(len(x), bool),
+        -np.ones(1),
+        np.ones(1),
+        np.random.default_rng(0),
+    )
     assert res.skipped and res.batch is None and res.candidates == 4
 
 
 def test_parallel_rollouts_keep_exactly_n_steps():
-    res = dyna_ppo.simulate(_agent(), CountingModel(4), np.zeros((4, 2)), _cfg(model_steps=10, parallel_rollouts=3),
-                            lambda x, s: np.ones(len(x), bool), -np.ones(1), np.ones(1), np.random.default_rng(0))
+    res = dyna_ppo.simulate(
+        _agent(),
+        CountingModel(4),
+        np.zeros((4, 2)),
+        _cfg(model_steps=10, parallel_rollouts=3),
+        lambda x, s: np.ones(len(x), bool),
+        -np.ones(1),
+        np.ones(1),
+        np.random.default_rng(0),
+    )
     assert len(res.batch) == 10 and bool(res.batch.ends[-1])
 
 
@@ -164,18 +218,34 @@ def test_improvement_ratio_literal_and_sign_safe():
     base, better = np.array([-200.0, -100.0]), np.array([-100.0, -50.0])
     assert dyna_ppo.improvement_ratio(better, base) == pytest.approx(-50.0)  # literal: sign flips
     assert dyna_ppo.improvement_ratio(better, base, sign_safe=True) == pytest.approx(50.0)
-    assert dyna_ppo.improvement_ratio(np.array([110.0, np.nan]), np.array([100.0, 5.0])) == pytest.approx(10.0)
+    assert dyna_ppo.improvement_ratio(
+        np.array([110.0, np.nan]), np.array([100.0, 5.0])
+    ) == pytest.approx(10.0)
 
 
 # ----------------------------------------------------------------------------- the agent
-SMALL = dict(env_id="Pendulum-v1", total_steps=512, horizon=256, model_steps=16, model_fit_passes=1,
-             model_mc_iterations=4, diagnostics_every=1)
+SMALL = dict(
+    env_id="Pendulum-v1",
+    total_steps=512,
+    horizon=256,
+    model_steps=16,
+    model_fit_passes=1,
+    model_mc_iterations=4,
+    diagnostics_every=1,
+)
 
 
 def test_same_seed_same_dyna_ppo_curve_and_other_seed_differs():
     cfg = dyna_ppo.make_config(**SMALL)
     a, b = dyna_ppo.train(cfg, 0, scale="smoke"), dyna_ppo.train(cfg, 0, scale="smoke")
-    for k in ("mean_return", "real_reward_sum", "model_loss", "sim_kept", "pilot_accept_k1", "onestep_error"):
+    for k in (
+        "mean_return",
+        "real_reward_sum",
+        "model_loss",
+        "sim_kept",
+        "pilot_accept_k1",
+        "onestep_error",
+    ):
         np.testing.assert_array_equal(a.curve[k], b.curve[k])
     c = dyna_ppo.train(cfg, 1, scale="smoke")
     assert not np.array_equal(a.curve["real_reward_sum"], c.curve["real_reward_sum"])
@@ -188,7 +258,9 @@ def test_every_gate_runs(gate, tmp_path):
     out = tmp_path / "run.json"
     res = dyna_ppo.train(cfg, 0, scale="smoke", run_path=out)
     assert out.exists() and len(res.curve["sim_kept"]) == 2
-    assert res.curve["sim_skipped"][0] == (gate in ("uncertainty", "ensemble"))  # no held-out reference yet
+    assert res.curve["sim_skipped"][0] == (
+        gate in ("uncertainty", "ensemble")
+    )  # no held-out reference yet
 
 
 def test_ppo_arm_fits_no_model():
@@ -197,12 +269,20 @@ def test_ppo_arm_fits_no_model():
 
 
 # ----------------------------------------------------------------------------- bad input
-@pytest.mark.parametrize("kw, field", [
-    (dict(model_steps=-1), "model_steps"), (dict(gate_k=0.0), "gate_k"), (dict(gate="sigma"), "gate"),
-    (dict(model_dropout_rate=1.0), "dropout_rate"), (dict(model_dropout_rate=-0.1), "dropout_rate"),
-    (dict(model_mc_iterations=0), "mc_iterations"), (dict(max_rejections=0), "max_rejections"),
-    (dict(model_target="velocity"), "target"), (dict(nonsense=1), "nonsense"),
-])
+@pytest.mark.parametrize(
+    "kw, field",
+    [
+        (dict(model_steps=-1), "model_steps"),
+        (dict(gate_k=0.0), "gate_k"),
+        (dict(gate="sigma"), "gate"),
+        (dict(model_dropout_rate=1.0), "dropout_rate"),
+        (dict(model_dropout_rate=-0.1), "dropout_rate"),
+        (dict(model_mc_iterations=0), "mc_iterations"),
+        (dict(max_rejections=0), "max_rejections"),
+        (dict(model_target="velocity"), "target"),
+        (dict(nonsense=1), "nonsense"),
+    ],
+)
 def test_bad_config_is_a_clear_error(kw, field):
     with pytest.raises(ValueError, match=field):
         dyna_ppo.make_config(**kw)
@@ -215,7 +295,9 @@ def test_gate_width_must_be_positive():
 
 def test_image_observations_are_refused():
     with pytest.raises(ValueError, match="flat Box"):
-        dyna_ppo.train(dyna_ppo.make_config(env_id="CarRacing-v3", total_steps=2048), 0, scale="smoke")
+        dyna_ppo.train(
+            dyna_ppo.make_config(env_id="CarRacing-v3", total_steps=2048), 0, scale="smoke"
+        )
 
 
 def test_grid_tasks_are_unique_and_named_by_arm_env_seed(tmp_path):
@@ -223,4 +305,6 @@ def test_grid_tasks_are_unique_and_named_by_arm_env_seed(tmp_path):
     names = [t.name for t in tasks]
     assert len(names) == len(set(names)) == 45 + 12 * 3
     assert names[0] == "ppo__Pendulum-v1__s0"
-    assert all(t.params["total_steps"] == 100_000 for t in tasks if t.params["env_id"] == "Pendulum-v1")
+    assert all(
+        t.params["total_steps"] == 100_000 for t in tasks if t.params["env_id"] == "Pendulum-v1"
+    )

@@ -6,11 +6,26 @@ import numpy as np
 import pytest
 import torch
 
-from thesis_rl.representation.data import DSprites
-from thesis_rl.representation.generative import (Decoder, Discriminator, Encoder, GenerativeConfig, balance, build,
-                                  collapse_check, collapse_stats, decode, encode, feature_matching_loss, kl_divergence,
-                                  load_trained, save_trained, train, vaegan_step)
 from thesis_rl.core.results import project_root
+from thesis_rl.representation.data import DSprites
+from thesis_rl.representation.generative import (
+    Decoder,
+    Discriminator,
+    Encoder,
+    GenerativeConfig,
+    balance,
+    build,
+    collapse_check,
+    collapse_stats,
+    decode,
+    encode,
+    feature_matching_loss,
+    kl_divergence,
+    load_trained,
+    save_trained,
+    train,
+    vaegan_step,
+)
 
 torch.set_num_threads(1)
 TINY = dict(batch_size=8, log_every=1)
@@ -53,7 +68,9 @@ def test_one_vaegan_step_changes_all_three_networks(images):
     assert set(before) == {"encoder", "decoder", "discriminator"}
     for k, net in m.networks().items():
         changed = [not torch.equal(a, b) for a, b in zip(before[k], net.parameters())]
-        assert sum(changed) >= len(changed) - 2, f"{k}: only {sum(changed)}/{len(changed)} tensors changed"
+        assert sum(changed) >= len(changed) - 2, (
+            f"{k}: only {sum(changed)}/{len(changed)} tensors changed"
+        )
     assert all(np.isfinite(v) for v in logs.values())
 
 
@@ -98,10 +115,16 @@ def test_rgb_images_and_latent_size():
     assert logit.shape == (2,) and feat.shape == (2, 1024)
 
 
-@pytest.mark.parametrize("kwargs, match", [
-    (dict(latent_dim=0), "latent_dim"), (dict(model="gan"), "model"), (dict(lr=-1.0), "lr"),
-    (dict(channels=2), "channels"), (dict(likelihood="poisson"), "likelihood"),
-])
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(latent_dim=0), "latent_dim"),
+        (dict(model="gan"), "model"),
+        (dict(lr=-1.0), "lr"),
+        (dict(channels=2), "channels"),
+        (dict(likelihood="poisson"), "likelihood"),
+    ],
+)
 def test_bad_config_raises_valueerror(kwargs, match):
     with pytest.raises(ValueError, match=match):
         GenerativeConfig(**kwargs)
@@ -122,8 +145,12 @@ MIN_SPREAD, MAX_MSE_RATIO = 0.3, 0.8  # reconstructions must differ and beat the
 
 
 def assert_not_collapsed(check: dict) -> None:
-    assert check["spread"] > MIN_SPREAD, f"reconstructions of different inputs barely differ: {check}"
-    assert check["mse_ratio"] < MAX_MSE_RATIO, f"reconstruction error not well below the mean image's: {check}"
+    assert check["spread"] > MIN_SPREAD, (
+        f"reconstructions of different inputs barely differ: {check}"
+    )
+    assert check["mse_ratio"] < MAX_MSE_RATIO, (
+        f"reconstruction error not well below the mean image's: {check}"
+    )
 
 
 @pytest.fixture(scope="module")
@@ -190,4 +217,6 @@ def test_channels_last_and_bf16_give_the_same_losses_up_to_rounding(images):
     c = train(dataclasses.replace(cfg, bf16=True), images, seed=0).history
     for k in ("recon", "kl", "discriminator"):
         np.testing.assert_allclose(a[k], b[k], rtol=1e-3)
-        np.testing.assert_allclose(a[k], c[k], rtol=5e-2)  # bfloat16 keeps about 3 significant digits
+        np.testing.assert_allclose(
+            a[k], c[k], rtol=5e-2
+        )  # bfloat16 keeps about 3 significant digits

@@ -35,13 +35,18 @@ def test_mode_coverage_on_known_samples():
     assert np.allclose(means[0], [2, 0]) and np.allclose(np.linalg.norm(means, axis=1), 2)
     at_two = np.repeat(means[:2], 50, axis=0)
     c = toys.mode_coverage(at_two, means, std=0.05)
-    assert c["modes_reached"] == 2 and c["quality"] == 1.0 and np.allclose(c["share"], [0.5, 0.5, 0, 0])
+    assert (
+        c["modes_reached"] == 2
+        and c["quality"] == 1.0
+        and np.allclose(c["share"], [0.5, 0.5, 0, 0])
+    )
     assert toys.mode_coverage(np.zeros((10, 2)), means, std=0.05)["quality"] == 0.0
 
 
 def test_gan_samples_reach_both_modes_of_a_two_mode_mixture():
-    cfg = toys.MixtureGANConfig(modes=2, radius=1.0, std=0.2, steps=300, batch_size=128, hidden=64,
-                                snapshots=(0, 300))
+    cfg = toys.MixtureGANConfig(
+        modes=2, radius=1.0, std=0.2, steps=300, batch_size=128, hidden=64, snapshots=(0, 300)
+    )
     _, hist, snaps = toys.train_mixture_gan(cfg, seed=0)
     start = toys.mode_coverage(snaps[0], toys.mixture_means(2, 1.0), cfg.std)
     end = toys.mode_coverage(snaps[300], toys.mixture_means(2, 1.0), cfg.std)
@@ -54,7 +59,9 @@ def test_gan_samples_reach_both_modes_of_a_two_mode_mixture():
 def test_squared_error_predicts_the_mean_and_the_adversarial_loss_a_branch():
     nets = toys.train_bimodal_predictors(toys.BimodalConfig(steps=600, batch_size=128), seed=0)
     x = np.linspace(-1, 1, 200, dtype=np.float32)[:, None]
-    d_mse, d_adv = (toys.branch_distance(nets[k], x).mean() for k in ("squared error", "adversarial"))
+    d_mse, d_adv = (
+        toys.branch_distance(nets[k], x).mean() for k in ("squared error", "adversarial")
+    )
     assert d_mse > 0.7  # near 0, the mean of +-g(x), about 1 from either branch
     assert d_adv < 0.3
 
@@ -66,15 +73,20 @@ def test_bimodal_data_and_branch_distance():
     zero = torch.nn.Linear(1, 1)
     with torch.no_grad():
         zero.weight.zero_(), zero.bias.zero_()
-    np.testing.assert_allclose(toys.branch_distance(zero, x), toys.bimodal_branch(x[:, 0]), rtol=1e-6)
+    np.testing.assert_allclose(
+        toys.branch_distance(zero, x), toys.bimodal_branch(x[:, 0]), rtol=1e-6
+    )
 
 
-@pytest.mark.parametrize("cfg_type, kwargs, match", [
-    (toys.DigitsVAEConfig, dict(latent_dim=0), "latent_dim"),
-    (toys.DigitsVAEConfig, dict(test_fraction=1.0), "test_fraction"),
-    (toys.MixtureGANConfig, dict(std=0.0), "std"),
-    (toys.BimodalConfig, dict(steps=0), "steps"),
-])
+@pytest.mark.parametrize(
+    "cfg_type, kwargs, match",
+    [
+        (toys.DigitsVAEConfig, dict(latent_dim=0), "latent_dim"),
+        (toys.DigitsVAEConfig, dict(test_fraction=1.0), "test_fraction"),
+        (toys.MixtureGANConfig, dict(std=0.0), "std"),
+        (toys.BimodalConfig, dict(steps=0), "steps"),
+    ],
+)
 def test_bad_configs_raise_valueerror(cfg_type, kwargs, match):
     with pytest.raises(ValueError, match=match):
         cfg_type(**kwargs)

@@ -1,17 +1,16 @@
 """PPO on CarRacing codes (§4.3.2, Table 4.1): frozen encoders, the stacked-code observation, runs per arm,
 frames for training the models (§4.3.1)."""
 
-import sys
 
 import numpy as np
 import pytest
 import torch
 
+from thesis_rl.core.results import RunFileError, load_checkpoint, save_checkpoint
 from thesis_rl.representation import carracing as cr
 from thesis_rl.representation import generative as gen
 from thesis_rl.representation import latent as L
 from thesis_rl.rl import ppo
-from thesis_rl.core.results import RunFileError, load_checkpoint, save_checkpoint
 
 torch.set_num_threads(1)
 TINY_ENV = cr.CarRacingConfig(max_episode_steps=16)  # 2 decisions per episode
@@ -46,8 +45,12 @@ def test_load_encoder_codes_frames_and_refuses_wrong_models(tmp_path):
     frames = np.random.default_rng(1).integers(0, 256, (5, 64, 64, 3), dtype=np.uint8)
     z = enc.encode_frames(frames)
     assert z.shape == (5, 16) and z.dtype == np.float32 and enc.dim == 16
-    np.testing.assert_allclose(z, gen.encode(m.encoder, cr.to_model_input(frames)), atol=5e-2)  # float16 storage
-    np.testing.assert_allclose(enc.encode(frames[2]), z[2], atol=1e-6)  # one frame vs a batch: rounding only
+    np.testing.assert_allclose(
+        z, gen.encode(m.encoder, cr.to_model_input(frames)), atol=5e-2
+    )  # float16 storage
+    np.testing.assert_allclose(
+        enc.encode(frames[2]), z[2], atol=1e-6
+    )  # one frame vs a batch: rounding only
     with pytest.raises(ValueError, match=r"\(N, 64, 64, 3\)"):
         enc.encode_frames(frames[:, :32])
     state = load_checkpoint(tmp_path / "ok.pt")  # weights of another shape under the same config
@@ -70,7 +73,9 @@ def test_random_encoder_is_seeded_and_leaves_the_global_rng_alone():
     z = std.encode_frames(frames)
     np.testing.assert_allclose(z.mean(0), 0, atol=1e-4)
     np.testing.assert_allclose(z.std(0), 1, rtol=1e-3)
-    np.testing.assert_allclose(std.standardised(frames).encode_frames(frames), z, atol=1e-4)  # idempotent
+    np.testing.assert_allclose(
+        std.standardised(frames).encode_frames(frames), z, atol=1e-4
+    )  # idempotent
     with pytest.raises(ValueError, match="at least 2 frames"):
         std.standardised(frames[:1])
 
@@ -107,7 +112,9 @@ def test_wrapper_stacks_the_last_four_codes_oldest_first():
     assert trunc and not term  # 16 frames = 2 decisions of 8
     assert obs.dtype == np.float32 and env.observation_space.contains(obs)
     assert all(f.shape == (64, 64, 3) and f.dtype == np.uint8 for f in enc.frames)
-    assert np.all(enc.frames[-1][56:] == 0)  # the indicator bar is masked as in the models' training frames
+    assert np.all(
+        enc.frames[-1][56:] == 0
+    )  # the indicator bar is masked as in the models' training frames
     np.testing.assert_array_equal(info["frame"], enc.frames[-1])
     env.close()
 
@@ -128,7 +135,13 @@ def test_state_encoder_in_the_env_and_from_a_shard(shards):
 def test_config_is_table_4_1_and_validates():
     cfg = L.LatentRLConfig()
     p = cfg.ppo_config()
-    assert (p.learning_rate, p.gamma, p.horizon, p.minibatch_size, p.clip_eps) == (1e-3, 0.99, 2000, 128, 0.1)
+    assert (p.learning_rate, p.gamma, p.horizon, p.minibatch_size, p.clip_eps) == (
+        1e-3,
+        0.99,
+        2000,
+        128,
+        0.1,
+    )
     assert cfg.stack == 4 and cfg.latent_dim == 16 and cfg.action_repeat == 8
     with pytest.raises(ValueError, match="arm"):
         L.LatentRLConfig(arm="pixels")
@@ -140,32 +153,66 @@ def test_ppo_env_fn_is_checked_like_a_gym_id():
     import gymnasium as gym
 
     with pytest.raises(ValueError, match="continuous Box action space"):
-        ppo.train(ppo.PPOConfig(env_id="cartpole-here", total_steps=8, horizon=8, minibatch_size=4), 0,
-                  env_fn=lambda: gym.make("CartPole-v1"), scale="smoke")
+        ppo.train(
+            ppo.PPOConfig(env_id="cartpole-here", total_steps=8, horizon=8, minibatch_size=4),
+            0,
+            env_fn=lambda: gym.make("CartPole-v1"),
+            scale="smoke",
+        )
 
 
 def test_run_arm_trains_two_updates_stores_episodes_and_skips_a_finished_run(tmp_path, monkeypatch):
-    cfg = L.LatentRLConfig(arm="random", decisions=16, horizon=8, minibatch_size=4, update_epochs=1,
-                           max_episode_steps=32, hidden_size=8, calibration_decisions=2)
+    cfg = L.LatentRLConfig(
+        arm="random",
+        decisions=16,
+        horizon=8,
+        minibatch_size=4,
+        update_epochs=1,
+        max_episode_steps=32,
+        hidden_size=8,
+        calibration_decisions=2,
+    )
     run = L.run_arm("random", 0, cfg, out=tmp_path, scale="smoke")
     assert run.path == L.run_path(tmp_path, "random", 0)
     np.testing.assert_array_equal(run.table["end_step"], [4, 8, 12, 16])  # 4 decisions per episode
     assert np.all(run.table["length"] == 4) and np.all(np.isfinite(run.table["return"]))
-    assert run.meta["curve"]["update"] == [1, 2] and run.meta["encoder"] == "random (seed 0), standardised on 3 frames"
+    assert (
+        run.meta["curve"]["update"] == [1, 2]
+        and run.meta["encoder"] == "random (seed 0), standardised on 3 frames"
+    )
     assert run.meta["config"]["arm"] == "random" and run.meta["seed"] == 0
 
     def must_not_train(*a, **k):
         raise AssertionError("a finished run was trained again")
+
     monkeypatch.setattr(ppo, "train", must_not_train)
     again = L.run_arm("random", 0, cfg, out=tmp_path, scale="smoke")
     np.testing.assert_array_equal(again.table["return"], run.table["return"])
     with pytest.raises(RunFileError, match="another configuration"):
-        L.run_arm("random", 0, L.LatentRLConfig(arm="random", decisions=16, horizon=8, minibatch_size=4,
-                                                 update_epochs=1, max_episode_steps=32, calibration_decisions=2),
-                  out=tmp_path, scale="smoke")
+        L.run_arm(
+            "random",
+            0,
+            L.LatentRLConfig(
+                arm="random",
+                decisions=16,
+                horizon=8,
+                minibatch_size=4,
+                update_epochs=1,
+                max_episode_steps=32,
+                calibration_decisions=2,
+            ),
+            out=tmp_path,
+            scale="smoke",
+        )
     with pytest.raises(FileNotFoundError, match="train the model first"):
-        L.run_arm("vaegan", 0, L.LatentRLConfig(arm="vaegan", decisions=16, horizon=8, minibatch_size=4),
-                  out=tmp_path, stems={"vaegan": tmp_path / "missing"}, scale="smoke")
+        L.run_arm(
+            "vaegan",
+            0,
+            L.LatentRLConfig(arm="vaegan", decisions=16, horizon=8, minibatch_size=4),
+            out=tmp_path,
+            stems={"vaegan": tmp_path / "missing"},
+            scale="smoke",
+        )
 
 
 def test_frame_dataset_holds_out_the_last_rollouts(shards):
@@ -182,17 +229,46 @@ def test_frame_dataset_holds_out_the_last_rollouts(shards):
 
 def test_train_command_stores_a_model_the_encoder_loads(shards, tmp_path, capsys):
     stem = tmp_path / "m" / "vaegan"
-    args = ["train", "--model", "vaegan", "--rollouts", str(shards), "--steps", "2", "--out", str(stem), "--holdout", "1"]
+    args = [
+        "train",
+        "--model",
+        "vaegan",
+        "--rollouts",
+        str(shards),
+        "--steps",
+        "2",
+        "--out",
+        str(stem),
+        "--holdout",
+        "1",
+    ]
     assert L.main(args) == 0
     assert stem.with_suffix(".pt").is_file() and stem.with_name("vaegan.ckpt").is_file()
     cfg = load_checkpoint(stem.with_name("vaegan.pt"))["cfg"]
-    assert (cfg["channels"], cfg["latent_dim"], cfg["likelihood"], cfg["batch_size"], cfg["lr"]) == (
-        3, 16, "gaussian", 100, 1e-4)
+    assert (
+        cfg["channels"],
+        cfg["latent_dim"],
+        cfg["likelihood"],
+        cfg["batch_size"],
+        cfg["lr"],
+    ) == (3, 16, "gaussian", 100, 1e-4)
     enc = L.load_encoder(stem)
     assert enc.encode_frames(cr.load_rollouts(shards)[0]["frames"]).shape == (3, 16)
     assert L.main(args) == 0  # resumes: the checkpoint is at the last step already
     with pytest.raises(SystemExit):
-        L.main(["train", "--model", "vae", "--rollouts", str(shards / "nope"), "--steps", "1", "--out", str(stem)])
+        L.main(
+            [
+                "train",
+                "--model",
+                "vae",
+                "--rollouts",
+                str(shards / "nope"),
+                "--steps",
+                "1",
+                "--out",
+                str(stem),
+            ]
+        )
     assert "no such rollout folder" in capsys.readouterr().err
 
 
@@ -200,11 +276,15 @@ def test_ppo_command_runs_the_smoke_profile_of_the_state_arm(tmp_path, capsys):
     args = ["ppo", "--arm", "state", "--seed", "1", "--out", str(tmp_path), "--scale", "smoke"]
     assert L.main(args) == 0
     out = capsys.readouterr().out
-    assert "state_seed1.json: 4 episodes" in out  # 32 decisions of 8-decision episodes (smoke budget)
+    assert (
+        "state_seed1.json: 4 episodes" in out
+    )  # 32 decisions of 8-decision episodes (smoke budget)
     from thesis_rl.core.results import load_run
 
     run = load_run(tmp_path / "state_seed1.json")
-    assert run.meta["scale"] == "smoke" and run.meta["command"].startswith("python -m thesis_rl.representation.latent ppo --arm state")
+    assert run.meta["scale"] == "smoke" and run.meta["command"].startswith(
+        "python -m thesis_rl.representation.latent ppo --arm state"
+    )
     assert run.meta["config"]["decisions"] == 32 and run.meta["encoder"] == "state"
 
 
@@ -213,8 +293,14 @@ def _fake_run(path, arm, seed, returns, cfg=None):
 
     cfg = cfg or L.LatentRLConfig(arm=arm, decisions=16, horizon=8, minibatch_size=4)
     n = len(returns)
-    save_run(path, {"end_step": np.arange(1, n + 1) * 4, "return": returns, "length": np.full(n, 4)},
-             config=cfg, seed=seed, scale="smoke", command="test")
+    save_run(
+        path,
+        {"end_step": np.arange(1, n + 1) * 4, "return": returns, "length": np.full(n, 4)},
+        config=cfg,
+        seed=seed,
+        scale="smoke",
+        command="test",
+    )
     return cfg
 
 
@@ -231,10 +317,14 @@ def test_arm_runs_are_read_back_as_fig_4_9_curves_and_scores(tmp_path):
     with pytest.raises(ValueError, match="episodes must be in"):
         L.episode_returns([runs["vae"][0]], episodes=5)
     np.testing.assert_allclose(L.moving_average(y, 2), [[1, 1.5, 2.5], [0, 0, 3]])
-    np.testing.assert_allclose(L.final_returns([runs["vae"][0], runs["vae"][1]], last=2), [3.5, 3.0])
+    np.testing.assert_allclose(
+        L.final_returns([runs["vae"][0], runs["vae"][1]], last=2), [3.5, 3.0]
+    )
     with pytest.raises(RunFileError, match="another configuration"):
         L.load_arm_runs(tmp_path, ("vae",), (0,), cfg={"vae": L.LatentRLConfig(arm="vae")})
-    _fake_run(L.run_path(tmp_path, "random", 0), "state", 0, [1.0])  # a file under another arm's name
+    _fake_run(
+        L.run_path(tmp_path, "random", 0), "state", 0, [1.0]
+    )  # a file under another arm's name
     with pytest.raises(RunFileError, match="holds arm 'state'"):
         L.load_arm_runs(tmp_path, ("random",), (0,))
     L.run_path(tmp_path, "vae", 1).write_text('{"format": "thesis-rl-run", "vers')  # truncated

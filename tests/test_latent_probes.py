@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 import torch
 
+from thesis_rl.core.optional import MissingDependency
 from thesis_rl.representation import carracing as cr
 from thesis_rl.representation import latent_forward as F
 from thesis_rl.representation import latent_probes as P
-from thesis_rl.core.optional import MissingDependency
 
 torch.set_num_threads(1)
 
@@ -21,7 +21,14 @@ def _synthetic(n_groups=20, per=30, seed=0):
     groups = np.repeat(np.arange(n_groups), per)
     y = rng.random(len(groups)) < 0.4
     c = rng.standard_normal(len(groups))
-    z = np.stack([y + 0.2 * rng.standard_normal(len(y)), rng.standard_normal(len(y)), c + 0.1 * rng.standard_normal(len(y))], 1)
+    z = np.stack(
+        [
+            y + 0.2 * rng.standard_normal(len(y)),
+            rng.standard_normal(len(y)),
+            c + 0.1 * rng.standard_normal(len(y)),
+        ],
+        1,
+    )
     return z, y, c, groups
 
 
@@ -31,7 +38,9 @@ def test_split_by_rollout_is_disjoint_and_deterministic():
     assert set(groups[tr]).isdisjoint(groups[te]) and len(set(groups[te])) == 3
     assert sorted(np.concatenate([tr, te])) == list(range(50))
     np.testing.assert_array_equal(te, P.split_by_rollout(groups, 0.3, seed=1)[1])
-    assert any(not np.array_equal(te, P.split_by_rollout(groups, 0.3, seed=s)[1]) for s in range(2, 6))
+    assert any(
+        not np.array_equal(te, P.split_by_rollout(groups, 0.3, seed=s)[1]) for s in range(2, 6)
+    )
     with pytest.raises(ValueError, match="at least 2 rollouts"):
         P.split_by_rollout(np.zeros(5), 0.3)
 
@@ -40,15 +49,29 @@ def test_probes_find_the_informative_code_and_not_the_noise():
     z, y, c, groups = _synthetic()
     good = P.probe(z[:, :1], y, groups, kind="binary", seed=0)
     noise = P.probe(z[:, 1:2], y, groups, kind="binary", seed=0)
-    assert good["knn_accuracy"] > 0.95 and good["linear_accuracy"] > 0.95 and good["linear_balanced_accuracy"] > 0.95
-    assert noise["linear_accuracy"] <= noise["chance"] + 0.05 and noise["knn_balanced_accuracy"] < 0.6
+    assert (
+        good["knn_accuracy"] > 0.95
+        and good["linear_accuracy"] > 0.95
+        and good["linear_balanced_accuracy"] > 0.95
+    )
+    assert (
+        noise["linear_accuracy"] <= noise["chance"] + 0.05 and noise["knn_balanced_accuracy"] < 0.6
+    )
     assert 0.5 < good["chance"] < 0.75  # the majority class, about 60%
     r_good = P.probe(z[:, 2:], c, groups, kind="continuous")
     r_noise = P.probe(z[:, 1:2], c, groups, kind="continuous")
     assert r_good["linear_r2"] > 0.95 and r_good["knn_r2"] > 0.9
     assert r_noise["linear_r2"] < 0.05 and r_noise["knn_r2"] < 0.1
-    res = P.probe_all(z[:, :2], {"curve": y, "on_road": np.ones(len(y), bool), "speed": c, "heading_error": c,
-                                 "rollout": groups})
+    res = P.probe_all(
+        z[:, :2],
+        {
+            "curve": y,
+            "on_road": np.ones(len(y), bool),
+            "speed": c,
+            "heading_error": c,
+            "rollout": groups,
+        },
+    )
     assert res["curve"]["linear_accuracy"] > 0.95 and np.isnan(res["on_road"]["linear_accuracy"])
     assert set(res) == {"curve", "on_road", "speed", "heading_error"}
     with pytest.raises(ValueError, match="kind"):
@@ -75,7 +98,9 @@ def test_frame_labels_from_shards(tmp_path):
     lab = P.frame_labels(rolls)
     assert all(len(v) == 4 for v in lab.values())  # 2 rollouts x 2 frames
     np.testing.assert_array_equal(lab["rollout"], [0, 0, 1, 1])
-    np.testing.assert_array_equal(lab["curve"], np.abs(np.concatenate([r["curvature_ahead"] for r in rolls])) > 0.35)
+    np.testing.assert_array_equal(
+        lab["curve"], np.abs(np.concatenate([r["curvature_ahead"] for r in rolls])) > 0.35
+    )
     assert lab["on_road"].dtype == bool and lab["on_road"].all()  # the car starts on the road
 
 
@@ -114,10 +139,20 @@ def test_interactive_map_is_self_contained(tmp_path):
     y2 = rng.standard_normal((30, 2))
     frames = rng.integers(0, 256, (30, 64, 64, 3), dtype=np.uint8)
     caps = [f"frame {i} </script><b>" for i in range(30)]
-    frag = P.interactive_map_html(y2, frames, rng.random(30) < 0.5, captions=caps, title="VAE/GAN",
-                                  max_points=20, element_id="m1", path=tmp_path / "map.html")
+    frag = P.interactive_map_html(
+        y2,
+        frames,
+        rng.random(30) < 0.5,
+        captions=caps,
+        title="VAE/GAN",
+        max_points=20,
+        element_id="m1",
+        path=tmp_path / "map.html",
+    )
     assert not re.search(r"<script[^>]*\bsrc\s*=", frag) and not re.search(r"https?://", frag)
-    assert frag.count("data:image/png;base64,") == 21 and frag.count("<circle") == 20  # + the first, shown at load
+    assert (
+        frag.count("data:image/png;base64,") == 21 and frag.count("<circle") == 20
+    )  # + the first, shown at load
     assert frag.count("</script>") == 2  # a caption cannot close the data element
     page = (tmp_path / "map.html").read_text()
     assert page.startswith("<!DOCTYPE html>") and frag in page
@@ -146,7 +181,9 @@ def _linear_system(n_seq, steps, seed):
 def test_forward_model_beats_copy_last_on_a_linear_latent_system():
     codes, actions = _linear_system(40, 30, seed=0)
     test_codes, test_actions = _linear_system(8, 30, seed=1)
-    cfg = F.ForwardModelConfig(hidden_size=32, seq_len=10, batch_size=16, steps=300, learning_rate=3e-3)
+    cfg = F.ForwardModelConfig(
+        hidden_size=32, seq_len=10, batch_size=16, steps=300, learning_rate=3e-3
+    )
     model, hist = F.train_forward_model(codes, actions, cfg, seed=0)
     assert hist["loss"][-1] < 0.3 * hist["loss"][0]
     err = F.prediction_errors(model, test_codes, test_actions, horizons=(1, 5), context=4)
@@ -171,8 +208,10 @@ def test_interactive_map_loads_without_console_errors_and_shows_the_hovered_fram
     frames = rng.integers(0, 256, (40, 64, 64, 3), dtype=np.uint8)
     a = P.interactive_map_html(y2, frames, rng.random(40) < 0.5, element_id="map-a", max_points=40)
     b = P.interactive_map_html(y2[:10], frames[:10], element_id="map-b")  # two maps on one page
-    (tmp_path / "index.html").write_text(f'<!DOCTYPE html><html lang="en"><head><meta charset="utf-8"></head>'
-                                         f"<body>{a}{b}</body></html>")
+    (tmp_path / "index.html").write_text(
+        f'<!DOCTYPE html><html lang="en"><head><meta charset="utf-8"></head>'
+        f"<body>{a}{b}</body></html>"
+    )
     report = bookcheck.check_site(tmp_path, pages=["index.html"])
     assert report.ok, report.problems
     from selenium.webdriver.common.action_chains import ActionChains
@@ -197,7 +236,9 @@ def test_prediction_strip_has_the_three_rows_of_fig_5_5():
     codes, actions = _linear_system(1, 20, seed=2)
     model = F.ForwardModel(4, 2, hidden_size=8).eval()
     frames = np.random.default_rng(0).integers(0, 256, (21, 64, 64, 3), dtype=np.uint8)
-    rows = F.prediction_strip(model, Decoder(4, channels=3).eval(), codes[0], actions[0], frames, t=5, k=3, context=4)
+    rows = F.prediction_strip(
+        model, Decoder(4, channels=3).eval(), codes[0], actions[0], frames, t=5, k=3, context=4
+    )
     assert all(v.shape == (3, 64, 64, 3) and v.dtype == np.uint8 for v in rows.values())
     np.testing.assert_array_equal(rows["truth"], frames[6:9])
     with pytest.raises(ValueError, match="t=18"):

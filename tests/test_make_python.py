@@ -41,8 +41,13 @@ def _make(checkout, *args, path_first=None):
     env.pop("PYTHON", None)
     if path_first:
         env["PATH"] = f"{path_first}:{env['PATH']}"
-    return subprocess.run(["make", "--no-print-directory", "-C", str(checkout), *args], capture_output=True, text=True,
-                          env=env, timeout=60)
+    return subprocess.run(
+        ["make", "--no-print-directory", "-C", str(checkout), *args],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=60,
+    )
 
 
 @pytest.mark.parametrize("target", ["venv", "test", "book"])
@@ -54,12 +59,16 @@ def test_another_python3_on_path_stops_make_before_anything_is_created(checkout,
     assert "needs Python 3.11" in r.stderr and "PYTHON=python3 is 3.12" in r.stderr
     assert "make test PYTHON=python3.11" in r.stderr
     assert sorted(p.name for p in checkout.iterdir()) == before  # no .venv, no build/ folder
-    assert (fake.parent / "calls.log").read_text().splitlines() == ["-c import sys; print(\"%d.%d\" % sys.version_info[:2])"]
+    assert (fake.parent / "calls.log").read_text().splitlines() == [
+        '-c import sys; print("%d.%d" % sys.version_info[:2])'
+    ]
 
 
 def test_a_missing_interpreter_is_named(checkout):
     r = _make(checkout, "venv", "PYTHON=/nonexistent/python3.11")
-    assert r.returncode != 0 and "PYTHON=/nonexistent/python3.11 is not a working Python" in r.stderr
+    assert (
+        r.returncode != 0 and "PYTHON=/nonexistent/python3.11 is not a working Python" in r.stderr
+    )
     assert not (checkout / ".venv").exists()
 
 

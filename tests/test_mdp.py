@@ -99,7 +99,9 @@ def test_seeded_runs_are_identical():
 
 
 def test_epsilon_decays_to_floor():
-    res = mdp.q_learning(DYNA_MAZE, DynaQConfig(episodes=30, epsilon=1.0, epsilon_decay=0.5, epsilon_min=0.05), 0)
+    res = mdp.q_learning(
+        DYNA_MAZE, DynaQConfig(episodes=30, epsilon=1.0, epsilon_decay=0.5, epsilon_min=0.05), 0
+    )
     assert res.epsilons[0] == 1.0 and res.epsilons[1] == 0.5 and res.epsilons[-1] == 0.05
 
 
@@ -134,7 +136,9 @@ def test_config_is_frozen_and_replace_validates():
 
 def test_episodes_to_near_optimal():
     curve = np.array([500, 100, 30, 16, 15, 14, 15, 14, 15, 14, 15, 14, 15], float)
-    assert mdp.episodes_to_near_optimal(curve, tail=5) == 4  # episode 4 (=16) onwards within 1.2 x 14.6
+    assert (
+        mdp.episodes_to_near_optimal(curve, tail=5) == 4
+    )  # episode 4 (=16) onwards within 1.2 x 14.6
     runs = np.stack([curve, curve])
     assert mdp.episodes_to_near_optimal(runs, tail=5) == 4
     with pytest.raises(ValueError, match="tail"):

@@ -8,7 +8,13 @@ import pytest
 
 from thesis_rl.rl import bandit
 from thesis_rl.rl import nonstationary as ns
-from thesis_rl.rl.nonstationary import BLOCKING, BLOCKING_MAZE, SHORTCUT, SHORTCUT_MAZE, NonstationaryConfig
+from thesis_rl.rl.nonstationary import (
+    BLOCKING,
+    BLOCKING_MAZE,
+    SHORTCUT,
+    SHORTCUT_MAZE,
+    NonstationaryConfig,
+)
 
 
 def test_blocking_maze_changes_its_wall_at_the_configured_step():
@@ -16,7 +22,10 @@ def test_blocking_maze_changes_its_wall_at_the_configured_step():
     assert m.change_at == 1000
     assert m.maze_at(999) is m.before and m.maze_at(1000) is m.after
     changed = np.argwhere(m.before.walls != m.after.walls)
-    assert sorted(map(tuple, changed)) == [(3, 0), (3, 8)]  # gap moves from the right end to the left end
+    assert sorted(map(tuple, changed)) == [
+        (3, 0),
+        (3, 8),
+    ]  # gap moves from the right end to the left end
     assert (m.before.shortest_path_length(), m.after.shortest_path_length()) == (10, 16)
     # the configured change step is the one the agent sees
     cfg = dataclasses.replace(BLOCKING, change_at=7, n_steps=20)
@@ -26,7 +35,9 @@ def test_blocking_maze_changes_its_wall_at_the_configured_step():
 def test_blocked_cell_blocks_from_the_change_on():
     m = BLOCKING_MAZE
     w = m.before.shape[1]
-    below_gap = 4 * w + 8  # row 4, col 8: straight up leads through the right-hand gap before the change
+    below_gap = (
+        4 * w + 8
+    )  # row 4, col 8: straight up leads through the right-hand gap before the change
     up = 0
     assert m.maze_at(999).step(below_gap, up)[0] == 3 * w + 8
     assert m.maze_at(1000).step(below_gap, up)[0] == below_gap  # now a wall: stay put
@@ -56,10 +67,16 @@ def test_policy_entropy_matches_the_bandit_module_and_the_closed_forms():
 
 def test_adaptive_step_size_is_eq_5_1():
     cfg = BLOCKING
-    assert ns.adaptive_step_size([0.0] * 4, cfg) == pytest.approx(1.0)  # uniform: base + ln 4 * w = 1
-    assert ns.adaptive_step_size([1.0, 0, 0, 0], cfg) == pytest.approx(cfg.base_lr)  # peaky: base_lr
+    assert ns.adaptive_step_size([0.0] * 4, cfg) == pytest.approx(
+        1.0
+    )  # uniform: base + ln 4 * w = 1
+    assert ns.adaptive_step_size([1.0, 0, 0, 0], cfg) == pytest.approx(
+        cfg.base_lr
+    )  # peaky: base_lr
     q = [0.3, 0.31, 0.25, 0.1]
-    expected = bandit.entropy_adaptive_lr(ns.policy_entropy(q, 0.02), cfg.base_lr, cfg.lr_const, cfg.uncertainty_weight)
+    expected = bandit.entropy_adaptive_lr(
+        ns.policy_entropy(q, 0.02), cfg.base_lr, cfg.lr_const, cfg.uncertainty_weight
+    )
     assert ns.adaptive_step_size(q, cfg) == pytest.approx(float(expected))
 
 
@@ -81,13 +98,20 @@ def test_seeded_runs_are_identical_twice_and_differ_across_seeds():
         np.testing.assert_array_equal(a.cum_reward[k], b.cum_reward[k])
         np.testing.assert_array_equal(a.step_size[k], b.step_size[k])
     x, y = ns.run(cfg, "dyna_q", 1), ns.run(cfg, "dyna_q", 2)
-    assert not np.array_equal(x.step_size, y.step_size) or not np.array_equal(x.cum_reward, y.cum_reward)
+    assert not np.array_equal(x.step_size, y.step_size) or not np.array_equal(
+        x.cum_reward, y.cum_reward
+    )
 
 
 def test_checkpoint_resumes_and_refuses_another_config(tmp_path):
     cfg = dataclasses.replace(BLOCKING, n_steps=300, change_at=100, runs=2)
     path = tmp_path / "ck.pt"
-    first = ns.train(dataclasses.replace(cfg, runs=1), ("dyna_q",), checkpoint=tmp_path / "one.pt", progress=False)
+    first = ns.train(
+        dataclasses.replace(cfg, runs=1),
+        ("dyna_q",),
+        checkpoint=tmp_path / "one.pt",
+        progress=False,
+    )
     full = ns.train(cfg, ("dyna_q",), checkpoint=path, progress=False)
     resumed = ns.train(cfg, ("dyna_q",), checkpoint=path, progress=False)  # everything already done
     np.testing.assert_array_equal(full.cum_reward["dyna_q"], resumed.cum_reward["dyna_q"])
@@ -98,8 +122,15 @@ def test_checkpoint_resumes_and_refuses_another_config(tmp_path):
 
 def test_dyna_q_plus_step_size_1_finds_the_shortcut_and_dyna_q_does_not():
     """S&B Fig. 8.5's qualitative result, a regression check on the agents (2 seeds)."""
-    res = ns.train(dataclasses.replace(SHORTCUT, runs=2), ("dyna_q_alpha1", "dyna_q_plus_alpha1"), progress=False)
-    assert res.reward_after_change("dyna_q_plus_alpha1").mean() > 1.2 * res.reward_after_change("dyna_q_alpha1").mean()
+    res = ns.train(
+        dataclasses.replace(SHORTCUT, runs=2),
+        ("dyna_q_alpha1", "dyna_q_plus_alpha1"),
+        progress=False,
+    )
+    assert (
+        res.reward_after_change("dyna_q_plus_alpha1").mean()
+        > 1.2 * res.reward_after_change("dyna_q_alpha1").mean()
+    )
 
 
 @pytest.mark.parametrize(
@@ -134,12 +165,18 @@ def test_dyna_q_agent_matches_mdp_dyna_q_on_a_maze_that_never_changes(monkeypatc
     """Against the independent episode-based implementation in thesis_rl.rl.mdp (same seed, same RNG calls)."""
     from thesis_rl.rl import mdp
 
-    monkeypatch.setitem(ns.TASKS, "dyna", ns.ChangingMaze("dyna", mdp.DYNA_MAZE, mdp.DYNA_MAZE, change_at=1))
+    monkeypatch.setitem(
+        ns.TASKS, "dyna", ns.ChangingMaze("dyna", mdp.DYNA_MAZE, mdp.DYNA_MAZE, change_at=1)
+    )
     ref = mdp.dyna_q(mdp.DYNA_MAZE, mdp.DynaQConfig(planning_steps=5, episodes=8), seed=3)
     goal_steps = np.cumsum(ref.steps)  # the time step (1-based) at which each episode reached G
-    cfg = NonstationaryConfig(task="dyna", n_steps=int(goal_steps[-1]), change_at=1, planning_steps=5, runs=1)
+    cfg = NonstationaryConfig(
+        task="dyna", n_steps=int(goal_steps[-1]), change_at=1, planning_steps=5, runs=1
+    )
     out = ns.run(cfg, "dyna_q", seed=3)
-    np.testing.assert_array_equal(np.flatnonzero(np.diff(np.concatenate([[0.0], out.cum_reward]))) + 1, goal_steps)
+    np.testing.assert_array_equal(
+        np.flatnonzero(np.diff(np.concatenate([[0.0], out.cum_reward]))) + 1, goal_steps
+    )
 
 
 def test_command_line_writes_a_valid_run_file_and_resumes(tmp_path, monkeypatch):
@@ -150,5 +187,9 @@ def test_command_line_writes_a_valid_run_file_and_resumes(tmp_path, monkeypatch)
     run = load_run(path, required_columns=("agent", "run", "reward_after_change"))
     assert len(run.table["agent"]) == len(ns.AGENTS) * ns.MAZE_BUDGETS.smoke["runs"]
     assert run.meta["scale"] == "smoke"
-    again = load_run(ns.main(["--task", "blocking", "--out", str(tmp_path)]))  # resumed from the checkpoint
-    np.testing.assert_array_equal(run.table["reward_after_change"], again.table["reward_after_change"])
+    again = load_run(
+        ns.main(["--task", "blocking", "--out", str(tmp_path)])
+    )  # resumed from the checkpoint
+    np.testing.assert_array_equal(
+        run.table["reward_after_change"], again.table["reward_after_change"]
+    )

@@ -16,11 +16,18 @@ def hide(monkeypatch):
         for mod in [m for m in sys.modules if m.startswith(name + ".")]:
             monkeypatch.delitem(sys.modules, mod)
         monkeypatch.setitem(sys.modules, name, None)
+
     return _hide
 
 
-@pytest.mark.parametrize("module, extra, pip_name", [
-    ("ray", "ray", "ray"), ("stable_baselines3", "bench", "stable-baselines3"), ("openTSNE", "tsne", "openTSNE")])
+@pytest.mark.parametrize(
+    "module, extra, pip_name",
+    [
+        ("ray", "ray", "ray"),
+        ("stable_baselines3", "bench", "stable-baselines3"),
+        ("openTSNE", "tsne", "openTSNE"),
+    ],
+)
 def test_missing_optional_dependency_names_the_extra(hide, module, extra, pip_name):
     hide(module)
     with pytest.raises(MissingDependency) as info:
@@ -35,7 +42,9 @@ def test_every_extra_named_exists_in_pyproject():
     import tomllib
     from pathlib import Path
 
-    extras = tomllib.loads((Path(__file__).parents[1] / "pyproject.toml").read_text())["project"]["optional-dependencies"]
+    extras = tomllib.loads((Path(__file__).parents[1] / "pyproject.toml").read_text())["project"][
+        "optional-dependencies"
+    ]
     for module, extra in EXTRAS.items():
         assert extra in extras, f"{module}: extra {extra!r} is not in pyproject.toml"
 

@@ -7,9 +7,9 @@ import json
 import numpy as np
 import pytest
 
-from thesis_rl.repro import claims, scorecard
 from thesis_rl.core import results, scale, seeding, stats
 from thesis_rl.core.stats import Estimate
+from thesis_rl.repro import claims, scorecard
 
 
 @dataclasses.dataclass(frozen=True)
@@ -46,8 +46,14 @@ def test_budget_with_unknown_field_is_an_error():
 
 # ----------------------------------------------------------------------------- result store
 def test_run_file_roundtrip(tmp_path):
-    path = results.save_run(tmp_path / "r.json", {"episode": [1, 2, 3], "ret": [0.5, np.nan, 2.0]},
-                            config=Cfg(), seed=4, scale="smoke", wall_time_s=1.5)
+    path = results.save_run(
+        tmp_path / "r.json",
+        {"episode": [1, 2, 3], "ret": [0.5, np.nan, 2.0]},
+        config=Cfg(),
+        seed=4,
+        scale="smoke",
+        wall_time_s=1.5,
+    )
     run = results.load_run(path, required_columns=("episode", "ret"))
     np.testing.assert_array_equal(run.table["episode"], [1, 2, 3])
     assert np.isnan(run.table["ret"][1])
@@ -84,7 +90,9 @@ def test_missing_file_and_missing_column(tmp_path):
 
 def test_unequal_columns_rejected_before_writing(tmp_path):
     with pytest.raises(ValueError, match="different lengths"):
-        results.save_run(tmp_path / "r.json", {"x": [1], "y": [1, 2]}, config=Cfg(), seed=0, scale="book")
+        results.save_run(
+            tmp_path / "r.json", {"x": [1], "y": [1, 2]}, config=Cfg(), seed=0, scale="book"
+        )
     assert not (tmp_path / "r.json").exists()
 
 
@@ -148,7 +156,10 @@ def test_bad_seed():
 # ----------------------------------------------------------------------------- stats
 def test_bootstrap_ci_covers_mean_and_shrinks_with_n():
     rng = np.random.default_rng(0)
-    small, large = stats.bootstrap_ci(rng.normal(2, 1, 10)), stats.bootstrap_ci(rng.normal(2, 1, 1000))
+    small, large = (
+        stats.bootstrap_ci(rng.normal(2, 1, 10)),
+        stats.bootstrap_ci(rng.normal(2, 1, 1000)),
+    )
     assert small.low < small.value < small.high
     assert large.low < 2 < large.high
     assert (large.high - large.low) < (small.high - small.low)
@@ -174,9 +185,17 @@ def test_t_interval_is_wider_than_the_bootstrap_with_three_runs():
 
 # ----------------------------------------------------------------------------- claims
 def make_claim(value, low, high, kind="ordering", thesis_value=None, direction=1, scale_="paper"):
-    return claims.Claim(id="test.claim", statement="A beats B", source="Fig. 0", kind=kind,
-                        measure="difference of means", ours=Estimate(value, low, high, 10),
-                        scale=scale_, thesis_value=thesis_value, direction=direction)
+    return claims.Claim(
+        id="test.claim",
+        statement="A beats B",
+        source="Fig. 0",
+        kind=kind,
+        measure="difference of means",
+        ours=Estimate(value, low, high, 10),
+        scale=scale_,
+        thesis_value=thesis_value,
+        direction=direction,
+    )
 
 
 @pytest.mark.parametrize(
@@ -235,23 +254,36 @@ def test_opposite_sign_is_inconclusive_only_while_the_ci_includes_no_effect():
     # REPRODUCTION.md: opposite sign + CI through "no effect" -> inconclusive; CI excluding it -> not reproduced
     assert make_claim(-0.5, -3.0, 1.0).verdict == claims.INCONCLUSIVE
     assert make_claim(-0.5, -3.0, -0.1).verdict == claims.NOT_REPRODUCED
-    assert make_claim(0.5, -1.0, 3.0, direction=-1).verdict == claims.INCONCLUSIVE  # sign taken with direction
+    assert (
+        make_claim(0.5, -1.0, 3.0, direction=-1).verdict == claims.INCONCLUSIVE
+    )  # sign taken with direction
     assert make_claim(0.5, 0.1, 3.0, direction=-1).verdict == claims.NOT_REPRODUCED
     assert "inconclusive" in claims.verdict_label(make_claim(-0.5, -3.0, 1.0, scale_="book"))
 
 
 def test_other_readings_roundtrip_get_their_own_verdict_and_export(tmp_path):
-    other = claims.Reading("pseudo-code reading", Estimate(-1.0, -2.0, -0.5, 10), measure="Algorithm 2 as printed")
-    c = dataclasses.replace(make_claim(2.0, 1.0, 3.0), reading="text reading", other_readings=(other,))
+    other = claims.Reading(
+        "pseudo-code reading", Estimate(-1.0, -2.0, -0.5, 10), measure="Algorithm 2 as printed"
+    )
+    c = dataclasses.replace(
+        make_claim(2.0, 1.0, 3.0), reading="text reading", other_readings=(other,)
+    )
     assert c.reading_verdict(other) == claims.NOT_REPRODUCED
     claims.record(c, tmp_path / "rec")
     (loaded,) = claims.load_all(tmp_path / "rec")
     assert loaded == c
     json_path, csv_path = scorecard.export(tmp_path / "out", tmp_path / "rec")
     doc = json.loads(json_path.read_text())
-    assert doc[0]["verdict"] == claims.REPRODUCED and doc[0]["other_readings"][0]["verdict"] == claims.NOT_REPRODUCED
+    assert (
+        doc[0]["verdict"] == claims.REPRODUCED
+        and doc[0]["other_readings"][0]["verdict"] == claims.NOT_REPRODUCED
+    )
     rows = list(csv.DictReader(csv_path.open()))
-    assert rows[0]["id"] == "test.claim" and float(rows[0]["ci_low"]) == 1.0 and "pseudo-code" in rows[0]["other_readings"]
+    assert (
+        rows[0]["id"] == "test.claim"
+        and float(rows[0]["ci_low"]) == 1.0
+        and "pseudo-code" in rows[0]["other_readings"]
+    )
     html = scorecard.html(tmp_path / "rec")
     assert "<details>" in html and "pseudo-code reading" in html and "text reading" in html
     with pytest.raises(ValueError, match="inside its own interval"):
@@ -269,15 +301,24 @@ def test_scorecard_html_groups_by_chapter_and_escapes(tmp_path):
 
 
 def test_seeds_to_settle_scales_with_the_ci_width():
-    from thesis_rl.repro import claims
     from thesis_rl.core.stats import Estimate
+    from thesis_rl.repro import claims
 
     def claim(value, low, high, n):
-        return claims.Claim(id="x", statement="s", source="t", kind="ordering", measure="m",
-                            ours=Estimate(value, low, high, n), scale="paper")
+        return claims.Claim(
+            id="x",
+            statement="s",
+            source="t",
+            kind="ordering",
+            measure="m",
+            ours=Estimate(value, low, high, n),
+            scale="paper",
+        )
 
     # effect 1, half-width 2 with 5 runs: the half-width must shrink 2x, so 4x the runs
     assert claims.seeds_to_settle(claim(1.0, -1.0, 3.0, 5)) == 20
     assert claims.seeds_to_settle(claim(1.0, 0.5, 1.5, 5)) is None  # already excludes no effect
     assert claims.seeds_to_settle(claim(0.0, -1.0, 1.0, 5)) is None  # no effect measured
-    assert claims.seeds_to_settle(claim(-0.5, -1.0, 0.1, 3)) == 4  # opposite sign: how many to refute
+    assert (
+        claims.seeds_to_settle(claim(-0.5, -1.0, 0.1, 3)) == 4
+    )  # opposite sign: how many to refute

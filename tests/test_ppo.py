@@ -9,10 +9,12 @@ import numpy as np
 import pytest
 import torch
 
-from thesis_rl.rl import ppo
 from thesis_rl.core.results import load_run
+from thesis_rl.rl import ppo
 
-TINY = ppo.PPOConfig(env_id="Pendulum-v1", total_steps=512, horizon=256, minibatch_size=64, update_epochs=2)
+TINY = ppo.PPOConfig(
+    env_id="Pendulum-v1", total_steps=512, horizon=256, minibatch_size=64, update_epochs=2
+)
 
 
 # ----------------------------------------------------------------------------- GAE
@@ -53,8 +55,14 @@ def test_gae_rejects_open_segments():
 # ----------------------------------------------------------------------------- L^CLIP and the Gaussian
 @pytest.mark.parametrize(
     "ratio, adv, value, grad",
-    [(0.5, 1.0, 0.5, 1.0), (1.0, 1.0, 1.0, 1.0), (1.5, 1.0, 1.2, 0.0),  # A > 0: clipped above 1+ε
-     (0.5, -1.0, -0.8, 0.0), (1.0, -1.0, -1.0, -1.0), (1.5, -1.0, -1.5, -1.0)],  # A < 0: clipped below 1-ε
+    [
+        (0.5, 1.0, 0.5, 1.0),
+        (1.0, 1.0, 1.0, 1.0),
+        (1.5, 1.0, 1.2, 0.0),  # A > 0: clipped above 1+ε
+        (0.5, -1.0, -0.8, 0.0),
+        (1.0, -1.0, -1.0, -1.0),
+        (1.5, -1.0, -1.5, -1.0),
+    ],  # A < 0: clipped below 1-ε
 )
 def test_clip_objective_values_and_gradients(ratio, adv, value, grad):
     r = torch.tensor([ratio], requires_grad=True)
@@ -125,16 +133,30 @@ def _segment(agent, n, d_s, d_a, *, terminated_last, seed, simulated):
     g = np.random.default_rng(seed)
     term, ends = np.zeros(n, bool), np.zeros(n, bool)
     term[-1], ends[-1] = terminated_last, True
-    return ppo.label_batch(agent, g.normal(size=(n, d_s)), g.normal(size=(n, d_a)), g.normal(size=n),
-                           g.normal(size=(n, d_s)), term, ends, simulated=simulated)
+    return ppo.label_batch(
+        agent,
+        g.normal(size=(n, d_s)),
+        g.normal(size=(n, d_a)),
+        g.normal(size=n),
+        g.normal(size=(n, d_s)),
+        term,
+        ends,
+        simulated=simulated,
+    )
 
 
 def test_simulated_segments_keep_their_own_boundaries():
     torch.manual_seed(0)
     agent = ppo.ActorCritic(3, 1, 8)
-    real = _segment(agent, 6, 3, 1, terminated_last=False, seed=1, simulated=False)  # cut by horizon
-    sim_a = _segment(agent, 4, 3, 1, terminated_last=True, seed=2, simulated=True)  # model says terminal
-    sim_b = _segment(agent, 3, 3, 1, terminated_last=False, seed=3, simulated=True)  # model rollout truncated
+    real = _segment(
+        agent, 6, 3, 1, terminated_last=False, seed=1, simulated=False
+    )  # cut by horizon
+    sim_a = _segment(
+        agent, 4, 3, 1, terminated_last=True, seed=2, simulated=True
+    )  # model says terminal
+    sim_b = _segment(
+        agent, 3, 3, 1, terminated_last=False, seed=3, simulated=True
+    )  # model rollout truncated
     both = ppo.concat_batches(real, sim_a, sim_b)
     assert len(both) == 13 and both.simulated.tolist() == [False] * 6 + [True] * 7
     adv, ret = both.advantages(0.99, 0.98)
@@ -147,9 +169,12 @@ def test_simulated_segments_keep_their_own_boundaries():
     torch.testing.assert_close(sim_a.log_probs, lp)
     torch.testing.assert_close(sim_a.values, agent.value(sim_a.obs).detach())
     # truncated simulated segment bootstraps from V(s'), terminated one does not
-    assert adv[9].item() == pytest.approx(sim_a.rewards[-1].item() - sim_a.values[-1].item(), abs=1e-5)
+    assert adv[9].item() == pytest.approx(
+        sim_a.rewards[-1].item() - sim_a.values[-1].item(), abs=1e-5
+    )
     assert adv[12].item() == pytest.approx(
-        (sim_b.rewards[-1] + 0.99 * sim_b.next_values[-1] - sim_b.values[-1]).item(), abs=1e-5)
+        (sim_b.rewards[-1] + 0.99 * sim_b.next_values[-1] - sim_b.values[-1]).item(), abs=1e-5
+    )
 
 
 def test_concat_rejects_open_segment():
@@ -172,8 +197,16 @@ def test_train_adds_simulated_transitions_through_the_hook():
             act = agent.actor(torch.as_tensor(obs, dtype=torch.float32)).numpy()
         ends = np.zeros(n, bool)
         ends[-1] = True
-        return ppo.label_batch(agent, obs, act, real.rewards[:n].numpy(), real.obs[1:n + 1].numpy(),
-                               np.zeros(n, bool), ends, simulated=True)
+        return ppo.label_batch(
+            agent,
+            obs,
+            act,
+            real.rewards[:n].numpy(),
+            real.obs[1 : n + 1].numpy(),
+            np.zeros(n, bool),
+            ends,
+            simulated=True,
+        )
 
     res = ppo.train(TINY, seed=0, extra_transitions=simulate, scale="smoke")
     assert calls == [256, 256]
@@ -195,9 +228,19 @@ def test_same_seed_same_curve_other_seed_other_curve():
 def test_smoke_run_beats_random_policy_on_pendulum():
     # Not Table 3.2: a short-horizon, short-discount setting that learns within seconds (ours,
     # for the test); the Table 3.2 defaults need ~10^5 steps on Pendulum (see the chapter).
-    cfg = ppo.PPOConfig(env_id="Pendulum-v1", total_steps=30_720, horizon=1024, minibatch_size=64,
-                        gamma=0.9, gae_lambda=0.95, learning_rate=1e-3, init_log_std=-0.5)
-    trained = np.mean([ppo.final_return(ppo.train(cfg, seed=s, scale="smoke").episodes) for s in (0, 1)])
+    cfg = ppo.PPOConfig(
+        env_id="Pendulum-v1",
+        total_steps=30_720,
+        horizon=1024,
+        minibatch_size=64,
+        gamma=0.9,
+        gae_lambda=0.95,
+        learning_rate=1e-3,
+        init_log_std=-0.5,
+    )
+    trained = np.mean(
+        [ppo.final_return(ppo.train(cfg, seed=s, scale="smoke").episodes) for s in (0, 1)]
+    )
     random = ppo.random_policy_returns("Pendulum-v1", (0, 1), episodes=10).mean()
     assert trained > random + 200, (trained, random)  # seeds 0, 1: about -850 vs -1230
 
@@ -206,26 +249,48 @@ def test_run_file_and_checkpoint_resume(tmp_path):
     run_path, ckpt = tmp_path / "run.json", tmp_path / "ckpt.pt"
     cfg = dataclasses.replace(TINY, checkpoint_every=1)
     full = ppo.train(dataclasses.replace(cfg, total_steps=768), seed=0, scale="smoke")
-    part = ppo.train(cfg, seed=0, checkpoint_path=ckpt, scale="smoke")  # "interrupted" after 2 updates
-    resumed = ppo.train(dataclasses.replace(cfg, total_steps=768), seed=0, checkpoint_path=ckpt,
-                        run_path=run_path, scale="smoke")
+    part = ppo.train(
+        cfg, seed=0, checkpoint_path=ckpt, scale="smoke"
+    )  # "interrupted" after 2 updates
+    resumed = ppo.train(
+        dataclasses.replace(cfg, total_steps=768),
+        seed=0,
+        checkpoint_path=ckpt,
+        run_path=run_path,
+        scale="smoke",
+    )
     assert resumed.curve["update"].tolist() == [1, 2, 3]
     np.testing.assert_array_equal(resumed.curve["value_loss"][:2], part.curve["value_loss"])
     np.testing.assert_array_equal(resumed.curve["value_loss"][:2], full.curve["value_loss"][:2])
-    run = load_run(run_path, required_columns=("env_steps", "episodes", "mean_return", "wall_time_s"))
+    run = load_run(
+        run_path, required_columns=("env_steps", "episodes", "mean_return", "wall_time_s")
+    )
     assert run.table["env_steps"].tolist() == [256, 512, 768]
     assert run.meta["seed"] == 0 and run.meta["config"]["env_id"] == "Pendulum-v1"
     with pytest.raises(ValueError, match="another config"):
-        ppo.train(dataclasses.replace(cfg, learning_rate=1e-3), seed=0, checkpoint_path=ckpt, scale="smoke")
+        ppo.train(
+            dataclasses.replace(cfg, learning_rate=1e-3),
+            seed=0,
+            checkpoint_path=ckpt,
+            scale="smoke",
+        )
 
 
 # ----------------------------------------------------------------------------- errors for people
 @pytest.mark.parametrize(
     "field, value, match",
-    [("clip_eps", 0.0, "clip_eps"), ("clip_eps", -0.1, "clip_eps"), ("gamma", 1.01, "gamma"),
-     ("gamma", -0.1, "gamma"), ("gae_lambda", 1.5, "gae_lambda"), ("gae_lambda", -1e-3, "gae_lambda"),
-     ("minibatch_size", 4096, "horizon"), ("learning_rate", -3e-4, "learning_rate"),
-     ("horizon", 0, "horizon"), ("update_epochs", 1.5, "update_epochs")],
+    [
+        ("clip_eps", 0.0, "clip_eps"),
+        ("clip_eps", -0.1, "clip_eps"),
+        ("gamma", 1.01, "gamma"),
+        ("gamma", -0.1, "gamma"),
+        ("gae_lambda", 1.5, "gae_lambda"),
+        ("gae_lambda", -1e-3, "gae_lambda"),
+        ("minibatch_size", 4096, "horizon"),
+        ("learning_rate", -3e-4, "learning_rate"),
+        ("horizon", 0, "horizon"),
+        ("update_epochs", 1.5, "update_epochs"),
+    ],
 )
 def test_invalid_config_raises(field, value, match):
     with pytest.raises(ValueError, match=match):
@@ -234,11 +299,20 @@ def test_invalid_config_raises(field, value, match):
 
 def test_defaults_are_table_3_2():
     c = ppo.PPOConfig()
-    assert (c.horizon, c.minibatch_size, c.learning_rate, c.gamma, c.hidden_size, c.gae_lambda, c.clip_eps) == (
-        2048, 16, 3e-4, 0.99, 100, 0.98, 0.2)
+    assert (
+        c.horizon,
+        c.minibatch_size,
+        c.learning_rate,
+        c.gamma,
+        c.hidden_size,
+        c.gae_lambda,
+        c.clip_eps,
+    ) == (2048, 16, 3e-4, 0.99, 100, 0.98, 0.2)
 
 
-@pytest.mark.parametrize("env_id, match", [("Hoper-v5", "unknown.*Hopper-v5"), ("CartPole-v1", "Box action")])
+@pytest.mark.parametrize(
+    "env_id, match", [("Hoper-v5", "unknown.*Hopper-v5"), ("CartPole-v1", "Box action")]
+)
 def test_bad_environment_raises(env_id, match):
     with pytest.raises(ValueError, match=match):
         ppo.make_env(env_id)
@@ -258,46 +332,94 @@ def test_returns_per_window_matches_the_training_curve():
 
 def test_update_equals_stable_baselines3_on_the_same_batch():
     """Independent reference: SB3's PPO.train() and our ppo_update, same weights and data, full-batch epochs."""
-    sb3 = pytest.importorskip("stable_baselines3")  # benchmark-only dependency; skipped where absent
+    sb3 = pytest.importorskip(
+        "stable_baselines3"
+    )  # benchmark-only dependency; skipped where absent
     import gymnasium as gym
     from stable_baselines3.common.logger import configure
 
     n, epochs = 64, 3
-    cfg = ppo.PPOConfig(env_id="Pendulum-v1", horizon=n, minibatch_size=n, update_epochs=epochs,
-                        total_steps=n, hidden_size=32)
-    model = sb3.PPO("MlpPolicy", gym.make("Pendulum-v1"), n_steps=n, batch_size=n, n_epochs=epochs,
-                    learning_rate=cfg.learning_rate, gamma=cfg.gamma, gae_lambda=cfg.gae_lambda,
-                    clip_range=cfg.clip_eps, ent_coef=0.0, vf_coef=cfg.value_coef, max_grad_norm=cfg.max_grad_norm,
-                    policy_kwargs=dict(net_arch=dict(pi=[32, 32], vf=[32, 32]), activation_fn=torch.nn.Tanh),
-                    device="cpu", seed=0)
+    cfg = ppo.PPOConfig(
+        env_id="Pendulum-v1",
+        horizon=n,
+        minibatch_size=n,
+        update_epochs=epochs,
+        total_steps=n,
+        hidden_size=32,
+    )
+    model = sb3.PPO(
+        "MlpPolicy",
+        gym.make("Pendulum-v1"),
+        n_steps=n,
+        batch_size=n,
+        n_epochs=epochs,
+        learning_rate=cfg.learning_rate,
+        gamma=cfg.gamma,
+        gae_lambda=cfg.gae_lambda,
+        clip_range=cfg.clip_eps,
+        ent_coef=0.0,
+        vf_coef=cfg.value_coef,
+        max_grad_norm=cfg.max_grad_norm,
+        policy_kwargs=dict(net_arch=dict(pi=[32, 32], vf=[32, 32]), activation_fn=torch.nn.Tanh),
+        device="cpu",
+        seed=0,
+    )
     model.set_logger(configure(None, []))
     pol = model.policy
     agent = ppo.ActorCritic(3, 1, 32)
     sd = pol.state_dict()
-    names = {"actor.0": "mlp_extractor.policy_net.0", "actor.2": "mlp_extractor.policy_net.2", "actor.4": "action_net",
-             "critic.0": "mlp_extractor.value_net.0", "critic.2": "mlp_extractor.value_net.2", "critic.4": "value_net"}
-    agent.load_state_dict({"log_std": sd["log_std"], **{f"{o}.{w}": sd[f"{s}.{w}"] for o, s in names.items()
-                                                       for w in ("weight", "bias")}})
+    names = {
+        "actor.0": "mlp_extractor.policy_net.0",
+        "actor.2": "mlp_extractor.policy_net.2",
+        "actor.4": "action_net",
+        "critic.0": "mlp_extractor.value_net.0",
+        "critic.2": "mlp_extractor.value_net.2",
+        "critic.4": "value_net",
+    }
+    agent.load_state_dict(
+        {
+            "log_std": sd["log_std"],
+            **{f"{o}.{w}": sd[f"{s}.{w}"] for o, s in names.items() for w in ("weight", "bias")},
+        }
+    )
     g = np.random.default_rng(0)
     obs = g.normal(size=(n + 1, 3)).astype(np.float32)
     act = g.normal(size=(n, 1)).astype(np.float32)
     rew = g.normal(size=n).astype(np.float32)
-    batch = ppo.label_batch(agent, obs[:-1], act, rew, obs[1:], np.zeros(n, bool), np.eye(1, n, n - 1, dtype=bool)[0])
+    batch = ppo.label_batch(
+        agent, obs[:-1], act, rew, obs[1:], np.zeros(n, bool), np.eye(1, n, n - 1, dtype=bool)[0]
+    )
     buf = model.rollout_buffer
     buf.reset()
     for t in range(n):  # one segment, cut at the horizon: the same GAE on both sides
-        buf.add(obs[t:t + 1], act[t:t + 1], rew[t:t + 1], np.zeros(1), batch.values[t:t + 1], batch.log_probs[t:t + 1])
+        buf.add(
+            obs[t : t + 1],
+            act[t : t + 1],
+            rew[t : t + 1],
+            np.zeros(1),
+            batch.values[t : t + 1],
+            batch.log_probs[t : t + 1],
+        )
     buf.compute_returns_and_advantage(last_values=batch.next_values[-1:], dones=np.zeros(1))
     adv, ret = batch.advantages(cfg.gamma, cfg.gae_lambda)
     np.testing.assert_allclose(buf.advantages.reshape(-1), adv.numpy(), rtol=1e-5, atol=1e-5)
     before = {k: v.clone() for k, v in pol.state_dict().items()}
     model.train()
-    assert max((pol.state_dict()[k] - v).abs().max().item() for k, v in before.items()) > 1e-4  # it did move
-    opt = ppo.FlatAdam(agent.parameters(), cfg.learning_rate, cfg.adam_eps, max_grad_norm=cfg.max_grad_norm)
+    assert (
+        max((pol.state_dict()[k] - v).abs().max().item() for k, v in before.items()) > 1e-4
+    )  # it did move
+    opt = ppo.FlatAdam(
+        agent.parameters(), cfg.learning_rate, cfg.adam_eps, max_grad_norm=cfg.max_grad_norm
+    )
     ppo.ppo_update(agent, opt, batch, cfg, torch.Generator().manual_seed(0))
     after = pol.state_dict()
     for o, s in names.items():
         for w in ("weight", "bias"):
-            torch.testing.assert_close(getattr(agent, o.split(".")[0])[int(o[-1])].state_dict()[w], after[f"{s}.{w}"],
-                                       rtol=1e-4, atol=1e-5, msg=f"{o}.{w}")
+            torch.testing.assert_close(
+                getattr(agent, o.split(".")[0])[int(o[-1])].state_dict()[w],
+                after[f"{s}.{w}"],
+                rtol=1e-4,
+                atol=1e-5,
+                msg=f"{o}.{w}",
+            )
     torch.testing.assert_close(agent.log_std.detach(), after["log_std"], rtol=1e-4, atol=1e-5)

@@ -9,7 +9,6 @@ stable-baselines3 is absent, as in ``make test``).
 
 from __future__ import annotations
 
-import dataclasses
 import sys
 from pathlib import Path
 
@@ -44,7 +43,9 @@ class _Countdown(gym.Env):
     def step(self, action):
         self.received.append(np.array(action, np.float32))
         self.t += 1
-        odd = self.resets % 2 == 1  # odd episodes are truncated at 3 steps, even ones terminate at 2
+        odd = (
+            self.resets % 2 == 1
+        )  # odd episodes are truncated at 3 steps, even ones terminate at 2
         term = (not odd) and self.t == 2
         trunc = odd and self.t == 3
         return np.array([float(self.t)], np.float32), 1.0, term, trunc, {}
@@ -53,35 +54,53 @@ class _Countdown(gym.Env):
 def test_collect_clips_for_the_env_stores_unclipped_and_bootstraps_time_limits_from_the_final_state():
     torch.manual_seed(0)
     env = _Countdown()
-    agent = ppo.ActorCritic(1, 1, 8, init_log_std=1.5)  # σ ≈ 4.5 on bounds ±1: most samples are out of bounds
+    agent = ppo.ActorCritic(
+        1, 1, 8, init_log_std=1.5
+    )  # σ ≈ 4.5 on bounds ±1: most samples are out of bounds
     obs, _ = env.reset(seed=0)
     episodes = {"end_step": [], "return": [], "length": []}
-    batch = ppo.collect(env, agent, ppo._EnvState(obs), 7, torch.Generator().manual_seed(0), episodes, 0)
+    batch = ppo.collect(
+        env, agent, ppo._EnvState(obs), 7, torch.Generator().manual_seed(0), episodes, 0
+    )
     sent = np.stack(env.received)
     stored = batch.actions.numpy()
     assert np.abs(stored).max() > 1.0  # the stored actions are the unclipped samples ...
     np.testing.assert_array_equal(sent, np.clip(stored, -1, 1))  # ... and the env got them clipped
     with torch.no_grad():  # log π_old is the density of the stored (unclipped) action
-        torch.testing.assert_close(batch.log_probs, ppo.gaussian_log_prob(batch.actions, agent.actor(batch.obs), agent.log_std))
+        torch.testing.assert_close(
+            batch.log_probs,
+            ppo.gaussian_log_prob(batch.actions, agent.actor(batch.obs), agent.log_std),
+        )
     # rows: episode 1 truncated at step 3 (rows 0-2), episode 2 terminated at step 2 (rows 3-4), episode 3 cut (rows 5-6)
     assert batch.terminated.tolist() == [False, False, False, False, True, False, False]
     assert batch.ends.tolist() == [False, False, True, False, True, False, True]
     np.testing.assert_array_equal(batch.obs[:, 0].numpy(), [101, 1, 2, 102, 1, 103, 1])
-    with torch.no_grad():  # the truncated row bootstraps from its final state [3], not from the reset state [102]
-        assert batch.next_values[2].item() == pytest.approx(agent.value(torch.tensor([[3.0]])).item())
-        assert batch.next_values[6].item() == pytest.approx(agent.value(torch.tensor([[2.0]])).item())  # horizon cut
+    with (
+        torch.no_grad()
+    ):  # the truncated row bootstraps from its final state [3], not from the reset state [102]
+        assert batch.next_values[2].item() == pytest.approx(
+            agent.value(torch.tensor([[3.0]])).item()
+        )
+        assert batch.next_values[6].item() == pytest.approx(
+            agent.value(torch.tensor([[2.0]])).item()
+        )  # horizon cut
     assert episodes["return"] == [3.0, 2.0] and episodes["end_step"] == [3, 5]
 
 
 # ----------------------------------------------------------------------------- against SB3, same random numbers
-SMALL = dict(horizon=512, update_epochs=2)  # Table 3.2 otherwise (minibatch 16, λ 0.98, ...), to keep the test short
+SMALL = dict(
+    horizon=512, update_epochs=2
+)  # Table 3.2 otherwise (minibatch 16, λ 0.98, ...), to keep the test short
 
 
 def _register_short_hopper() -> str:
     """Hopper-v5 with a 20-step time limit: time-limit truncations and terminations in one rollout."""
     if "thesis-rl/HopperShort-v5" not in gym.envs.registry:
-        gym.register("thesis-rl/HopperShort-v5", entry_point="gymnasium.envs.mujoco.hopper_v5:HopperEnv",
-                     max_episode_steps=20)
+        gym.register(
+            "thesis-rl/HopperShort-v5",
+            entry_point="gymnasium.envs.mujoco.hopper_v5:HopperEnv",
+            max_episode_steps=20,
+        )
     return "thesis-rl/HopperShort-v5"
 
 
@@ -93,10 +112,16 @@ def test_swapped_halves_equal_sb3_on_real_rollouts(env_id):
     if env_id == "short-hopper":
         env_id = _register_short_hopper()
     cfg = ppo.PPOConfig(env_id=env_id, total_steps=512, **SMALL)
-    a = L.sb3_rollout_our_update(cfg, seed=1)  # SB3's rollout, labelled and learned from by our code
-    b = L.our_rollout_sb3_update(cfg, seed=1)  # our rollout, written into SB3's buffer and learned from by SB3
+    a = L.sb3_rollout_our_update(
+        cfg, seed=1
+    )  # SB3's rollout, labelled and learned from by our code
+    b = L.our_rollout_sb3_update(
+        cfg, seed=1
+    )  # our rollout, written into SB3's buffer and learned from by SB3
     for r in (a, b):
-        assert r["episodes_in_rollout"] >= 2  # Pendulum: time-limit truncations; Hopper: terminations
+        assert (
+            r["episodes_in_rollout"] >= 2
+        )  # Pendulum: time-limit truncations; Hopper: terminations
         if "Short" in env_id:
             assert r["truncations"] >= 2 and r["terminations"] >= 2, r
         assert r["advantage_max_abs_diff"] <= 2e-6 * r["advantage_scale"] + 1e-5, r
@@ -122,10 +147,16 @@ def test_lockstep_detects_a_different_rollout_rule(monkeypatch):
 
     real_label = ppo.label_batch
 
-    def reset_state_bootstrap(agent, obs, actions, rewards, next_obs, terminated, ends, simulated=False):
+    def reset_state_bootstrap(
+        agent, obs, actions, rewards, next_obs, terminated, ends, simulated=False
+    ):
         next_obs = np.array(next_obs)
-        cut = np.flatnonzero(np.asarray(ends) & ~np.asarray(terminated))[:-1]  # time-limit rows, not the horizon
-        next_obs[cut] = np.asarray(obs)[np.minimum(cut + 1, len(obs) - 1)]  # V(reset state) instead of V(s_T)
+        cut = np.flatnonzero(np.asarray(ends) & ~np.asarray(terminated))[
+            :-1
+        ]  # time-limit rows, not the horizon
+        next_obs[cut] = np.asarray(obs)[
+            np.minimum(cut + 1, len(obs) - 1)
+        ]  # V(reset state) instead of V(s_T)
         return real_label(agent, obs, actions, rewards, next_obs, terminated, ends, simulated)
 
     monkeypatch.setattr(ppo, "label_batch", reset_state_bootstrap)

@@ -6,8 +6,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from thesis_rl.repro import experiments
 from thesis_rl.core.results import load_run
+from thesis_rl.repro import experiments
 from thesis_rl.repro.sweep import Task, is_done, resolve, run_sweep
 
 COUNT = "sweep_fixtures:count"
@@ -15,7 +15,9 @@ COUNT = "sweep_fixtures:count"
 
 def _grid(tmp_path, seeds=(0, 1, 2), **params):
     log = tmp_path / "log.txt"
-    return [Task(COUNT, s, {"log": str(log), **params}, tmp_path / "runs" / f"s{s}.json") for s in seeds], log
+    return [
+        Task(COUNT, s, {"log": str(log), **params}, tmp_path / "runs" / f"s{s}.json") for s in seeds
+    ], log
 
 
 def _runs(log: Path) -> list[int]:
@@ -41,7 +43,9 @@ def test_a_corrupt_run_file_is_run_again(tmp_path):
     report = run_sweep(tasks, workers=1, progress=False)
     assert report.finished == [str(bad)] and len(report.done_before) == 2
     assert load_run(bad).table["x"].tolist() == [1, 2]
-    doc = json.loads(Path(tasks[2].out).read_text())  # an edited file fails its checksum: also redone
+    doc = json.loads(
+        Path(tasks[2].out).read_text()
+    )  # an edited file fails its checksum: also redone
     doc["table"]["x"][0] = 99
     Path(tasks[2].out).write_text(json.dumps(doc))
     assert run_sweep(tasks, workers=1, progress=False).finished == [str(tasks[2].out)]
@@ -65,17 +69,22 @@ def test_a_failing_task_is_reported_while_the_others_finish(tmp_path):
 
 
 def test_a_task_that_writes_no_run_file_fails(tmp_path):
-    t = Task("sweep_fixtures:writes_nothing", 0, {"log": str(tmp_path / "log")}, tmp_path / "r.json")
+    t = Task(
+        "sweep_fixtures:writes_nothing", 0, {"log": str(tmp_path / "log")}, tmp_path / "r.json"
+    )
     report = run_sweep([t], workers=1, progress=False)
     assert "without writing a valid run file" in report.failed[str(t.out)]
 
 
-@pytest.mark.parametrize("name, match", [
-    ("thesis_rl.nope:run", "cannot import module 'thesis_rl.nope'"),
-    ("thesis_rl.core.results:no_such_function", "has no function 'no_such_function'"),
-    ("no_colon_here", "must be 'module:function'"),
-    (":run", "must be 'module:function'"),
-])
+@pytest.mark.parametrize(
+    "name, match",
+    [
+        ("thesis_rl.nope:run", "cannot import module 'thesis_rl.nope'"),
+        ("thesis_rl.core.results:no_such_function", "has no function 'no_such_function'"),
+        ("no_colon_here", "must be 'module:function'"),
+        (":run", "must be 'module:function'"),
+    ],
+)
 def test_a_bad_experiment_name_is_refused_before_any_work(tmp_path, name, match):
     tasks, log = _grid(tmp_path)
     with pytest.raises(ValueError, match=match):
@@ -115,4 +124,6 @@ def test_parallel_workers_give_the_same_numbers_as_one_process(tmp_path):
             np.testing.assert_array_equal(ra.table[k], rb.table[k])
         assert ra.meta["seed"] == ta.seed and ra.meta["scale"] == "smoke"
         assert ra.meta["command"].startswith("thesis-rl run dyna_maze --scale smoke --seeds")
-        assert rb.meta["command"] == ra.meta["command"]  # provenance names the command, not the worker
+        assert (
+            rb.meta["command"] == ra.meta["command"]
+        )  # provenance names the command, not the worker

@@ -12,20 +12,25 @@ import time
 import numpy as np
 import pytest
 
-from thesis_rl.repro import experiments
 from thesis_rl.core.results import load_run
+from thesis_rl.repro import experiments
 from thesis_rl.repro.sweep import Task, run_sweep
 
 if os.environ.get("THESIS_RL_TEST_RAY") != "1":
-    pytest.skip("the Ray backend is tested by `make check-ray` (part of `make check`), which installs the "
-                "'ray' extra", allow_module_level=True)
+    pytest.skip(
+        "the Ray backend is tested by `make check-ray` (part of `make check`), which installs the "
+        "'ray' extra",
+        allow_module_level=True,
+    )
 import ray  # noqa: E402,F401  (under make check-ray a missing ray fails here, loudly)
 
 
 def _grid(root):
-    return (experiments.tasks("dyna_maze", "smoke", (0, 1), root)
-            + experiments.tasks("bandit", "smoke", (0, 1), root)
-            + experiments.tasks("ppo", "smoke", (0,), root, ["pendulum"]))
+    return (
+        experiments.tasks("dyna_maze", "smoke", (0, 1), root)
+        + experiments.tasks("bandit", "smoke", (0, 1), root)
+        + experiments.tasks("ppo", "smoke", (0,), root, ["pendulum"])
+    )
 
 
 def _tables_equal(a: Task, b: Task) -> None:
@@ -50,13 +55,20 @@ def test_ray_gives_the_same_results_as_local_processes(tmp_path):
     assert len(rep_ray.finished) == len(on_ray)
     for a, b in zip(local, on_ray):
         _tables_equal(a, b)
-    again = run_sweep(on_ray, progress=False, backend="ray")  # all done: skipped without starting Ray
+    again = run_sweep(
+        on_ray, progress=False, backend="ray"
+    )  # all done: skipped without starting Ray
     assert again.finished == [] and len(again.done_before) == len(on_ray)
 
 
 def test_ray_reports_a_failing_run_and_finishes_the_others(tmp_path):
     good = experiments.tasks("dyna_maze", "smoke", (0,), tmp_path, ["n0"])
-    bad = Task("thesis_rl.repro.experiments:run_ppo", 0, {"env_id": "NoSuchEnv-v0", "scale": "smoke"}, tmp_path / "bad.json")
+    bad = Task(
+        "thesis_rl.repro.experiments:run_ppo",
+        0,
+        {"env_id": "NoSuchEnv-v0", "scale": "smoke"},
+        tmp_path / "bad.json",
+    )
     rep = run_sweep(good + [bad], workers=2, progress=False, backend="ray")
     assert rep.finished == [str(good[0].out)]
     assert "unknown gymnasium environment id 'NoSuchEnv-v0'" in rep.failed[str(bad.out)]

@@ -34,9 +34,15 @@ def test_a_crafted_pickle_payload_is_refused(tmp_path, how):
 
 
 def test_what_the_library_writes_still_loads(tmp_path):
-    state = {"tensor": torch.arange(3.0), "arrays": [(np.zeros(2), np.ones(3, np.float32))], "n": 2**80,
-             "rng": np.random.default_rng(0).bit_generator.state, "torch_rng": torch.get_rng_state(),
-             "opt": torch.optim.Adam([torch.nn.Parameter(torch.ones(2))]).state_dict(), "t": (1, "a", None)}
+    state = {
+        "tensor": torch.arange(3.0),
+        "arrays": [(np.zeros(2), np.ones(3, np.float32))],
+        "n": 2**80,
+        "rng": np.random.default_rng(0).bit_generator.state,
+        "torch_rng": torch.get_rng_state(),
+        "opt": torch.optim.Adam([torch.nn.Parameter(torch.ones(2))]).state_dict(),
+        "t": (1, "a", None),
+    }
     results.save_checkpoint(tmp_path / "ok.ckpt", state)
     back = results.load_checkpoint(tmp_path / "ok.ckpt")
     assert back["n"] == 2**80 and back["t"] == (1, "a", None)
@@ -48,6 +54,10 @@ def test_no_torch_load_without_weights_only_in_the_library():
     from pathlib import Path
 
     src = Path(results.__file__).parent
-    offenders = [f"{p.name}:{i}" for p in src.rglob("*.py") for i, line in enumerate(p.read_text().splitlines(), 1)
-                 if "torch.load(" in line and "weights_only=True" not in line]
+    offenders = [
+        f"{p.name}:{i}"
+        for p in src.rglob("*.py")
+        for i, line in enumerate(p.read_text().splitlines(), 1)
+        if "torch.load(" in line and "weights_only=True" not in line
+    ]
     assert offenders == []

@@ -36,11 +36,20 @@ from urllib.parse import unquote, urldefrag, urlparse
 
 CHROMIUM = "/usr/bin/chromium"
 CHROMEDRIVER = "/usr/bin/chromedriver"
-FLAGS = ("--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-         "--disable-background-networking", "--disable-component-update", "--disable-sync",
-         "--disable-dev-shm-usage", "--window-size=1366,1000",
-         # no network: only the loopback server resolves
-         "--host-resolver-rules=MAP * ~NOTFOUND , EXCLUDE 127.0.0.1")
+FLAGS = (
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--disable-dev-shm-usage",
+    "--window-size=1366,1000",
+    # no network: only the loopback server resolves
+    "--host-resolver-rules=MAP * ~NOTFOUND , EXCLUDE 127.0.0.1",
+)
 SKIP_DIRS = {"_static", "_sources", "_images", "_downloads"}
 NO_SCREENSHOT = {"genindex.html", "search.html", "py-modindex.html"}
 
@@ -133,8 +142,15 @@ class PageReport:
 
     def problems(self) -> list[str]:
         out = []
-        for name in ("console_errors", "broken_images", "untypeset_math", "raw_tex", "cell_errors", "broken_links",
-                     "illegible_dark"):
+        for name in (
+            "console_errors",
+            "broken_images",
+            "untypeset_math",
+            "raw_tex",
+            "cell_errors",
+            "broken_links",
+            "illegible_dark",
+        ):
             for item in getattr(self, name):
                 out.append(f"{self.page} [{self.mode}] {name}: {item}")
         return out
@@ -160,9 +176,11 @@ class Report:
     def summary(self) -> str:
         light = [p for p in self.pages if p.mode == "light"]
         dark = [p for p in self.pages if p.mode == "dark"]
-        return (f"{len(light)} pages ({len(dark)} also in dark mode): {sum(p.images for p in light)} images, "
-                f"{sum(p.math for p in light)} math elements, {sum(p.links for p in light)} links checked; "
-                f"{len(self.problems)} problems")
+        return (
+            f"{len(light)} pages ({len(dark)} also in dark mode): {sum(p.images for p in light)} images, "
+            f"{sum(p.math for p in light)} math elements, {sum(p.links for p in light)} links checked; "
+            f"{len(self.problems)} problems"
+        )
 
 
 class _QuietHandler(http.server.SimpleHTTPRequestHandler):
@@ -207,8 +225,11 @@ def _driver(profile: Path):
 
 
 def _pages(root: Path) -> list[str]:
-    return sorted(p.relative_to(root).as_posix() for p in root.rglob("*.html")
-                  if not SKIP_DIRS & set(p.relative_to(root).parts[:-1]))
+    return sorted(
+        p.relative_to(root).as_posix()
+        for p in root.rglob("*.html")
+        if not SKIP_DIRS & set(p.relative_to(root).parts[:-1])
+    )
 
 
 def _static_ids(path: Path) -> set[str]:
@@ -221,10 +242,16 @@ def _console_errors(drv) -> list[str]:
 
 
 def _shot_name(page: str, mode: str) -> str:
-    return page.replace("/", "__").removesuffix(".html") + ("" if mode == "light" else "-dark") + ".png"
+    return (
+        page.replace("/", "__").removesuffix(".html")
+        + ("" if mode == "light" else "-dark")
+        + ".png"
+    )
 
 
-def check_site(root: str | Path, screenshots: str | Path | None = None, pages: list[str] | None = None) -> Report:
+def check_site(
+    root: str | Path, screenshots: str | Path | None = None, pages: list[str] | None = None
+) -> Report:
     """Load every page of the HTML tree ``root`` in headless Chromium (light, then dark mode) and check it."""
     why = browser_available()
     if why:
@@ -250,7 +277,9 @@ def check_site(root: str | Path, screenshots: str | Path | None = None, pages: l
         for mode in ("light", "dark"):
             if mode == "dark":
                 drv.get(base + pages[0])
-                drv.execute_script("localStorage.setItem('mode', 'dark'); localStorage.setItem('theme', 'dark');")
+                drv.execute_script(
+                    "localStorage.setItem('mode', 'dark'); localStorage.setItem('theme', 'dark');"
+                )
                 drv.get_log("browser")  # drop this bootstrap load's log
             for page in pages:
                 drv.get(base + page)
@@ -258,17 +287,27 @@ def check_site(root: str | Path, screenshots: str | Path | None = None, pages: l
                 if mode == "dark" and not res["images"]:
                     drv.get_log("browser")
                     continue
-                rep = PageReport(page=page, mode=mode, console_errors=_console_errors(drv),
-                                 images=len(res["images"]), broken_images=[i["src"] for i in res["images"] if not i["ok"]],
-                                 math=res["math_total"], untypeset_math=res["math_untypeset"], raw_tex=res["raw_tex"],
-                                 cell_errors=res["cell_errors"], illegible_dark=res["illegible"])
+                rep = PageReport(
+                    page=page,
+                    mode=mode,
+                    console_errors=_console_errors(drv),
+                    images=len(res["images"]),
+                    broken_images=[i["src"] for i in res["images"] if not i["ok"]],
+                    math=res["math_total"],
+                    untypeset_math=res["math_untypeset"],
+                    raw_tex=res["raw_tex"],
+                    cell_errors=res["cell_errors"],
+                    illegible_dark=res["illegible"],
+                )
                 if mode == "light":
                     ids[page] = set(res["ids"])
                     links[page] = res["links"]
                     rep.links = len(res["links"])
                 if shots and page not in NO_SCREENSHOT:
                     if mode == "dark":
-                        drv.execute_script("const i = document.querySelector('.bd-content img'); if (i) i.scrollIntoView();")
+                        drv.execute_script(
+                            "const i = document.querySelector('.bd-content img'); if (i) i.scrollIntoView();"
+                        )
                     rep.screenshot = str(shots / _shot_name(page, mode))
                     drv.save_screenshot(rep.screenshot)
                 reports.append(rep)
@@ -301,9 +340,13 @@ def check_site(root: str | Path, screenshots: str | Path | None = None, pages: l
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m thesis_rl.bookcheck", description=__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(
+        prog="python -m thesis_rl.bookcheck", description=__doc__.split("\n\n")[0]
+    )
     ap.add_argument("root", help="the built HTML, e.g. _build/html")
-    ap.add_argument("--screenshots", default=None, help="folder for the screenshots (emptied first)")
+    ap.add_argument(
+        "--screenshots", default=None, help="folder for the screenshots (emptied first)"
+    )
     ap.add_argument("--json", default=None, help="also write the full report as JSON here")
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
@@ -313,7 +356,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"bookcheck: {exc}", file=sys.stderr)
         return 2
     if args.json:
-        Path(args.json).write_text(json.dumps([dataclasses.asdict(p) for p in report.pages], indent=1))
+        Path(args.json).write_text(
+            json.dumps([dataclasses.asdict(p) for p in report.pages], indent=1)
+        )
     for p in report.problems:
         print("FAIL", p)
     print(f"bookcheck: {report.summary()} ({time.perf_counter() - t0:.0f} s)")

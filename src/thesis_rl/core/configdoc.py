@@ -20,8 +20,11 @@ def field_docs(cls: type) -> dict[str, str]:
     docs = {}
     for node, nxt in zip(body, body[1:] + [None]):
         if isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name):
-            is_doc = isinstance(nxt, ast.Expr) and isinstance(getattr(nxt, "value", None), ast.Constant) \
+            is_doc = (
+                isinstance(nxt, ast.Expr)
+                and isinstance(getattr(nxt, "value", None), ast.Constant)
                 and isinstance(nxt.value.value, str)
+            )
             docs[node.target.id] = " ".join(nxt.value.value.split()) if is_doc else ""
     return docs
 
@@ -37,5 +40,10 @@ def field_table(cfg, fields: tuple[str, ...] | None = None):
     unknown = [n for n in names if n not in docs]
     if unknown:
         raise ValueError(f"{type(cfg).__name__} has no field(s) {unknown}")
-    return pd.DataFrame({"field": list(names), "value": [getattr(cfg, n) for n in names],
-                         "description": [docs[n] for n in names]}).set_index("field")
+    return pd.DataFrame(
+        {
+            "field": list(names),
+            "value": [getattr(cfg, n) for n in names],
+            "description": [docs[n] for n in names],
+        }
+    ).set_index("field")

@@ -17,15 +17,22 @@ class FlatAdam:
     those two dominated the update step.
     """
 
-    def __init__(self, params, lr: float, eps: float, betas: tuple[float, float] = (0.9, 0.999), max_grad_norm: float = 0.0):
+    def __init__(
+        self,
+        params,
+        lr: float,
+        eps: float,
+        betas: tuple[float, float] = (0.9, 0.999),
+        max_grad_norm: float = 0.0,
+    ):
         self.params = [p for p in params if p.requires_grad]
         sizes = [p.numel() for p in self.params]
         self.flat = torch.cat([p.detach().reshape(-1) for p in self.params])
         self.grad = torch.zeros_like(self.flat)
         offset = 0
         for p, n in zip(self.params, sizes):
-            p.data = self.flat[offset:offset + n].view_as(p)
-            p.grad = self.grad[offset:offset + n].view_as(p)
+            p.data = self.flat[offset : offset + n].view_as(p)
+            p.grad = self.grad[offset : offset + n].view_as(p)
             offset += n
         self.lr, self.eps, self.betas, self.max_grad_norm = lr, eps, betas, max_grad_norm
         self.m, self.v, self.t = torch.zeros_like(self.flat), torch.zeros_like(self.flat), 0
@@ -42,8 +49,8 @@ class FlatAdam:
         self.t += 1
         self.m.lerp_(g, 1 - b1)
         self.v.mul_(b2).addcmul_(g, g, value=1 - b2)
-        denom = (self.v.sqrt() / math.sqrt(1 - b2 ** self.t)).add_(self.eps)
-        self.flat.addcdiv_(self.m, denom, value=-self.lr / (1 - b1 ** self.t))
+        denom = (self.v.sqrt() / math.sqrt(1 - b2**self.t)).add_(self.eps)
+        self.flat.addcdiv_(self.m, denom, value=-self.lr / (1 - b1**self.t))
 
     def state_dict(self) -> dict:
         return {"m": self.m.clone(), "v": self.v.clone(), "t": self.t}

@@ -32,7 +32,9 @@ def require(module: str, extra: str | None = None, *, feature: str | None = None
     """Import ``module`` or raise :class:`MissingDependency` naming the extra that installs it."""
     extra = extra or EXTRAS.get(module)
     if extra is None:
-        raise ValueError(f"no extra is known for optional module {module!r}; known: {sorted(EXTRAS)}")
+        raise ValueError(
+            f"no extra is known for optional module {module!r}; known: {sorted(EXTRAS)}"
+        )
     try:
         return importlib.import_module(module)
     except ImportError as exc:

@@ -13,7 +13,11 @@ def mean_band(runs: np.ndarray, band: str = "ci95") -> tuple[np.ndarray, np.ndar
         raise ValueError(f"runs must be 2-D (runs x points), got shape {runs.shape}")
     mean = runs.mean(axis=0)
     if band == "ci95":
-        half = 1.96 * runs.std(axis=0, ddof=1) / np.sqrt(runs.shape[0]) if runs.shape[0] > 1 else 0 * mean
+        half = (
+            1.96 * runs.std(axis=0, ddof=1) / np.sqrt(runs.shape[0])
+            if runs.shape[0] > 1
+            else 0 * mean
+        )
         return mean, mean - half, mean + half
     if band == "std":
         sd = runs.std(axis=0)
@@ -23,7 +27,9 @@ def mean_band(runs: np.ndarray, band: str = "ci95") -> tuple[np.ndarray, np.ndar
     raise ValueError(f"band must be 'ci95', 'std' or 'minmax', got {band!r}")
 
 
-def plot_mean_band(ax, x, runs, *, label: str, band: str = "ci95", color=None, alpha: float = 0.2, **kwargs):
+def plot_mean_band(
+    ax, x, runs, *, label: str, band: str = "ci95", color=None, alpha: float = 0.2, **kwargs
+):
     """Plot the mean of ``runs`` against ``x`` with a shaded band; returns the line."""
     mean, lo, hi = mean_band(runs, band)
     (line,) = ax.plot(x, mean, label=label, color=color, **kwargs)

@@ -40,7 +40,16 @@ import numpy as np
 
 FORMAT = "thesis-rl-run"
 VERSION = 1
-_TRACKED_PACKAGES = ("thesis-rl", "numpy", "torch", "gymnasium", "scikit-learn", "matplotlib", "mujoco", "stable-baselines3")
+_TRACKED_PACKAGES = (
+    "thesis-rl",
+    "numpy",
+    "torch",
+    "gymnasium",
+    "scikit-learn",
+    "matplotlib",
+    "mujoco",
+    "stable-baselines3",
+)
 
 
 class RunFileError(ValueError):
@@ -65,7 +74,7 @@ def remove_stale_temporaries(path: str | os.PathLike) -> list[Path]:
     removed = []
     prefix = f".{path.name}."
     for tmp in path.parent.glob(f".{glob.escape(path.name)}.*.tmp"):
-        pid = tmp.name[len(prefix):].split(".", 1)[0]
+        pid = tmp.name[len(prefix) :].split(".", 1)[0]
         if pid.isdigit() and int(pid) != os.getpid() and not _pid_alive(int(pid)):
             tmp.unlink(missing_ok=True)
             removed.append(tmp)
@@ -80,7 +89,9 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     remove_stale_temporaries(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.{os.getpid()}.", suffix=".tmp", dir=path.parent)
+    fd, tmp = tempfile.mkstemp(
+        prefix=f".{path.name}.{os.getpid()}.", suffix=".tmp", dir=path.parent
+    )
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
@@ -102,7 +113,9 @@ def project_root() -> Path:
     """The checkout this package runs from (``$THESIS_RL_ROOT`` overrides): where ``data/``
     (stored runs) and ``benchmarks/results/`` live, whatever the current directory is."""
     env = os.environ.get("THESIS_RL_ROOT")
-    return Path(env) if env else Path(__file__).resolve().parents[3]  # src/thesis_rl/core/results.py
+    return (
+        Path(env) if env else Path(__file__).resolve().parents[3]
+    )  # src/thesis_rl/core/results.py
 
 
 # ----------------------------------------------------------------------------- provenance
@@ -120,11 +133,18 @@ def git_commit(cwd: str | os.PathLike | None = None) -> str | None:
     """The current commit (with ``-dirty`` if the tree has changes), or ``None`` outside git."""
     cwd = Path(cwd) if cwd else Path(__file__).resolve().parent
     try:
-        sha = subprocess.run(["git", "rev-parse", "HEAD"], cwd=cwd, capture_output=True, text=True, timeout=5)
+        sha = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=cwd, capture_output=True, text=True, timeout=5
+        )
         if sha.returncode != 0:
             return None
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=cwd,
-                               capture_output=True, text=True, timeout=5)
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"],
+            cwd=cwd,
+            capture_output=True,
+            text=True,
+            timeout=5,
+        )
         return sha.stdout.strip() + ("-dirty" if dirty.stdout.strip() else "")
     except (OSError, subprocess.SubprocessError):
         return None
@@ -215,7 +235,13 @@ def save_run(
             **(dict(extra) if extra else {}),
         }
     )
-    doc = {"format": FORMAT, "version": VERSION, "meta": meta, "table": cols, "sha256": _checksum(meta, cols)}
+    doc = {
+        "format": FORMAT,
+        "version": VERSION,
+        "meta": meta,
+        "table": cols,
+        "sha256": _checksum(meta, cols),
+    }
     return atomic_write_text(path, json.dumps(doc, indent=1, sort_keys=True))
 
 
@@ -223,15 +249,21 @@ def load_run(path: str | os.PathLike, *, required_columns: tuple[str, ...] = ())
     """Load and validate a run file; raise :class:`RunFileError` naming the file if anything is wrong."""
     path = Path(path)
     if not path.is_file():
-        raise RunFileError(f"{path}: no such run file (produce it with the command named in the chapter)")
+        raise RunFileError(
+            f"{path}: no such run file (produce it with the command named in the chapter)"
+        )
     try:
         doc = json.loads(path.read_text(encoding="utf-8"))
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise RunFileError(f"{path}: not valid JSON, the file is truncated or corrupt ({exc})") from exc
+        raise RunFileError(
+            f"{path}: not valid JSON, the file is truncated or corrupt ({exc})"
+        ) from exc
     if not isinstance(doc, dict) or doc.get("format") != FORMAT:
         raise RunFileError(f"{path}: not a thesis-rl run file (missing format marker {FORMAT!r})")
     if doc.get("version") != VERSION:
-        raise RunFileError(f"{path}: run-file version {doc.get('version')!r}, this library reads {VERSION}")
+        raise RunFileError(
+            f"{path}: run-file version {doc.get('version')!r}, this library reads {VERSION}"
+        )
     for key in ("meta", "table", "sha256"):
         if key not in doc:
             raise RunFileError(f"{path}: missing section {key!r}")
@@ -239,7 +271,9 @@ def load_run(path: str | os.PathLike, *, required_columns: tuple[str, ...] = ())
     if not isinstance(cols, dict) or not all(isinstance(v, list) for v in cols.values()):
         raise RunFileError(f"{path}: table must map column names to lists")
     if _checksum(meta, cols) != doc["sha256"]:
-        raise RunFileError(f"{path}: checksum mismatch, the file was modified or corrupted after it was written")
+        raise RunFileError(
+            f"{path}: checksum mismatch, the file was modified or corrupted after it was written"
+        )
     lengths = {k: len(v) for k, v in cols.items()}
     if len(set(lengths.values())) > 1:
         raise RunFileError(f"{path}: table columns have different lengths {lengths}")
@@ -267,8 +301,20 @@ def _checkpoint_allow_list() -> list:
     checkpoints store per-run curves as arrays). Anything else in the pickle is refused."""
     from numpy._core.multiarray import _reconstruct
 
-    dtypes = [getattr(np.dtypes, n) for n in ("BoolDType", "Int8DType", "Int16DType", "Int32DType", "Int64DType",
-                                              "UInt8DType", "Float16DType", "Float32DType", "Float64DType")]
+    dtypes = [
+        getattr(np.dtypes, n)
+        for n in (
+            "BoolDType",
+            "Int8DType",
+            "Int16DType",
+            "Int32DType",
+            "Int64DType",
+            "UInt8DType",
+            "Float16DType",
+            "Float32DType",
+            "Float64DType",
+        )
+    ]
     return [_reconstruct, np.ndarray, np.dtype, *dtypes]
 
 
@@ -291,18 +337,38 @@ def load_checkpoint(path: str | os.PathLike) -> dict[str, Any] | None:
         with torch.serialization.safe_globals(_checkpoint_allow_list()):
             state = torch.load(path, map_location="cpu", weights_only=True)
     except pickle.UnpicklingError as exc:
-        why = next((ln.strip() for ln in str(exc).splitlines() if "GLOBAL" in ln or "Unsupported global" in ln), "")
+        why = next(
+            (
+                ln.strip()
+                for ln in str(exc).splitlines()
+                if "GLOBAL" in ln or "Unsupported global" in ln
+            ),
+            "",
+        )
         if not why:  # no forbidden object asked for: a damaged file
-            core = [ln.strip() for ln in str(exc).splitlines() if ln.strip() and not ln.startswith(
-                ("Weights only load failed", "Please file", "Check the documentation"))]
-            raise RunFileError(f"{path}: checkpoint could not be read ({'; '.join(core) or 'damaged'}); "
-                               "delete it to start afresh") from exc
+            core = [
+                ln.strip()
+                for ln in str(exc).splitlines()
+                if ln.strip()
+                and not ln.startswith(
+                    ("Weights only load failed", "Please file", "Check the documentation")
+                )
+            ]
+            raise RunFileError(
+                f"{path}: checkpoint could not be read ({'; '.join(core) or 'damaged'}); "
+                "delete it to start afresh"
+            ) from exc
         raise RunFileError(
             f"{path}: refused to load: the checkpoint holds objects outside the allow-list of tensors, numbers, "
             f"containers and NumPy arrays ({why}), so it was not written by this library "
-            "and could run code; delete it to start afresh") from exc
+            "and could run code; delete it to start afresh"
+        ) from exc
     except Exception as exc:  # torch raises several types for a damaged file
-        raise RunFileError(f"{path}: checkpoint could not be read ({exc}); delete it to start afresh") from exc
+        raise RunFileError(
+            f"{path}: checkpoint could not be read ({exc}); delete it to start afresh"
+        ) from exc
     if not isinstance(state, dict):
-        raise RunFileError(f"{path}: not a checkpoint (a {type(state).__name__}, not a dict); delete it to start afresh")
+        raise RunFileError(
+            f"{path}: not a checkpoint (a {type(state).__name__}, not a dict); delete it to start afresh"
+        )
     return state

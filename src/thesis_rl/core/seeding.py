@@ -17,7 +17,9 @@ from typing import Any
 import numpy as np
 
 
-def seed_everything(seed: int, env: Any | None = None, *, deterministic_torch: bool = True) -> np.random.Generator:
+def seed_everything(
+    seed: int, env: Any | None = None, *, deterministic_torch: bool = True
+) -> np.random.Generator:
     """Seed every RNG a run can touch; return a ``np.random.Generator`` for the caller.
 
     ``seed`` is a non-negative integer. ``env`` is an optional gymnasium env (or
@@ -60,9 +62,8 @@ def limit_threads(n: int = 1) -> None:
     """
     if n < 1:
         raise ValueError(f"threads must be >= 1, got {n}")
-    from threadpoolctl import threadpool_limits
-
     import torch
+    from threadpoolctl import threadpool_limits
 
     threadpool_limits(n)
     torch.set_num_threads(n)

@@ -59,9 +59,9 @@ from typing import Any, Literal
 
 import numpy as np
 
-from thesis_rl.core.validation import check_field_types
 from thesis_rl.core.results import atomic_write_bytes, package_versions
 from thesis_rl.core.seeding import limit_threads  # rollout workers run on one thread
+from thesis_rl.core.validation import check_field_types
 
 ENV_ID = "CarRacing-v3"
 FRAME_SIZE = 96
@@ -71,7 +71,15 @@ INDICATOR_ROWS = 12
 ACTION_LOW = np.array([-1.0, 0.0, 0.0], dtype=np.float32)
 ACTION_HIGH = np.array([1.0, 1.0, 1.0], dtype=np.float32)
 """the 3-d action (§4.3): steer in [-1, 1] (-1 full left), gas in [0, 1], brake in [0, 1]"""
-STATE_NAMES = ("speed", "angular_velocity", "heading_error", "curvature_ahead", "wheels_on_road", "x", "y")
+STATE_NAMES = (
+    "speed",
+    "angular_velocity",
+    "heading_error",
+    "curvature_ahead",
+    "wheels_on_road",
+    "x",
+    "y",
+)
 """ground-truth variables stored per frame (see :func:`car_state`)"""
 SHARD_FORMAT = "thesis-rl-carracing-rollout/1"
 
@@ -184,7 +192,9 @@ class RenderSkipActionRepeat(ActionRepeat):
     def __init__(self, env: gym.Env, repeat: int = 8):
         super().__init__(env, repeat)
         if not isinstance(env.unwrapped, RenderSkipCarRacing):
-            raise TypeError(f"RenderSkipActionRepeat needs a RenderSkipCarRacing env, got {type(env.unwrapped).__name__}")
+            raise TypeError(
+                f"RenderSkipActionRepeat needs a RenderSkipCarRacing env, got {type(env.unwrapped).__name__}"
+            )
 
     def step(self, action):
         car = self.env.unwrapped
@@ -221,9 +231,13 @@ def check_action(action: Any) -> np.ndarray:
     """The action as a float32 (3,) array; a wrong shape or an out-of-bounds value is an error."""
     a = np.asarray(action, dtype=np.float32)
     if a.shape != (3,):
-        raise ValueError(f"a CarRacing action is (steer, gas, brake) with shape (3,), got shape {a.shape}")
+        raise ValueError(
+            f"a CarRacing action is (steer, gas, brake) with shape (3,), got shape {a.shape}"
+        )
     if not (np.all(a >= ACTION_LOW) and np.all(a <= ACTION_HIGH)):
-        raise ValueError(f"action {a.tolist()} outside the bounds steer [-1, 1], gas [0, 1], brake [0, 1]")
+        raise ValueError(
+            f"action {a.tolist()} outside the bounds steer [-1, 1], gas [0, 1], brake [0, 1]"
+        )
     return a
 
 
@@ -251,9 +265,13 @@ def preprocess(frames: np.ndarray, image_size: int = 64, indicator: str = "mask"
     """
     frames = np.asarray(frames)
     if frames.ndim < 3 or frames.shape[-3:] != (FRAME_SIZE, FRAME_SIZE, 3):
-        raise ValueError(f"frames must be (..., {FRAME_SIZE}, {FRAME_SIZE}, 3) RGB, got shape {frames.shape}")
+        raise ValueError(
+            f"frames must be (..., {FRAME_SIZE}, {FRAME_SIZE}, 3) RGB, got shape {frames.shape}"
+        )
     if frames.dtype != np.uint8:
-        raise ValueError(f"frames must be uint8 in [0, 255] as the env gives them, got {frames.dtype}")
+        raise ValueError(
+            f"frames must be uint8 in [0, 255] as the env gives them, got {frames.dtype}"
+        )
     if indicator not in ("mask", "crop"):
         raise ValueError(f"indicator must be 'mask' or 'crop', got {indicator!r}")
     x = frames.astype(np.float32)
@@ -371,8 +389,12 @@ class RandomPolicy:
 
 
 # ----------------------------------------------------------------------------- rollouts
-def rollout(seed: int, cfg: CarRacingConfig = CarRacingConfig(), policy: RandomPolicy = RandomPolicy(),
-            max_decisions: int | None = None) -> dict[str, np.ndarray]:
+def rollout(
+    seed: int,
+    cfg: CarRacingConfig = CarRacingConfig(),
+    policy: RandomPolicy = RandomPolicy(),
+    max_decisions: int | None = None,
+) -> dict[str, np.ndarray]:
     """One episode of ``policy`` from ``env.reset(seed=seed)``; arrays of its T decisions.
 
     Returns ``frames`` (T+1, S, S, 3) uint8 (the reset frame, then one per decision),
@@ -424,10 +446,15 @@ def rollout_stats(data: dict[str, np.ndarray]) -> dict[str, float]:
         "return": float(data["rewards"].sum()),
         "mean_speed": float(data["speed"].mean()),
         "on_road_fraction": float(on_road.mean()),
-        "curve_ahead_fraction_on_road": float((np.abs(data["curvature_ahead"][on_road]) > CURVE_THRESHOLD).mean())
-        if on_road.any() else float("nan"),
+        "curve_ahead_fraction_on_road": float(
+            (np.abs(data["curvature_ahead"][on_road]) > CURVE_THRESHOLD).mean()
+        )
+        if on_road.any()
+        else float("nan"),
         "mean_abs_heading_error": float(np.abs(data["heading_error"]).mean()),
-        "max_distance_from_start": float(np.hypot(data["x"] - data["x"][0], data["y"] - data["y"][0]).max()),
+        "max_distance_from_start": float(
+            np.hypot(data["x"] - data["x"][0], data["y"] - data["y"][0]).max()
+        ),
         "terminated": float(data["terminated"]),
     }
 
@@ -452,12 +479,16 @@ def load_shard(path: str | os.PathLike) -> dict[str, Any]:
     """Read and check a shard; returns its arrays and ``meta`` (dict). A bad file raises :class:`ShardError`."""
     path = Path(path)
     if not path.is_file():
-        raise ShardError(f"{path}: no such rollout shard (collect it with `python -m thesis_rl.representation.carracing collect`)")
+        raise ShardError(
+            f"{path}: no such rollout shard (collect it with `python -m thesis_rl.representation.carracing collect`)"
+        )
     try:
         with np.load(path, allow_pickle=False) as z:
             data = {k: z[k] for k in z.files}
     except (zipfile.BadZipFile, OSError, ValueError, EOFError) as exc:
-        raise ShardError(f"{path}: not a readable .npz, the file is truncated or corrupt ({exc})") from exc
+        raise ShardError(
+            f"{path}: not a readable .npz, the file is truncated or corrupt ({exc})"
+        ) from exc
     try:
         meta = json.loads(str(data.pop("meta")))
     except (KeyError, json.JSONDecodeError) as exc:
@@ -471,20 +502,36 @@ def load_shard(path: str | os.PathLike) -> dict[str, Any]:
     t = len(data["actions"])
     f = data["frames"]
     if f.dtype != np.uint8 or f.ndim != 4 or f.shape[0] != t + 1 or f.shape[-1] != 3:
-        raise ShardError(f"{path}: frames {f.dtype} {f.shape} do not fit {t} decisions (want uint8 ({t + 1}, S, S, 3))")
+        raise ShardError(
+            f"{path}: frames {f.dtype} {f.shape} do not fit {t} decisions (want uint8 ({t + 1}, S, S, 3))"
+        )
     bad = [k for k in ("rewards", *STATE_NAMES) if len(data[k]) != (t if k == "rewards" else t + 1)]
     if data["actions"].shape != (t, 3) or bad:
-        raise ShardError(f"{path}: inconsistent lengths (actions {data['actions'].shape}, wrong: {bad})")
+        raise ShardError(
+            f"{path}: inconsistent lengths (actions {data['actions'].shape}, wrong: {bad})"
+        )
     data["meta"] = meta
     return data
 
 
-def _collect_one(index: int, out: str, seed: int, cfg: CarRacingConfig, policy: RandomPolicy,
-                 max_decisions: int | None) -> tuple[int, int, float]:
+def _collect_one(
+    index: int,
+    out: str,
+    seed: int,
+    cfg: CarRacingConfig,
+    policy: RandomPolicy,
+    max_decisions: int | None,
+) -> tuple[int, int, float]:
     t0 = time.process_time()
     data = rollout(seed + index, cfg, policy, max_decisions)
-    meta = {"index": index, "seed": seed + index, "config": dataclasses.asdict(cfg),
-            "policy": dataclasses.asdict(policy), "max_decisions": max_decisions, "versions": package_versions()}
+    meta = {
+        "index": index,
+        "seed": seed + index,
+        "config": dataclasses.asdict(cfg),
+        "policy": dataclasses.asdict(policy),
+        "max_decisions": max_decisions,
+        "versions": package_versions(),
+    }
     save_shard(shard_path(out, index), data, meta)
     return index, len(data["actions"]), time.process_time() - t0  # CPU seconds of this rollout
 
@@ -502,9 +549,17 @@ def _is_done(path: Path) -> bool:
     return True
 
 
-def collect(rollouts: int, out: str | os.PathLike, *, seed: int = 0, workers: int | None = None,
-            cfg: CarRacingConfig = CarRacingConfig(), policy: RandomPolicy = RandomPolicy(),
-            max_decisions: int | None = None, progress: bool = True) -> dict[str, Any]:
+def collect(
+    rollouts: int,
+    out: str | os.PathLike,
+    *,
+    seed: int = 0,
+    workers: int | None = None,
+    cfg: CarRacingConfig = CarRacingConfig(),
+    policy: RandomPolicy = RandomPolicy(),
+    max_decisions: int | None = None,
+    progress: bool = True,
+) -> dict[str, Any]:
     """Collect rollouts 0..``rollouts``-1 into ``out`` (one shard each), skipping finished ones.
 
     Rollout ``i`` starts from ``env.reset(seed=seed + i)`` and its policy's own RNG,
@@ -528,7 +583,13 @@ def collect(rollouts: int, out: str | os.PathLike, *, seed: int = 0, workers: in
     from tqdm import tqdm  # plain bar: tqdm.auto warns in notebooks without ipywidgets
 
     t0, decisions, cpu = time.perf_counter(), 0, 0.0
-    bar = tqdm(total=rollouts, initial=rollouts - len(todo), desc="rollouts", unit="rollout", disable=not progress)
+    bar = tqdm(
+        total=rollouts,
+        initial=rollouts - len(todo),
+        desc="rollouts",
+        unit="rollout",
+        disable=not progress,
+    )
     args = (str(out), seed, cfg, policy, max_decisions)
     try:
         if workers == 1:
@@ -545,17 +606,32 @@ def collect(rollouts: int, out: str | os.PathLike, *, seed: int = 0, workers: in
     finally:
         bar.close()
     wall = time.perf_counter() - t0
-    return {"rollouts": rollouts, "collected": len(todo), "skipped": rollouts - len(todo), "decisions": decisions,
-            "workers": workers, "wall_s": wall, "rollouts_per_s": len(todo) / wall if todo else float("nan"),
-            "cpu_s_per_rollout": cpu / len(todo) if todo else float("nan")}
+    return {
+        "rollouts": rollouts,
+        "collected": len(todo),
+        "skipped": rollouts - len(todo),
+        "decisions": decisions,
+        "workers": workers,
+        "wall_s": wall,
+        "rollouts_per_s": len(todo) / wall if todo else float("nan"),
+        "cpu_s_per_rollout": cpu / len(todo) if todo else float("nan"),
+    }
 
 
-def load_rollouts(out: str | os.PathLike, indices: Sequence[int] | None = None) -> list[dict[str, Any]]:
+def load_rollouts(
+    out: str | os.PathLike, indices: Sequence[int] | None = None
+) -> list[dict[str, Any]]:
     """The shards in ``out`` (all, or those of ``indices``), checked by :func:`load_shard`."""
     out = Path(out)
     if not out.is_dir():
-        raise FileNotFoundError(f"{out}: no such rollout folder (collect it with `python -m thesis_rl.representation.carracing collect`)")
-    paths = sorted(out.glob("rollout_*.npz")) if indices is None else [shard_path(out, i) for i in indices]
+        raise FileNotFoundError(
+            f"{out}: no such rollout folder (collect it with `python -m thesis_rl.representation.carracing collect`)"
+        )
+    paths = (
+        sorted(out.glob("rollout_*.npz"))
+        if indices is None
+        else [shard_path(out, i) for i in indices]
+    )
     if not paths:
         raise ShardError(f"{out}: no rollout shards in this folder")
     return [load_shard(p) for p in paths]
@@ -563,21 +639,43 @@ def load_rollouts(out: str | os.PathLike, indices: Sequence[int] | None = None) 
 
 # ----------------------------------------------------------------------------- command line
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m thesis_rl.representation.carracing", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        prog="python -m thesis_rl.representation.carracing", description=__doc__.splitlines()[0]
+    )
     sub = parser.add_subparsers(dest="command", required=True)
-    c = sub.add_parser("collect", help="collect random-policy rollouts (resumes: finished shards are skipped)")
+    c = sub.add_parser(
+        "collect", help="collect random-policy rollouts (resumes: finished shards are skipped)"
+    )
     c.add_argument("--rollouts", type=int, default=2000, help="number of rollouts (§4.3.1: 2,000)")
     c.add_argument("--out", required=True, help="folder for the shards rollout_00000.npz, ...")
     c.add_argument("--seed", type=int, default=0, help="rollout i uses seed + i")
     c.add_argument("--workers", type=int, default=None, help="processes (default: one per core)")
-    c.add_argument("--policy", choices=("smoothed", "uniform"), default="smoothed", help="the random policy")
-    c.add_argument("--max-decisions", type=int, default=None, help="cap on decisions per rollout (default: whole episode)")
-    c.add_argument("--indicator", choices=("mask", "crop"), default="mask", help="how the indicator bar is removed")
+    c.add_argument(
+        "--policy", choices=("smoothed", "uniform"), default="smoothed", help="the random policy"
+    )
+    c.add_argument(
+        "--max-decisions",
+        type=int,
+        default=None,
+        help="cap on decisions per rollout (default: whole episode)",
+    )
+    c.add_argument(
+        "--indicator",
+        choices=("mask", "crop"),
+        default="mask",
+        help="how the indicator bar is removed",
+    )
     args = parser.parse_args(argv)
     try:
-        summary = collect(args.rollouts, args.out, seed=args.seed, workers=args.workers,
-                          cfg=CarRacingConfig(indicator=args.indicator), policy=RandomPolicy(kind=args.policy),
-                          max_decisions=args.max_decisions)
+        summary = collect(
+            args.rollouts,
+            args.out,
+            seed=args.seed,
+            workers=args.workers,
+            cfg=CarRacingConfig(indicator=args.indicator),
+            policy=RandomPolicy(kind=args.policy),
+            max_decisions=args.max_decisions,
+        )
     except (ValueError, OSError) as exc:
         parser.exit(2, f"error: {exc}\n")
     print(json.dumps(summary))

@@ -79,9 +79,20 @@ class MetricConfig:
 
     def __post_init__(self) -> None:
         check_field_types(self)  # first: a wrong type is a ValueError naming the field
-        for name in ("higgins_pairs", "higgins_train", "higgins_eval", "higgins_epochs", "higgins_hidden",
-                     "higgins_batch", "factorvae_batch", "factorvae_train", "factorvae_eval", "mig_bins",
-                     "dci_trees", "seeds"):
+        for name in (
+            "higgins_pairs",
+            "higgins_train",
+            "higgins_eval",
+            "higgins_epochs",
+            "higgins_hidden",
+            "higgins_batch",
+            "factorvae_batch",
+            "factorvae_train",
+            "factorvae_eval",
+            "mig_bins",
+            "dci_trees",
+            "seeds",
+        ):
             if getattr(self, name) < 1:
                 raise ValueError(f"MetricConfig.{name} must be >= 1, got {getattr(self, name)}")
         if self.n_samples < 10:
@@ -100,18 +111,24 @@ def fixed_factor_pairs(rng: np.random.Generator, n_points: int, pairs: int, size
     f1 = np.stack([rng.integers(0, s, size=n_points * pairs) for s in sizes], 1)
     f2 = np.stack([rng.integers(0, s, size=n_points * pairs) for s in sizes], 1)
     rows = np.arange(n_points * pairs)
-    f2[rows, np.repeat(y, pairs)] = f1[rows, np.repeat(y, pairs)]  # the fixed factor is shared in each pair
+    f2[rows, np.repeat(y, pairs)] = f1[
+        rows, np.repeat(y, pairs)
+    ]  # the fixed factor is shared in each pair
     return f1, f2, y
 
 
 def higgins_inputs(z1: np.ndarray, z2: np.ndarray, pairs: int) -> np.ndarray:
     """``z_diff = (1/L) sum_l |z1_l - z2_l|`` per point: (n_points * L, d) -> (n_points, d)."""
     if z1.shape != z2.shape or z1.ndim != 2 or len(z1) % pairs:
-        raise ValueError(f"z1, z2 must be equal (n_points * {pairs}, d) arrays, got {z1.shape} and {z2.shape}")
+        raise ValueError(
+            f"z1, z2 must be equal (n_points * {pairs}, d) arrays, got {z1.shape} and {z2.shape}"
+        )
     return np.abs(z1 - z2).reshape(-1, pairs, z1.shape[1]).mean(axis=1)
 
 
-def higgins_classifier(x_train, y_train, x_eval, y_eval, n_factors: int, cfg: MetricConfig, seed: int) -> dict:
+def higgins_classifier(
+    x_train, y_train, x_eval, y_eval, n_factors: int, cfg: MetricConfig, seed: int
+) -> dict:
     """Train the MLP of Section 4.3.2 (Linear-ReLU-Linear-softmax) on z_diff -> fixed factor.
 
     The thesis's "two linear layers, followed by a ReLU activation layer for each and a softmax"
@@ -122,12 +139,17 @@ def higgins_classifier(x_train, y_train, x_eval, y_eval, n_factors: int, cfg: Me
     """
     g = torch.Generator().manual_seed(seed)
     d = x_train.shape[1]
-    net = nn.Sequential(nn.Linear(d, cfg.higgins_hidden), nn.ReLU(), nn.Linear(cfg.higgins_hidden, n_factors))
+    net = nn.Sequential(
+        nn.Linear(d, cfg.higgins_hidden), nn.ReLU(), nn.Linear(cfg.higgins_hidden, n_factors)
+    )
     with torch.no_grad():  # seeded init independent of the global torch RNG
         for p in net.parameters():
             p.uniform_(-1 / np.sqrt(p.shape[-1]), 1 / np.sqrt(p.shape[-1]), generator=g)
     opt = torch.optim.Adam(net.parameters(), lr=cfg.higgins_lr)
-    xt, yt = torch.as_tensor(x_train, dtype=torch.float32), torch.as_tensor(y_train, dtype=torch.long)
+    xt, yt = (
+        torch.as_tensor(x_train, dtype=torch.float32),
+        torch.as_tensor(y_train, dtype=torch.long),
+    )
     xe, ye = torch.as_tensor(x_eval, dtype=torch.float32), torch.as_tensor(y_eval, dtype=torch.long)
     ce = nn.CrossEntropyLoss()  # softmax output + cross-entropy
     train_ce, eval_ce = np.empty(cfg.higgins_epochs), np.empty(cfg.higgins_epochs)
@@ -143,11 +165,18 @@ def higgins_classifier(x_train, y_train, x_eval, y_eval, n_factors: int, cfg: Me
     with torch.no_grad():
         acc_t = (net(xt).argmax(1) == yt).float().mean().item()
         acc_e = (net(xe).argmax(1) == ye).float().mean().item()
-    return {"train_ce": train_ce, "eval_ce": eval_ce, "train_accuracy": acc_t, "eval_accuracy": acc_e}
+    return {
+        "train_ce": train_ce,
+        "eval_ce": eval_ce,
+        "train_accuracy": acc_t,
+        "eval_accuracy": acc_e,
+    }
 
 
 # ----------------------------------------------------------------------------- FactorVAE (Kim & Mnih 2018)
-def fixed_factor_batches(rng: np.random.Generator, n_votes: int, batch: int, sizes: tuple[int, ...]):
+def fixed_factor_batches(
+    rng: np.random.Generator, n_votes: int, batch: int, sizes: tuple[int, ...]
+):
     """Factor classes (n_votes * batch, K) where factor y[v] takes one random value within vote v."""
     f = np.stack([rng.integers(0, s, size=n_votes * batch) for s in sizes], 1)
     y = rng.integers(0, len(sizes), size=n_votes)
@@ -157,8 +186,9 @@ def fixed_factor_batches(rng: np.random.Generator, n_votes: int, batch: int, siz
     return f, y
 
 
-def factorvae_score(z_votes: np.ndarray, y: np.ndarray, z_global: np.ndarray, n_train: int,
-                    prune: float = 0.05) -> float:
+def factorvae_score(
+    z_votes: np.ndarray, y: np.ndarray, z_global: np.ndarray, n_train: int, prune: float = 0.05
+) -> float:
     """FactorVAE score: accuracy on votes[n_train:] of the majority-vote classifier fit on votes[:n_train].
 
     ``z_votes`` (V, B, d) are the codes of each vote's batch, ``z_global`` (M, d) codes of uniform samples
@@ -174,7 +204,9 @@ def factorvae_score(z_votes: np.ndarray, y: np.ndarray, z_global: np.ndarray, n_
     else:
         within = (z_votes[:, :, active] / np.sqrt(var[active])).var(axis=1)  # (V, d_active)
         votes = within.argmin(axis=1)
-    table = np.zeros((votes.max() + 1, max(n_factors, 5)), dtype=np.int64)  # (latent, factor) vote counts
+    table = np.zeros(
+        (votes.max() + 1, max(n_factors, 5)), dtype=np.int64
+    )  # (latent, factor) vote counts
     np.add.at(table, (votes[:n_train], y[:n_train]), 1)
     predict = table.argmax(axis=1)
     return float((predict[votes[n_train:]] == y[n_train:]).mean())
@@ -206,7 +238,9 @@ def mig(z: np.ndarray, factors: np.ndarray, bins: int = 20) -> tuple[float, np.n
     """MIG = mean_k (I(z_j*; v_k) - I(z_j'; v_k)) / H(v_k), top two latents j*, j' per factor k."""
     zd = discretise(z, bins)
     k = factors.shape[1]
-    mi = np.array([[mutual_information(zd[:, j], factors[:, f]) for f in range(k)] for j in range(z.shape[1])])
+    mi = np.array(
+        [[mutual_information(zd[:, j], factors[:, f]) for f in range(k)] for j in range(z.shape[1])]
+    )
     if mi.shape[0] < 2:  # one latent: the gap is its own information
         mi = np.vstack([mi, np.zeros((1, k))])
     h = np.array([mutual_information(factors[:, f], factors[:, f]) for f in range(k)])
@@ -226,8 +260,12 @@ def dci_disentanglement(z_train, f_train, z_test, f_test, trees: int = 50, seed:
     r = np.zeros((d, k))
     acc = np.zeros(k)
     for f in range(k):
-        rf = RandomForestClassifier(n_estimators=trees, max_depth=8, max_features=None, random_state=seed, n_jobs=1)
-        with warnings.catch_warnings():  # small test sets: sklearn warns that 40 classes look like regression
+        rf = RandomForestClassifier(
+            n_estimators=trees, max_depth=8, max_features=None, random_state=seed, n_jobs=1
+        )
+        with (
+            warnings.catch_warnings()
+        ):  # small test sets: sklearn warns that 40 classes look like regression
             warnings.simplefilter("ignore", UserWarning)
             rf.fit(z_train, f_train[:, f])
         r[:, f] = rf.feature_importances_
@@ -240,13 +278,20 @@ def dci_disentanglement(z_train, f_train, z_test, f_test, trees: int = 50, seed:
     rho = r.sum(1) / total
     q = r / np.maximum(r.sum(0, keepdims=True), 1e-12)
     h_d = -(q * np.log(np.where(q > 0, q, 1))).sum(0) / np.log(max(d, 2))  # (K,)
-    return {"disentanglement": float((rho * (1 - h_k)).sum()), "completeness": float((1 - h_d).mean()),
-            "informativeness": float(acc.mean())}
+    return {
+        "disentanglement": float((rho * (1 - h_k)).sum()),
+        "completeness": float((1 - h_d).mean()),
+        "informativeness": float(acc.mean()),
+    }
 
 
 # ----------------------------------------------------------------------------- does a model keep the shape?
-def shape_recovery(reconstruct: Callable[[np.ndarray], np.ndarray], factors: np.ndarray, dataset,
-                   shape_index: int = 0) -> dict[str, float | list[float]]:
+def shape_recovery(
+    reconstruct: Callable[[np.ndarray], np.ndarray],
+    factors: np.ndarray,
+    dataset,
+    shape_index: int = 0,
+) -> dict[str, float | list[float]]:
     """Does a model's reconstruction keep the sprite's *shape*? A number for what a picture shows.
 
     For each factor row (N, K), render the image, reconstruct it with ``reconstruct`` (images
@@ -280,13 +325,23 @@ def shape_recovery(reconstruct: Callable[[np.ndarray], np.ndarray], factors: np.
         gap[:, k] = ((alt - x) ** 2).reshape(len(f), -1).mean(1)
     pred = dist.argmin(1)
     d_true = dist[np.arange(len(f)), true][:, None]
-    wrong = (np.arange(n_shapes)[None, :] != true[:, None]) & (gap > 0)  # identical sprites (rare) carry no margin
-    margin = float(((dist - d_true) / np.where(gap > 0, gap, 1))[wrong].mean()) if wrong.any() else float("nan")
+    wrong = (np.arange(n_shapes)[None, :] != true[:, None]) & (
+        gap > 0
+    )  # identical sprites (rare) carry no margin
+    margin = (
+        float(((dist - d_true) / np.where(gap > 0, gap, 1))[wrong].mean())
+        if wrong.any()
+        else float("nan")
+    )
     confusion = np.zeros((n_shapes, n_shapes), dtype=int)
     np.add.at(confusion, (true, pred), 1)
     per_shape = [float(confusion[k, k] / max(confusion[k].sum(), 1)) for k in range(n_shapes)]
-    return {"accuracy": float((pred == true).mean()), "per_shape": per_shape, "confusion": confusion.tolist(),
-            "margin": margin}
+    return {
+        "accuracy": float((pred == true).mean()),
+        "per_shape": per_shape,
+        "confusion": confusion.tolist(),
+        "margin": margin,
+    }
 
 
 # ----------------------------------------------------------------------------- representations
@@ -318,8 +373,13 @@ def random_projection(dim: int = 10, seed: int = 0) -> Callable[[np.ndarray], np
     return lambda x: x.reshape(len(x), -1)[:, : 64 * 64] @ w
 
 
-def represent_all(reps: Mapping[str, Represent], factors: np.ndarray, chunk: int = 2000,
-                  dataset=None, image_reps: Mapping[str, Callable] | None = None) -> dict[str, np.ndarray]:
+def represent_all(
+    reps: Mapping[str, Represent],
+    factors: np.ndarray,
+    chunk: int = 2000,
+    dataset=None,
+    image_reps: Mapping[str, Callable] | None = None,
+) -> dict[str, np.ndarray]:
     """Codes of every representation for the same factors; images are rendered once per chunk and
     shared by all ``image_reps`` (name -> images -> codes)."""
     out: dict[str, list[np.ndarray]] = {n: [] for n in list(reps) + list(image_reps or {})}
@@ -335,15 +395,23 @@ def represent_all(reps: Mapping[str, Represent], factors: np.ndarray, chunk: int
 
 
 # ----------------------------------------------------------------------------- all four, one seed
-def evaluate(reps: Mapping[str, Represent], cfg: MetricConfig, seed: int, sizes: tuple[int, ...],
-             dataset=None, image_reps: Mapping[str, Callable] | None = None) -> dict[str, dict]:
+def evaluate(
+    reps: Mapping[str, Represent],
+    cfg: MetricConfig,
+    seed: int,
+    sizes: tuple[int, ...],
+    dataset=None,
+    image_reps: Mapping[str, Callable] | None = None,
+) -> dict[str, dict]:
     """All four metrics for every representation, on one seed's shared factor samples."""
     rng = np.random.default_rng(seed)
     names = list(reps) + list(image_reps or {})
     enc = lambda f: represent_all(reps, f, dataset=dataset, image_reps=image_reps)  # noqa: E731
     n_pts, L = cfg.higgins_train + cfg.higgins_eval, cfg.higgins_pairs
     f1, f2, y = fixed_factor_pairs(rng, n_pts, L, sizes)
-    fv, yv = fixed_factor_batches(rng, cfg.factorvae_train + cfg.factorvae_eval, cfg.factorvae_batch, sizes)
+    fv, yv = fixed_factor_batches(
+        rng, cfg.factorvae_train + cfg.factorvae_eval, cfg.factorvae_batch, sizes
+    )
     fu = np.stack([rng.integers(0, s, size=cfg.n_samples) for s in sizes], 1)
     z1, z2, zv, zu = enc(f1), enc(f2), enc(fv), enc(fu)
     out = {}
@@ -351,38 +419,77 @@ def evaluate(reps: Mapping[str, Represent], cfg: MetricConfig, seed: int, sizes:
     for i, name in enumerate(names):
         t0 = time.perf_counter()
         x = higgins_inputs(z1[name], z2[name], L)
-        h = higgins_classifier(x[: cfg.higgins_train], y[: cfg.higgins_train], x[cfg.higgins_train :],
-                               y[cfg.higgins_train :], len(sizes), cfg, seed=seed * 1000 + i)
+        h = higgins_classifier(
+            x[: cfg.higgins_train],
+            y[: cfg.higgins_train],
+            x[cfg.higgins_train :],
+            y[cfg.higgins_train :],
+            len(sizes),
+            cfg,
+            seed=seed * 1000 + i,
+        )
         zvv = zv[name].reshape(-1, cfg.factorvae_batch, zv[name].shape[1])
         fvae = factorvae_score(zvv, yv, zu[name], cfg.factorvae_train, cfg.factorvae_prune)
         m, gaps = mig(zu[name], fu, cfg.mig_bins)
-        dci = dci_disentanglement(zu[name][:n_tr], fu[:n_tr], zu[name][n_tr:], fu[n_tr:], cfg.dci_trees, seed)
-        out[name] = {"higgins": h, "factorvae": fvae, "mig": m, "mig_per_factor": gaps, **{f"dci_{k}": v for k, v in dci.items()},
-                     "seconds": time.perf_counter() - t0}
+        dci = dci_disentanglement(
+            zu[name][:n_tr], fu[:n_tr], zu[name][n_tr:], fu[n_tr:], cfg.dci_trees, seed
+        )
+        out[name] = {
+            "higgins": h,
+            "factorvae": fvae,
+            "mig": m,
+            "mig_per_factor": gaps,
+            **{f"dci_{k}": v for k, v in dci.items()},
+            "seconds": time.perf_counter() - t0,
+        }
     return out
 
 
 # ----------------------------------------------------------------------------- many seeds, tidy tables
-SCORE_COLUMNS = ("representation", "seed", "higgins_accuracy", "higgins_train_accuracy", "factorvae", "mig",
-                 "dci_disentanglement", "dci_completeness", "dci_informativeness")
+SCORE_COLUMNS = (
+    "representation",
+    "seed",
+    "higgins_accuracy",
+    "higgins_train_accuracy",
+    "factorvae",
+    "mig",
+    "dci_disentanglement",
+    "dci_completeness",
+    "dci_informativeness",
+)
 CURVE_COLUMNS = ("representation", "seed", "epoch", "train_ce", "eval_ce")
 
 
-def evaluate_seeds(reps: Mapping[str, Represent], cfg: MetricConfig, sizes: tuple[int, ...], dataset=None,
-                   image_reps: Mapping[str, Callable] | None = None, seeds: range | None = None,
-                   progress: bool = False) -> tuple[dict[str, list], dict[str, list]]:
+def evaluate_seeds(
+    reps: Mapping[str, Represent],
+    cfg: MetricConfig,
+    sizes: tuple[int, ...],
+    dataset=None,
+    image_reps: Mapping[str, Callable] | None = None,
+    seeds: range | None = None,
+    progress: bool = False,
+) -> tuple[dict[str, list], dict[str, list]]:
     """:func:`evaluate` over ``seeds`` (default ``range(cfg.seeds)``): a score table (one row per
     representation and seed) and a curve table (one row per representation, seed and classifier epoch)."""
     from tqdm import tqdm
 
     scores: dict[str, list] = {c: [] for c in SCORE_COLUMNS}
     curves: dict[str, list] = {c: [] for c in CURVE_COLUMNS}
-    for seed in tqdm(seeds if seeds is not None else range(cfg.seeds), disable=not progress, desc="metric seeds"):
+    for seed in tqdm(
+        seeds if seeds is not None else range(cfg.seeds), disable=not progress, desc="metric seeds"
+    ):
         for name, r in evaluate(reps, cfg, seed, sizes, dataset, image_reps).items():
-            row = {"representation": name, "seed": seed, "higgins_accuracy": r["higgins"]["eval_accuracy"],
-                   "higgins_train_accuracy": r["higgins"]["train_accuracy"], "factorvae": r["factorvae"],
-                   "mig": r["mig"], "dci_disentanglement": r["dci_disentanglement"],
-                   "dci_completeness": r["dci_completeness"], "dci_informativeness": r["dci_informativeness"]}
+            row = {
+                "representation": name,
+                "seed": seed,
+                "higgins_accuracy": r["higgins"]["eval_accuracy"],
+                "higgins_train_accuracy": r["higgins"]["train_accuracy"],
+                "factorvae": r["factorvae"],
+                "mig": r["mig"],
+                "dci_disentanglement": r["dci_disentanglement"],
+                "dci_completeness": r["dci_completeness"],
+                "dci_informativeness": r["dci_informativeness"],
+            }
             for c in SCORE_COLUMNS:
                 scores[c].append(row[c])
             n = len(r["higgins"]["train_ce"])
@@ -394,19 +501,34 @@ def evaluate_seeds(reps: Mapping[str, Represent], cfg: MetricConfig, sizes: tupl
     return scores, curves
 
 
-def standard_representations(models: Mapping[str, object], sizes: tuple[int, ...], latent_dim: int = 10):
+def standard_representations(
+    models: Mapping[str, object], sizes: tuple[int, ...], latent_dim: int = 10
+):
     """The representations the chapter scores: the trained models' posterior means plus four sanity encoders."""
     from thesis_rl.representation.generative import encode
 
-    reps = {"ground truth": ground_truth_encoder(sizes), "constant": constant_encoder(latent_dim),
-            "noise": noise_encoder(latent_dim)}
-    image_reps: dict[str, Callable] = {name: (lambda x, e=m.encoder: encode(e, x)) for name, m in models.items()}
+    reps = {
+        "ground truth": ground_truth_encoder(sizes),
+        "constant": constant_encoder(latent_dim),
+        "noise": noise_encoder(latent_dim),
+    }
+    image_reps: dict[str, Callable] = {
+        name: (lambda x, e=m.encoder: encode(e, x)) for name, m in models.items()
+    }
     image_reps["random projection"] = random_projection(latent_dim)
     return reps, image_reps
 
 
-BOOK_METRICS = MetricConfig(higgins_pairs=16, higgins_train=250, higgins_eval=100, factorvae_batch=32,
-                            factorvae_train=100, factorvae_eval=60, n_samples=2000, dci_trees=30)
+BOOK_METRICS = MetricConfig(
+    higgins_pairs=16,
+    higgins_train=250,
+    higgins_eval=100,
+    factorvae_batch=32,
+    factorvae_train=100,
+    factorvae_eval=60,
+    n_samples=2000,
+    dci_trees=30,
+)
 """The metric sizes of the stored book-scale run (a CPU budget; the defaults are disentanglement_lib's)."""
 
 
@@ -420,31 +542,65 @@ def main(argv: list[str] | None = None) -> None:
     import shlex
     import sys
 
+    from thesis_rl.core.results import save_run
     from thesis_rl.representation.data import DSprites
     from thesis_rl.representation.generative import load_trained
-    from thesis_rl.core.results import save_run
 
     p = argparse.ArgumentParser(description=main.__doc__)
-    p.add_argument("--models", nargs="+", required=True, help="stems of models stored by thesis_rl.representation.generative")
-    p.add_argument("--seeds", type=int, nargs=2, default=(0, BOOK_METRICS.seeds), help="seed range [a, b)")
+    p.add_argument(
+        "--models",
+        nargs="+",
+        required=True,
+        help="stems of models stored by thesis_rl.representation.generative",
+    )
+    p.add_argument(
+        "--seeds", type=int, nargs=2, default=(0, BOOK_METRICS.seeds), help="seed range [a, b)"
+    )
     p.add_argument("--out", required=True)
-    p.add_argument("--no-sanity", action="store_true", help="score only the models (e.g. one added later)")
+    p.add_argument(
+        "--no-sanity", action="store_true", help="score only the models (e.g. one added later)"
+    )
     a = p.parse_args(argv)
     torch.set_num_threads(1)
     data = DSprites()
     models = {os.path.basename(s): load_trained(s) for s in a.models}
     reps, image_reps = standard_representations(models, data.factor_sizes)
-    if a.no_sanity:  # the factor samples depend only on the seed, so later models stay paired with earlier runs
+    if (
+        a.no_sanity
+    ):  # the factor samples depend only on the seed, so later models stay paired with earlier runs
         reps, image_reps = {}, {n: image_reps[n] for n in models}
     t0 = time.perf_counter()
-    scores, curves = evaluate_seeds(reps, BOOK_METRICS, data.factor_sizes, data, image_reps,
-                                    seeds=range(*a.seeds), progress=True)
-    cmd = "python -m thesis_rl.representation.disentanglement " + " ".join(shlex.quote(s) for s in (argv or sys.argv[1:]))
-    extra = {"models": list(a.models), "seeds": list(a.seeds), "metric_config": dataclasses.asdict(BOOK_METRICS)}
+    scores, curves = evaluate_seeds(
+        reps,
+        BOOK_METRICS,
+        data.factor_sizes,
+        data,
+        image_reps,
+        seeds=range(*a.seeds),
+        progress=True,
+    )
+    cmd = "python -m thesis_rl.representation.disentanglement " + " ".join(
+        shlex.quote(s) for s in (argv or sys.argv[1:])
+    )
+    extra = {
+        "models": list(a.models),
+        "seeds": list(a.seeds),
+        "metric_config": dataclasses.asdict(BOOK_METRICS),
+    }
     for kind, table in (("scores", scores), ("curves", curves)):
-        save_run(f"{a.out}_{kind}.json", table, config=BOOK_METRICS, seed=a.seeds[0], scale="book",
-                 wall_time_s=time.perf_counter() - t0, command=cmd, extra=extra)
-    print(f"stored {a.out}_scores.json and {a.out}_curves.json after {time.perf_counter() - t0:.0f} s")
+        save_run(
+            f"{a.out}_{kind}.json",
+            table,
+            config=BOOK_METRICS,
+            seed=a.seeds[0],
+            scale="book",
+            wall_time_s=time.perf_counter() - t0,
+            command=cmd,
+            extra=extra,
+        )
+    print(
+        f"stored {a.out}_scores.json and {a.out}_curves.json after {time.perf_counter() - t0:.0f} s"
+    )
 
 
 if __name__ == "__main__":

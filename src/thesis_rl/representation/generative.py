@@ -32,8 +32,8 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from thesis_rl.core.validation import check_field_types
 from thesis_rl.core.results import load_checkpoint, save_checkpoint
+from thesis_rl.core.validation import check_field_types
 
 MODELS = ("vae", "vaegan")
 IMAGE_SIZE = 64
@@ -90,20 +90,31 @@ class GenerativeConfig:
             raise ValueError(f"latent_dim must be >= 1, got {self.latent_dim}")
         if self.channels not in (1, 3):
             raise ValueError(f"channels must be 1 (binary) or 3 (RGB), got {self.channels}")
-        for name, ok, need in (("beta", self.beta >= 0, ">= 0"), ("lr", self.lr > 0, "> 0"),
-                               ("batch_size", self.batch_size >= 1, ">= 1"), ("steps", self.steps >= 0, ">= 0"),
-                               ("log_every", self.log_every >= 1, ">= 1"),
-                               ("feature_weight", self.feature_weight >= 0, ">= 0"),
-                               ("pixel_weight", self.pixel_weight >= 0, ">= 0")):
+        for name, ok, need in (
+            ("beta", self.beta >= 0, ">= 0"),
+            ("lr", self.lr > 0, "> 0"),
+            ("batch_size", self.batch_size >= 1, ">= 1"),
+            ("steps", self.steps >= 0, ">= 0"),
+            ("log_every", self.log_every >= 1, ">= 1"),
+            ("feature_weight", self.feature_weight >= 0, ">= 0"),
+            ("pixel_weight", self.pixel_weight >= 0, ">= 0"),
+        ):
             if not ok:
                 raise ValueError(f"{name} must be {need}, got {getattr(self, name)!r}")
         if not 1 <= self.feature_layer <= 4:
-            raise ValueError(f"feature_layer must be a discriminator block 1..4, got {self.feature_layer}")
-        for name, ok, need in (("real_weight", 0 < self.real_weight < 1, "in (0, 1)"), ("margin", self.margin >= 0, ">= 0")):
+            raise ValueError(
+                f"feature_layer must be a discriminator block 1..4, got {self.feature_layer}"
+            )
+        for name, ok, need in (
+            ("real_weight", 0 < self.real_weight < 1, "in (0, 1)"),
+            ("margin", self.margin >= 0, ">= 0"),
+        ):
             if not ok:
                 raise ValueError(f"{name} must be {need}, got {getattr(self, name)!r}")
         if self.likelihood not in ("bernoulli", "gaussian"):
-            raise ValueError(f"likelihood must be 'bernoulli' or 'gaussian', got {self.likelihood!r}")
+            raise ValueError(
+                f"likelihood must be 'bernoulli' or 'gaussian', got {self.likelihood!r}"
+            )
 
 
 # ----------------------------------------------------------------------------- networks
@@ -130,7 +141,9 @@ class Encoder(nn.Module):
         self.channels = channels
         w = (channels,) + WIDTHS
         self.conv = nn.Sequential(*[_down(w[i], w[i + 1]) for i in range(4)])  # (N, 64, 4, 4)
-        self.head = nn.Sequential(nn.Flatten(), nn.Linear(64 * 16, 256), nn.ReLU(), nn.Linear(256, 2 * latent_dim))
+        self.head = nn.Sequential(
+            nn.Flatten(), nn.Linear(64 * 16, 256), nn.ReLU(), nn.Linear(256, 2 * latent_dim)
+        )
 
     def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         check_images(x, self.channels)
@@ -144,7 +157,9 @@ class Decoder(nn.Module):
     def __init__(self, latent_dim: int, channels: int = 1):
         super().__init__()
         self.latent_dim = latent_dim
-        self.fc = nn.Sequential(nn.Linear(latent_dim, 256), nn.ReLU(), nn.Linear(256, 64 * 16), nn.ReLU())
+        self.fc = nn.Sequential(
+            nn.Linear(latent_dim, 256), nn.ReLU(), nn.Linear(256, 64 * 16), nn.ReLU()
+        )
         w = WIDTHS[::-1] + (channels,)  # 64, 64, 32, 32, C
         blocks: list[nn.Module] = []
         for i in range(4):
@@ -155,7 +170,9 @@ class Decoder(nn.Module):
 
     def forward(self, z: torch.Tensor) -> torch.Tensor:
         if z.ndim != 2 or z.shape[1] != self.latent_dim:
-            raise ValueError(f"latent codes must have shape (N, {self.latent_dim}), got {tuple(z.shape)}")
+            raise ValueError(
+                f"latent codes must have shape (N, {self.latent_dim}), got {tuple(z.shape)}"
+            )
         return self.deconv(self.fc(z).view(-1, 64, 4, 4))  # (N, C, 64, 64) logits
 
 
@@ -168,7 +185,9 @@ class Discriminator(nn.Module):
         super().__init__()
         self.channels, self.feature_layer = channels, feature_layer
         w = (channels,) + WIDTHS
-        self.conv = nn.Sequential(*[_down(w[i], w[i + 1], norm=i > 0) for i in range(4)])  # DCGAN: no BN first
+        self.conv = nn.Sequential(
+            *[_down(w[i], w[i + 1], norm=i > 0) for i in range(4)]
+        )  # DCGAN: no BN first
         self.head = nn.Sequential(nn.Linear(64 * 16, 256), nn.ReLU(), nn.Linear(256, 1))
 
     def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -192,14 +211,18 @@ def kl_divergence(mu: torch.Tensor, logvar: torch.Tensor) -> torch.Tensor:
     return 0.5 * (mu.pow(2) + logvar.exp() - 1.0 - logvar).sum(dim=1)
 
 
-def reconstruction_loss(logits: torch.Tensor, x: torch.Tensor, likelihood: str = "bernoulli") -> torch.Tensor:
+def reconstruction_loss(
+    logits: torch.Tensor, x: torch.Tensor, likelihood: str = "bernoulli"
+) -> torch.Tensor:
     """-log p(x|z) per example (up to a constant), summed over pixels: (N,)."""
     if likelihood == "bernoulli":
         return F.binary_cross_entropy_with_logits(logits, x, reduction="none").flatten(1).sum(1)
     return 0.5 * (torch.sigmoid(logits) - x).pow(2).flatten(1).sum(1)
 
 
-def beta_vae_loss(logits, x, mu, logvar, beta: float = 1.0, likelihood: str = "bernoulli") -> torch.Tensor:
+def beta_vae_loss(
+    logits, x, mu, logvar, beta: float = 1.0, likelihood: str = "bernoulli"
+) -> torch.Tensor:
     """Negative Eq. 4.4, averaged over the batch: E[-log p(x|z)] + beta * KL(q(z|x) || p(z))."""
     return (reconstruction_loss(logits, x, likelihood) + beta * kl_divergence(mu, logvar)).mean()
 
@@ -262,7 +285,10 @@ def vae_step(m: Model, x: torch.Tensor) -> dict[str, float]:
     with _low_precision(m.cfg):
         mu, logvar = (t.float() for t in m.encoder(x))
         logits = m.decoder(reparameterise(mu, logvar)).float()
-    rec, kl = reconstruction_loss(logits, x, m.cfg.likelihood).mean(), kl_divergence(mu, logvar).mean()
+    rec, kl = (
+        reconstruction_loss(logits, x, m.cfg.likelihood).mean(),
+        kl_divergence(mu, logvar).mean(),
+    )
     loss = rec + m.cfg.beta * kl
     for opt in m.optimisers.values():
         opt.zero_grad(set_to_none=True)
@@ -299,29 +325,50 @@ def vaegan_step(m: Model, x: torch.Tensor) -> dict[str, float]:
     with _low_precision(cfg):
         mu, logvar = (t.float() for t in m.encoder(x))  # line 4: Z <- Enc(X)
         kl = kl_divergence(mu, logvar).mean()  # line 5
-        z = torch.cat([reparameterise(mu, logvar), torch.randn_like(mu)])  # (2N, d): posterior and prior (line 8)
+        z = torch.cat(
+            [reparameterise(mu, logvar), torch.randn_like(mu)]
+        )  # (2N, d): posterior and prior (line 8)
         logits = m.decoder(z).float()  # lines 6 and 9, (2N, C, 64, 64)
-        logit_d, f = (t.float() for t in dis(torch.cat([x, torch.sigmoid(logits)])))  # (3N,), (3N, F)
+        logit_d, f = (
+            t.float() for t in dis(torch.cat([x, torch.sigmoid(logits)]))
+        )  # (3N,), (3N, F)
     d_real, d_rec, d_gen = logit_d.split(n)
     f_real, f_rec, f_gen = f.split(n)
     real_ce = F.binary_cross_entropy_with_logits(d_real, torch.ones_like(d_real))
-    fake_ce = 0.5 * (F.binary_cross_entropy_with_logits(d_rec, torch.zeros_like(d_rec))
-                     + F.binary_cross_entropy_with_logits(d_gen, torch.zeros_like(d_gen)))
+    fake_ce = 0.5 * (
+        F.binary_cross_entropy_with_logits(d_rec, torch.zeros_like(d_rec))
+        + F.binary_cross_entropy_with_logits(d_gen, torch.zeros_like(d_gen))
+    )
     d_loss = cfg.real_weight * real_ce + (1 - cfg.real_weight) * fake_ce  # line 10, Eq. 4.2
     f_target = f_real.detach()
-    feat_rec = 0.5 * (f_rec - f_target).pow(2).sum(1).mean()  # line 7: Gaussian log-likelihood in feature space
+    feat_rec = (
+        0.5 * (f_rec - f_target).pow(2).sum(1).mean()
+    )  # line 7: Gaussian log-likelihood in feature space
     fm = feature_matching_loss(f_target, f_gen)  # line 11, Eq. 4.1
-    pix = reconstruction_loss(logits[:n], x, cfg.likelihood).mean() if cfg.pixel_weight else torch.zeros(())
+    pix = (
+        reconstruction_loss(logits[:n], x, cfg.likelihood).mean()
+        if cfg.pixel_weight
+        else torch.zeros(())
+    )
     enc_loss = cfg.beta * kl + feat_rec + cfg.pixel_weight * pix
     dec_loss = cfg.feature_weight * feat_rec + fm + cfg.pixel_weight * pix
     update_dis, update_dec = balance(real_ce.item(), fake_ce.item(), cfg.equilibrium, cfg.margin)
     params = {k: list(net.parameters()) for k, net in m.networks().items()}
-    grads = {"discriminator": torch.autograd.grad(d_loss, params["discriminator"], retain_graph=True)}
-    if cfg.feature_weight == 1.0:  # then the decoder and encoder losses differ only in kl and fm, which the decoder
+    grads = {
+        "discriminator": torch.autograd.grad(d_loss, params["discriminator"], retain_graph=True)
+    }
+    if (
+        cfg.feature_weight == 1.0
+    ):  # then the decoder and encoder losses differ only in kl and fm, which the decoder
         # (kl) does not see and the encoder sees only through shared batch-norm statistics (fm): one backward pass
-        g = torch.autograd.grad(cfg.beta * kl + feat_rec + fm + cfg.pixel_weight * pix,
-                                params["encoder"] + params["decoder"])
-        grads["encoder"], grads["decoder"] = g[: len(params["encoder"])], g[len(params["encoder"]) :]
+        g = torch.autograd.grad(
+            cfg.beta * kl + feat_rec + fm + cfg.pixel_weight * pix,
+            params["encoder"] + params["decoder"],
+        )
+        grads["encoder"], grads["decoder"] = (
+            g[: len(params["encoder"])],
+            g[len(params["encoder"]) :],
+        )
     else:
         grads["encoder"] = torch.autograd.grad(enc_loss, params["encoder"], retain_graph=True)
         grads["decoder"] = torch.autograd.grad(dec_loss, params["decoder"])
@@ -331,9 +378,17 @@ def vaegan_step(m: Model, x: torch.Tensor) -> dict[str, float]:
         for p, g in zip(params[k], grads[k]):
             p.grad = g
         opt.step()
-    return {"loss": (enc_loss + dec_loss).item(), "recon": feat_rec.item(), "kl": kl.item(),
-            "feature_matching": fm.item(), "discriminator": d_loss.item(), "real_ce": real_ce.item(),
-            "fake_ce": fake_ce.item(), "update_dis": float(update_dis), "update_dec": float(update_dec)}
+    return {
+        "loss": (enc_loss + dec_loss).item(),
+        "recon": feat_rec.item(),
+        "kl": kl.item(),
+        "feature_matching": fm.item(),
+        "discriminator": d_loss.item(),
+        "real_ce": real_ce.item(),
+        "fake_ce": fake_ce.item(),
+        "update_dis": float(update_dis),
+        "update_dec": float(update_dec),
+    }
 
 
 @dataclass
@@ -351,8 +406,15 @@ def _batch(data, n: int, rng: np.random.Generator) -> np.ndarray:
     return data.sample(n, rng)[0]  # a dataset such as DSprites: fresh images every step
 
 
-def train(cfg: GenerativeConfig, data, *, seed: int = 0, checkpoint: str | os.PathLike | None = None,
-          checkpoint_every: int = 1000, progress: bool | None = None) -> TrainResult:
+def train(
+    cfg: GenerativeConfig,
+    data,
+    *,
+    seed: int = 0,
+    checkpoint: str | os.PathLike | None = None,
+    checkpoint_every: int = 1000,
+    progress: bool | None = None,
+) -> TrainResult:
     """Train ``cfg.model`` for ``cfg.steps`` updates on ``data`` (an array (N, C, 64, 64) or a dataset
     with ``sample(n, rng)``); resumes from ``checkpoint`` if it exists and saves to it as it goes.
 
@@ -369,11 +431,16 @@ def train(cfg: GenerativeConfig, data, *, seed: int = 0, checkpoint: str | os.Pa
     state = load_checkpoint(checkpoint) if checkpoint else None
     if state is not None:
         same = {k: v for k, v in state["cfg"].items() if k != "steps"} == {
-            k: v for k, v in dataclasses.asdict(cfg).items() if k != "steps"}
+            k: v for k, v in dataclasses.asdict(cfg).items() if k != "steps"
+        }
         if not same or state["seed"] != seed:
-            raise ValueError(f"{checkpoint}: checkpoint is for another config or seed; delete it or pass another path")
+            raise ValueError(
+                f"{checkpoint}: checkpoint is for another config or seed; delete it or pass another path"
+            )
         if state["step"] > cfg.steps:
-            raise ValueError(f"{checkpoint}: checkpoint is at step {state['step']}, beyond steps={cfg.steps}")
+            raise ValueError(
+                f"{checkpoint}: checkpoint is at step {state['step']}, beyond steps={cfg.steps}"
+            )
         for k, net in m.networks().items():
             net.load_state_dict(state["nets"][k])
             m.optimisers[k].load_state_dict(state["opts"][k])
@@ -384,19 +451,31 @@ def train(cfg: GenerativeConfig, data, *, seed: int = 0, checkpoint: str | os.Pa
     for net in m.networks().values():
         net.train()
     show = progress if progress is not None else (os.isatty(2) and cfg.steps >= 500)
-    for step in tqdm(range(start, cfg.steps), initial=start, total=cfg.steps, disable=not show, desc=cfg.model):
-        x = torch.from_numpy(np.ascontiguousarray(_batch(data, cfg.batch_size, rng), dtype=np.float32))
+    for step in tqdm(
+        range(start, cfg.steps), initial=start, total=cfg.steps, disable=not show, desc=cfg.model
+    ):
+        x = torch.from_numpy(
+            np.ascontiguousarray(_batch(data, cfg.batch_size, rng), dtype=np.float32)
+        )
         logs = step_fn(m, x)
         if step % cfg.log_every == 0 or step == cfg.steps - 1:
             for k, v in {"step": float(step), **logs}.items():
                 history.setdefault(k, []).append(v)
         if checkpoint and ((step + 1) % checkpoint_every == 0 or step == cfg.steps - 1):
-            save_checkpoint(checkpoint, {
-                "cfg": dataclasses.asdict(cfg), "seed": seed, "step": step + 1, "history": history,
-                "wall_time_s": time.perf_counter() - t0,
-                "rng": rng.bit_generator.state, "torch_rng": torch.get_rng_state(),
-                "nets": {k: n.state_dict() for k, n in m.networks().items()},
-                "opts": {k: o.state_dict() for k, o in m.optimisers.items()}})
+            save_checkpoint(
+                checkpoint,
+                {
+                    "cfg": dataclasses.asdict(cfg),
+                    "seed": seed,
+                    "step": step + 1,
+                    "history": history,
+                    "wall_time_s": time.perf_counter() - t0,
+                    "rng": rng.bit_generator.state,
+                    "torch_rng": torch.get_rng_state(),
+                    "nets": {k: n.state_dict() for k, n in m.networks().items()},
+                    "opts": {k: o.state_dict() for k, o in m.optimisers.items()},
+                },
+            )
     for net in m.networks().values():
         net.eval()
     return TrainResult(m, history, time.perf_counter() - t0)
@@ -406,9 +485,15 @@ def train(cfg: GenerativeConfig, data, *, seed: int = 0, checkpoint: str | os.Pa
 def encode(encoder: Encoder, images: np.ndarray, batch: int = 500) -> np.ndarray:
     """The posterior means mu(x) (N, d) of images (N, C, 64, 64): the representation the metrics score."""
     encoder.eval()
-    out = [encoder(torch.from_numpy(np.asarray(images[i : i + batch], dtype=np.float32)))[0]
-           for i in range(0, len(images), batch)]
-    return torch.cat(out).numpy() if out else np.zeros((0, encoder.head[-1].out_features // 2), np.float32)
+    out = [
+        encoder(torch.from_numpy(np.asarray(images[i : i + batch], dtype=np.float32)))[0]
+        for i in range(0, len(images), batch)
+    ]
+    return (
+        torch.cat(out).numpy()
+        if out
+        else np.zeros((0, encoder.head[-1].out_features // 2), np.float32)
+    )
 
 
 @torch.no_grad()
@@ -429,18 +514,28 @@ def collapse_stats(images: np.ndarray, reconstructions: np.ndarray) -> dict[str,
     x = np.asarray(images, dtype=np.float64)
     rec = np.asarray(reconstructions, dtype=np.float64)
     if len(x) < 2 or x.shape != rec.shape:
-        raise ValueError(f"need at least 2 images and reconstructions of the same shape, got {x.shape}, {rec.shape}")
+        raise ValueError(
+            f"need at least 2 images and reconstructions of the same shape, got {x.shape}, {rec.shape}"
+        )
 
     def mean_pairwise_rms(a: np.ndarray) -> float:
-        a = a.reshape(len(a), -1)  # float64: float32 cancellation in |a|^2 + |b|^2 - 2 a.b reads as spread
+        a = a.reshape(
+            len(a), -1
+        )  # float64: float32 cancellation in |a|^2 + |b|^2 - 2 a.b reads as spread
         sq = (a**2).sum(1)
-        d2 = np.maximum(sq[:, None] + sq[None, :] - 2 * a @ a.T, 0) / a.shape[1]  # (N, N) mean squared distance
+        d2 = (
+            np.maximum(sq[:, None] + sq[None, :] - 2 * a @ a.T, 0) / a.shape[1]
+        )  # (N, N) mean squared distance
         return float(np.sqrt(d2)[np.triu_indices(len(a), 1)].mean())
 
     mse = float(((rec - x) ** 2).mean())
     mean_mse = float(((x.mean(0, keepdims=True) - x) ** 2).mean())
-    return {"spread": mean_pairwise_rms(rec) / mean_pairwise_rms(x), "mse": mse,
-            "mean_image_mse": mean_mse, "mse_ratio": mse / mean_mse}
+    return {
+        "spread": mean_pairwise_rms(rec) / mean_pairwise_rms(x),
+        "mse": mse,
+        "mean_image_mse": mean_mse,
+        "mse_ratio": mse / mean_mse,
+    }
 
 
 def collapse_check(m: Model, images: np.ndarray) -> dict[str, float]:
@@ -453,17 +548,36 @@ def collapse_check(m: Model, images: np.ndarray) -> dict[str, float]:
 
 
 # ----------------------------------------------------------------------------- stored runs
-def save_trained(result: TrainResult, stem: str | os.PathLike, *, seed: int, scale: str, command: str) -> None:
+def save_trained(
+    result: TrainResult, stem: str | os.PathLike, *, seed: int, scale: str, command: str
+) -> None:
     """Store a trained model for the chapter: ``<stem>.pt`` (encoder + decoder weights) and ``<stem>.json``
     (loss history and provenance, via :func:`thesis_rl.core.results.save_run`)."""
     from thesis_rl.core.results import save_run
 
     m = result.model
-    half = lambda net: {k: v.half() if v.is_floating_point() else v for k, v in net.state_dict().items()}  # noqa: E731
-    save_checkpoint(f"{stem}.pt", {"cfg": dataclasses.asdict(m.cfg), "seed": seed,  # float16 halves the file
-                                   "encoder": half(m.encoder), "decoder": half(m.decoder)})
-    save_run(f"{stem}.json", result.history, config=m.cfg, seed=seed, scale=scale,
-             wall_time_s=result.wall_time_s, command=command, extra={"weights": f"{os.path.basename(stem)}.pt"})
+    half = lambda net: {
+        k: v.half() if v.is_floating_point() else v for k, v in net.state_dict().items()
+    }  # noqa: E731
+    save_checkpoint(
+        f"{stem}.pt",
+        {
+            "cfg": dataclasses.asdict(m.cfg),
+            "seed": seed,  # float16 halves the file
+            "encoder": half(m.encoder),
+            "decoder": half(m.decoder),
+        },
+    )
+    save_run(
+        f"{stem}.json",
+        result.history,
+        config=m.cfg,
+        seed=seed,
+        scale=scale,
+        wall_time_s=result.wall_time_s,
+        command=command,
+        extra={"weights": f"{os.path.basename(stem)}.pt"},
+    )
 
 
 def load_trained(stem: str | os.PathLike) -> Model:
@@ -473,10 +587,16 @@ def load_trained(stem: str | os.PathLike) -> Model:
     load_run(f"{stem}.json")  # validates provenance and checksum
     state = load_checkpoint(f"{stem}.pt")
     if state is None:
-        raise RunFileError(f"{stem}.pt: no such weights file (regenerate with the command in {stem}.json)")
+        raise RunFileError(
+            f"{stem}.pt: no such weights file (regenerate with the command in {stem}.json)"
+        )
     m = build(GenerativeConfig(**state["cfg"]))
-    m.encoder.load_state_dict({k: v.float() if v.is_floating_point() else v for k, v in state["encoder"].items()})
-    m.decoder.load_state_dict({k: v.float() if v.is_floating_point() else v for k, v in state["decoder"].items()})
+    m.encoder.load_state_dict(
+        {k: v.float() if v.is_floating_point() else v for k, v in state["encoder"].items()}
+    )
+    m.decoder.load_state_dict(
+        {k: v.float() if v.is_floating_point() else v for k, v in state["decoder"].items()}
+    )
     m.encoder.eval()
     m.decoder.eval()
     return m
@@ -496,24 +616,55 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--beta", type=float, default=1.0)
     p.add_argument("--steps", type=int, default=GenerativeConfig.steps)
     p.add_argument("--latent-dim", type=int, default=GenerativeConfig.latent_dim)
-    p.add_argument("--lr", type=float, default=GenerativeConfig.lr, help="Adam learning rate of all networks")
-    p.add_argument("--pixel-weight", type=float, default=GenerativeConfig.pixel_weight,
-                   help="VAE/GAN only: weight of an extra pixel reconstruction term")
-    p.add_argument("--feature-layer", type=int, default=GenerativeConfig.feature_layer,
-                   help="VAE/GAN only: discriminator block whose output is compared (1..4)")
+    p.add_argument(
+        "--lr", type=float, default=GenerativeConfig.lr, help="Adam learning rate of all networks"
+    )
+    p.add_argument(
+        "--pixel-weight",
+        type=float,
+        default=GenerativeConfig.pixel_weight,
+        help="VAE/GAN only: weight of an extra pixel reconstruction term",
+    )
+    p.add_argument(
+        "--feature-layer",
+        type=int,
+        default=GenerativeConfig.feature_layer,
+        help="VAE/GAN only: discriminator block whose output is compared (1..4)",
+    )
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--threads", type=int, default=1,
-                   help="torch threads; 2 uses both cores of an idle machine, but on a shared one it is slower "
-                        "than 1 (benchmarks/bench_dsprites.py)")
+    p.add_argument(
+        "--threads",
+        type=int,
+        default=1,
+        help="torch threads; 2 uses both cores of an idle machine, but on a shared one it is slower "
+        "than 1 (benchmarks/bench_dsprites.py)",
+    )
     p.add_argument("--out", required=True, help="output stem: writes <out>.pt and <out>.json")
-    p.add_argument("--checkpoint", default=None, help="resumable checkpoint file (default <out>.ckpt)")
+    p.add_argument(
+        "--checkpoint", default=None, help="resumable checkpoint file (default <out>.ckpt)"
+    )
     a = p.parse_args(argv)
     torch.set_num_threads(a.threads)
-    cfg = GenerativeConfig(model=a.model, beta=a.beta, steps=a.steps, latent_dim=a.latent_dim, lr=a.lr,
-                           pixel_weight=a.pixel_weight, feature_layer=a.feature_layer)
-    res = train(cfg, DSprites(), seed=a.seed, checkpoint=a.checkpoint or f"{a.out}.ckpt", checkpoint_every=100,
-                progress=True)
-    cmd = "python -m thesis_rl.representation.generative " + " ".join(shlex.quote(s) for s in (argv or sys.argv[1:]))
+    cfg = GenerativeConfig(
+        model=a.model,
+        beta=a.beta,
+        steps=a.steps,
+        latent_dim=a.latent_dim,
+        lr=a.lr,
+        pixel_weight=a.pixel_weight,
+        feature_layer=a.feature_layer,
+    )
+    res = train(
+        cfg,
+        DSprites(),
+        seed=a.seed,
+        checkpoint=a.checkpoint or f"{a.out}.ckpt",
+        checkpoint_every=100,
+        progress=True,
+    )
+    cmd = "python -m thesis_rl.representation.generative " + " ".join(
+        shlex.quote(s) for s in (argv or sys.argv[1:])
+    )
     save_trained(res, a.out, seed=a.seed, scale="book", command=cmd)
     print(f"stored {a.out}.pt and {a.out}.json after {res.wall_time_s:.0f} s")
 

@@ -84,7 +84,9 @@ class DigitsVAE(nn.Module):
         """Per-image ELBO (Eq. 2.13, nats) with one reparameterised sample, and its two terms: (N,) each."""
         mu, logvar = self.encode(x)
         logits = self.decoder(reparameterise(mu, logvar))
-        log_lik = -F.binary_cross_entropy_with_logits(logits, x, reduction="none").sum(1)  # E_q log p(x|z)
+        log_lik = -F.binary_cross_entropy_with_logits(logits, x, reduction="none").sum(
+            1
+        )  # E_q log p(x|z)
         kl = kl_divergence(mu, logvar)
         return log_lik - kl, log_lik, kl
 
@@ -97,15 +99,21 @@ def load_digits_unit() -> tuple[np.ndarray, np.ndarray]:
     return (d.data / 16.0).astype(np.float32), d.target.astype(np.int64)
 
 
-def train_digits_vae(cfg: DigitsVAEConfig, seed: int = 0) -> tuple[DigitsVAE, dict[str, list[float]], dict]:
+def train_digits_vae(
+    cfg: DigitsVAEConfig, seed: int = 0
+) -> tuple[DigitsVAE, dict[str, list[float]], dict]:
     """Train the digits VAE; returns the model, a per-epoch history (epoch, train / test ELBO, KL) and
     the data split {"x_train", "y_train", "x_test", "y_test"}. ELBOs are nats per image."""
     x, y = load_digits_unit()
     rng = np.random.default_rng(seed)
     perm = rng.permutation(len(x))
     n_test = int(round(cfg.test_fraction * len(x)))
-    split = {"x_test": x[perm[:n_test]], "y_test": y[perm[:n_test]],
-             "x_train": x[perm[n_test:]], "y_train": y[perm[n_test:]]}
+    split = {
+        "x_test": x[perm[:n_test]],
+        "y_test": y[perm[:n_test]],
+        "x_train": x[perm[n_test:]],
+        "y_train": y[perm[n_test:]],
+    }
     torch.manual_seed(seed)
     g = torch.Generator().manual_seed(seed)
     model = DigitsVAE(cfg.latent_dim, cfg.hidden)
@@ -141,7 +149,11 @@ def digits_latent_means(model: DigitsVAE, x: np.ndarray) -> np.ndarray:
 @torch.no_grad()
 def digits_decode(model: DigitsVAE, z: np.ndarray) -> np.ndarray:
     """Decoder means (N, 8, 8) in [0, 1] for latent codes z (N, d)."""
-    return torch.sigmoid(model.decoder(torch.as_tensor(z, dtype=torch.float32))).numpy().reshape(-1, 8, 8)
+    return (
+        torch.sigmoid(model.decoder(torch.as_tensor(z, dtype=torch.float32)))
+        .numpy()
+        .reshape(-1, 8, 8)
+    )
 
 
 # ----------------------------------------------------------------------------- the GAN on a Gaussian mixture
@@ -170,7 +182,9 @@ class MixtureGANConfig:
 
     def __post_init__(self) -> None:
         check_field_types(self)  # a wrong type is a ValueError naming the field
-        _check_positive(self, ("modes", "radius", "std", "noise_dim", "hidden", "steps", "batch_size", "lr"))
+        _check_positive(
+            self, ("modes", "radius", "std", "noise_dim", "hidden", "steps", "batch_size", "lr")
+        )
 
 
 def mixture_means(modes: int, radius: float) -> np.ndarray:
@@ -182,10 +196,14 @@ def mixture_means(modes: int, radius: float) -> np.ndarray:
 def sample_mixture(n: int, cfg: MixtureGANConfig, rng: np.random.Generator) -> np.ndarray:
     """n points (n, 2) from the equal-weight mixture."""
     means = mixture_means(cfg.modes, cfg.radius)
-    return (means[rng.integers(0, cfg.modes, n)] + cfg.std * rng.standard_normal((n, 2))).astype(np.float32)
+    return (means[rng.integers(0, cfg.modes, n)] + cfg.std * rng.standard_normal((n, 2))).astype(
+        np.float32
+    )
 
 
-def mode_coverage(samples: np.ndarray, means: np.ndarray, std: float, k: float = 3.0) -> dict[str, object]:
+def mode_coverage(
+    samples: np.ndarray, means: np.ndarray, std: float, k: float = 3.0
+) -> dict[str, object]:
     """Which modes the samples reach: a sample belongs to its nearest mode if within ``k * std`` of it.
 
     Returns the per-mode share of all samples (modes,), the number of modes holding at least 1 % of the
@@ -193,10 +211,16 @@ def mode_coverage(samples: np.ndarray, means: np.ndarray, std: float, k: float =
     d = np.linalg.norm(samples[:, None, :] - means[None], axis=2)  # (N, modes)
     near, idx = d.min(1) <= k * std, d.argmin(1)
     share = np.bincount(idx[near], minlength=len(means)) / max(len(samples), 1)
-    return {"share": share, "modes_reached": int((share >= 0.01).sum()), "quality": float(near.mean())}
+    return {
+        "share": share,
+        "modes_reached": int((share >= 0.01).sum()),
+        "quality": float(near.mean()),
+    }
 
 
-def train_mixture_gan(cfg: MixtureGANConfig, seed: int = 0) -> tuple[nn.Module, dict[str, list[float]], dict]:
+def train_mixture_gan(
+    cfg: MixtureGANConfig, seed: int = 0
+) -> tuple[nn.Module, dict[str, list[float]], dict]:
     """Eq. 2.15 by alternating gradient steps: the discriminator ascends V(D, G); the generator uses the
     non-saturating form, maximising log D(G(z)) instead of minimising log(1 - D(G(z))) (Goodfellow et al.
     2014, Sec. 3), which has the same fixed point and usable gradients early on.
@@ -225,8 +249,12 @@ def train_mixture_gan(cfg: MixtureGANConfig, seed: int = 0) -> tuple[nn.Module, 
         real = torch.from_numpy(sample_mixture(cfg.batch_size, cfg, rng))
         fake = gen(torch.randn(cfg.batch_size, cfg.noise_dim))
         lr_, lf = dis(real).squeeze(1), dis(fake.detach()).squeeze(1)
-        d_loss = (F.binary_cross_entropy_with_logits(lr_, torch.ones_like(lr_))  # -[log D(x) + log(1 - D(G(z)))]
-                  + F.binary_cross_entropy_with_logits(lf, torch.zeros_like(lf)))
+        d_loss = (
+            F.binary_cross_entropy_with_logits(
+                lr_, torch.ones_like(lr_)
+            )  # -[log D(x) + log(1 - D(G(z)))]
+            + F.binary_cross_entropy_with_logits(lf, torch.zeros_like(lf))
+        )
         opt_d.zero_grad()
         d_loss.backward()
         opt_d.step()
@@ -294,8 +322,9 @@ def train_bimodal_predictors(cfg: BimodalConfig, seed: int = 0) -> dict[str, nn.
         pred = adv_net(x)
         lr_ = dis(torch.cat([x, y], 1)).squeeze(1)
         lf = dis(torch.cat([x, pred.detach()], 1)).squeeze(1)
-        d_loss = (F.binary_cross_entropy_with_logits(lr_, torch.ones_like(lr_))
-                  + F.binary_cross_entropy_with_logits(lf, torch.zeros_like(lf)))
+        d_loss = F.binary_cross_entropy_with_logits(
+            lr_, torch.ones_like(lr_)
+        ) + F.binary_cross_entropy_with_logits(lf, torch.zeros_like(lf))
         opt_d.zero_grad()
         d_loss.backward()
         opt_d.step()

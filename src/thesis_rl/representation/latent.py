@@ -51,11 +51,11 @@ from typing import Any, Literal
 import numpy as np
 import torch
 
-from thesis_rl.representation import carracing as cr
-from thesis_rl.representation import generative as gen
-from thesis_rl.core.validation import check_field_types
 from thesis_rl.core.results import load_checkpoint
 from thesis_rl.core.scale import Budgets
+from thesis_rl.core.validation import check_field_types
+from thesis_rl.representation import carracing as cr
+from thesis_rl.representation import generative as gen
 
 LATENT_DIM = 16
 """size of the codes z (Table 4.1, "Latent dimension")"""
@@ -75,35 +75,59 @@ class PixelEncoder:
     :class:`StateEncoder`).
     """
 
-    def __init__(self, encoder: gen.Encoder, name: str, shift: np.ndarray | None = None,
-                 scale: np.ndarray | None = None):
+    def __init__(
+        self,
+        encoder: gen.Encoder,
+        name: str,
+        shift: np.ndarray | None = None,
+        scale: np.ndarray | None = None,
+    ):
         if encoder.channels != 3:
-            raise ValueError(f"{name}: a CarRacing encoder needs 3 input channels (RGB), this one has {encoder.channels}")
+            raise ValueError(
+                f"{name}: a CarRacing encoder needs 3 input channels (RGB), this one has {encoder.channels}"
+            )
         self.encoder = encoder.eval()
         for p in self.encoder.parameters():
             p.requires_grad_(False)
         self.dim = encoder.head[-1].out_features // 2
         self.name = name
-        self.shift = np.zeros(self.dim, np.float32) if shift is None else np.asarray(shift, np.float32)
-        self.scale = np.ones(self.dim, np.float32) if scale is None else np.asarray(scale, np.float32)
-        if self.shift.shape != (self.dim,) or self.scale.shape != (self.dim,) or not np.all(self.scale > 0):
+        self.shift = (
+            np.zeros(self.dim, np.float32) if shift is None else np.asarray(shift, np.float32)
+        )
+        self.scale = (
+            np.ones(self.dim, np.float32) if scale is None else np.asarray(scale, np.float32)
+        )
+        if (
+            self.shift.shape != (self.dim,)
+            or self.scale.shape != (self.dim,)
+            or not np.all(self.scale > 0)
+        ):
             raise ValueError(f"{name}: shift and scale must be ({self.dim},) with scale > 0")
 
-    def standardised(self, frames: np.ndarray) -> "PixelEncoder":
+    def standardised(self, frames: np.ndarray) -> PixelEncoder:
         """This encoder with codes shifted and scaled to mean 0, std 1 per dimension over ``frames`` (N, 64, 64, 3)."""
         z = self.encode_frames(frames)
         if len(z) < 2:
             raise ValueError(f"need at least 2 frames to standardise codes, got {len(z)}")
         mean, std = (z * self.scale + self.shift).mean(0), (z * self.scale).std(0)
-        return PixelEncoder(self.encoder, f"{self.name}, standardised on {len(z)} frames", mean,
-                            np.maximum(std, 1e-6))
+        return PixelEncoder(
+            self.encoder,
+            f"{self.name}, standardised on {len(z)} frames",
+            mean,
+            np.maximum(std, 1e-6),
+        )
 
     def encode_frames(self, frames: np.ndarray, batch: int = 500) -> np.ndarray:
         """Stored frames (N, 64, 64, 3) uint8 -> codes (N, d) float32 (mu, shifted and scaled if standardised)."""
         frames = np.asarray(frames)
         if frames.ndim != 4 or frames.shape[1:] != (gen.IMAGE_SIZE, gen.IMAGE_SIZE, 3):
-            raise ValueError(f"frames must be (N, 64, 64, 3) uint8 (carracing.preprocess), got shape {frames.shape}")
-        out = [gen.encode(self.encoder, cr.to_model_input(frames[i : i + batch])) for i in range(0, len(frames), batch)]
+            raise ValueError(
+                f"frames must be (N, 64, 64, 3) uint8 (carracing.preprocess), got shape {frames.shape}"
+            )
+        out = [
+            gen.encode(self.encoder, cr.to_model_input(frames[i : i + batch]))
+            for i in range(0, len(frames), batch)
+        ]
         if not out:
             return np.zeros((0, self.dim), np.float32)
         return ((np.concatenate(out) - self.shift) / self.scale).astype(np.float32)  # (N, d)
@@ -124,19 +148,31 @@ def load_encoder(stem: str | os.PathLike, latent_dim: int = LATENT_DIM) -> Pixel
     stem = Path(stem)
     for suffix in (".pt", ".json"):
         if not stem.with_name(stem.name + suffix).is_file():
-            raise FileNotFoundError(f"{stem}{suffix}: no such file; train the model first with "
-                                    f"`python -m thesis_rl.representation.latent train --out {stem} ...`")
+            raise FileNotFoundError(
+                f"{stem}{suffix}: no such file; train the model first with "
+                f"`python -m thesis_rl.representation.latent train --out {stem} ...`"
+            )
     state = load_checkpoint(f"{stem}.pt")
     cfg = state.get("cfg", {}) if isinstance(state, dict) else {}
     if cfg.get("channels") != 3:
-        raise ValueError(f"{stem}.pt: a model of {cfg.get('channels')}-channel images; CarRacing frames need a "
-                         "3-channel (RGB) model (a dSprites model is 1-channel)")
+        raise ValueError(
+            f"{stem}.pt: a model of {cfg.get('channels')}-channel images; CarRacing frames need a "
+            "3-channel (RGB) model (a dSprites model is 1-channel)"
+        )
     if cfg.get("latent_dim") != latent_dim:
-        raise ValueError(f"{stem}.pt: latent size {cfg.get('latent_dim')}, expected {latent_dim} (Table 4.1)")
+        raise ValueError(
+            f"{stem}.pt: latent size {cfg.get('latent_dim')}, expected {latent_dim} (Table 4.1)"
+        )
     try:
         model = gen.load_trained(stem)
-    except (RuntimeError, TypeError, KeyError) as exc:  # state dict of other shapes, or a config of other fields
-        raise ValueError(f"{stem}.pt: the weights do not fit the model's own configuration ({exc})") from exc
+    except (
+        RuntimeError,
+        TypeError,
+        KeyError,
+    ) as exc:  # state dict of other shapes, or a config of other fields
+        raise ValueError(
+            f"{stem}.pt: the weights do not fit the model's own configuration ({exc})"
+        ) from exc
     return PixelEncoder(model.encoder, f"{cfg.get('model')} {stem}")
 
 
@@ -152,8 +188,13 @@ def random_encoder(seed: int, latent_dim: int = LATENT_DIM) -> PixelEncoder:
     return PixelEncoder(enc, f"random (seed {seed})")
 
 
-STATE_SCALES: dict[str, float] = {"speed": 50.0, "angular_velocity": 5.0, "heading_error": float(np.pi),
-                                  "curvature_ahead": float(np.pi), "wheels_on_road": 4.0}
+STATE_SCALES: dict[str, float] = {
+    "speed": 50.0,
+    "angular_velocity": 5.0,
+    "heading_error": float(np.pi),
+    "curvature_ahead": float(np.pi),
+    "wheels_on_road": 4.0,
+}
 """ground-truth variables of the state control and the fixed scales they are divided by (ours: about unit range
 for a driving car; heading and curvature in units of pi, wheels as a fraction of 4)"""
 
@@ -176,7 +217,9 @@ class StateEncoder:
 
     def encode_states(self, data: Mapping[str, np.ndarray]) -> np.ndarray:
         """A rollout's stored state arrays (each (T+1,)) -> (T+1, 5) float32."""
-        return np.stack([np.asarray(data[k], np.float32) / v for k, v in STATE_SCALES.items()], axis=1)
+        return np.stack(
+            [np.asarray(data[k], np.float32) / v for k, v in STATE_SCALES.items()], axis=1
+        )
 
 
 # ============================================================================ the agent's observation
@@ -190,21 +233,38 @@ class LatentObservation(cr.gym.Wrapper):
     first code fills all ``stack`` slots. ``info["frame"]`` holds the 64 x 64 frame.
     """
 
-    def __init__(self, env: cr.gym.Env, encoder: Any, stack: int = STACK, image_size: int = 64,
-                 indicator: str = "mask"):
+    def __init__(
+        self,
+        env: cr.gym.Env,
+        encoder: Any,
+        stack: int = STACK,
+        image_size: int = 64,
+        indicator: str = "mask",
+    ):
         super().__init__(env)
         if stack < 1:
             raise ValueError(f"stack must be >= 1, got {stack}")
-        self.encoder, self.stack, self.image_size, self.indicator = encoder, stack, image_size, indicator
+        self.encoder, self.stack, self.image_size, self.indicator = (
+            encoder,
+            stack,
+            image_size,
+            indicator,
+        )
         self.codes: collections.deque = collections.deque(maxlen=stack)
-        self.observation_space = cr.gym.spaces.Box(-np.inf, np.inf, (stack * encoder.dim,), np.float32)
+        self.observation_space = cr.gym.spaces.Box(
+            -np.inf, np.inf, (stack * encoder.dim,), np.float32
+        )
 
     def _code(self, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        frame = cr.preprocess(np.asarray(obs)[None], self.image_size, self.indicator)[0]  # (S, S, 3) uint8
+        frame = cr.preprocess(np.asarray(obs)[None], self.image_size, self.indicator)[
+            0
+        ]  # (S, S, 3) uint8
         z = np.asarray(self.encoder.encode(frame, self.env), np.float32).reshape(-1)  # (d,)
         if z.shape != (self.encoder.dim,):
-            raise ValueError(f"encoder {getattr(self.encoder, 'name', '?')} gave a code of shape {z.shape}, "
-                             f"expected ({self.encoder.dim},)")
+            raise ValueError(
+                f"encoder {getattr(self.encoder, 'name', '?')} gave a code of shape {z.shape}, "
+                f"expected ({self.encoder.dim},)"
+            )
         return frame, z
 
     def _observation(self) -> np.ndarray:
@@ -224,7 +284,9 @@ class LatentObservation(cr.gym.Wrapper):
         return self._observation(), reward, terminated, truncated, {**info, "frame": frame}
 
 
-def make_latent_env(encoder: Any, cfg: cr.CarRacingConfig = cr.CarRacingConfig(), stack: int = STACK) -> LatentObservation:
+def make_latent_env(
+    encoder: Any, cfg: cr.CarRacingConfig = cr.CarRacingConfig(), stack: int = STACK
+) -> LatentObservation:
     """:func:`thesis_rl.representation.carracing.make_env` (action repeat 8) seen through ``encoder``, ``stack`` codes deep.
 
     The action space is CarRacing's: steer [-1, 1], gas [0, 1], brake [0, 1] (PPO clips its
@@ -275,10 +337,14 @@ class LatentRLConfig:
         if self.arm not in ARMS:
             raise ValueError(f"arm must be one of {ARMS}, got {self.arm!r}")
         if min(self.stack, self.latent_dim, self.calibration_decisions) < 1:
-            raise ValueError(f"stack, latent_dim and calibration_decisions must be >= 1, got {self.stack}, "
-                             f"{self.latent_dim}, {self.calibration_decisions}")
+            raise ValueError(
+                f"stack, latent_dim and calibration_decisions must be >= 1, got {self.stack}, "
+                f"{self.latent_dim}, {self.calibration_decisions}"
+            )
         if self.decisions < max(1, self.horizon):
-            raise ValueError(f"decisions ({self.decisions}) must be >= horizon ({self.horizon}) and >= 1")
+            raise ValueError(
+                f"decisions ({self.decisions}) must be >= horizon ({self.horizon}) and >= 1"
+            )
         self.ppo_config()  # PPOConfig checks the rest under the same field names (e.g. horizon >= minibatch_size)
         self.env_config()
 
@@ -286,19 +352,36 @@ class LatentRLConfig:
         """The :class:`thesis_rl.rl.ppo.PPOConfig` of this run (a step is a decision)."""
         from thesis_rl.rl.ppo import PPOConfig
 
-        return PPOConfig(env_id=f"{cr.ENV_ID}/{self.arm}", total_steps=self.decisions, horizon=self.horizon,
-                         minibatch_size=self.minibatch_size, learning_rate=self.learning_rate, gamma=self.gamma,
-                         hidden_size=self.hidden_size, gae_lambda=self.gae_lambda, clip_eps=self.clip_eps,
-                         update_epochs=self.update_epochs, checkpoint_every=self.checkpoint_every)
+        return PPOConfig(
+            env_id=f"{cr.ENV_ID}/{self.arm}",
+            total_steps=self.decisions,
+            horizon=self.horizon,
+            minibatch_size=self.minibatch_size,
+            learning_rate=self.learning_rate,
+            gamma=self.gamma,
+            hidden_size=self.hidden_size,
+            gae_lambda=self.gae_lambda,
+            clip_eps=self.clip_eps,
+            update_epochs=self.update_epochs,
+            checkpoint_every=self.checkpoint_every,
+        )
 
     def env_config(self) -> cr.CarRacingConfig:
         """The :class:`thesis_rl.representation.carracing.CarRacingConfig` of this run (Table 4.1's 64 x 64 frames, indicator masked)."""
-        return cr.CarRacingConfig(action_repeat=self.action_repeat, max_episode_steps=self.max_episode_steps)
+        return cr.CarRacingConfig(
+            action_repeat=self.action_repeat, max_episode_steps=self.max_episode_steps
+        )
 
 
 LATENT_RL_BUDGETS = Budgets(
-    smoke=dict(decisions=32, horizon=16, minibatch_size=8, update_epochs=1, max_episode_steps=64,
-               calibration_decisions=2),
+    smoke=dict(
+        decisions=32,
+        horizon=16,
+        minibatch_size=8,
+        update_epochs=1,
+        max_episode_steps=64,
+        calibration_decisions=2,
+    ),
     book=dict(decisions=100_000),
 )
 """smaller runs per scale profile (``thesis_rl.core.scale.scaled``); ``paper`` is the defaults"""
@@ -312,8 +395,13 @@ CALIBRATION_SEED = 1_000_000
 seed (ours: a track no training rollout of ``carracing.collect`` with fewer than a million rollouts uses)"""
 
 
-def arm_encoder(arm: str, seed: int, stems: Mapping[str, str | os.PathLike] = MODEL_STEMS,
-                latent_dim: int = LATENT_DIM, calibration_decisions: int = 100) -> PixelEncoder | StateEncoder:
+def arm_encoder(
+    arm: str,
+    seed: int,
+    stems: Mapping[str, str | os.PathLike] = MODEL_STEMS,
+    latent_dim: int = LATENT_DIM,
+    calibration_decisions: int = 100,
+) -> PixelEncoder | StateEncoder:
     """The encoder of an arm: a stored model (vae, vaegan), a random one seeded by the run (random), or the state.
 
     The random arm's codes are standardised per dimension (mean 0, std 1) over the frames of one
@@ -324,7 +412,9 @@ def arm_encoder(arm: str, seed: int, stems: Mapping[str, str | os.PathLike] = MO
     are used as they are, as the thesis does."""
     if arm in ("vae", "vaegan"):
         if arm not in stems:
-            raise ValueError(f"no stored model given for arm {arm!r}; pass stems={{'{arm}': 'path/stem'}}")
+            raise ValueError(
+                f"no stored model given for arm {arm!r}; pass stems={{'{arm}': 'path/stem'}}"
+            )
         return load_encoder(stems[arm], latent_dim)
     if arm == "random":
         frames = cr.rollout(CALIBRATION_SEED + seed, max_decisions=calibration_decisions)["frames"]
@@ -339,9 +429,17 @@ def run_path(out: str | os.PathLike, arm: str, seed: int) -> Path:
     return Path(out) / f"{arm}_seed{seed}.json"
 
 
-def run_arm(arm: str, seed: int, cfg: LatentRLConfig | None = None, *, out: str | os.PathLike = "runs/carracing_ppo",
-            stems: Mapping[str, str | os.PathLike] = MODEL_STEMS, scale: str | None = None,
-            progress: bool | None = None, command: str | None = None):
+def run_arm(
+    arm: str,
+    seed: int,
+    cfg: LatentRLConfig | None = None,
+    *,
+    out: str | os.PathLike = "runs/carracing_ppo",
+    stems: Mapping[str, str | os.PathLike] = MODEL_STEMS,
+    scale: str | None = None,
+    progress: bool | None = None,
+    command: str | None = None,
+):
     """Train PPO on the codes of ``arm`` with ``seed``; store and return the run (a ``results.Run``).
 
     ``cfg`` defaults to :class:`LatentRLConfig` scaled to the active profile. The run file
@@ -351,9 +449,9 @@ def run_arm(arm: str, seed: int, cfg: LatentRLConfig | None = None, *, out: str 
     rerun; one with another configuration is an error (delete it or choose another ``out``). An
     interrupted run resumes from ``<out>/<arm>_seed<seed>.ckpt``.
     """
-    from thesis_rl.rl.ppo import train
     from thesis_rl.core.results import RunFileError, load_run, save_run
     from thesis_rl.core.scale import get_scale, scaled
+    from thesis_rl.rl.ppo import train
 
     scale = get_scale(scale)
     cfg = scaled(LatentRLConfig(arm=arm), LATENT_RL_BUDGETS, scale) if cfg is None else cfg
@@ -363,19 +461,45 @@ def run_arm(arm: str, seed: int, cfg: LatentRLConfig | None = None, *, out: str 
     if path.exists():
         run = load_run(path, required_columns=("end_step", "return", "length"))
         if run.meta.get("config") != dataclasses.asdict(cfg) or run.meta.get("seed") != seed:
-            raise RunFileError(f"{path}: a finished run of another configuration or seed; delete it or pass another out")
+            raise RunFileError(
+                f"{path}: a finished run of another configuration or seed; delete it or pass another out"
+            )
         return run
     encoder = arm_encoder(arm, seed, stems, cfg.latent_dim, cfg.calibration_decisions)
-    result = train(cfg.ppo_config(), seed, env_fn=lambda: make_latent_env(encoder, cfg.env_config(), cfg.stack),
-                   checkpoint_path=path.with_suffix(".ckpt"), progress=progress, scale=scale)
+    result = train(
+        cfg.ppo_config(),
+        seed,
+        env_fn=lambda: make_latent_env(encoder, cfg.env_config(), cfg.stack),
+        checkpoint_path=path.with_suffix(".ckpt"),
+        progress=progress,
+        scale=scale,
+    )
     models = {k: str(v) for k, v in stems.items() if k == arm}
-    save_run(path, result.episodes, config=cfg, seed=seed, scale=scale, wall_time_s=result.wall_time_s,
-             command=command, extra={"encoder": encoder.name, "models": models, "curve": result.curve, "unit": "decision (8 frames)"})
+    save_run(
+        path,
+        result.episodes,
+        config=cfg,
+        seed=seed,
+        scale=scale,
+        wall_time_s=result.wall_time_s,
+        command=command,
+        extra={
+            "encoder": encoder.name,
+            "models": models,
+            "curve": result.curve,
+            "unit": "decision (8 frames)",
+        },
+    )
     return load_run(path)
 
 
-def load_arm_runs(out: str | os.PathLike, arms: Sequence[str] = ARMS, seeds: Sequence[int] = (0, 1, 2), *,
-                  cfg: Mapping[str, LatentRLConfig] | None = None) -> dict[str, dict[int, Any]]:
+def load_arm_runs(
+    out: str | os.PathLike,
+    arms: Sequence[str] = ARMS,
+    seeds: Sequence[int] = (0, 1, 2),
+    *,
+    cfg: Mapping[str, LatentRLConfig] | None = None,
+) -> dict[str, dict[int, Any]]:
     """The finished runs of Fig. 4.9 in ``out``: ``{arm: {seed: Run}}`` for each ``<arm>_seed<seed>.json`` there.
 
     A run that is not there (not started, or not finished: an interrupted run has only its
@@ -398,10 +522,18 @@ def load_arm_runs(out: str | os.PathLike, arms: Sequence[str] = ARMS, seeds: Seq
             run = load_run(path, required_columns=("end_step", "return", "length"))
             got = run.meta.get("config") or {}
             if got.get("arm") != arm or run.meta.get("seed") != seed:
-                raise RunFileError(f"{path}: holds arm {got.get('arm')!r}, seed {run.meta.get('seed')!r}")
+                raise RunFileError(
+                    f"{path}: holds arm {got.get('arm')!r}, seed {run.meta.get('seed')!r}"
+                )
             if cfg is not None and arm in cfg and got != dataclasses.asdict(cfg[arm]):
-                diff = {k: (v, got.get(k)) for k, v in dataclasses.asdict(cfg[arm]).items() if got.get(k) != v}
-                raise RunFileError(f"{path}: trained with another configuration (expected, found): {diff}")
+                diff = {
+                    k: (v, got.get(k))
+                    for k, v in dataclasses.asdict(cfg[arm]).items()
+                    if got.get(k) != v
+                }
+                raise RunFileError(
+                    f"{path}: trained with another configuration (expected, found): {diff}"
+                )
             found[arm][seed] = run
     return found
 
@@ -414,7 +546,9 @@ def episode_returns(runs: Sequence[Any], episodes: int | None = None) -> np.ndar
     shortest = min(len(r.table["return"]) for r in runs)
     n = shortest if episodes is None else int(episodes)
     if not 1 <= n <= shortest:
-        raise ValueError(f"episodes must be in [1, {shortest}] (the shortest run's episodes), got {episodes}")
+        raise ValueError(
+            f"episodes must be in [1, {shortest}] (the shortest run's episodes), got {episodes}"
+        )
     return np.stack([np.asarray(r.table["return"][:n], dtype=float) for r in runs])
 
 
@@ -449,24 +583,40 @@ class FrameDataset:
     (n, 3, 64, 64) float32 in [0, 1] per sample.
     """
 
-    def __init__(self, rollouts: str | os.PathLike, *, holdout: int = 100, train: bool = True,
-                 max_rollouts: int | None = None):
+    def __init__(
+        self,
+        rollouts: str | os.PathLike,
+        *,
+        holdout: int = 100,
+        train: bool = True,
+        max_rollouts: int | None = None,
+    ):
         folder = Path(rollouts)
         if not folder.is_dir():
-            raise FileNotFoundError(f"{folder}: no such rollout folder (collect it with "
-                                    "`python -m thesis_rl.representation.carracing collect --out ...`)")
-        paths = sorted(folder.glob("rollout_*.npz"))[: max_rollouts]
+            raise FileNotFoundError(
+                f"{folder}: no such rollout folder (collect it with "
+                "`python -m thesis_rl.representation.carracing collect --out ...`)"
+            )
+        paths = sorted(folder.glob("rollout_*.npz"))[:max_rollouts]
         if not paths:
             raise cr.ShardError(f"{folder}: no rollout shards in this folder")
         if not 0 <= holdout < len(paths):
-            raise ValueError(f"holdout must be in [0, {len(paths) - 1}] for {len(paths)} rollouts, got {holdout}")
+            raise ValueError(
+                f"holdout must be in [0, {len(paths) - 1}] for {len(paths)} rollouts, got {holdout}"
+            )
         cut = len(paths) - holdout
         self.paths = paths[:cut] if train else paths[cut:]
-        shards = [cr.load_shard(p)["frames"] for p in self.paths]  # keep only the frames of each shard
+        shards = [
+            cr.load_shard(p)["frames"] for p in self.paths
+        ]  # keep only the frames of each shard
         self.frames = np.concatenate(shards)  # (N, S, S, 3) uint8
         if self.frames.shape[1:] != (gen.IMAGE_SIZE, gen.IMAGE_SIZE, 3):
-            raise ValueError(f"{folder}: frames of shape {self.frames.shape[1:]}, the models need (64, 64, 3)")
-        self.rollout = np.concatenate([np.full(len(f), i) for i, f in enumerate(shards)])  # (N,) index in paths
+            raise ValueError(
+                f"{folder}: frames of shape {self.frames.shape[1:]}, the models need (64, 64, 3)"
+            )
+        self.rollout = np.concatenate(
+            [np.full(len(f), i) for i, f in enumerate(shards)]
+        )  # (N,) index in paths
 
     def __len__(self) -> int:
         return len(self.frames)
@@ -478,13 +628,32 @@ class FrameDataset:
 
 def carracing_model_config(model: str, steps: int, **overrides: Any) -> gen.GenerativeConfig:
     """The models of §4.3.1: 3 channels, Gaussian likelihood, z = 16, batch 100, lr 1e-4 for all networks (Table 4.1)."""
-    return gen.GenerativeConfig(model=model, latent_dim=LATENT_DIM, channels=3, likelihood="gaussian",
-                                batch_size=100, lr=1e-4, steps=steps, **overrides)
+    return gen.GenerativeConfig(
+        model=model,
+        latent_dim=LATENT_DIM,
+        channels=3,
+        likelihood="gaussian",
+        batch_size=100,
+        lr=1e-4,
+        steps=steps,
+        **overrides,
+    )
 
 
-def train_model(model: str, rollouts: str | os.PathLike, steps: int, out: str | os.PathLike, *, seed: int = 0,
-                holdout: int = 100, max_rollouts: int | None = None, scale: str = "book", command: str | None = None,
-                progress: bool | None = None, **overrides: Any) -> gen.TrainResult:
+def train_model(
+    model: str,
+    rollouts: str | os.PathLike,
+    steps: int,
+    out: str | os.PathLike,
+    *,
+    seed: int = 0,
+    holdout: int = 100,
+    max_rollouts: int | None = None,
+    scale: str = "book",
+    command: str | None = None,
+    progress: bool | None = None,
+    **overrides: Any,
+) -> gen.TrainResult:
     """Train ``model`` on the training frames of ``rollouts``; store it at ``out`` (``.pt`` + ``.json``).
 
     Resumable: ``<out>.ckpt`` is saved every 100 steps and picked up by a rerun of the same command.
@@ -492,46 +661,90 @@ def train_model(model: str, rollouts: str | os.PathLike, steps: int, out: str | 
     data = FrameDataset(rollouts, holdout=holdout, train=True, max_rollouts=max_rollouts)
     cfg = carracing_model_config(model, steps, **overrides)
     Path(out).parent.mkdir(parents=True, exist_ok=True)
-    res = gen.train(cfg, data, seed=seed, checkpoint=f"{out}.ckpt", checkpoint_every=100, progress=progress)
+    res = gen.train(
+        cfg, data, seed=seed, checkpoint=f"{out}.ckpt", checkpoint_every=100, progress=progress
+    )
     gen.save_trained(res, out, seed=seed, scale=scale, command=command or " ".join(sys.argv))
     return res
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m thesis_rl.representation.latent", description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(
+        prog="python -m thesis_rl.representation.latent", description=__doc__.splitlines()[0]
+    )
     sub = p.add_subparsers(dest="command", required=True)
-    t = sub.add_parser("train", help="train a VAE or VAE/GAN on rollout frames (resumes from <out>.ckpt)")
+    t = sub.add_parser(
+        "train", help="train a VAE or VAE/GAN on rollout frames (resumes from <out>.ckpt)"
+    )
     t.add_argument("--model", choices=gen.MODELS, required=True)
-    t.add_argument("--rollouts", required=True, help="folder of rollout shards (python -m thesis_rl.representation.carracing collect)")
-    t.add_argument("--steps", type=int, required=True,
-                   help="parameter updates of batch 100 (one epoch is frames / 100; §4.3.1 trains 200 epochs)")
+    t.add_argument(
+        "--rollouts",
+        required=True,
+        help="folder of rollout shards (python -m thesis_rl.representation.carracing collect)",
+    )
+    t.add_argument(
+        "--steps",
+        type=int,
+        required=True,
+        help="parameter updates of batch 100 (one epoch is frames / 100; §4.3.1 trains 200 epochs)",
+    )
     t.add_argument("--out", required=True, help="output stem: writes <out>.pt and <out>.json")
     t.add_argument("--seed", type=int, default=0)
-    t.add_argument("--holdout", type=int, default=100, help="last rollouts held out for figures and probes")
-    t.add_argument("--max-rollouts", type=int, default=None, help="use only the first rollouts (default: all)")
+    t.add_argument(
+        "--holdout", type=int, default=100, help="last rollouts held out for figures and probes"
+    )
+    t.add_argument(
+        "--max-rollouts", type=int, default=None, help="use only the first rollouts (default: all)"
+    )
     t.add_argument("--threads", type=int, default=1, help="torch and BLAS threads")
-    r = sub.add_parser("ppo", help="train PPO on one arm's codes (skips a finished run, resumes an interrupted one)")
+    r = sub.add_parser(
+        "ppo",
+        help="train PPO on one arm's codes (skips a finished run, resumes an interrupted one)",
+    )
     r.add_argument("--arm", choices=ARMS, required=True)
     r.add_argument("--seed", type=int, default=0)
     r.add_argument("--out", default="runs/carracing_ppo", help="folder for <arm>_seed<seed>.json")
     r.add_argument("--vae", default=MODEL_STEMS["vae"], help="stem of the stored VAE")
     r.add_argument("--vaegan", default=MODEL_STEMS["vaegan"], help="stem of the stored VAE/GAN")
-    r.add_argument("--scale", default=None, help="smoke | book | paper (default: $THESIS_RL_SCALE or book)")
-    r.add_argument("--threads", type=int, default=1, help="torch and BLAS threads (one run per core: 1)")
+    r.add_argument(
+        "--scale", default=None, help="smoke | book | paper (default: $THESIS_RL_SCALE or book)"
+    )
+    r.add_argument(
+        "--threads", type=int, default=1, help="torch and BLAS threads (one run per core: 1)"
+    )
     a = p.parse_args(argv)
-    cmd = "python -m thesis_rl.representation.latent " + " ".join(shlex.quote(s) for s in (sys.argv[1:] if argv is None else argv))
+    cmd = "python -m thesis_rl.representation.latent " + " ".join(
+        shlex.quote(s) for s in (sys.argv[1:] if argv is None else argv)
+    )
     try:
         cr.limit_threads(a.threads)  # BLAS threads of parallel runs would spin against each other
         if a.command == "train":
-            res = train_model(a.model, a.rollouts, a.steps, a.out, seed=a.seed, holdout=a.holdout,
-                              max_rollouts=a.max_rollouts, command=cmd, progress=True)
+            res = train_model(
+                a.model,
+                a.rollouts,
+                a.steps,
+                a.out,
+                seed=a.seed,
+                holdout=a.holdout,
+                max_rollouts=a.max_rollouts,
+                command=cmd,
+                progress=True,
+            )
             print(f"stored {a.out}.pt and {a.out}.json after {res.wall_time_s:.0f} s")
         else:
-            run = run_arm(a.arm, a.seed, out=a.out, stems={"vae": a.vae, "vaegan": a.vaegan}, scale=a.scale,
-                          command=cmd)
+            run = run_arm(
+                a.arm,
+                a.seed,
+                out=a.out,
+                stems={"vae": a.vae, "vaegan": a.vaegan},
+                scale=a.scale,
+                command=cmd,
+            )
             ret = run.table["return"]
-            print(f"{run.path}: {len(ret)} episodes, last-10 mean return "
-                  f"{float(np.mean(ret[-10:])) if len(ret) else float('nan'):.1f}")
+            print(
+                f"{run.path}: {len(ret)} episodes, last-10 mean return "
+                f"{float(np.mean(ret[-10:])) if len(ret) else float('nan'):.1f}"
+            )
     except (ValueError, OSError) as exc:
         p.exit(2, f"error: {exc}\n")
     return 0

@@ -56,10 +56,14 @@ class ForwardModelConfig:
 class ForwardModel(nn.Module):
     """GRU over [z_t, a_t] (B, L, d + d_a) -> predicted z_{t+1} = z_t + head(h_t), (B, L, d)."""
 
-    def __init__(self, latent_dim: int, action_dim: int, hidden_size: int = 128, use_actions: bool = True):
+    def __init__(
+        self, latent_dim: int, action_dim: int, hidden_size: int = 128, use_actions: bool = True
+    ):
         super().__init__()
         self.latent_dim, self.action_dim, self.use_actions = latent_dim, action_dim, use_actions
-        self.gru = nn.GRU(latent_dim + (action_dim if use_actions else 0), hidden_size, batch_first=True)
+        self.gru = nn.GRU(
+            latent_dim + (action_dim if use_actions else 0), hidden_size, batch_first=True
+        )
         self.head = nn.Linear(hidden_size, latent_dim)
 
     def forward(self, z: torch.Tensor, a: torch.Tensor, h: torch.Tensor | None = None):
@@ -71,12 +75,22 @@ class ForwardModel(nn.Module):
 
 def _check_sequences(codes: Sequence[np.ndarray], actions: Sequence[np.ndarray]) -> None:
     if len(codes) == 0 or len(codes) != len(actions):
-        raise ValueError(f"need one action sequence per code sequence, got {len(codes)} and {len(actions)}")
+        raise ValueError(
+            f"need one action sequence per code sequence, got {len(codes)} and {len(actions)}"
+        )
     d, da = np.asarray(codes[0]).shape[-1], np.asarray(actions[0]).shape[-1]
     for i, (z, a) in enumerate(zip(codes, actions)):
         z, a = np.asarray(z), np.asarray(a)
-        if z.ndim != 2 or a.ndim != 2 or z.shape[1] != d or a.shape[1] != da or len(z) != len(a) + 1:
-            raise ValueError(f"sequence {i}: codes must be (T+1, {d}) and actions (T, {da}), got {z.shape}, {a.shape}")
+        if (
+            z.ndim != 2
+            or a.ndim != 2
+            or z.shape[1] != d
+            or a.shape[1] != da
+            or len(z) != len(a) + 1
+        ):
+            raise ValueError(
+                f"sequence {i}: codes must be (T+1, {d}) and actions (T, {da}), got {z.shape}, {a.shape}"
+            )
 
 
 def _windows(codes, actions, length: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -93,9 +107,12 @@ def _windows(codes, actions, length: int) -> tuple[np.ndarray, np.ndarray, np.nd
     return np.stack(zs), np.stack(as_), np.stack(ys)
 
 
-def train_forward_model(codes: Sequence[np.ndarray], actions: Sequence[np.ndarray],
-                        cfg: ForwardModelConfig = ForwardModelConfig(), seed: int = 0
-                        ) -> tuple[ForwardModel, dict[str, list[float]]]:
+def train_forward_model(
+    codes: Sequence[np.ndarray],
+    actions: Sequence[np.ndarray],
+    cfg: ForwardModelConfig = ForwardModelConfig(),
+    seed: int = 0,
+) -> tuple[ForwardModel, dict[str, list[float]]]:
     """Fit :class:`ForwardModel` to rollouts: ``codes[i]`` (T_i+1, d), ``actions[i]`` (T_i, d_a).
 
     Teacher forcing on random windows of ``cfg.seq_len`` transitions, mean squared error of the
@@ -125,21 +142,26 @@ def train_forward_model(codes: Sequence[np.ndarray], actions: Sequence[np.ndarra
 
 
 @torch.no_grad()
-def rollout_open_loop(model: ForwardModel, z_context: np.ndarray, a_context: np.ndarray,
-                      a_future: np.ndarray) -> np.ndarray:
+def rollout_open_loop(
+    model: ForwardModel, z_context: np.ndarray, a_context: np.ndarray, a_future: np.ndarray
+) -> np.ndarray:
     """Predict k codes ahead open loop: read the true codes of a context, then feed back predictions.
 
     ``z_context`` (B, c, d) and ``a_context`` (B, c - 1, d_a) are z_{t-c+1..t} and the actions
     between them; ``a_future`` (B, k, d_a) are a_t .. a_{t+k-1}. Returns predicted z_{t+1..t+k}
     (B, k, d). Without the leading B (one sequence), returns (k, d).
     """
-    zc, ac, af = (torch.as_tensor(np.asarray(x, np.float32)) for x in (z_context, a_context, a_future))
+    zc, ac, af = (
+        torch.as_tensor(np.asarray(x, np.float32)) for x in (z_context, a_context, a_future)
+    )
     single = zc.ndim == 2
     if single:
         zc, ac, af = zc[None], ac[None], af[None]
     if ac.shape[1] != zc.shape[1] - 1 or af.shape[0] != zc.shape[0]:
-        raise ValueError(f"context codes {tuple(zc.shape)} need {zc.shape[1] - 1} context actions and one future "
-                         f"action sequence each; got {tuple(ac.shape)}, {tuple(af.shape)}")
+        raise ValueError(
+            f"context codes {tuple(zc.shape)} need {zc.shape[1] - 1} context actions and one future "
+            f"action sequence each; got {tuple(ac.shape)}, {tuple(af.shape)}"
+        )
     h = None
     if zc.shape[1] > 1:
         _, h = model(zc[:, :-1], ac, h)  # warm the hidden state on the context's transitions
@@ -152,8 +174,14 @@ def rollout_open_loop(model: ForwardModel, z_context: np.ndarray, a_context: np.
 
 
 @torch.no_grad()
-def prediction_errors(model: ForwardModel, codes: Sequence[np.ndarray], actions: Sequence[np.ndarray], *,
-                      horizons: Sequence[int] = (1, 5, 10), context: int = 8) -> dict[str, float]:
+def prediction_errors(
+    model: ForwardModel,
+    codes: Sequence[np.ndarray],
+    actions: Sequence[np.ndarray],
+    *,
+    horizons: Sequence[int] = (1, 5, 10),
+    context: int = 8,
+) -> dict[str, float]:
     """Mean squared errors per code dimension of the model and of copy-last, on sequences not trained on.
 
     For each sequence and each start t with ``context`` true codes up to it (z_{t-context+1..t}) and
@@ -189,13 +217,27 @@ def prediction_errors(model: ForwardModel, codes: Sequence[np.ndarray], actions:
     for k in horizons:
         e, c = np.concatenate(err[k]), np.concatenate(base[k])
         m, cm = float(e.mean()), float(c.mean())
-        out.update({f"model_k{k}": m, f"copy_k{k}": cm, f"ratio_k{k}": m / cm if cm > 0 else float("nan"),
-                    f"n_k{k}": float(len(e))})
+        out.update(
+            {
+                f"model_k{k}": m,
+                f"copy_k{k}": cm,
+                f"ratio_k{k}": m / cm if cm > 0 else float("nan"),
+                f"n_k{k}": float(len(e)),
+            }
+        )
     return out
 
 
-def prediction_strip(model: ForwardModel, decoder, codes: np.ndarray, actions: np.ndarray, frames: np.ndarray,
-                     t: int, k: int = 8, context: int = 8) -> dict[str, np.ndarray]:
+def prediction_strip(
+    model: ForwardModel,
+    decoder,
+    codes: np.ndarray,
+    actions: np.ndarray,
+    frames: np.ndarray,
+    t: int,
+    k: int = 8,
+    context: int = 8,
+) -> dict[str, np.ndarray]:
     """The three rows of Fig. 5.5 for one rollout, from step ``t``: (k, S, S, 3) uint8 images each.
 
     ``truth``: the frames of z_{t+1..t+k}; ``predicted``: the decoder's images of the model's open-loop
@@ -205,17 +247,31 @@ def prediction_strip(model: ForwardModel, decoder, codes: np.ndarray, actions: n
     """
     from thesis_rl.representation.generative import decode
 
-    codes, actions, frames = np.asarray(codes, np.float32), np.asarray(actions, np.float32), np.asarray(frames)
+    codes, actions, frames = (
+        np.asarray(codes, np.float32),
+        np.asarray(actions, np.float32),
+        np.asarray(frames),
+    )
     _check_sequences([codes], [actions])
     if len(frames) != len(codes):
-        raise ValueError(f"need one frame per code, got {len(frames)} frames and {len(codes)} codes")
+        raise ValueError(
+            f"need one frame per code, got {len(frames)} frames and {len(codes)} codes"
+        )
     if not (context - 1 <= t and t + k <= len(actions)):
-        raise ValueError(f"t={t} needs {context} codes before it and {k} actions after it; the rollout has "
-                         f"{len(actions)} decisions")
-    pred = rollout_open_loop(model, codes[t - context + 1 : t + 1], actions[t - context + 1 : t], actions[t : t + k])
+        raise ValueError(
+            f"t={t} needs {context} codes before it and {k} actions after it; the rollout has "
+            f"{len(actions)} decisions"
+        )
+    pred = rollout_open_loop(
+        model, codes[t - context + 1 : t + 1], actions[t - context + 1 : t], actions[t : t + k]
+    )
 
     def images(z: np.ndarray) -> np.ndarray:
         x = decode(decoder, z)  # (k, C, 64, 64) in [0, 1]
         return np.clip(np.rint(x.transpose(0, 2, 3, 1) * 255), 0, 255).astype(np.uint8)
 
-    return {"truth": frames[t + 1 : t + k + 1], "predicted": images(pred), "encoded": images(codes[t + 1 : t + k + 1])}
+    return {
+        "truth": frames[t + 1 : t + k + 1],
+        "predicted": images(pred),
+        "encoded": images(codes[t + 1 : t + k + 1]),
+    }

@@ -57,14 +57,18 @@ def frame_labels(rollouts: Sequence[Mapping[str, np.ndarray]]) -> dict[str, np.n
     if not rollouts:
         raise ValueError("frame_labels needs at least one rollout")
     cat = lambda k: np.concatenate([np.asarray(r[k]) for r in rollouts])  # noqa: E731
-    return {"curve": np.abs(cat("curvature_ahead")) > cr.CURVE_THRESHOLD,
-            "on_road": cat("wheels_on_road") > 0,
-            "speed": cat("speed").astype(np.float64),
-            "heading_error": cat("heading_error").astype(np.float64),
-            "rollout": np.concatenate([np.full(len(r["frames"]), i) for i, r in enumerate(rollouts)])}
+    return {
+        "curve": np.abs(cat("curvature_ahead")) > cr.CURVE_THRESHOLD,
+        "on_road": cat("wheels_on_road") > 0,
+        "speed": cat("speed").astype(np.float64),
+        "heading_error": cat("heading_error").astype(np.float64),
+        "rollout": np.concatenate([np.full(len(r["frames"]), i) for i, r in enumerate(rollouts)]),
+    }
 
 
-def split_by_rollout(groups: np.ndarray, test_fraction: float = 0.3, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+def split_by_rollout(
+    groups: np.ndarray, test_fraction: float = 0.3, seed: int = 0
+) -> tuple[np.ndarray, np.ndarray]:
     """Indices (train, test) of the rows of ``groups`` (N,), whole groups on one side; deterministic given ``seed``.
 
     A random ``test_fraction`` of the distinct groups (at least one, and at least one left for
@@ -83,18 +87,30 @@ def split_by_rollout(groups: np.ndarray, test_fraction: float = 0.3, seed: int =
 
 
 # ============================================================================ probes
-def _check(z: np.ndarray, y: np.ndarray, groups: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _check(
+    z: np.ndarray, y: np.ndarray, groups: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     z = np.asarray(z, dtype=np.float64)
     y, groups = np.asarray(y), np.asarray(groups)
     if z.ndim != 2 or y.shape != (len(z),) or groups.shape != (len(z),):
-        raise ValueError(f"need codes (N, d), labels (N,) and rollout ids (N,); got {z.shape}, {y.shape}, {groups.shape}")
+        raise ValueError(
+            f"need codes (N, d), labels (N,) and rollout ids (N,); got {z.shape}, {y.shape}, {groups.shape}"
+        )
     if not np.all(np.isfinite(z)):
         raise ValueError("codes contain NaN or infinite values")
     return z, y, groups
 
 
-def probe(z: np.ndarray, y: np.ndarray, groups: np.ndarray, *, kind: str, k: int = 10, seed: int = 0,
-          test_fraction: float = 0.3) -> dict[str, float]:
+def probe(
+    z: np.ndarray,
+    y: np.ndarray,
+    groups: np.ndarray,
+    *,
+    kind: str,
+    k: int = 10,
+    seed: int = 0,
+    test_fraction: float = 0.3,
+) -> dict[str, float]:
     """How well the label ``y`` (N,) can be read from codes ``z`` (N, d), on rollouts not trained on.
 
     ``kind="binary"``: ``knn_accuracy`` (k nearest neighbours, majority vote), ``linear_accuracy``
@@ -115,10 +131,19 @@ def probe(z: np.ndarray, y: np.ndarray, groups: np.ndarray, *, kind: str, k: int
     if kind == "binary":
         y = y.astype(bool)
         if len(np.unique(y[tr])) < 2:
-            raise ValueError("the training rollouts hold only one class of this label; nothing to probe")
+            raise ValueError(
+                "the training rollouts hold only one class of this label; nothing to probe"
+            )
         majority = bool(y[tr].mean() >= 0.5)
-        out = {"chance": float(np.mean(y[te] == majority)), "n_train": float(len(tr)), "n_test": float(len(te))}
-        for name, clf in (("knn", KNeighborsClassifier(kk)), ("linear", LogisticRegression(max_iter=1000))):
+        out = {
+            "chance": float(np.mean(y[te] == majority)),
+            "n_train": float(len(tr)),
+            "n_test": float(len(te)),
+        }
+        for name, clf in (
+            ("knn", KNeighborsClassifier(kk)),
+            ("linear", LogisticRegression(max_iter=1000)),
+        ):
             pred = clf.fit(ztr, y[tr]).predict(zte)
             out[f"{name}_accuracy"] = float(np.mean(pred == y[te]))
             out[f"{name}_balanced_accuracy"] = float(balanced_accuracy_score(y[te], pred))
@@ -132,8 +157,14 @@ def probe(z: np.ndarray, y: np.ndarray, groups: np.ndarray, *, kind: str, k: int
     raise ValueError(f"kind must be 'binary' or 'continuous', got {kind!r}")
 
 
-def probe_all(z: np.ndarray, labels: Mapping[str, np.ndarray], *, k: int = 10, seed: int = 0,
-              test_fraction: float = 0.3) -> dict[str, dict[str, float]]:
+def probe_all(
+    z: np.ndarray,
+    labels: Mapping[str, np.ndarray],
+    *,
+    k: int = 10,
+    seed: int = 0,
+    test_fraction: float = 0.3,
+) -> dict[str, dict[str, float]]:
     """:func:`probe` of every label of :func:`frame_labels` (binary and continuous) on codes ``z`` (N, d).
 
     A binary label with one class only among the training rollouts (e.g. ``on_road`` when the car
@@ -142,19 +173,44 @@ def probe_all(z: np.ndarray, labels: Mapping[str, np.ndarray], *, k: int = 10, s
     for name in BINARY_LABELS + CONTINUOUS_LABELS:
         kind = "binary" if name in BINARY_LABELS else "continuous"
         try:
-            out[name] = probe(z, labels[name], labels["rollout"], kind=kind, k=k, seed=seed,
-                              test_fraction=test_fraction)
+            out[name] = probe(
+                z,
+                labels[name],
+                labels["rollout"],
+                kind=kind,
+                k=k,
+                seed=seed,
+                test_fraction=test_fraction,
+            )
         except ValueError as exc:
             if "only one class" not in str(exc):
                 raise
             nan = float("nan")
-            out[name] = {key: nan for key in ("chance", "n_train", "n_test", "knn_accuracy",
-                                               "knn_balanced_accuracy", "linear_accuracy", "linear_balanced_accuracy")}
+            out[name] = {
+                key: nan
+                for key in (
+                    "chance",
+                    "n_train",
+                    "n_test",
+                    "knn_accuracy",
+                    "knn_balanced_accuracy",
+                    "linear_accuracy",
+                    "linear_balanced_accuracy",
+                )
+            }
     return out
 
 
-def map_quality(y2: np.ndarray, label: np.ndarray, groups: np.ndarray, *, k: int = 10, seed: int = 0,
-                test_fraction: float = 0.3, max_silhouette: int = 5000) -> dict[str, float]:
+def map_quality(
+    y2: np.ndarray,
+    label: np.ndarray,
+    groups: np.ndarray,
+    *,
+    k: int = 10,
+    seed: int = 0,
+    test_fraction: float = 0.3,
+    max_silhouette: int = 5000,
+) -> dict[str, float]:
     """Do a 2-d map's clusters follow a binary ``label``? (the reading of Figs. 4.5-4.6, as numbers)
 
     - ``silhouette``: mean silhouette of the map's points grouped by the label (from -1 to 1; near 0:
@@ -174,8 +230,12 @@ def map_quality(y2: np.ndarray, label: np.ndarray, groups: np.ndarray, *, k: int
     n = min(len(y2), max_silhouette)
     sil = silhouette_score(y2, label, sample_size=n if n < len(y2) else None, random_state=seed)
     p = probe(y2, label, groups, kind="binary", k=k, seed=seed, test_fraction=test_fraction)
-    return {"silhouette": float(sil), "knn_accuracy": p["knn_accuracy"],
-            "knn_balanced_accuracy": p["knn_balanced_accuracy"], "chance": p["chance"]}
+    return {
+        "silhouette": float(sil),
+        "knn_accuracy": p["knn_accuracy"],
+        "knn_balanced_accuracy": p["knn_balanced_accuracy"],
+        "chance": p["chance"],
+    }
 
 
 # ============================================================================ reconstructions (Fig. 4.4)
@@ -205,15 +265,24 @@ def reconstruction_scores(frames: np.ndarray, reconstructions: np.ndarray) -> di
     """
     frames, rec = np.asarray(frames), np.asarray(reconstructions)
     if frames.shape != rec.shape:
-        raise ValueError(f"need one reconstruction per frame of the same shape, got {frames.shape} and {rec.shape}")
+        raise ValueError(
+            f"need one reconstruction per frame of the same shape, got {frames.shape} and {rec.shape}"
+        )
     to01 = lambda a: a.astype(np.float64) / (255.0 if a.dtype == np.uint8 else 1.0)  # noqa: E731
     mse = ((to01(frames) - to01(rec)) ** 2).reshape(len(frames), -1).mean(1)
     lo, lr = laplacian_variance(frames), laplacian_variance(rec)
-    return {"mse": mse, "sharpness": lr / np.maximum(lo, 1e-12), "lap_original": lo, "lap_reconstruction": lr}
+    return {
+        "mse": mse,
+        "sharpness": lr / np.maximum(lo, 1e-12),
+        "lap_original": lo,
+        "lap_reconstruction": lr,
+    }
 
 
 # ============================================================================ t-SNE
-def tsne_map(z: np.ndarray, seed: int = 0, *, perplexity: float = 30.0, n_iter: int = 500) -> np.ndarray:
+def tsne_map(
+    z: np.ndarray, seed: int = 0, *, perplexity: float = 30.0, n_iter: int = 500
+) -> np.ndarray:
     """t-SNE (van der Maaten & Hinton 2008, as §4.3.1) of codes ``z`` (N, d) -> (N, 2) float64.
 
     openTSNE with PCA initialisation, one thread and ``random_state=seed``: the same seed and
@@ -228,9 +297,16 @@ def tsne_map(z: np.ndarray, seed: int = 0, *, perplexity: float = 30.0, n_iter: 
     if not np.all(np.isfinite(z)):
         raise ValueError("codes contain NaN or infinite values")
     perp = min(perplexity, (len(z) - 1) / 3.0)
-    tsne = openTSNE.TSNE(perplexity=perp, n_iter=n_iter, initialization="pca", random_state=int(seed), n_jobs=1,
-                         neighbors="exact" if len(z) < 1000 else "auto",
-                         negative_gradient_method="bh" if len(z) < 1000 else "fft", verbose=False)
+    tsne = openTSNE.TSNE(
+        perplexity=perp,
+        n_iter=n_iter,
+        initialization="pca",
+        random_state=int(seed),
+        n_jobs=1,
+        neighbors="exact" if len(z) < 1000 else "auto",
+        negative_gradient_method="bh" if len(z) < 1000 else "fft",
+        verbose=False,
+    )
     return np.asarray(tsne.fit(z), dtype=np.float64)
 
 
@@ -250,8 +326,17 @@ def spread_sample(y2: np.ndarray, n: int, seed: int = 0) -> np.ndarray:
     return np.sort(rng.permutation(picked)[:n])
 
 
-def thumbnail_plot(y2: np.ndarray, frames: np.ndarray, label: np.ndarray | None = None, *, n_thumbnails: int = 40,
-                   zoom: float = 0.35, seed: int = 0, ax=None, label_names: tuple[str, str] = ("straight", "curve")):
+def thumbnail_plot(
+    y2: np.ndarray,
+    frames: np.ndarray,
+    label: np.ndarray | None = None,
+    *,
+    n_thumbnails: int = 40,
+    zoom: float = 0.35,
+    seed: int = 0,
+    ax=None,
+    label_names: tuple[str, str] = ("straight", "curve"),
+):
     """A 2-d map as Figs. 4.5-4.6 draw it: every point, and frame thumbnails at a spread sample of them.
 
     ``y2`` (N, 2), ``frames`` (N, S, S, 3) uint8, ``label`` (N,) bool or None (colours the points).
@@ -307,11 +392,20 @@ _MAP_JS = """(function () {
 })();"""
 
 
-def interactive_map_html(y2: np.ndarray, frames: np.ndarray, label: np.ndarray | None = None, *,
-                         captions: Sequence[str] | None = None, title: str = "", max_points: int = 600,
-                         seed: int = 0, element_id: str = "latent-map", size: int = 480,
-                         path: str | os.PathLike | None = None,
-                         label_names: tuple[str, str] = ("straight", "curve")) -> str:
+def interactive_map_html(
+    y2: np.ndarray,
+    frames: np.ndarray,
+    label: np.ndarray | None = None,
+    *,
+    captions: Sequence[str] | None = None,
+    title: str = "",
+    max_points: int = 600,
+    seed: int = 0,
+    element_id: str = "latent-map",
+    size: int = 480,
+    path: str | os.PathLike | None = None,
+    label_names: tuple[str, str] = ("straight", "curve"),
+) -> str:
     """A self-contained HTML fragment: the 2-d map as SVG points; hovering a point shows its frame.
 
     Plain SVG and a few lines of inline JavaScript, no library and no external resource (works
@@ -323,7 +417,9 @@ def interactive_map_html(y2: np.ndarray, frames: np.ndarray, label: np.ndarray |
     """
     y2, frames = np.asarray(y2, dtype=np.float64), np.asarray(frames)
     if y2.ndim != 2 or y2.shape[1] != 2 or len(frames) != len(y2) or len(y2) == 0:
-        raise ValueError(f"need a map (N, 2) and N frames, N >= 1; got {y2.shape} and {frames.shape}")
+        raise ValueError(
+            f"need a map (N, 2) and N frames, N >= 1; got {y2.shape} and {frames.shape}"
+        )
     if not element_id.replace("-", "").replace("_", "").isalnum():
         raise ValueError(f"element_id must be letters, digits, '-' or '_', got {element_id!r}")
     idx = spread_sample(y2, max_points, seed) if len(y2) > max_points else np.arange(len(y2))
@@ -334,31 +430,38 @@ def interactive_map_html(y2: np.ndarray, frames: np.ndarray, label: np.ndarray |
     circles = []
     for j, (x, y) in enumerate(xy):
         c = colours[int(lab[j])] if lab is not None else "#777777"
-        circles.append(f'<circle cx="{x:.1f}" cy="{size - y:.1f}" r="3.5" fill="{c}" fill-opacity="0.75" data-i="{j}"/>')
+        circles.append(
+            f'<circle cx="{x:.1f}" cy="{size - y:.1f}" r="3.5" fill="{c}" fill-opacity="0.75" data-i="{j}"/>'
+        )
     caps = [str(captions[i]) if captions is not None else f"frame {i}" for i in idx]
     data = {"thumbs": [png_data_uri(frames[i]) for i in idx], "captions": caps}
     payload = json.dumps(data).replace("</", "<\\/")  # cannot close the script element early
     legend = ""
     if lab is not None:
-        legend = " ".join(f'<span style="color:{colours[v]}">&#9679; {html.escape(label_names[v])}</span>' for v in (0, 1))
+        legend = " ".join(
+            f'<span style="color:{colours[v]}">&#9679; {html.escape(label_names[v])}</span>'
+            for v in (0, 1)
+        )
     frag = (
         f'<div id="{element_id}" class="tl-map" style="display:flex;gap:16px;align-items:flex-start;flex-wrap:wrap">'
         f'<svg width="{size}" height="{size}" viewBox="0 0 {size} {size}" role="img" '
         f'aria-label="{html.escape(title or "2-d map of latent codes")}" '
         f'style="border:1px solid #ccc;background:#fff;cursor:crosshair">{"".join(circles)}</svg>'
         f'<div style="min-width:160px"><div style="font-weight:bold">{html.escape(title)}</div>'
-        f'<div>{legend}</div><p>Hover over a point to see its frame.</p>'
+        f"<div>{legend}</div><p>Hover over a point to see its frame.</p>"
         f'<img alt="frame under the pointer" width="128" height="128" src="{data["thumbs"][0]}" '
         f'style="image-rendering:pixelated;border:1px solid #ccc"/>'
         f'<div class="tl-map-caption">{html.escape(caps[0])}</div></div>'
         f'<script type="application/json">{payload}</script>'
-        f'<script>{_MAP_JS % {"id": json.dumps(element_id)}}</script></div>'
+        f"<script>{_MAP_JS % {'id': json.dumps(element_id)}}</script></div>"
     )
     if path is not None:
         from thesis_rl.core.results import atomic_write_text
 
-        page = (f'<!DOCTYPE html><html lang="en"><head><meta charset="utf-8"><title>{html.escape(title or "map")}'
-                f"</title></head><body>{frag}</body></html>")
+        page = (
+            f'<!DOCTYPE html><html lang="en"><head><meta charset="utf-8"><title>{html.escape(title or "map")}'
+            f"</title></head><body>{frag}</body></html>"
+        )
         atomic_write_text(Path(path), page)
     return frag
 
@@ -380,5 +483,9 @@ def summary_table(results: Mapping[str, Mapping[str, Mapping[str, float]]]) -> A
     """A ``pandas.DataFrame`` of :func:`probe_all` results per encoder: one row per (encoder, label)."""
     import pandas as pd
 
-    rows = [{"encoder": enc, "label": lab, **vals} for enc, res in results.items() for lab, vals in res.items()]
+    rows = [
+        {"encoder": enc, "label": lab, **vals}
+        for enc, res in results.items()
+        for lab, vals in res.items()
+    ]
     return pd.DataFrame(rows)

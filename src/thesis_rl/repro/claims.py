@@ -68,7 +68,9 @@ class Reading:
         if not self.name:
             raise ValueError("a reading needs a name")
         if not self.ours.low <= self.ours.value <= self.ours.high:
-            raise ValueError(f"reading {self.name!r}: estimate {self.ours} is not inside its own interval")
+            raise ValueError(
+                f"reading {self.name!r}: estimate {self.ours} is not inside its own interval"
+            )
 
 
 @dataclasses.dataclass(frozen=True)
@@ -98,7 +100,9 @@ class Claim:
         if self.direction not in (1, -1):
             raise ValueError(f"direction must be +1 or -1, got {self.direction!r}")
         if self.kind == "magnitude" and self.thesis_value is None:
-            raise ValueError(f"{self.id}: a magnitude claim needs the thesis's number (thesis_value)")
+            raise ValueError(
+                f"{self.id}: a magnitude claim needs the thesis's number (thesis_value)"
+            )
         if not self.ours.low <= self.ours.value <= self.ours.high:
             raise ValueError(f"{self.id}: estimate {self.ours} is not inside its own interval")
         check_scale(self.scale)
@@ -171,7 +175,9 @@ def record(claim: Claim, directory: str | os.PathLike | None = None) -> Path:
     doc = dataclasses.asdict(claim)
     doc["verdict"] = verdict(claim)
     doc["verdict_label"] = verdict_label(claim)
-    return atomic_write_text(directory / f"{claim.id}.json", json.dumps(doc, indent=1, sort_keys=True))
+    return atomic_write_text(
+        directory / f"{claim.id}.json", json.dumps(doc, indent=1, sort_keys=True)
+    )
 
 
 def load_all(directory: str | os.PathLike | None = None) -> list[Claim]:
@@ -184,9 +190,13 @@ def load_all(directory: str | os.PathLike | None = None) -> list[Claim]:
             doc.pop("verdict", None)
             doc.pop("verdict_label", None)
             doc["ours"] = Estimate(**doc["ours"])
-            doc["other_readings"] = tuple(Reading(**{**r, "ours": Estimate(**r["ours"])})
-                                          for r in doc.get("other_readings", ()))
+            doc["other_readings"] = tuple(
+                Reading(**{**r, "ours": Estimate(**r["ours"])})
+                for r in doc.get("other_readings", ())
+            )
             out.append(Claim(**doc))
         except (json.JSONDecodeError, KeyError, TypeError, AttributeError) as exc:
-            raise ValueError(f"{path}: not a valid claim record ({exc}); re-run the chapter that writes it") from exc
+            raise ValueError(
+                f"{path}: not a valid claim record ({exc}); re-run the chapter that writes it"
+            ) from exc
     return out

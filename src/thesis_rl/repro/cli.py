@@ -21,8 +21,8 @@ import os
 import sys
 from pathlib import Path
 
-from thesis_rl.repro import experiments
 from thesis_rl.core.scale import SCALES, get_scale
+from thesis_rl.repro import experiments
 
 EXIT_USAGE, EXIT_FAILED = 2, 1
 
@@ -38,7 +38,8 @@ def parse_seeds(text: str) -> tuple[int, ...]:
             b = int(hi) if sep else a
         except ValueError:
             raise argparse.ArgumentTypeError(
-                f"invalid seeds {text!r}: use N, A-B (inclusive) or a comma list such as 0-4 or 0,3,7") from None
+                f"invalid seeds {text!r}: use N, A-B (inclusive) or a comma list such as 0-4 or 0,3,7"
+            ) from None
         if a < 0 or b < a:
             raise argparse.ArgumentTypeError(f"invalid seed range {part!r}: need 0 <= A <= B")
         seeds.extend(range(a, b + 1))
@@ -66,40 +67,74 @@ def positive_int(text: str) -> int:
 
 
 def _grid_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--scale", choices=SCALES, default=None,
-                   help="smoke | book | paper (default: $THESIS_RL_SCALE, else book)")
-    p.add_argument("--seeds", type=parse_seeds, default=None,
-                   help="seeds, e.g. 0-4 or 0,3,7 (default: the experiment's seeds at that scale)")
-    p.add_argument("--variant", action="append", default=None,
-                   help="run only this variant (repeatable; see `thesis-rl list`)")
+    p.add_argument(
+        "--scale",
+        choices=SCALES,
+        default=None,
+        help="smoke | book | paper (default: $THESIS_RL_SCALE, else book)",
+    )
+    p.add_argument(
+        "--seeds",
+        type=parse_seeds,
+        default=None,
+        help="seeds, e.g. 0-4 or 0,3,7 (default: the experiment's seeds at that scale)",
+    )
+    p.add_argument(
+        "--variant",
+        action="append",
+        default=None,
+        help="run only this variant (repeatable; see `thesis-rl list`)",
+    )
     p.add_argument("--out-dir", default="runs", help="where run files go (default: ./runs)")
-    p.add_argument("--workers", type=positive_int, default=None, help="parallel runs (default: all cores)")
-    p.add_argument("--dry-run", action="store_true", help="print the runs and whether each is done; run nothing")
+    p.add_argument(
+        "--workers", type=positive_int, default=None, help="parallel runs (default: all cores)"
+    )
+    p.add_argument(
+        "--dry-run",
+        action="store_true",
+        help="print the runs and whether each is done; run nothing",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="thesis-rl", description=__doc__.split("\n")[0],
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog="thesis-rl",
+        description=__doc__.split("\n")[0],
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     sub = parser.add_subparsers(dest="command", required=True, metavar="{list,run,sweep,claims}")
     p_list = sub.add_parser("list", help="the experiments, their variants and default seeds")
     p_list.add_argument("--scale", choices=SCALES, default=None)
 
     p_run = sub.add_parser("run", help="run one experiment: every variant x seed (resumes)")
-    p_run.add_argument("experiment", type=experiment_name, help="an experiment name from `thesis-rl list`")
+    p_run.add_argument(
+        "experiment", type=experiment_name, help="an experiment name from `thesis-rl list`"
+    )
     _grid_arguments(p_run)
 
     p_sweep = sub.add_parser("sweep", help="a grid of experiments x seeds, local processes or Ray")
     p_sweep.add_argument("experiments", type=experiment_name, nargs="+", metavar="experiment")
     _grid_arguments(p_sweep)
-    p_sweep.add_argument("--backend", choices=("local", "ray"), default="local",
-                         help="local processes (default) or a Ray cluster (needs the 'ray' extra)")
-    p_sweep.add_argument("--address", default=None,
-                         help="Ray cluster address, e.g. auto or ray://HOST:10001 (default: a local Ray instance)")
+    p_sweep.add_argument(
+        "--backend",
+        choices=("local", "ray"),
+        default="local",
+        help="local processes (default) or a Ray cluster (needs the 'ray' extra)",
+    )
+    p_sweep.add_argument(
+        "--address",
+        default=None,
+        help="Ray cluster address, e.g. auto or ray://HOST:10001 (default: a local Ray instance)",
+    )
 
     p_claims = sub.add_parser("claims", help="the reproduction scorecard in the terminal")
-    p_claims.add_argument("--dir", default=None, help="claims folder (default: $THESIS_RL_CLAIMS_DIR, "
-                          "./_claims or the _build/claims that make test / make book write)")
+    p_claims.add_argument(
+        "--dir",
+        default=None,
+        help="claims folder (default: $THESIS_RL_CLAIMS_DIR, "
+        "./_claims or the _build/claims that make test / make book write)",
+    )
     p_claims.add_argument("--format", choices=("table", "csv", "json"), default="table")
     return parser
 
@@ -112,7 +147,9 @@ def cmd_list(args) -> int:
         seeds = exp.seeds[scale]
         seed_text = f"{seeds[0]}-{seeds[-1]}" if len(seeds) > 1 else str(seeds[0])
         print(f"  {name:<15} {exp.where:<28} {exp.description}")
-        print(f"  {'':<15} variants: {', '.join(exp.variants(scale))}; seeds: {seed_text}; runs {exp.fn}\n")
+        print(
+            f"  {'':<15} variants: {', '.join(exp.variants(scale))}; seeds: {seed_text}; runs {exp.fn}\n"
+        )
     print("run one with: thesis-rl run NAME --scale smoke --seeds 0-1")
     return 0
 
@@ -122,7 +159,9 @@ def _tasks(names, args):
     out = []
     for name in names:
         variants = args.variant
-        if variants and len(names) > 1:  # in a sweep, a variant applies to the experiments that have it
+        if (
+            variants and len(names) > 1
+        ):  # in a sweep, a variant applies to the experiments that have it
             variants = [v for v in variants if v in experiments.get(name).variants(scale)] or None
             if variants is None:
                 continue
@@ -140,15 +179,24 @@ def _run_grid(tasks, args, backend: str = "local", address: str | None = None) -
             print(f"{'done' if is_done(t) else 'todo'}  {t.out}")
         return 0
     n_done = sum(is_done(t) for t in tasks)
-    print(f"{len(tasks)} runs ({n_done} already done, skipped) -> {args.out_dir}/ [backend: {backend}]",
-          file=sys.stderr)
-    report = run_sweep(tasks, workers=args.workers, progress=not args.quiet, backend=backend, address=address)
-    print(f"finished {len(report.finished)}, skipped {len(report.done_before)}, failed {len(report.failed)}")
+    print(
+        f"{len(tasks)} runs ({n_done} already done, skipped) -> {args.out_dir}/ [backend: {backend}]",
+        file=sys.stderr,
+    )
+    report = run_sweep(
+        tasks, workers=args.workers, progress=not args.quiet, backend=backend, address=address
+    )
+    print(
+        f"finished {len(report.finished)}, skipped {len(report.done_before)}, failed {len(report.failed)}"
+    )
     for out, err in sorted(report.failed.items()):
         last = err.strip().splitlines()[-1] if err.strip() else "unknown error"
         print(f"FAILED {out}: {last}", file=sys.stderr)
     if report.failed:
-        print("rerun the same command to retry the failed runs (finished ones are skipped)", file=sys.stderr)
+        print(
+            "rerun the same command to retry the failed runs (finished ones are skipped)",
+            file=sys.stderr,
+        )
         return EXIT_FAILED
     return 0
 
@@ -160,18 +208,24 @@ def cmd_run(args) -> int:
 def cmd_sweep(args) -> int:
     if args.address is not None and args.backend != "ray":
         raise ValueError("--address needs --backend ray")
-    return _run_grid(_tasks(list(dict.fromkeys(args.experiments)), args), args, args.backend, args.address)
+    return _run_grid(
+        _tasks(list(dict.fromkeys(args.experiments)), args), args, args.backend, args.address
+    )
 
 
 def _claims_dir(arg: str | None) -> Path:
-    from thesis_rl.repro.claims import ENV_VAR
     from thesis_rl.core.results import project_root
+    from thesis_rl.repro.claims import ENV_VAR
 
     if arg:
         return Path(arg)
     if os.environ.get(ENV_VAR):
         return Path(os.environ[ENV_VAR])
-    for d in (Path.cwd() / "_claims", Path.cwd() / "_build" / "claims", project_root() / "_build" / "claims"):
+    for d in (
+        Path.cwd() / "_claims",
+        Path.cwd() / "_build" / "claims",
+        project_root() / "_build" / "claims",
+    ):
         if d.is_dir() and any(d.glob("*.json")):
             return d
     return Path.cwd() / "_claims"
@@ -186,8 +240,11 @@ def cmd_claims(args) -> int:
     directory = _claims_dir(args.dir)
     recs = claims.load_all(directory) if directory.is_dir() else []
     if not recs:
-        print(f"thesis-rl: no claim records in {directory}; `make test` or `make book` writes them "
-              "(to _build/claims), or pass --dir", file=sys.stderr)
+        print(
+            f"thesis-rl: no claim records in {directory}; `make test` or `make book` writes them "
+            "(to _build/claims), or pass --dir",
+            file=sys.stderr,
+        )
         return EXIT_FAILED
     if args.format != "table":
         from thesis_rl.repro import scorecard
@@ -200,9 +257,15 @@ def cmd_claims(args) -> int:
         return 0
     from collections import Counter
 
-    width = max(60, min(os.get_terminal_size(sys.stdout.fileno()).columns if sys.stdout.isatty() else 100, 140))
+    width = max(
+        60,
+        min(os.get_terminal_size(sys.stdout.fileno()).columns if sys.stdout.isatty() else 100, 140),
+    )
     counts = Counter(claims.verdict(c) for c in recs)
-    print(f"{len(recs)} claims from {directory}: " + ", ".join(f"{n} {v}" for v, n in sorted(counts.items())))
+    print(
+        f"{len(recs)} claims from {directory}: "
+        + ", ".join(f"{n} {v}" for v, n in sorted(counts.items()))
+    )
     chapter = None
     for c in recs:
         ch = c.id.split(".")[0]
@@ -213,8 +276,17 @@ def cmd_claims(args) -> int:
         thesis = f"thesis {c.thesis_value:g}{unit}; " if c.thesis_value is not None else ""
         print(f"{c.id}  [{claims.verdict(c).upper()}]  ({c.source}, {c.scale} scale)")
         print(textwrap.fill(c.statement, width, initial_indent="    ", subsequent_indent="    "))
-        print(f"    {thesis}ours {c.ours.value:.4g}{unit} [{c.ours.low:.4g}, {c.ours.high:.4g}], n = {c.ours.n}")
-        print(textwrap.fill(claims.verdict_label(c), width, initial_indent="    -> ", subsequent_indent="       "))
+        print(
+            f"    {thesis}ours {c.ours.value:.4g}{unit} [{c.ours.low:.4g}, {c.ours.high:.4g}], n = {c.ours.n}"
+        )
+        print(
+            textwrap.fill(
+                claims.verdict_label(c),
+                width,
+                initial_indent="    -> ",
+                subsequent_indent="       ",
+            )
+        )
     return 0
 
 
@@ -232,12 +304,16 @@ def main(argv: list[str] | None = None) -> int:
     except MissingDependency as exc:
         print(f"thesis-rl: {exc}", file=sys.stderr)
         return EXIT_USAGE
-    except ValueError as exc:  # bad input found after parsing (a variant, a config value, a claims file)
+    except (
+        ValueError
+    ) as exc:  # bad input found after parsing (a variant, a config value, a claims file)
         print(f"thesis-rl {args.command}: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
-        print("\nthesis-rl: interrupted; run the same command again to resume (finished runs are kept)",
-              file=sys.stderr)
+        print(
+            "\nthesis-rl: interrupted; run the same command again to resume (finished runs are kept)",
+            file=sys.stderr,
+        )
         return 130
 
 

@@ -72,15 +72,26 @@ def dyna_maze_variants(scale: str) -> dict[str, dict[str, Any]]:
 
 def run_dyna_maze(params: Mapping[str, Any], seed: int, out: Path) -> None:
     """One run of tabular Dyna-Q with ``planning_steps`` n on the Dyna maze (S&B Fig. 8.2, thesis §2.2.1)."""
-    from thesis_rl.rl import mdp
     from thesis_rl.core.results import save_run
+    from thesis_rl.rl import mdp
 
     t0 = time.perf_counter()
     cfg = mdp.DynaQConfig(planning_steps=int(params["planning_steps"]))
     res = mdp.dyna_q(mdp.DYNA_MAZE, cfg, seed)
-    table = {"episode": list(range(1, len(res.steps) + 1)), "steps": res.steps, "return": res.returns}
-    save_run(out, table, config=cfg, seed=seed, scale=params["scale"], wall_time_s=time.perf_counter() - t0,
-             command=_command("dyna_maze", params, seed))
+    table = {
+        "episode": list(range(1, len(res.steps) + 1)),
+        "steps": res.steps,
+        "return": res.returns,
+    }
+    save_run(
+        out,
+        table,
+        config=cfg,
+        seed=seed,
+        scale=params["scale"],
+        wall_time_s=time.perf_counter() - t0,
+        command=_command("dyna_maze", params, seed),
+    )
 
 
 # ----------------------------------------------------------------------------- §5.1: the flipping bandit
@@ -91,8 +102,8 @@ def bandit_variants(scale: str) -> dict[str, dict[str, Any]]:
 def run_bandit(params: Mapping[str, Any], seed: int, out: Path) -> None:
     """Figs 5.2-5.3: every static rate and Eq. 5.1's dynamic rate, ``n_runs`` runs (common random numbers
     from ``seed``); one row per (scheme, run) with the metrics (a)-(c) of §5.1's chapter."""
-    from thesis_rl.rl import bandit
     from thesis_rl.core.results import save_run
+    from thesis_rl.rl import bandit
 
     t0 = time.perf_counter()
     cfg = scaled(bandit.BanditConfig(seed=seed), bandit.BANDIT_BUDGETS, params["scale"])
@@ -105,8 +116,15 @@ def run_bandit(params: Mapping[str, Any], seed: int, out: Path) -> None:
             table["run"].append(r)
             for name in bandit.METRICS:
                 table[name].append(float(m[name][k, r]))
-    save_run(out, table, config=cfg, seed=seed, scale=params["scale"], wall_time_s=time.perf_counter() - t0,
-             command=_command("bandit", params, seed))
+    save_run(
+        out,
+        table,
+        config=cfg,
+        seed=seed,
+        scale=params["scale"],
+        wall_time_s=time.perf_counter() - t0,
+        command=_command("bandit", params, seed),
+    )
 
 
 # ----------------------------------------------------------------------------- §5.1: the changing mazes
@@ -117,22 +135,36 @@ def maze_variants(scale: str) -> dict[str, dict[str, Any]]:
 def run_changing_maze(params: Mapping[str, Any], seed: int, out: Path) -> None:
     """S&B Figs 8.4/8.5 with Dyna-Q, Dyna-Q+ and the entropy-adaptive step size (§5.1); runs i use seed + i.
     Checkpoints after every (agent, run) to ``<out>.ckpt``."""
-    from thesis_rl.rl import nonstationary as ns
     from thesis_rl.core.results import save_run
+    from thesis_rl.rl import nonstationary as ns
 
     t0 = time.perf_counter()
     base = {"blocking": ns.BLOCKING, "shortcut": ns.SHORTCUT}[params["task"]]
     cfg = scaled(dataclasses.replace(base, seed=seed), ns.MAZE_BUDGETS, params["scale"])
     res = ns.train(cfg, checkpoint=f"{out}.ckpt", progress=False)
-    table: dict[str, list] = {"agent": [], "run": [], "reward_before_change": [], "reward_after_change": []}
+    table: dict[str, list] = {
+        "agent": [],
+        "run": [],
+        "reward_before_change": [],
+        "reward_after_change": [],
+    }
     for a in ns.AGENTS:
-        for i, (b, after) in enumerate(zip(res.cum_reward[a][:, cfg.change_at - 1], res.reward_after_change(a))):
+        for i, (b, after) in enumerate(
+            zip(res.cum_reward[a][:, cfg.change_at - 1], res.reward_after_change(a))
+        ):
             table["agent"].append(a)
             table["run"].append(i)
             table["reward_before_change"].append(float(b))
             table["reward_after_change"].append(float(after))
-    save_run(out, table, config=cfg, seed=seed, scale=params["scale"], wall_time_s=time.perf_counter() - t0,
-             command=_command("changing_maze", params, seed))
+    save_run(
+        out,
+        table,
+        config=cfg,
+        seed=seed,
+        scale=params["scale"],
+        wall_time_s=time.perf_counter() - t0,
+        command=_command("changing_maze", params, seed),
+    )
     _finish_checkpoint(out)
 
 
@@ -154,7 +186,9 @@ def run_ppo(params: Mapping[str, Any], seed: int, out: Path) -> None:
     the scale's budget); checkpoints to ``<out>.ckpt`` every ``checkpoint_every`` updates and resumes from it."""
     from thesis_rl.rl import ppo
 
-    budgets = PPO_BUDGETS.get(params["env_id"], Budgets(smoke=dict(total_steps=2048), book=dict(total_steps=16_384)))
+    budgets = PPO_BUDGETS.get(
+        params["env_id"], Budgets(smoke=dict(total_steps=2048), book=dict(total_steps=16_384))
+    )
     cfg = scaled(ppo.PPOConfig(env_id=params["env_id"]), budgets, params["scale"])
     cfg = dataclasses.replace(cfg, **_overrides(cfg, params))
     ppo.train(cfg, seed, run_path=out, checkpoint_path=f"{out}.ckpt", scale=params["scale"])
@@ -162,8 +196,12 @@ def run_ppo(params: Mapping[str, Any], seed: int, out: Path) -> None:
 
 
 # ----------------------------------------------------------------------------- Ch. 4: dSprites models
-DSPRITES_MODELS = {"vae_beta1": dict(model="vae", beta=1.0), "vae_beta4": dict(model="vae", beta=4.0),
-                   "vaegan": dict(model="vaegan"), "vaegan_pixel": dict(model="vaegan", pixel_weight=1.0)}
+DSPRITES_MODELS = {
+    "vae_beta1": dict(model="vae", beta=1.0),
+    "vae_beta4": dict(model="vae", beta=4.0),
+    "vaegan": dict(model="vaegan"),
+    "vaegan_pixel": dict(model="vaegan", pixel_weight=1.0),
+}
 """The four models of Chapter 4's chapter (VAE, beta-VAE, VAE/GAN and VAE/GAN with a pixel term)."""
 DSPRITES_BUDGETS = Budgets(smoke=dict(steps=3, batch_size=8, log_every=1), book=dict(steps=1500))
 """Updates per model: the chapter's smoke budget, and the 1,500 steps of the stored book-scale models."""
@@ -182,12 +220,18 @@ def run_dsprites(params: Mapping[str, Any], seed: int, out: Path) -> None:
     from thesis_rl.representation.data import DSprites
 
     cfg = scaled(gen.GenerativeConfig(), DSPRITES_BUDGETS, params["scale"])
-    cfg = dataclasses.replace(cfg, **_overrides(cfg, params))  # the variant's model, beta, ... and any other field
+    cfg = dataclasses.replace(
+        cfg, **_overrides(cfg, params)
+    )  # the variant's model, beta, ... and any other field
     torch.set_num_threads(1)
     every = int(params.get("checkpoint_every", 100))
-    res = gen.train(cfg, DSprites(), seed=seed, checkpoint=f"{out}.ckpt", checkpoint_every=every, progress=None)
+    res = gen.train(
+        cfg, DSprites(), seed=seed, checkpoint=f"{out}.ckpt", checkpoint_every=every, progress=None
+    )
     stem = str(out)[: -len(".json")] if str(out).endswith(".json") else str(out)
-    gen.save_trained(res, stem, seed=seed, scale=params["scale"], command=_command("dsprites", params, seed))
+    gen.save_trained(
+        res, stem, seed=seed, scale=params["scale"], command=_command("dsprites", params, seed)
+    )
     _finish_checkpoint(out)
 
 
@@ -198,36 +242,68 @@ def dyna_ppo_variants(scale: str) -> dict[str, dict[str, Any]]:
     (:data:`thesis_rl.rl.dyna_ppo.GRID_STEPS`), which ``python -m thesis_rl.rl.dyna_ppo grid`` runs with its seeds."""
     from thesis_rl.rl import dyna_ppo as dp
 
-    small = {"smoke": dict(total_steps=512, horizon=256, model_fit_passes=1, model_mc_iterations=4),
-             "book": dict(total_steps=10 * 2048)}.get(scale)
+    small = {
+        "smoke": dict(total_steps=512, horizon=256, model_fit_passes=1, model_mc_iterations=4),
+        "book": dict(total_steps=10 * 2048),
+    }.get(scale)
     out = {}
-    for env_id, arms in [(e, dp.TABLE31_ARMS) for e in dp.TABLE31_ENVS] + [("Hopper-v5", dp.HOPPER_EXTRA_ARMS)]:
+    for env_id, arms in [(e, dp.TABLE31_ARMS) for e in dp.TABLE31_ENVS] + [
+        ("Hopper-v5", dp.HOPPER_EXTRA_ARMS)
+    ]:
         for arm in arms:
             steps = dp.GRID_STEPS["Hopper-v5/extra" if arm in dp.HOPPER_EXTRA_ARMS else env_id]
-            out[f"{arm}__{env_id}"] = {**dp.ARMS[arm], "env_id": env_id, **(small or {"total_steps": steps})}
+            out[f"{arm}__{env_id}"] = {
+                **dp.ARMS[arm],
+                "env_id": env_id,
+                **(small or {"total_steps": steps}),
+            }
     return out
 
 
 # ----------------------------------------------------------------------------- the registry
 REGISTRY: dict[str, Experiment] = {
-    "dyna_maze": Experiment("thesis_rl.repro.experiments:run_dyna_maze", "Ch. 2 (S&B Fig. 8.2)",
-                            "tabular Dyna-Q on the Dyna maze, n = 0, 5, 50 planning steps", dyna_maze_variants,
-                            {"smoke": (0, 1), "book": tuple(range(10)), "paper": tuple(range(30))}),
-    "ppo": Experiment("thesis_rl.repro.experiments:run_ppo", "§2.4 (Table 3.2)",
-                      "PPO on Pendulum-v1, Hopper-v5, Swimmer-v5", ppo_variants,
-                      {"smoke": (0, 1), "book": (0, 1, 2), "paper": (0, 1, 2, 3, 4)}),
-    "dsprites": Experiment("thesis_rl.repro.experiments:run_dsprites", "Ch. 4 (Eq. 4.1-4.4, Alg. 2)",
-                           "VAE, beta-VAE and VAE/GAN trained on generated dSprites", dsprites_variants,
-                           {"smoke": (0,), "book": (0,), "paper": (0,)}),
-    "bandit": Experiment("thesis_rl.repro.experiments:run_bandit", "§5.1 (Figs 5.2-5.3)",
-                         "static vs entropy-adaptive learning rates on the flipping bandit", bandit_variants,
-                         {"smoke": (0,), "book": (0,), "paper": (0,)}),
-    "dyna_ppo": Experiment("thesis_rl.rl.dyna_ppo:run_experiment", "Ch. 3 (Algorithm 1, Table 3.1)",
-                           "PPO, Dyna-PPO and Dyna-PPO with confidence gates on Pendulum, Hopper, Swimmer",
-                           dyna_ppo_variants, {"smoke": (0,), "book": (0, 1), "paper": (0, 1, 2, 3, 4)}),
-    "changing_maze": Experiment("thesis_rl.repro.experiments:run_changing_maze", "§5.1 (S&B Figs 8.4-8.5)",
-                                "Dyna-Q, Dyna-Q+ and the entropy-adaptive rate on the blocking and shortcut mazes",
-                                maze_variants, {"smoke": (0,), "book": (0,), "paper": (0,)}),
+    "dyna_maze": Experiment(
+        "thesis_rl.repro.experiments:run_dyna_maze",
+        "Ch. 2 (S&B Fig. 8.2)",
+        "tabular Dyna-Q on the Dyna maze, n = 0, 5, 50 planning steps",
+        dyna_maze_variants,
+        {"smoke": (0, 1), "book": tuple(range(10)), "paper": tuple(range(30))},
+    ),
+    "ppo": Experiment(
+        "thesis_rl.repro.experiments:run_ppo",
+        "§2.4 (Table 3.2)",
+        "PPO on Pendulum-v1, Hopper-v5, Swimmer-v5",
+        ppo_variants,
+        {"smoke": (0, 1), "book": (0, 1, 2), "paper": (0, 1, 2, 3, 4)},
+    ),
+    "dsprites": Experiment(
+        "thesis_rl.repro.experiments:run_dsprites",
+        "Ch. 4 (Eq. 4.1-4.4, Alg. 2)",
+        "VAE, beta-VAE and VAE/GAN trained on generated dSprites",
+        dsprites_variants,
+        {"smoke": (0,), "book": (0,), "paper": (0,)},
+    ),
+    "bandit": Experiment(
+        "thesis_rl.repro.experiments:run_bandit",
+        "§5.1 (Figs 5.2-5.3)",
+        "static vs entropy-adaptive learning rates on the flipping bandit",
+        bandit_variants,
+        {"smoke": (0,), "book": (0,), "paper": (0,)},
+    ),
+    "dyna_ppo": Experiment(
+        "thesis_rl.rl.dyna_ppo:run_experiment",
+        "Ch. 3 (Algorithm 1, Table 3.1)",
+        "PPO, Dyna-PPO and Dyna-PPO with confidence gates on Pendulum, Hopper, Swimmer",
+        dyna_ppo_variants,
+        {"smoke": (0,), "book": (0, 1), "paper": (0, 1, 2, 3, 4)},
+    ),
+    "changing_maze": Experiment(
+        "thesis_rl.repro.experiments:run_changing_maze",
+        "§5.1 (S&B Figs 8.4-8.5)",
+        "Dyna-Q, Dyna-Q+ and the entropy-adaptive rate on the blocking and shortcut mazes",
+        maze_variants,
+        {"smoke": (0,), "book": (0,), "paper": (0,)},
+    ),
 }
 """Experiment name -> :class:`Experiment`."""
 
@@ -239,12 +315,19 @@ def get(name: str) -> Experiment:
 
         near = difflib.get_close_matches(name, list(REGISTRY), n=1)
         hint = f" (did you mean {near[0]!r}?)" if near else ""
-        raise ValueError(f"unknown experiment {name!r}{hint}; known experiments: {', '.join(REGISTRY)}")
+        raise ValueError(
+            f"unknown experiment {name!r}{hint}; known experiments: {', '.join(REGISTRY)}"
+        )
     return REGISTRY[name]
 
 
-def tasks(name: str, scale: str, seeds: Sequence[int] | None = None, out_dir: str | os.PathLike = "runs",
-          variants: Sequence[str] | None = None) -> list[Task]:
+def tasks(
+    name: str,
+    scale: str,
+    seeds: Sequence[int] | None = None,
+    out_dir: str | os.PathLike = "runs",
+    variants: Sequence[str] | None = None,
+) -> list[Task]:
     """The sweep tasks of experiment ``name`` at ``scale``: every variant x seed, one run file each,
     ``<out_dir>/<name>/<variant>_<scale>_s<seed>.json``."""
     exp = get(name)
@@ -253,11 +336,21 @@ def tasks(name: str, scale: str, seeds: Sequence[int] | None = None, out_dir: st
     chosen = list(table) if not variants else list(variants)
     unknown = [v for v in chosen if v not in table]
     if unknown:
-        raise ValueError(f"experiment {name!r} has no variant(s) {unknown}; variants: {', '.join(table)}")
+        raise ValueError(
+            f"experiment {name!r} has no variant(s) {unknown}; variants: {', '.join(table)}"
+        )
     seeds = exp.seeds[scale] if seeds is None else tuple(seeds)
     for s in seeds:
         if not isinstance(s, int) or isinstance(s, bool) or s < 0:
             raise ValueError(f"seeds must be non-negative integers, got {s!r}")
     out = Path(out_dir) / name
-    return [Task(exp.fn, int(s), {**table[v], "variant": v, "scale": scale}, out / f"{v}_{scale}_s{s}.json")
-            for v in chosen for s in seeds]
+    return [
+        Task(
+            exp.fn,
+            int(s),
+            {**table[v], "variant": v, "scale": scale},
+            out / f"{v}_{scale}_s{s}.json",
+        )
+        for v in chosen
+        for s in seeds
+    ]

@@ -17,8 +17,18 @@ from typing import Any
 from thesis_rl.core.results import atomic_write_text
 from thesis_rl.core.stats import Estimate
 from thesis_rl.repro.claims import (
-    INCONCLUSIVE, NOT_REPRODUCED, PARTLY, REPRODUCED, VERDICTS, Claim, export_dir, load_all, seeds_to_settle,
-    verdict, verdict_label)
+    INCONCLUSIVE,
+    NOT_REPRODUCED,
+    PARTLY,
+    REPRODUCED,
+    VERDICTS,
+    Claim,
+    export_dir,
+    load_all,
+    seeds_to_settle,
+    verdict,
+    verdict_label,
+)
 
 
 def _row(c: Claim) -> dict[str, Any]:
@@ -41,12 +51,25 @@ def table(directory: str | os.PathLike | None = None):
     """All recorded claims as one ``pandas.DataFrame`` (one row per claim), for the scorecard page."""
     import pandas as pd
 
-    return pd.DataFrame([_row(c) for c in load_all(directory)],
-                        columns=["claim", "source", "thesis says", "kind", "thesis value",
-                                 "ours (95 % CI)", "n", "scale", "verdict"])
+    return pd.DataFrame(
+        [_row(c) for c in load_all(directory)],
+        columns=[
+            "claim",
+            "source",
+            "thesis says",
+            "kind",
+            "thesis value",
+            "ours (95 % CI)",
+            "n",
+            "scale",
+            "verdict",
+        ],
+    )
 
 
-def export(out_dir: str | os.PathLike | None = None, directory: str | os.PathLike | None = None) -> tuple[Path, Path]:
+def export(
+    out_dir: str | os.PathLike | None = None, directory: str | os.PathLike | None = None
+) -> tuple[Path, Path]:
     """Write every record to ``out_dir`` as ``claims.json`` (full records) and ``claims.csv`` (one row per claim).
 
     Both files are written atomically; returns their paths. ``out_dir`` defaults to :func:`export_dir`.
@@ -63,29 +86,68 @@ def export(out_dir: str | os.PathLike | None = None, directory: str | os.PathLik
             rd["verdict"] = c.reading_verdict(r)
         docs.append(doc)
     json_path = atomic_write_text(out / "claims.json", json.dumps(docs, indent=1, sort_keys=True))
-    fields = ["id", "source", "kind", "statement", "thesis_value", "unit", "null", "direction", "value", "ci_low",
-              "ci_high", "n", "scale", "verdict", "provisional", "reading", "measure", "other_readings", "note"]
+    fields = [
+        "id",
+        "source",
+        "kind",
+        "statement",
+        "thesis_value",
+        "unit",
+        "null",
+        "direction",
+        "value",
+        "ci_low",
+        "ci_high",
+        "n",
+        "scale",
+        "verdict",
+        "provisional",
+        "reading",
+        "measure",
+        "other_readings",
+        "note",
+    ]
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=fields, lineterminator="\n")
     w.writeheader()
     for c in recs:
-        w.writerow({
-            "id": c.id, "source": c.source, "kind": c.kind, "statement": c.statement,
-            "thesis_value": "" if c.thesis_value is None else c.thesis_value, "unit": c.unit, "null": c.null,
-            "direction": c.direction, "value": c.ours.value, "ci_low": c.ours.low, "ci_high": c.ours.high,
-            "n": c.ours.n, "scale": c.scale, "verdict": verdict(c), "provisional": c.provisional,
-            "reading": c.reading, "measure": c.measure,
-            "other_readings": "; ".join(f"{r.name}: {r.ours} -> {c.reading_verdict(r)}" for r in c.other_readings),
-            "note": c.note,
-        })
+        w.writerow(
+            {
+                "id": c.id,
+                "source": c.source,
+                "kind": c.kind,
+                "statement": c.statement,
+                "thesis_value": "" if c.thesis_value is None else c.thesis_value,
+                "unit": c.unit,
+                "null": c.null,
+                "direction": c.direction,
+                "value": c.ours.value,
+                "ci_low": c.ours.low,
+                "ci_high": c.ours.high,
+                "n": c.ours.n,
+                "scale": c.scale,
+                "verdict": verdict(c),
+                "provisional": c.provisional,
+                "reading": c.reading,
+                "measure": c.measure,
+                "other_readings": "; ".join(
+                    f"{r.name}: {r.ours} -> {c.reading_verdict(r)}" for r in c.other_readings
+                ),
+                "note": c.note,
+            }
+        )
     csv_path = atomic_write_text(out / "claims.csv", buf.getvalue())
     return json_path, csv_path
 
 
 _CHAPTERS = {"ch2": "Chapter 2", "ch3": "Chapter 3", "ch4": "Chapter 4", "ch5": "Chapter 5"}
 # badge colours (background, text): readable on the light and the dark theme alike
-_COLOURS = {REPRODUCED: ("#1a7f37", "#ffffff"), PARTLY: ("#bf8700", "#ffffff"),
-            INCONCLUSIVE: ("#6e7781", "#ffffff"), NOT_REPRODUCED: ("#cf222e", "#ffffff")}
+_COLOURS = {
+    REPRODUCED: ("#1a7f37", "#ffffff"),
+    PARTLY: ("#bf8700", "#ffffff"),
+    INCONCLUSIVE: ("#6e7781", "#ffffff"),
+    NOT_REPRODUCED: ("#cf222e", "#ffffff"),
+}
 _CSS = """
 <style>
 .sc-wrap{overflow-x:auto;margin-bottom:1.5em}
@@ -136,11 +198,17 @@ def html(directory: str | os.PathLike | None = None) -> str:
     def summary_row(label: str, group: list[Claim]) -> str:
         counts = Counter(verdict(c) for c in group)
         badges = " ".join(f"{_badge(v)}&nbsp;{counts[v]}" for v in VERDICTS if counts[v])
-        bar = "".join(f"<span title='{v}: {counts[v]}' style='width:{100 * counts[v] / len(group):.1f}%;"
-                      f"background:{_COLOURS[v][0]}'></span>" for v in VERDICTS if counts[v])
+        bar = "".join(
+            f"<span title='{v}: {counts[v]}' style='width:{100 * counts[v] / len(group):.1f}%;"
+            f"background:{_COLOURS[v][0]}'></span>"
+            for v in VERDICTS
+            if counts[v]
+        )
         prov = sum(c.provisional for c in group)
-        return (f"<tr><td><b>{esc(label)}</b></td><td>{len(group)}</td><td><div class='sc-bar'>{bar}</div></td>"
-                f"<td>{badges}</td><td><small>{prov} provisional</small></td></tr>")
+        return (
+            f"<tr><td><b>{esc(label)}</b></td><td>{len(group)}</td><td><div class='sc-bar'>{bar}</div></td>"
+            f"<td>{badges}</td><td><small>{prov} provisional</small></td></tr>"
+        )
 
     rows = []
     for ch, group in by_chapter.items():
@@ -150,24 +218,28 @@ def html(directory: str | os.PathLike | None = None) -> str:
             rows.append(summary_row(_CHAPTERS.get(ch, ch), thesis))
         if checks:
             rows.append(summary_row(f"{_CHAPTERS.get(ch, ch)}: implementation checks", checks))
-    scales = ", ".join(f"{n} at {s} scale" for s, n in sorted(Counter(c.scale for c in recs).items()))
+    scales = ", ".join(
+        f"{n} at {s} scale" for s, n in sorted(Counter(c.scale for c in recs).items())
+    )
     parts = [
         _CSS,
         f"<p><b>{len(recs)} records</b> ({scales}).</p>",
         "<div class='sc-wrap'><table class='sc-summary'><tr><th>chapter</th><th>claims</th><th>verdicts</th>"
         "<th></th><th></th></tr>" + "".join(rows) + "</table></div>",
     ]
-    head = ("<tr><th style='width:25%'>the thesis says</th><th style='width:9%'>thesis's number</th>"
-            "<th style='width:11%'>ours (95&nbsp;% CI)</th><th style='width:12%'>verdict</th>"
-            "<th style='width:6%'>scale</th><th style='width:22%'>reading used</th>"
-            "<th style='width:15%'>other readings</th></tr>")
+    head = (
+        "<tr><th style='width:25%'>the thesis says</th><th style='width:9%'>thesis's number</th>"
+        "<th style='width:11%'>ours (95&nbsp;% CI)</th><th style='width:12%'>verdict</th>"
+        "<th style='width:6%'>scale</th><th style='width:22%'>reading used</th>"
+        "<th style='width:15%'>other readings</th></tr>"
+    )
     for ch, group in by_chapter.items():
         body = []
         for c in group:
             unit = f" {c.unit}" if c.unit else ""
             thesis_num = "&mdash;" if c.thesis_value is None else f"{c.thesis_value:g}{esc(unit)}"
             v = verdict(c)
-            prov = f"<br><span class='sc-prov'>provisional</span>" if c.provisional else ""
+            prov = "<br><span class='sc-prov'>provisional</span>" if c.provisional else ""
             settle = seeds_to_settle(c)
             if settle is not None:
                 prov += f"<br><small>about {settle} runs would settle it</small>"
@@ -175,12 +247,17 @@ def html(directory: str | os.PathLike | None = None) -> str:
             if c.note:
                 reading += f"<br><small>{esc(c.note)}</small>"
             if c.other_readings:
-                items = "".join(f"<li><b>{esc(r.name)}</b>: {_fmt(r.ours, esc(unit))} {_badge(c.reading_verdict(r))}"
-                                + (f"<br><small>{esc(r.measure)}</small>" if r.measure else "")
-                                + (f"<br><small>{esc(r.note)}</small>" if r.note else "") + "</li>"
-                                for r in c.other_readings)
-                others = (f"<details><summary>{len(c.other_readings)} other reading"
-                          f"{'s' if len(c.other_readings) > 1 else ''}</summary><ul>{items}</ul></details>")
+                items = "".join(
+                    f"<li><b>{esc(r.name)}</b>: {_fmt(r.ours, esc(unit))} {_badge(c.reading_verdict(r))}"
+                    + (f"<br><small>{esc(r.measure)}</small>" if r.measure else "")
+                    + (f"<br><small>{esc(r.note)}</small>" if r.note else "")
+                    + "</li>"
+                    for r in c.other_readings
+                )
+                others = (
+                    f"<details><summary>{len(c.other_readings)} other reading"
+                    f"{'s' if len(c.other_readings) > 1 else ''}</summary><ul>{items}</ul></details>"
+                )
             else:
                 others = "<small>none</small>"
             body.append(
@@ -195,6 +272,10 @@ def html(directory: str | os.PathLike | None = None) -> str:
                 f"<td>{others}</td>"
                 "</tr>"
             )
-        parts.append(f"<h3>{esc(_CHAPTERS.get(ch, ch))}</h3><div class='sc-wrap'><table class='scorecard'>"
-                     + head + "".join(body) + "</table></div>")
+        parts.append(
+            f"<h3>{esc(_CHAPTERS.get(ch, ch))}</h3><div class='sc-wrap'><table class='scorecard'>"
+            + head
+            + "".join(body)
+            + "</table></div>"
+        )
     return "\n".join(parts)

@@ -62,7 +62,9 @@ def resolve(experiment: str) -> Callable[..., Any]:
     try:
         mod = importlib.import_module(module)
     except ImportError as exc:
-        raise ValueError(f"experiment {experiment!r}: cannot import module {module!r} ({exc})") from exc
+        raise ValueError(
+            f"experiment {experiment!r}: cannot import module {module!r} ({exc})"
+        ) from exc
     fn = getattr(mod, func, None)
     if not callable(fn):
         raise ValueError(f"experiment {experiment!r}: module {module!r} has no function {func!r}")
@@ -85,7 +87,9 @@ def run_task(task: Task) -> str:
     torch.set_num_threads(1)
     resolve(task.experiment)(dict(task.params), int(task.seed), Path(task.out))
     if not is_done(task):
-        raise RuntimeError(f"{task.experiment} finished without writing a valid run file {task.out}")
+        raise RuntimeError(
+            f"{task.experiment} finished without writing a valid run file {task.out}"
+        )
     return str(task.out)
 
 
@@ -105,7 +109,9 @@ class SweepReport:
     def raise_for_failures(self) -> None:
         if self.failed:
             first = next(iter(self.failed.values()))
-            raise RuntimeError(f"{len(self.failed)} task(s) failed: {sorted(self.failed)}\nfirst traceback:\n{first}")
+            raise RuntimeError(
+                f"{len(self.failed)} task(s) failed: {sorted(self.failed)}\nfirst traceback:\n{first}"
+            )
 
 
 BACKENDS = ("local", "ray")
@@ -118,8 +124,14 @@ def _record(report: SweepReport, out: str, err: str | None) -> None:
         report.finished.append(out)
 
 
-def run_sweep(tasks: Sequence[Task], *, workers: int | None = None, progress: bool = True,
-              backend: str = "local", address: str | None = None) -> SweepReport:
+def run_sweep(
+    tasks: Sequence[Task],
+    *,
+    workers: int | None = None,
+    progress: bool = True,
+    backend: str = "local",
+    address: str | None = None,
+) -> SweepReport:
     """Run every task that is not done yet, ``workers`` processes at a time (default: all cores).
 
     Tasks already done are skipped. A failing task is reported and the others go on.
@@ -130,7 +142,9 @@ def run_sweep(tasks: Sequence[Task], *, workers: int | None = None, progress: bo
         raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
     if address is not None and backend != "ray":
         raise ValueError("address is only used by backend='ray'")
-    if workers is not None and (not isinstance(workers, int) or isinstance(workers, bool) or workers < 1):
+    if workers is not None and (
+        not isinstance(workers, int) or isinstance(workers, bool) or workers < 1
+    ):
         raise ValueError(f"workers must be a positive integer, got {workers!r}")
     for t in tasks:
         resolve(t.experiment)  # fail fast on a bad name, before any work starts
@@ -138,7 +152,9 @@ def run_sweep(tasks: Sequence[Task], *, workers: int | None = None, progress: bo
     if len(set(names)) != len(names):
         raise ValueError("two tasks write the same run file")
     todo = [t for t in tasks if not is_done(t)]
-    report = SweepReport(done_before=[str(t.out) for t in tasks if t not in todo], finished=[], failed={})
+    report = SweepReport(
+        done_before=[str(t.out) for t in tasks if t not in todo], finished=[], failed={}
+    )
     if not todo:
         return report
     workers = max(1, min(workers or os.cpu_count() or 1, len(todo)))
@@ -165,16 +181,24 @@ def run_sweep(tasks: Sequence[Task], *, workers: int | None = None, progress: bo
     return report
 
 
-def _run_ray(todo: Sequence[Task], workers: int, address: str | None, report: SweepReport, bar) -> None:
+def _run_ray(
+    todo: Sequence[Task], workers: int, address: str | None, report: SweepReport, bar
+) -> None:
     """The Ray backend: one ``num_cpus=1`` Ray task per run, results collected as they finish."""
     from thesis_rl.core.optional import require
 
     ray = require("ray", "ray", feature="run_sweep(backend='ray') / thesis-rl sweep --backend ray")
     started = not ray.is_initialized()
     if started:
-        kw: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False, "configure_logging": False}
+        kw: dict[str, Any] = {
+            "include_dashboard": False,
+            "log_to_driver": False,
+            "configure_logging": False,
+        }
         env = {k: v for k, v in os.environ.items() if k.startswith("THESIS_RL_")}
-        if address is None:  # a private local instance: its workers inherit this process's environment
+        if (
+            address is None
+        ):  # a private local instance: its workers inherit this process's environment
             kw["num_cpus"] = workers
         elif env:  # a cluster's workers get the library's settings (data paths, root) from here
             kw["runtime_env"] = {"env_vars": env}

@@ -40,10 +40,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from thesis_rl.core.validation import check_field_types
 from thesis_rl.core.scale import Budgets
 from thesis_rl.core.seeding import seed_everything
 from thesis_rl.core.stats import Estimate, bootstrap_ci, bootstrap_diff
+from thesis_rl.core.validation import check_field_types
 
 LN2 = math.log(2.0)
 
@@ -104,9 +104,13 @@ class BanditConfig:
             check_lr(lr, "static_lrs: each static learning rate")
         check_lr(self.base_lr, "base_lr")
         if self.uncertainty_weight < 0:
-            raise ValueError(f"uncertainty_weight must be >= 0 (Eq. 5.1: a positive constant), got {self.uncertainty_weight}")
+            raise ValueError(
+                f"uncertainty_weight must be >= 0 (Eq. 5.1: a positive constant), got {self.uncertainty_weight}"
+            )
         if not 0.0 <= self.lr_min <= self.lr_max <= 1.0:
-            raise ValueError(f"need 0 <= lr_min <= lr_max <= 1, got lr_min={self.lr_min}, lr_max={self.lr_max}")
+            raise ValueError(
+                f"need 0 <= lr_min <= lr_max <= 1, got lr_min={self.lr_min}, lr_max={self.lr_max}"
+            )
         if not 1 <= self.window <= self.flip_at:
             raise ValueError(f"window must be in [1, flip_at={self.flip_at}], got {self.window}")
 
@@ -131,7 +135,9 @@ class Scheme:
         check_field_types(self)  # first: a wrong type is a ValueError naming the field
         check_lr(self.base_lr, f"{self.name}: base_lr")
         if self.uncertainty_weight < 0:
-            raise ValueError(f"{self.name}: uncertainty_weight must be >= 0, got {self.uncertainty_weight}")
+            raise ValueError(
+                f"{self.name}: uncertainty_weight must be >= 0, got {self.uncertainty_weight}"
+            )
 
     @property
     def is_static(self) -> bool:
@@ -181,7 +187,9 @@ def entropy_adaptive_lr(
     lr_max: float = 1.0,
 ) -> np.ndarray:
     """Eq. 5.1, ``lr = base_lr + (H(pi) - const) * uncertainty_weight``, clipped to [lr_min, lr_max]."""
-    lr = np.asarray(base_lr) + (np.asarray(action_entropy) - np.asarray(const)) * np.asarray(uncertainty_weight)
+    lr = np.asarray(base_lr) + (np.asarray(action_entropy) - np.asarray(const)) * np.asarray(
+        uncertainty_weight
+    )
     return np.clip(lr, lr_min, lr_max)
 
 
@@ -211,7 +219,9 @@ class BanditResult:
         return names.index(name)
 
 
-def train(cfg: BanditConfig, schemes: Sequence[Scheme] | None = None, *, n_runs: int | None = None) -> BanditResult:
+def train(
+    cfg: BanditConfig, schemes: Sequence[Scheme] | None = None, *, n_runs: int | None = None
+) -> BanditResult:
     """Simulate Q-learning with softmax action selection for every scheme, ``cfg.n_runs`` runs each.
 
     Per iteration and run: pi = softmax(Q / T); lr = Eq. 5.1 at H(pi) (constant if static);
@@ -255,7 +265,7 @@ def train(cfg: BanditConfig, schemes: Sequence[Scheme] | None = None, *, n_runs:
 
 def pre_flip_gap(curves: np.ndarray, target: float, flip_at: int, window: int) -> np.ndarray:
     """(a) ``abs(target - mean of the curve over the window iterations before the flip)``, per run."""
-    return np.abs(target - curves[..., flip_at - window:flip_at].mean(axis=-1))
+    return np.abs(target - curves[..., flip_at - window : flip_at].mean(axis=-1))
 
 
 def halfway_time(curves: np.ndarray, new_target: float, flip_at: int, window: int) -> np.ndarray:
@@ -265,7 +275,7 @@ def halfway_time(curves: np.ndarray, new_target: float, flip_at: int, window: in
     scheme that learned less before the flip is not rewarded for having less ground to cover
     (a half-life of the adaptation). Runs that never cross are censored at ``T - flip_at``.
     """
-    start = curves[..., flip_at - window:flip_at].mean(axis=-1, keepdims=True)  # (..., 1)
+    start = curves[..., flip_at - window : flip_at].mean(axis=-1, keepdims=True)  # (..., 1)
     level = 0.5 * (start + new_target)
     after = curves[..., flip_at:]
     crossed = (after - level) * np.sign(start - new_target) <= 0  # (..., T - flip_at)
@@ -300,7 +310,6 @@ def metrics(result: BanditResult, quantity: str = "q_a") -> dict[str, np.ndarray
     }
 
 
-
 # --- scales, comparisons and the sensitivity grid ----------------------------------------------
 
 BANDIT_BUDGETS = Budgets(smoke=dict(n_runs=5), book=dict(n_runs=300), paper={})
@@ -312,10 +321,14 @@ METRICS = ("pre_flip_gap", "halfway_time", "post_flip_area")
 def estimates(result: BanditResult, quantity: str = "q_a") -> dict[str, dict[str, Estimate]]:
     """``{scheme: {metric: mean with 95 % bootstrap CI over runs}}`` for metrics (a)-(c)."""
     m = metrics(result, quantity)
-    return {s.name: {k: bootstrap_ci(m[k][i]) for k in METRICS} for i, s in enumerate(result.schemes)}
+    return {
+        s.name: {k: bootstrap_ci(m[k][i]) for k in METRICS} for i, s in enumerate(result.schemes)
+    }
 
 
-def versus(result: BanditResult, reference: str, challenger: str, quantity: str = "q_a") -> dict[str, Estimate]:
+def versus(
+    result: BanditResult, reference: str, challenger: str, quantity: str = "q_a"
+) -> dict[str, Estimate]:
     """Paired (common random numbers) CI of ``reference - challenger`` per metric: > 0 = challenger better."""
     m = metrics(result, quantity)
     i, j = result.index(reference), result.index(challenger)
@@ -352,14 +365,19 @@ def sensitivity(
     shape = (len(consts), len(weights))
     wins, ratio = np.zeros(shape, dtype=int), np.zeros(shape)
     lr_hi, lr_lo = np.zeros(shape), np.zeros(shape)
-    for r, c in enumerate(consts):  # one batched simulation per row keeps memory at K = len(weights)
+    for r, c in enumerate(
+        consts
+    ):  # one batched simulation per row keeps memory at K = len(weights)
         row = [Scheme(f"c={c:.3g} w={w:.3g}", cfg.base_lr, c, w) for w in weights]
         m = metrics(train(cfg, row, n_runs=n_runs), quantity)
         for j, w in enumerate(weights):
             for k in METRICS:
                 diff = bootstrap_diff(m_static[k][best[k]], m[k][j], paired=True)
                 wins[r, j] += diff.low > 0
-            ratio[r, j] = m["post_flip_area"][j].mean() / m_static["post_flip_area"][best["post_flip_area"]].mean()
+            ratio[r, j] = (
+                m["post_flip_area"][j].mean()
+                / m_static["post_flip_area"][best["post_flip_area"]].mean()
+            )
             lr_hi[r, j] = entropy_adaptive_lr(LN2, cfg.base_lr, c, w, cfg.lr_min, cfg.lr_max)
             lr_lo[r, j] = entropy_adaptive_lr(0.0, cfg.base_lr, c, w, cfg.lr_min, cfg.lr_max)
     return {"wins": wins, "area_ratio": ratio, "lr_at_uniform": lr_hi, "lr_at_peaky": lr_lo}

@@ -45,8 +45,8 @@ from typing import Any
 import numpy as np
 import torch
 
-from thesis_rl.rl import dynamics, ppo
 from thesis_rl.core.validation import check_field_types
+from thesis_rl.rl import dynamics, ppo
 from thesis_rl.rl.dynamics import GATES, EnvModel, ModelConfig
 
 
@@ -80,21 +80,31 @@ class DynaPPOConfig:
         check_field_types(self)  # a wrong type is a ValueError naming the field
         for name, cls in (("ppo", ppo.PPOConfig), ("model", ModelConfig)):
             if not isinstance(getattr(self, name), cls):
-                raise ValueError(f"DynaPPOConfig.{name} must be a {cls.__name__}, got {getattr(self, name)!r}")
+                raise ValueError(
+                    f"DynaPPOConfig.{name} must be a {cls.__name__}, got {getattr(self, name)!r}"
+                )
         if self.model_steps < 0:
-            raise ValueError(f"DynaPPOConfig.model_steps (N) must be an integer >= 0, got {self.model_steps!r}")
+            raise ValueError(
+                f"DynaPPOConfig.model_steps (N) must be an integer >= 0, got {self.model_steps!r}"
+            )
         if self.gate not in GATES:
             raise ValueError(f"DynaPPOConfig.gate must be one of {GATES}, got {self.gate!r}")
         if not self.gate_k > 0:
-            raise ValueError(f"DynaPPOConfig.gate_k must be > 0 (the interval is μ ± kσ), got {self.gate_k!r}")
+            raise ValueError(
+                f"DynaPPOConfig.gate_k must be > 0 (the interval is μ ± kσ), got {self.gate_k!r}"
+            )
         if not 0.0 < self.uncertainty_quantile <= 1.0:
-            raise ValueError(f"DynaPPOConfig.uncertainty_quantile must lie in (0, 1], got {self.uncertainty_quantile!r}")
+            raise ValueError(
+                f"DynaPPOConfig.uncertainty_quantile must lie in (0, 1], got {self.uncertainty_quantile!r}"
+            )
         for name in ("max_rejections", "parallel_rollouts", "random_gate_pilot"):
             v = getattr(self, name)
             if v < 1:
                 raise ValueError(f"DynaPPOConfig.{name} must be a positive integer, got {v!r}")
         if self.diagnostics_every < 0:
-            raise ValueError(f"DynaPPOConfig.diagnostics_every must be an integer >= 0, got {self.diagnostics_every!r}")
+            raise ValueError(
+                f"DynaPPOConfig.diagnostics_every must be an integer >= 0, got {self.diagnostics_every!r}"
+            )
 
 
 PPO_FIELDS = {f.name for f in dataclasses.fields(ppo.PPOConfig)}
@@ -148,8 +158,16 @@ class SimResult:
 
 
 # ============================================================================ simulation
-def simulate(agent: ppo.ActorCritic, model: EnvModel, starts: np.ndarray, cfg: DynaPPOConfig,
-             accept_fn, low: np.ndarray, high: np.ndarray, rng: np.random.Generator) -> SimResult:
+def simulate(
+    agent: ppo.ActorCritic,
+    model: EnvModel,
+    starts: np.ndarray,
+    cfg: DynaPPOConfig,
+    accept_fn,
+    low: np.ndarray,
+    high: np.ndarray,
+    rng: np.random.Generator,
+) -> SimResult:
     """Generate ``cfg.model_steps`` accepted simulated transitions (§3.2.4), or skip (after R rejections).
 
     ``accept_fn(next_obs, spread) -> (P,) bool`` is the gate. Segments end at a predicted termination
@@ -158,7 +176,9 @@ def simulate(agent: ppo.ActorCritic, model: EnvModel, starts: np.ndarray, cfg: D
     """
     n_target, n_par = cfg.model_steps, cfg.parallel_rollouts
     gen = model.gen
-    state = torch.as_tensor(starts[rng.integers(0, len(starts), n_par)], dtype=torch.float32)  # (P, d_s)
+    state = torch.as_tensor(
+        starts[rng.integers(0, len(starts), n_par)], dtype=torch.float32
+    )  # (P, d_s)
     open_rows: list[list[tuple]] = [[] for _ in range(n_par)]  # the running segment of each slot
     segments: list[list[tuple]] = []
     fails = np.zeros(n_par, dtype=np.int64)
@@ -167,7 +187,9 @@ def simulate(agent: ppo.ActorCritic, model: EnvModel, starts: np.ndarray, cfg: D
     while kept < n_target:
         with torch.no_grad():
             mean = ppo.mlp_forward(agent.actor, state)[0]
-            act = mean + std * torch.randn(mean.shape, generator=gen)  # (P, d_a), the unclipped sample
+            act = mean + std * torch.randn(
+                mean.shape, generator=gen
+            )  # (P, d_a), the unclipped sample
         a_model = torch.as_tensor(scale_actions(act.numpy(), low, high), dtype=torch.float32)
         next_obs, spread, reward, p_term = model.predict(state, a_model)
         accept = np.asarray(accept_fn(next_obs.numpy(), spread.numpy()), dtype=bool)  # (P,)
@@ -180,28 +202,56 @@ def simulate(agent: ppo.ActorCritic, model: EnvModel, starts: np.ndarray, cfg: D
             return SimResult(None, candidates, accepted_total, skipped=True)
         term = (p_term > 0.5).numpy()
         for i in idx:
-            open_rows[i].append((state[i].numpy(), act[i].numpy(), float(reward[i]), next_obs[i].numpy(), bool(term[i])))
+            open_rows[i].append(
+                (
+                    state[i].numpy(),
+                    act[i].numpy(),
+                    float(reward[i]),
+                    next_obs[i].numpy(),
+                    bool(term[i]),
+                )
+            )
         kept += len(idx)
         state = state.clone()
         state[idx] = next_obs[idx]
         for i in idx:
-            if term[i]:  # a predicted terminal state ends the rollout; restart from a random real state
+            if term[
+                i
+            ]:  # a predicted terminal state ends the rollout; restart from a random real state
                 segments.append(open_rows[i])
                 open_rows[i] = []
-                state[i] = torch.as_tensor(starts[rng.integers(0, len(starts))], dtype=torch.float32)
+                state[i] = torch.as_tensor(
+                    starts[rng.integers(0, len(starts))], dtype=torch.float32
+                )
     segments.extend(rows for rows in open_rows if rows)
     obs, acts, rews, nxt, terms, ends = [], [], [], [], [], []
     for rows in segments:
         for j, (s, a, r, s2, t) in enumerate(rows):
             obs.append(s), acts.append(a), rews.append(r), nxt.append(s2), terms.append(t)
             ends.append(t or j == len(rows) - 1)
-    batch = ppo.label_batch(agent, np.stack(obs), np.stack(acts), np.asarray(rews), np.stack(nxt),
-                            np.asarray(terms), np.asarray(ends), simulated=True)
+    batch = ppo.label_batch(
+        agent,
+        np.stack(obs),
+        np.stack(acts),
+        np.asarray(rews),
+        np.stack(nxt),
+        np.asarray(terms),
+        np.asarray(ends),
+        simulated=True,
+    )
     return SimResult(batch, candidates, accepted_total, skipped=False)
 
 
-def k_step_errors(model: EnvModel, batch: ppo.Batch, low, high, sigma: np.ndarray, k_max: int = 10,
-                  n_starts: int = 64, rng: np.random.Generator | None = None) -> np.ndarray:
+def k_step_errors(
+    model: EnvModel,
+    batch: ppo.Batch,
+    low,
+    high,
+    sigma: np.ndarray,
+    k_max: int = 10,
+    n_starts: int = 64,
+    rng: np.random.Generator | None = None,
+) -> np.ndarray:
     """Compounding error of open-loop model rollouts along real action sequences: RMS over dimensions of
     (ŝ_{t+k} - s_{t+k}) / σ, averaged over up to ``n_starts`` real start points; returns (k_max,)."""
     ends = batch.ends.numpy()
@@ -237,9 +287,24 @@ class DynaPPOResult:
     wall_time_s: float
 
 
-EPOCH_COLUMNS = ("real_reward_sum", "sim_kept", "sim_candidates", "sim_accepted", "sim_skipped",
-                 "ref_centred_k1", "ref_centred_k2", "ref_centred_k3", "ref_literal", "pilot_accept_k1",
-                 "gate_threshold", "onestep_error", "calib_rho", "model_loss", "t_fit_s", "t_sim_s")
+EPOCH_COLUMNS = (
+    "real_reward_sum",
+    "sim_kept",
+    "sim_candidates",
+    "sim_accepted",
+    "sim_skipped",
+    "ref_centred_k1",
+    "ref_centred_k2",
+    "ref_centred_k3",
+    "ref_literal",
+    "pilot_accept_k1",
+    "gate_threshold",
+    "onestep_error",
+    "calib_rho",
+    "model_loss",
+    "t_fit_s",
+    "t_sim_s",
+)
 
 
 class _Dyna:
@@ -251,21 +316,37 @@ class _Dyna:
         self.diag: dict[str, Any] = {"calibration": [], "k_step": []}
         self.model = None
         if cfg.model_steps > 0:
-            if cfg.gate == "ensemble":  # deterministic members; their disagreement is the uncertainty
-                self.model = EnvModel(obs_dim, act_dim, dataclasses.replace(cfg.model, dropout_rate=0.0), seed,
-                                      ensemble=cfg.model.ensemble_size)
+            if (
+                cfg.gate == "ensemble"
+            ):  # deterministic members; their disagreement is the uncertainty
+                self.model = EnvModel(
+                    obs_dim,
+                    act_dim,
+                    dataclasses.replace(cfg.model, dropout_rate=0.0),
+                    seed,
+                    ensemble=cfg.model.ensemble_size,
+                )
             else:
                 self.model = EnvModel(obs_dim, act_dim, cfg.model, seed)
         self.epoch = 0
 
-    def __call__(self, agent: ppo.ActorCritic, real: ppo.Batch, rng: np.random.Generator) -> ppo.Batch | None:
+    def __call__(
+        self, agent: ppo.ActorCritic, real: ppo.Batch, rng: np.random.Generator
+    ) -> ppo.Batch | None:
         cfg, log = self.cfg, self.log
         self.epoch += 1
         obs = real.obs.numpy().astype(np.float64)
         mu, sigma = obs.mean(0), obs.std(0) + 1e-12  # Alg. 1 l. 11
         row = dict.fromkeys(EPOCH_COLUMNS, float("nan"))
-        row.update(real_reward_sum=float(real.rewards.sum()), sim_kept=0, sim_candidates=0, sim_accepted=0,
-                   sim_skipped=False, t_fit_s=0.0, t_sim_s=0.0)
+        row.update(
+            real_reward_sum=float(real.rewards.sum()),
+            sim_kept=0,
+            sim_candidates=0,
+            sim_accepted=0,
+            sim_skipped=False,
+            t_fit_s=0.0,
+            t_sim_s=0.0,
+        )
         for k in (1, 2, 3):
             row[f"ref_centred_k{k}"] = float(dynamics.centred_gate(obs, mu, sigma, k).mean())
         row["ref_literal"] = float(dynamics.literal_gate(obs, sigma).mean())
@@ -284,16 +365,24 @@ class _Dyna:
         if model.fitted:  # the epoch's new data is held out from the model fitted so far
             o, a = torch.as_tensor(obs), torch.as_tensor(acts, dtype=torch.float32)
             pred, spread, _, _ = model.predict(o, a)
-            err = np.sqrt((((pred.numpy() - nxt) / sigma) ** 2).mean(-1))  # (T,) normalised RMS error
+            err = np.sqrt(
+                (((pred.numpy() - nxt) / sigma) ** 2).mean(-1)
+            )  # (T,) normalised RMS error
             score = dynamics.uncertainty_score(spread.numpy(), sigma)
             row["onestep_error"] = float(err.mean())
             row["calib_rho"] = _spearman(score, err)
             threshold = float(np.quantile(score, cfg.uncertainty_quantile))
             if cfg.diagnostics_every and self.epoch % cfg.diagnostics_every == 0:
                 pick = rng.choice(len(err), size=min(256, len(err)), replace=False)
-                self.diag["calibration"].append({"epoch": self.epoch, "score": score[pick], "error": err[pick]})
-                self.diag["k_step"].append({"epoch": self.epoch, "error": k_step_errors(
-                    model, real, self.low, self.high, sigma, rng=rng)})
+                self.diag["calibration"].append(
+                    {"epoch": self.epoch, "score": score[pick], "error": err[pick]}
+                )
+                self.diag["k_step"].append(
+                    {
+                        "epoch": self.epoch,
+                        "error": k_step_errors(model, real, self.low, self.high, sigma, rng=rng),
+                    }
+                )
         row["gate_threshold"] = threshold
         t0 = time.perf_counter()
         fit = model.fit(obs, acts, real.rewards.numpy(), nxt, real.terminated.numpy())
@@ -305,18 +394,28 @@ class _Dyna:
         with torch.no_grad():
             o = torch.as_tensor(obs[pick])
             a = ppo.mlp_forward(agent.actor, o)[0] + agent.log_std.exp() * torch.randn(
-                (len(pick), acts.shape[1]), generator=model.gen)
-        pred, _, _, _ = model.predict(o, torch.as_tensor(scale_actions(a.numpy(), self.low, self.high), dtype=torch.float32))
+                (len(pick), acts.shape[1]), generator=model.gen
+            )
+        pred, _, _, _ = model.predict(
+            o, torch.as_tensor(scale_actions(a.numpy(), self.low, self.high), dtype=torch.float32)
+        )
         p_e = float(dynamics.centred_gate(pred.numpy(), mu, sigma, 1.0).mean())
         row["pilot_accept_k1"] = p_e
         accept_fn = self._gate(mu, sigma, threshold, p_e, rng)
-        if accept_fn is None:  # the uncertainty gates need a held-out reference: none before the first fit
+        if (
+            accept_fn is None
+        ):  # the uncertainty gates need a held-out reference: none before the first fit
             row["sim_skipped"] = True
             row["t_sim_s"] = time.perf_counter() - t1
             return None
         res = simulate(agent, model, obs, cfg, accept_fn, self.low, self.high, rng)
-        row.update(sim_candidates=res.candidates, sim_accepted=res.accepted, sim_skipped=res.skipped,
-                   sim_kept=0 if res.batch is None else len(res.batch), t_sim_s=time.perf_counter() - t1)
+        row.update(
+            sim_candidates=res.candidates,
+            sim_accepted=res.accepted,
+            sim_skipped=res.skipped,
+            sim_kept=0 if res.batch is None else len(res.batch),
+            t_sim_s=time.perf_counter() - t1,
+        )
         return res.batch
 
     def _gate(self, mu, sigma, threshold, p_e, rng):
@@ -331,11 +430,20 @@ class _Dyna:
             return lambda x, s: rng.random(len(x)) < p_e
         if np.isnan(threshold):
             return None
-        return lambda x, s: dynamics.uncertainty_gate(dynamics.uncertainty_score(s, sigma), threshold)
+        return lambda x, s: dynamics.uncertainty_gate(
+            dynamics.uncertainty_score(s, sigma), threshold
+        )
 
 
-def train(cfg: DynaPPOConfig, seed: int = 0, *, run_path: str | Path | None = None, progress: bool | None = None,
-          scale: str | None = None, command: str | None = None) -> DynaPPOResult:
+def train(
+    cfg: DynaPPOConfig,
+    seed: int = 0,
+    *,
+    run_path: str | Path | None = None,
+    progress: bool | None = None,
+    scale: str | None = None,
+    command: str | None = None,
+) -> DynaPPOResult:
     """Algorithm 1: PPO on ``cfg.ppo.env_id`` with ``cfg.model_steps`` gated model steps per epoch.
 
     ``run_path`` stores the merged per-epoch table (PPO's curve plus the model's columns) and the
@@ -356,8 +464,16 @@ def train(cfg: DynaPPOConfig, seed: int = 0, *, run_path: str | Path | None = No
     diag = hook.diag  # arrays; save_run writes them as JSON lists
     out = DynaPPOResult(cfg, seed, curve, res.episodes, diag, res.agent, res.wall_time_s)
     if run_path is not None:
-        save_run(run_path, curve, config=cfg, seed=seed, scale=scale, wall_time_s=res.wall_time_s, command=command,
-                 extra={"episodes": res.episodes, "diagnostics": diag})
+        save_run(
+            run_path,
+            curve,
+            config=cfg,
+            seed=seed,
+            scale=scale,
+            wall_time_s=res.wall_time_s,
+            command=command,
+            extra={"episodes": res.episodes, "diagnostics": diag},
+        )
     return out
 
 
@@ -384,9 +500,26 @@ ARMS: dict[str, dict[str, Any]] = {
 
 TABLE31_ARMS = ("ppo", "dyna", "dyna_ci")
 TABLE31_ENVS = ("Pendulum-v1", "Hopper-v5", "Swimmer-v5")
-HOPPER_EXTRA_ARMS = ("random", "literal", "ci_k2", "ci_k3", "uncertainty", "ensemble",
-                     "dyna_delta", "dyna_ci_delta", "ci_n16", "ci_n32", "ci_n64", "ci_n256")
-GRID_STEPS = {"Pendulum-v1": 100_000, "Hopper-v5": 200_000, "Swimmer-v5": 200_000, "Hopper-v5/extra": 100_000}
+HOPPER_EXTRA_ARMS = (
+    "random",
+    "literal",
+    "ci_k2",
+    "ci_k3",
+    "uncertainty",
+    "ensemble",
+    "dyna_delta",
+    "dyna_ci_delta",
+    "ci_n16",
+    "ci_n32",
+    "ci_n64",
+    "ci_n256",
+)
+GRID_STEPS = {
+    "Pendulum-v1": 100_000,
+    "Hopper-v5": 200_000,
+    "Swimmer-v5": 200_000,
+    "Hopper-v5/extra": 100_000,
+}
 """Environment steps per stored run (ours: the thesis gives no budget). The Hopper readings run 100k
 steps: nothing in a run depends on its length, so they compare exactly with the first 100k steps
 (48 epochs) of the 200k Table 3.1 runs of the same seeds."""
@@ -405,13 +538,21 @@ def run_experiment(params: dict[str, Any], seed: int, out: str | Path) -> None:
     scale = params.pop("scale", "paper")
     variant = params.pop("variant", None)  # set by the thesis-rl command line
     cfg = make_config(**params)
-    cmd = (f"thesis-rl run dyna_ppo --variant {variant} --scale {scale} --seeds {seed}" if variant else
-           f"python -m thesis_rl.rl.dyna_ppo grid  # task {Path(out).name}")
+    cmd = (
+        f"thesis-rl run dyna_ppo --variant {variant} --scale {scale} --seeds {seed}"
+        if variant
+        else f"python -m thesis_rl.rl.dyna_ppo grid  # task {Path(out).name}"
+    )
     train(cfg, seed, run_path=out, progress=False, scale=scale, command=cmd)
 
 
-def grid_tasks(store: str | Path | None = None, *, steps: dict[str, int] | None = None,
-               seeds: dict[str, tuple[int, ...]] | None = None, scale: str = "paper"):
+def grid_tasks(
+    store: str | Path | None = None,
+    *,
+    steps: dict[str, int] | None = None,
+    seeds: dict[str, tuple[int, ...]] | None = None,
+    scale: str = "paper",
+):
     """The stored grid as :class:`thesis_rl.repro.sweep.Task` s, most important first, seed by seed:
     Table 3.1's three arms on three environments (5 seeds), then Hopper's gate readings, the Δs
     model and the model-step sweep (3 seeds, 100k steps)."""
@@ -425,12 +566,34 @@ def grid_tasks(store: str | Path | None = None, *, steps: dict[str, int] | None 
     for seed in seeds["table31"]:
         for env_id in TABLE31_ENVS:
             for arm in TABLE31_ARMS:
-                tasks.append(Task(fn, seed, {**ARMS[arm], "env_id": env_id, "total_steps": steps[env_id], "scale": scale},
-                                  run_file(store, arm, env_id, seed)))
+                tasks.append(
+                    Task(
+                        fn,
+                        seed,
+                        {
+                            **ARMS[arm],
+                            "env_id": env_id,
+                            "total_steps": steps[env_id],
+                            "scale": scale,
+                        },
+                        run_file(store, arm, env_id, seed),
+                    )
+                )
     for arm in HOPPER_EXTRA_ARMS:  # arm by arm, so that an interrupted grid leaves whole arms
         for seed in seeds["extra"]:
-            tasks.append(Task(fn, seed, {**ARMS[arm], "env_id": "Hopper-v5", "total_steps": steps["Hopper-v5/extra"],
-                                         "scale": scale}, run_file(store, arm, "Hopper-v5", seed)))
+            tasks.append(
+                Task(
+                    fn,
+                    seed,
+                    {
+                        **ARMS[arm],
+                        "env_id": "Hopper-v5",
+                        "total_steps": steps["Hopper-v5/extra"],
+                        "scale": scale,
+                    },
+                    run_file(store, arm, "Hopper-v5", seed),
+                )
+            )
     return tasks
 
 
@@ -472,8 +635,16 @@ def seeds_of(runs: dict, arm: str, env_id: str) -> list[int]:
     return sorted(s for (a, e, s) in runs if a == arm and e == env_id)
 
 
-def paired_improvements(runs: dict, env_id: str, arm: str, base: str = "ppo", *, reading: str = "epoch reward sum",
-                        sign_safe: bool = True, epochs: int | None = None) -> np.ndarray:
+def paired_improvements(
+    runs: dict,
+    env_id: str,
+    arm: str,
+    base: str = "ppo",
+    *,
+    reading: str = "epoch reward sum",
+    sign_safe: bool = True,
+    epochs: int | None = None,
+) -> np.ndarray:
     """Table 3.1's ratio (%) of ``arm`` over ``base`` for every seed both have, over their first
     ``epochs`` epochs (default: all the shorter run has); one value per seed, seeds paired."""
     col = R_READINGS[reading]
@@ -512,11 +683,19 @@ def _main(argv: list[str] | None = None) -> None:
 
     from thesis_rl.repro.sweep import run_sweep
 
-    ap = argparse.ArgumentParser(prog="python -m thesis_rl.rl.dyna_ppo",
-                                 description="Chapter 3's stored grid: Table 3.1, the ablation, the gate readings, the sweep.")
-    ap.add_argument("command", choices=["grid", "list"], help="grid: run what is missing; list: show tasks and status")
+    ap = argparse.ArgumentParser(
+        prog="python -m thesis_rl.rl.dyna_ppo",
+        description="Chapter 3's stored grid: Table 3.1, the ablation, the gate readings, the sweep.",
+    )
+    ap.add_argument(
+        "command",
+        choices=["grid", "list"],
+        help="grid: run what is missing; list: show tasks and status",
+    )
     ap.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
-    ap.add_argument("--store", default=None, help="folder of the run files (default: data/dyna_ppo)")
+    ap.add_argument(
+        "--store", default=None, help="folder of the run files (default: data/dyna_ppo)"
+    )
     args = ap.parse_args(argv)
     tasks = grid_tasks(args.store)
     if args.command == "list":
@@ -526,7 +705,9 @@ def _main(argv: list[str] | None = None) -> None:
             print(("done " if is_done(t) else "todo ") + Path(t.out).name)
         return
     report = run_sweep(tasks, workers=args.workers)
-    print(f"{len(report.done_before)} already done, {len(report.finished)} finished now, {len(report.failed)} failed")
+    print(
+        f"{len(report.done_before)} already done, {len(report.finished)} finished now, {len(report.failed)} failed"
+    )
     report.raise_for_failures()
 
 

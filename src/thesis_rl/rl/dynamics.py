@@ -83,19 +83,33 @@ class ModelConfig:
 
     def __post_init__(self) -> None:
         check_field_types(self)  # a wrong type is a ValueError naming the field
-        for name in ("hidden_size", "mc_iterations", "minibatch_size", "fit_passes", "ensemble_size"):
+        for name in (
+            "hidden_size",
+            "mc_iterations",
+            "minibatch_size",
+            "fit_passes",
+            "ensemble_size",
+        ):
             v = getattr(self, name)
             if v < 1:
                 raise ValueError(f"ModelConfig.{name} must be a positive integer (>= 1), got {v!r}")
         if not 0.0 <= self.dropout_rate < 1.0:
-            raise ValueError(f"ModelConfig.dropout_rate must lie in [0, 1), got {self.dropout_rate!r}")
+            raise ValueError(
+                f"ModelConfig.dropout_rate must lie in [0, 1), got {self.dropout_rate!r}"
+            )
         if not self.learning_rate > 0:
             raise ValueError(f"ModelConfig.learning_rate must be > 0, got {self.learning_rate!r}")
         if not self.kl_weight >= 0:
             raise ValueError(f"ModelConfig.kl_weight must be >= 0, got {self.kl_weight!r}")
-        for name, allowed in (("target", TARGETS), ("z_at_inference", Z_MODES), ("reward_inputs", REWARD_INPUTS)):
+        for name, allowed in (
+            ("target", TARGETS),
+            ("z_at_inference", Z_MODES),
+            ("reward_inputs", REWARD_INPUTS),
+        ):
             if getattr(self, name) not in allowed:
-                raise ValueError(f"ModelConfig.{name} must be one of {allowed}, got {getattr(self, name)!r}")
+                raise ValueError(
+                    f"ModelConfig.{name} must be one of {allowed}, got {getattr(self, name)!r}"
+                )
 
 
 # ============================================================================ normalisation
@@ -118,7 +132,9 @@ class RunningNorm:
         return np.sqrt(self.m2 / max(self.n, 1)) + 1e-6
 
     def torch(self) -> tuple[torch.Tensor, torch.Tensor]:
-        return torch.as_tensor(self.mean, dtype=torch.float32), torch.as_tensor(self.std, dtype=torch.float32)
+        return torch.as_tensor(self.mean, dtype=torch.float32), torch.as_tensor(
+            self.std, dtype=torch.float32
+        )
 
 
 # ============================================================================ networks
@@ -150,7 +166,9 @@ class TransitionVAE(nn.Module):
         h = F.relu(self.enc(x))  # (B, H)
         return self.enc_mu(h), self.enc_log_sigma(h).clamp(-8.0, 4.0)  # (B, d_s) each
 
-    def masks(self, n: int, generator: torch.Generator | None = None) -> tuple[torch.Tensor, torch.Tensor] | None:
+    def masks(
+        self, n: int, generator: torch.Generator | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor] | None:
         """Inverted-dropout masks for the two decoder layers, (n, H) each: 0 or 1/(1-p)."""
         if self.dropout_rate == 0.0:
             return None
@@ -159,7 +177,9 @@ class TransitionVAE(nn.Module):
         draw = torch.rand((2, n, h), generator=generator) < keep
         return draw[0].float() / keep, draw[1].float() / keep
 
-    def decode(self, z: torch.Tensor, masks: tuple[torch.Tensor, torch.Tensor] | None) -> torch.Tensor:
+    def decode(
+        self, z: torch.Tensor, masks: tuple[torch.Tensor, torch.Tensor] | None
+    ) -> torch.Tensor:
         """Decoder pass with explicit dropout masks (``None``: no dropout); (N, d_s) -> (N, d_s)."""
         h = F.relu(self.dec1(z))
         if masks is not None:
@@ -169,24 +189,43 @@ class TransitionVAE(nn.Module):
             h = h * masks[1]
         return self.dec_out(h)
 
-    def loss(self, x: torch.Tensor, target: torch.Tensor, kl_weight: float, generator: torch.Generator | None = None) -> torch.Tensor:
+    def loss(
+        self,
+        x: torch.Tensor,
+        target: torch.Tensor,
+        kl_weight: float,
+        generator: torch.Generator | None = None,
+    ) -> torch.Tensor:
         """Squared prediction error + KL per row, averaged (§3.3.1): one fresh dropout mask per row."""
         mu, log_sigma = self.encode(x)
         z = mu + log_sigma.exp() * torch.randn(mu.shape, generator=generator)
         pred = self.decode(z, self.masks(x.shape[0], generator))
-        kl = 0.5 * (mu.square() + (2 * log_sigma).exp() - 1.0 - 2 * log_sigma).sum(-1)  # KL(q || N(0, I)), (B,)
+        kl = 0.5 * (mu.square() + (2 * log_sigma).exp() - 1.0 - 2 * log_sigma).sum(
+            -1
+        )  # KL(q || N(0, I)), (B,)
         return (pred - target).square().sum(-1).mean() + kl_weight * kl.mean()
 
     @torch.no_grad()
-    def mc_predict(self, x: torch.Tensor, iterations: int, z_mode: str = "mean",
-                   generator: torch.Generator | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+    def mc_predict(
+        self,
+        x: torch.Tensor,
+        iterations: int,
+        z_mode: str = "mean",
+        generator: torch.Generator | None = None,
+    ) -> tuple[torch.Tensor, torch.Tensor]:
         """MC-dropout: I passes as one (I·B)-row forward; returns mean and std over passes, (B, d_s) each."""
         b = x.shape[0]
-        mu, log_sigma = self.encode(x)  # (B, d_s): the encoder has no dropout, so one pass serves all I
+        mu, log_sigma = self.encode(
+            x
+        )  # (B, d_s): the encoder has no dropout, so one pass serves all I
         z = mu.repeat(iterations, 1)  # (I·B, d_s), pass i holds rows i·B .. i·B + B - 1
         if z_mode == "sample":
-            z = z + log_sigma.exp().repeat(iterations, 1) * torch.randn(z.shape, generator=generator)
-        out = self.decode(z, self.masks(iterations * b, generator)).view(iterations, b, -1)  # (I, B, d_s)
+            z = z + log_sigma.exp().repeat(iterations, 1) * torch.randn(
+                z.shape, generator=generator
+            )
+        out = self.decode(z, self.masks(iterations * b, generator)).view(
+            iterations, b, -1
+        )  # (I, B, d_s)
         return out.mean(0), out.std(0, unbiased=False)
 
 
@@ -203,16 +242,25 @@ class EnvModel:
         self.gen = torch.Generator().manual_seed(10_007 + seed)
         self.rng = np.random.default_rng(20_011 + seed)
         torch.manual_seed(30_011 + seed)  # initial weights, reproducibly
-        self.transitions = [TransitionVAE(obs_dim, act_dim, cfg.hidden_size, cfg.dropout_rate) for _ in range(ensemble)]
+        self.transitions = [
+            TransitionVAE(obs_dim, act_dim, cfg.hidden_size, cfg.dropout_rate)
+            for _ in range(ensemble)
+        ]
         r_in = 2 * obs_dim + act_dim if cfg.reward_inputs == "transition" else obs_dim + act_dim
         self.reward = relu_mlp(r_in, cfg.hidden_size, 1, layers=4)
         self.termination = relu_mlp(r_in, cfg.hidden_size, 1, layers=2)
-        params = [p for m in (*self.transitions, self.reward, self.termination) for p in m.parameters()]
+        params = [
+            p for m in (*self.transitions, self.reward, self.termination) for p in m.parameters()
+        ]
         # one flat Adam for the three models (the same optimiser as PPO's: few whole-buffer operations)
         from thesis_rl.core.optim import FlatAdam
 
         self.opt = FlatAdam(params, cfg.learning_rate, eps=1e-8)
-        self.obs_norm, self.target_norm, self.reward_norm = RunningNorm(obs_dim), RunningNorm(obs_dim), RunningNorm(1)
+        self.obs_norm, self.target_norm, self.reward_norm = (
+            RunningNorm(obs_dim),
+            RunningNorm(obs_dim),
+            RunningNorm(1),
+        )
         self.fitted = False
 
     # ---------------------------------------------------------------- inputs
@@ -223,21 +271,37 @@ class EnvModel:
     def _xr(self, obs: torch.Tensor, act: torch.Tensor, next_obs: torch.Tensor) -> torch.Tensor:
         mean, std = self.obs_norm.torch()
         x = self._x(obs, act)
-        return torch.cat([x, (next_obs - mean) / std], -1) if self.cfg.reward_inputs == "transition" else x
+        return (
+            torch.cat([x, (next_obs - mean) / std], -1)
+            if self.cfg.reward_inputs == "transition"
+            else x
+        )
 
     def _target(self, obs: np.ndarray, next_obs: np.ndarray) -> np.ndarray:
         return next_obs - obs if self.cfg.target == "delta" else next_obs
 
     # ---------------------------------------------------------------- fitting
-    def fit(self, obs: np.ndarray, act: np.ndarray, rewards: np.ndarray, next_obs: np.ndarray,
-            terminated: np.ndarray) -> dict[str, float]:
+    def fit(
+        self,
+        obs: np.ndarray,
+        act: np.ndarray,
+        rewards: np.ndarray,
+        next_obs: np.ndarray,
+        terminated: np.ndarray,
+    ) -> dict[str, float]:
         """``cfg.fit_passes`` passes of minibatch Adam over the given real transitions (Alg. 1 l. 13).
 
         Rows whose next state is unknown carry NaN in ``next_obs``; they train only the termination
         model when ``reward_inputs="state_action"``, and are dropped otherwise.
         """
         ok = ~np.isnan(next_obs).any(1)
-        obs, act, rewards, next_obs, terminated = obs[ok], act[ok], rewards[ok], next_obs[ok], terminated[ok]
+        obs, act, rewards, next_obs, terminated = (
+            obs[ok],
+            act[ok],
+            rewards[ok],
+            next_obs[ok],
+            terminated[ok],
+        )
         self.obs_norm.update(obs)
         self.target_norm.update(self._target(obs, next_obs))
         self.reward_norm.update(rewards[:, None])
@@ -250,26 +314,37 @@ class EnvModel:
         r = (f32(rewards)[:, None] - r_mean) / r_std  # (n, 1)
         done = f32(terminated)[:, None]  # (n, 1)
         n, mb = x.shape[0], self.cfg.minibatch_size
-        boot = [torch.as_tensor(self.rng.integers(0, n, n)) if len(self.transitions) > 1 else torch.arange(n)
-                for _ in self.transitions]  # bootstrap resamples for ensemble members
+        boot = [
+            torch.as_tensor(self.rng.integers(0, n, n))
+            if len(self.transitions) > 1
+            else torch.arange(n)
+            for _ in self.transitions
+        ]  # bootstrap resamples for ensemble members
         losses = []
         for _ in range(self.cfg.fit_passes):
             perm = torch.randperm(n, generator=self.gen)
             for start in range(0, n, mb):
-                idx = perm[start:start + mb]
-                loss = sum(m.loss(x[b[idx]], y[b[idx]], self.cfg.kl_weight, self.gen) for m, b in zip(self.transitions, boot))
+                idx = perm[start : start + mb]
+                loss = sum(
+                    m.loss(x[b[idx]], y[b[idx]], self.cfg.kl_weight, self.gen)
+                    for m, b in zip(self.transitions, boot)
+                )
                 loss = loss + F.mse_loss(self.reward(xr[idx]), r[idx])
-                loss = loss + F.binary_cross_entropy_with_logits(self.termination(xr[idx]), done[idx])
+                loss = loss + F.binary_cross_entropy_with_logits(
+                    self.termination(xr[idx]), done[idx]
+                )
                 self.opt.zero_grad()
                 loss.backward()
                 self.opt.step()
                 losses.append(float(loss.detach()))
         self.fitted = True
-        return {"model_loss": float(np.mean(losses[-max(1, n // mb):]))}
+        return {"model_loss": float(np.mean(losses[-max(1, n // mb) :]))}
 
     # ---------------------------------------------------------------- prediction
     @torch.no_grad()
-    def predict(self, obs: torch.Tensor, act: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+    def predict(
+        self, obs: torch.Tensor, act: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
         """ŝ' (MC mean, raw units), its per-dimension spread (raw units), r̂ and P(terminal); (B, ·) each.
 
         One model: MC-dropout over ``mc_iterations`` passes. An ensemble: the members' predictions
@@ -277,9 +352,13 @@ class EnvModel:
         """
         x = self._x(obs, act)
         if len(self.transitions) == 1:
-            mean, std = self.transitions[0].mc_predict(x, self.cfg.mc_iterations, self.cfg.z_at_inference, self.gen)
+            mean, std = self.transitions[0].mc_predict(
+                x, self.cfg.mc_iterations, self.cfg.z_at_inference, self.gen
+            )
         else:
-            preds = torch.stack([m.decode(m.encode(x)[0], None) for m in self.transitions])  # (E, B, d_s)
+            preds = torch.stack(
+                [m.decode(m.encode(x)[0], None) for m in self.transitions]
+            )  # (E, B, d_s)
             mean, std = preds.mean(0), preds.std(0, unbiased=False)
         t_mean, t_std = self.target_norm.torch()
         next_obs = mean * t_std + t_mean
@@ -319,13 +398,17 @@ def uncertainty_gate(score: np.ndarray, threshold: float) -> np.ndarray:
     return np.asarray(score) <= threshold
 
 
-def mc_spread_reference(model: EnvModel, obs: np.ndarray, act: np.ndarray, quantile: float) -> float:
+def mc_spread_reference(
+    model: EnvModel, obs: np.ndarray, act: np.ndarray, quantile: float
+) -> float:
     """The ``quantile`` of :func:`uncertainty_score` on real transitions the model has not been fitted on.
 
     Used as the uncertainty gate's threshold: a simulated state is as trustworthy as the model's
     typical real-data prediction, with no per-task constant.
     """
-    _, spread, _, _ = model.predict(torch.as_tensor(obs, dtype=torch.float32), torch.as_tensor(act, dtype=torch.float32))
+    _, spread, _, _ = model.predict(
+        torch.as_tensor(obs, dtype=torch.float32), torch.as_tensor(act, dtype=torch.float32)
+    )
     sigma = np.asarray(obs).std(0) + 1e-6
     return float(np.quantile(uncertainty_score(spread.numpy(), sigma), quantile))
 
@@ -334,7 +417,10 @@ def real_state_acceptance(obs: np.ndarray, k: float = 1.0) -> dict[str, float]:
     """How often the epoch's *real* states pass the gate tests: the reference a perfect model would get."""
     obs = np.asarray(obs, dtype=np.float64)
     mu, sigma = obs.mean(0), obs.std(0) + 1e-12
-    return {"centred": float(centred_gate(obs, mu, sigma, k).mean()), "literal": float(literal_gate(obs, sigma).mean())}
+    return {
+        "centred": float(centred_gate(obs, mu, sigma, k).mean()),
+        "literal": float(literal_gate(obs, sigma).mean()),
+    }
 
 
 def gaussian_all_dims(k: float, dims: int) -> float:

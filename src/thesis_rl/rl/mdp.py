@@ -31,8 +31,8 @@ from typing import Protocol
 
 import numpy as np
 
-from thesis_rl.core.validation import check_field_types
 from thesis_rl.core.scale import Budgets
+from thesis_rl.core.validation import check_field_types
 
 
 # ============================================================================ finite MDPs
@@ -69,7 +69,9 @@ class FiniteMDP:
                 f"transition rows must sum to 1: P[{s}, {a}, :] sums to {sums[s, a]:.6g} "
                 f"({len(bad)} bad row(s))"
             )
-        term = np.zeros(P.shape[0], bool) if self.terminal is None else np.asarray(self.terminal, bool)
+        term = (
+            np.zeros(P.shape[0], bool) if self.terminal is None else np.asarray(self.terminal, bool)
+        )
         if term.shape != (P.shape[0],):
             raise ValueError(f"terminal must have shape (S,) = ({P.shape[0]},), got {term.shape}")
         if not 0 <= self.start < P.shape[0]:
@@ -117,7 +119,9 @@ def q_from_v(mdp: FiniteMDP, V: np.ndarray) -> np.ndarray:
     return mdp.R + mdp.gamma * mdp.P @ V  # (S, A)
 
 
-def policy_evaluation(mdp: FiniteMDP, policy: np.ndarray, *, tol: float = 1e-10, max_iter: int = 100_000) -> np.ndarray:
+def policy_evaluation(
+    mdp: FiniteMDP, policy: np.ndarray, *, tol: float = 1e-10, max_iter: int = 100_000
+) -> np.ndarray:
     """v_pi by iterating the Bellman expectation equation (Eq. 2.3) to a sup-norm change < ``tol``.
 
     ``policy`` is an (S, A) array of action probabilities (rows sum to 1) or an
@@ -130,10 +134,14 @@ def policy_evaluation(mdp: FiniteMDP, policy: np.ndarray, *, tol: float = 1e-10,
         if np.max(np.abs(V_new - V)) < tol:
             return V_new
         V = V_new
-    raise RuntimeError(f"policy evaluation did not converge in {max_iter} sweeps (gamma = 1 without termination?)")
+    raise RuntimeError(
+        f"policy evaluation did not converge in {max_iter} sweeps (gamma = 1 without termination?)"
+    )
 
 
-def value_iteration(mdp: FiniteMDP, *, tol: float = 1e-10, max_iter: int = 100_000) -> tuple[np.ndarray, np.ndarray]:
+def value_iteration(
+    mdp: FiniteMDP, *, tol: float = 1e-10, max_iter: int = 100_000
+) -> tuple[np.ndarray, np.ndarray]:
     """(v*, greedy policy) by iterating the Bellman optimality equation (Eq. 2.5)."""
     V = np.zeros(mdp.n_states)
     for _ in range(max_iter):
@@ -144,7 +152,9 @@ def value_iteration(mdp: FiniteMDP, *, tol: float = 1e-10, max_iter: int = 100_0
     raise RuntimeError(f"value iteration did not converge in {max_iter} sweeps")
 
 
-def policy_iteration(mdp: FiniteMDP, *, max_iter: int = 1_000) -> tuple[np.ndarray, np.ndarray, int]:
+def policy_iteration(
+    mdp: FiniteMDP, *, max_iter: int = 1_000
+) -> tuple[np.ndarray, np.ndarray, int]:
     """(v*, optimal deterministic policy, number of improvement steps) by policy iteration."""
     policy = np.zeros(mdp.n_states, dtype=int)
     for it in range(1, max_iter + 1):
@@ -167,7 +177,9 @@ def _as_stochastic(policy: np.ndarray, mdp: FiniteMDP) -> np.ndarray:
             raise ValueError(f"deterministic policy actions must lie in 0..{mdp.n_actions - 1}")
         return np.eye(mdp.n_actions)[policy]
     if policy.shape != (mdp.n_states, mdp.n_actions):
-        raise ValueError(f"policy must have shape (S,) or (S, A) = {(mdp.n_states, mdp.n_actions)}, got {policy.shape}")
+        raise ValueError(
+            f"policy must have shape (S,) or (S, A) = {(mdp.n_states, mdp.n_actions)}, got {policy.shape}"
+        )
     if (policy < 0).any() or not np.allclose(policy.sum(axis=1), 1.0):
         raise ValueError("policy rows must be probability distributions")
     return policy.astype(float)
@@ -219,7 +231,9 @@ class Maze:
             nxt.append(tuple(moves))
         object.__setattr__(self, "_next", tuple(nxt))
         if self.shortest_path_length() is None:
-            raise ValueError("no goal is reachable from the start in this maze (walls block every path)")
+            raise ValueError(
+                "no goal is reachable from the start in this maze (walls block every path)"
+            )
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -235,7 +249,9 @@ class Maze:
 
     def _find(self, ch: str) -> list[int]:
         w = self.shape[1]
-        return [r * w + c for r, row in enumerate(self.layout) for c, x in enumerate(row) if x == ch]
+        return [
+            r * w + c for r, row in enumerate(self.layout) for c, x in enumerate(row) if x == ch
+        ]
 
     @property
     def start(self) -> int:
@@ -388,12 +404,16 @@ def dyna_q(env: TabularEnv, cfg: DynaQConfig, seed: int) -> TabularResult:
     """
     env_gamma = getattr(env, "gamma", None)
     if env_gamma is not None and env_gamma != cfg.gamma:
-        raise ValueError(f"the MDP's gamma ({env_gamma}) differs from the agent's cfg.gamma ({cfg.gamma}); make them equal")
+        raise ValueError(
+            f"the MDP's gamma ({env_gamma}) differs from the agent's cfg.gamma ({cfg.gamma}); make them equal"
+        )
     rng = random.Random(seed)
     Q = [[0.0] * env.n_actions for _ in range(env.n_states)]
     model: dict[int, dict[int, tuple[float, int, bool]]] = {}
     seen_states: list[int] = []
-    tried: dict[int, list[int]] = {}  # actions taken in each state, in first-tried order (no list per planning step)
+    tried: dict[
+        int, list[int]
+    ] = {}  # actions taken in each state, in first-tried order (no list per planning step)
     steps, returns, epsilons = [], [], []
     eps = cfg.epsilon
     for _ in range(cfg.episodes):

@@ -38,13 +38,19 @@ from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
+from thesis_rl.core.scale import Budgets
 from thesis_rl.core.validation import check_field_types
 from thesis_rl.rl.bandit import entropy_adaptive_lr
 from thesis_rl.rl.mdp import Maze, check_gamma, epsilon_greedy, td_error
-from thesis_rl.core.scale import Budgets
 
 LN4 = math.log(4.0)
-AGENTS: tuple[str, ...] = ("dyna_q", "dyna_q_plus", "entropy_dyna_q", "dyna_q_alpha1", "dyna_q_plus_alpha1")
+AGENTS: tuple[str, ...] = (
+    "dyna_q",
+    "dyna_q_plus",
+    "entropy_dyna_q",
+    "dyna_q_alpha1",
+    "dyna_q_plus_alpha1",
+)
 AGENT_LABELS = {
     "dyna_q": "Dyna-Q",
     "dyna_q_plus": "Dyna-Q+",
@@ -66,9 +72,13 @@ class ChangingMaze:
 
     def __post_init__(self) -> None:
         if self.before.shape != self.after.shape:
-            raise ValueError(f"{self.name}: layouts differ in shape, {self.before.shape} vs {self.after.shape}")
+            raise ValueError(
+                f"{self.name}: layouts differ in shape, {self.before.shape} vs {self.after.shape}"
+            )
         if self.before.start != self.after.start or self.before.goals != self.after.goals:
-            raise ValueError(f"{self.name}: start and goals must be the same before and after the change")
+            raise ValueError(
+                f"{self.name}: start and goals must be the same before and after the change"
+            )
         if self.change_at < 1:
             raise ValueError(f"{self.name}: change_at must be >= 1, got {self.change_at}")
 
@@ -160,7 +170,9 @@ class NonstationaryConfig:
         if self.planning_steps < 0:
             raise ValueError(f"planning_steps must be >= 0, got {self.planning_steps}")
         if self.kappa < 0 or self.uncertainty_weight < 0:
-            raise ValueError(f"kappa and uncertainty_weight must be >= 0, got {self.kappa}, {self.uncertainty_weight}")
+            raise ValueError(
+                f"kappa and uncertainty_weight must be >= 0, got {self.kappa}, {self.uncertainty_weight}"
+            )
         if not self.entropy_temperature > 0:
             raise ValueError(f"entropy_temperature must be > 0, got {self.entropy_temperature}")
 
@@ -196,7 +208,9 @@ def policy_entropy(q_row: list[float], temperature: float) -> float:
 def adaptive_step_size(q_row: list[float], cfg: NonstationaryConfig) -> float:
     """Eq. 5.1 at the entropy of the softmax policy in this state, clipped to [0, 1]."""
     h = policy_entropy(q_row, cfg.entropy_temperature)
-    return float(entropy_adaptive_lr(h, cfg.base_lr, cfg.lr_const, cfg.uncertainty_weight, 0.0, 1.0))
+    return float(
+        entropy_adaptive_lr(h, cfg.base_lr, cfg.lr_const, cfg.uncertainty_weight, 0.0, 1.0)
+    )
 
 
 # ============================================================================ one run
@@ -284,7 +298,9 @@ def train(
     done: dict[str, list] = {a: [] for a in agents}
     if checkpoint is not None and (state := load_checkpoint(checkpoint)) is not None:
         if state.get("config") != asdict(cfg):
-            raise ValueError(f"{checkpoint}: checkpoint was written for another config; delete it or pass another path")
+            raise ValueError(
+                f"{checkpoint}: checkpoint was written for another config; delete it or pass another path"
+            )
         for a in agents:
             done[a] = list(state["runs"].get(a, []))
     if progress is None:
@@ -334,8 +350,14 @@ def main(argv: list[str] | None = None) -> str:
             table["run"].append(i)
             table["reward_before_change"].append(float(b))
             table["reward_after_change"].append(float(after))
-    path = save_run(out / f"{cfg.task}_{scale}.json", table, config=cfg, seed=cfg.seed, scale=scale,
-                    wall_time_s=time.perf_counter() - t0)
+    path = save_run(
+        out / f"{cfg.task}_{scale}.json",
+        table,
+        config=cfg,
+        seed=cfg.seed,
+        scale=scale,
+        wall_time_s=time.perf_counter() - t0,
+    )
     print(path)
     return str(path)
 

@@ -106,20 +106,33 @@ class PPOConfig:
 
     def __post_init__(self) -> None:
         check_field_types(self)  # first: a wrong type is a ValueError naming the field
-        for name in ("total_steps", "horizon", "minibatch_size", "hidden_size", "update_epochs", "checkpoint_every"):
+        for name in (
+            "total_steps",
+            "horizon",
+            "minibatch_size",
+            "hidden_size",
+            "update_epochs",
+            "checkpoint_every",
+        ):
             v = getattr(self, name)
             if not isinstance(v, (int, np.integer)) or isinstance(v, bool) or v < 1:
                 raise ValueError(f"PPOConfig.{name} must be a positive integer, got {v!r}")
         if not self.clip_eps > 0:
-            raise ValueError(f"PPOConfig.clip_eps must be > 0 (Eq. 2.12 clips r_t to [1-ε, 1+ε]), got {self.clip_eps}")
+            raise ValueError(
+                f"PPOConfig.clip_eps must be > 0 (Eq. 2.12 clips r_t to [1-ε, 1+ε]), got {self.clip_eps}"
+            )
         for name in ("gamma", "gae_lambda"):
             v = getattr(self, name)
             if not 0.0 <= v <= 1.0:
                 raise ValueError(f"PPOConfig.{name} must lie in [0, 1], got {v}")
         if self.horizon < self.minibatch_size:
-            raise ValueError(f"PPOConfig.horizon ({self.horizon}) must be >= minibatch_size ({self.minibatch_size})")
+            raise ValueError(
+                f"PPOConfig.horizon ({self.horizon}) must be >= minibatch_size ({self.minibatch_size})"
+            )
         if self.total_steps < self.horizon:
-            raise ValueError(f"PPOConfig.total_steps ({self.total_steps}) must be >= horizon ({self.horizon})")
+            raise ValueError(
+                f"PPOConfig.total_steps ({self.total_steps}) must be >= horizon ({self.horizon})"
+            )
         if not self.learning_rate > 0:
             raise ValueError(f"PPOConfig.learning_rate must be > 0, got {self.learning_rate}")
         for name in ("value_coef", "entropy_coef", "max_grad_norm", "adam_eps"):
@@ -149,16 +162,27 @@ def check_env(env, name: str):
             f"{name} has action space {env.action_space}; this PPO samples Gaussian actions and needs a "
             "continuous Box action space (e.g. Pendulum-v1, Hopper-v5, Swimmer-v5)"
         )
-    if not isinstance(env.observation_space, gym.spaces.Box) or len(env.observation_space.shape) != 1:
+    if (
+        not isinstance(env.observation_space, gym.spaces.Box)
+        or len(env.observation_space.shape) != 1
+    ):
         env.close()
-        raise ValueError(f"{name} has observation space {env.observation_space}; a flat Box is needed")
+        raise ValueError(
+            f"{name} has observation space {env.observation_space}; a flat Box is needed"
+        )
     return env
 
 
 # ============================================================================ networks
 def mlp(n_in: int, hidden: int, n_out: int, out_gain: float) -> nn.Sequential:
     """Two tanh hidden layers, orthogonal init (gain √2 hidden, ``out_gain`` output, zero biases)."""
-    layers = [nn.Linear(n_in, hidden), nn.Tanh(), nn.Linear(hidden, hidden), nn.Tanh(), nn.Linear(hidden, n_out)]
+    layers = [
+        nn.Linear(n_in, hidden),
+        nn.Tanh(),
+        nn.Linear(hidden, hidden),
+        nn.Tanh(),
+        nn.Linear(hidden, n_out),
+    ]
     for layer, gain in zip(layers[::2], (math.sqrt(2), math.sqrt(2), out_gain)):
         nn.init.orthogonal_(layer.weight, gain)  # init as SB3 / the PPO reference code
         nn.init.zeros_(layer.bias)
@@ -178,7 +202,9 @@ class ActorCritic(nn.Module):
         return self.critic(obs).squeeze(-1)  # (B,)
 
 
-def gaussian_log_prob(actions: torch.Tensor, mean: torch.Tensor, log_std: torch.Tensor) -> torch.Tensor:
+def gaussian_log_prob(
+    actions: torch.Tensor, mean: torch.Tensor, log_std: torch.Tensor
+) -> torch.Tensor:
     """log N(a; μ, diag σ²) summed over action dimensions: (B, d_a), (B, d_a), (d_a,) -> (B,)."""
     z = (actions - mean) * torch.exp(-log_std)
     return -(0.5 * z.square() + log_std + LOG_SQRT_2PI).sum(-1)
@@ -220,12 +246,17 @@ def gae(
     term, end = np.asarray(terminated, dtype=bool), np.asarray(ends, dtype=bool)
     n = r.shape[0]
     if not all(x.shape == (n,) for x in (v, nv, term, end)):
-        raise ValueError(f"gae inputs must all have shape ({n},), got "
-                         f"{[x.shape for x in (r, v, nv, term, end)]}")
+        raise ValueError(
+            f"gae inputs must all have shape ({n},), got {[x.shape for x in (r, v, nv, term, end)]}"
+        )
     if n and not end[-1]:
-        raise ValueError("the last row must end its segment (ends[-1] = True): GAE cannot look past the batch")
+        raise ValueError(
+            "the last row must end its segment (ends[-1] = True): GAE cannot look past the batch"
+        )
     if np.any(term & ~end):
-        raise ValueError("a terminated row must also end its segment (ends = True wherever terminated)")
+        raise ValueError(
+            "a terminated row must also end its segment (ends = True wherever terminated)"
+        )
     delta = r + gamma * (~term) * nv - v
     carry = gamma * lam * (~end)
     adv = np.empty(n)
@@ -250,20 +281,31 @@ class Batch:
     terminated: torch.Tensor  # (N,) bool
     ends: torch.Tensor  # (N,) bool, last row of its segment
     simulated: torch.Tensor  # (N,) bool
-    next_obs: torch.Tensor  # (N, d_s) s', the observation the step returned (what a model learns from)
+    next_obs: (
+        torch.Tensor
+    )  # (N, d_s) s', the observation the step returned (what a model learns from)
 
     def __len__(self) -> int:
         return self.obs.shape[0]
 
     def advantages(self, gamma: float, lam: float) -> tuple[torch.Tensor, torch.Tensor]:
         """GAE(λ) advantages and value targets for every row, segment by segment."""
-        adv, ret = gae(self.rewards.numpy(), self.values.numpy(), self.next_values.numpy(),
-                       self.terminated.numpy(), self.ends.numpy(), gamma, lam)
+        adv, ret = gae(
+            self.rewards.numpy(),
+            self.values.numpy(),
+            self.next_values.numpy(),
+            self.terminated.numpy(),
+            self.ends.numpy(),
+            gamma,
+            lam,
+        )
         return torch.as_tensor(adv, dtype=torch.float32), torch.as_tensor(ret, dtype=torch.float32)
 
 
 @torch.no_grad()
-def label_batch(agent: ActorCritic, obs, actions, rewards, next_obs, terminated, ends, simulated: bool = False) -> Batch:
+def label_batch(
+    agent: ActorCritic, obs, actions, rewards, next_obs, terminated, ends, simulated: bool = False
+) -> Batch:
     """A :class:`Batch` from raw transitions, with log π(a|s), V(s), V(s') from the current ``agent``.
 
     This is how real rollouts are labelled and how Chapter 3 labels model-simulated ones.
@@ -272,15 +314,22 @@ def label_batch(agent: ActorCritic, obs, actions, rewards, next_obs, terminated,
     obs, actions, next_obs = f32(obs), f32(actions), f32(next_obs)
     n = obs.shape[0]
     if actions.ndim != 2 or actions.shape[0] != n or next_obs.shape != obs.shape:
-        raise ValueError(f"label_batch: obs {tuple(obs.shape)}, actions {tuple(actions.shape)} and "
-                         f"next_obs {tuple(next_obs.shape)} must be (N, d_s), (N, d_a), (N, d_s)")
+        raise ValueError(
+            f"label_batch: obs {tuple(obs.shape)}, actions {tuple(actions.shape)} and "
+            f"next_obs {tuple(next_obs.shape)} must be (N, d_s), (N, d_a), (N, d_s)"
+        )
     term = torch.as_tensor(np.asarray(terminated), dtype=torch.bool)
     end = torch.as_tensor(np.asarray(ends), dtype=torch.bool)
     return Batch(
-        obs=obs, actions=actions,
+        obs=obs,
+        actions=actions,
         log_probs=gaussian_log_prob(actions, agent.actor(obs), agent.log_std),
-        values=agent.value(obs), rewards=f32(rewards).reshape(n), next_values=agent.value(next_obs),
-        terminated=term.reshape(n), ends=end.reshape(n), simulated=torch.full((n,), bool(simulated)),
+        values=agent.value(obs),
+        rewards=f32(rewards).reshape(n),
+        next_values=agent.value(next_obs),
+        terminated=term.reshape(n),
+        ends=end.reshape(n),
+        simulated=torch.full((n,), bool(simulated)),
         next_obs=next_obs,
     )
 
@@ -290,12 +339,18 @@ def concat_batches(*batches: Batch) -> Batch:
     batches = tuple(b for b in batches if b is not None and len(b))
     for b in batches:
         if not bool(b.ends[-1]):
-            raise ValueError("every batch passed to concat_batches must end its last segment (ends[-1] = True)")
-    return Batch(*(torch.cat([getattr(b, f.name) for b in batches]) for f in dataclasses.fields(Batch)))
+            raise ValueError(
+                "every batch passed to concat_batches must end its last segment (ends[-1] = True)"
+            )
+    return Batch(
+        *(torch.cat([getattr(b, f.name) for b in batches]) for f in dataclasses.fields(Batch))
+    )
 
 
 # ============================================================================ update step
-def ppo_loss(agent: ActorCritic, obs, actions, old_log_probs, advantages, returns, cfg: PPOConfig) -> torch.Tensor:
+def ppo_loss(
+    agent: ActorCritic, obs, actions, old_log_probs, advantages, returns, cfg: PPOConfig
+) -> torch.Tensor:
     """-L^CLIP (Eq. 2.12) + c_v · value MSE - c_H · entropy on one minibatch (the definition, via autograd).
 
     :func:`ppo_step` computes the same loss's gradient by hand, for speed; the tests check they agree.
@@ -305,7 +360,11 @@ def ppo_loss(agent: ActorCritic, obs, actions, old_log_probs, advantages, return
     ratio = torch.exp(log_probs - old_log_probs)  # r_t(θ), (B,)
     policy_loss = -clip_objective(ratio, advantages, cfg.clip_eps).mean()
     value_loss = (returns - agent.value(obs)).square().mean()
-    return policy_loss + cfg.value_coef * value_loss - cfg.entropy_coef * gaussian_entropy(agent.log_std)
+    return (
+        policy_loss
+        + cfg.value_coef * value_loss
+        - cfg.entropy_coef * gaussian_entropy(agent.log_std)
+    )
 
 
 def _normalised(advantages: torch.Tensor, cfg: PPOConfig) -> torch.Tensor:
@@ -314,7 +373,9 @@ def _normalised(advantages: torch.Tensor, cfg: PPOConfig) -> torch.Tensor:
     return advantages
 
 
-def mlp_forward(net: nn.Sequential, x: torch.Tensor) -> tuple[torch.Tensor, tuple[torch.Tensor, torch.Tensor]]:
+def mlp_forward(
+    net: nn.Sequential, x: torch.Tensor
+) -> tuple[torch.Tensor, tuple[torch.Tensor, torch.Tensor]]:
     """Output of a :func:`mlp` and its two hidden activations (kept for :func:`mlp_backward`)."""
     l1, _, l2, _, l3 = net
     h1 = torch.tanh(torch.addmm(l1.bias, x, l1.weight.t()))  # (B, H)
@@ -322,7 +383,12 @@ def mlp_forward(net: nn.Sequential, x: torch.Tensor) -> tuple[torch.Tensor, tupl
     return torch.addmm(l3.bias, h2, l3.weight.t()), (h1, h2)  # (B, n_out)
 
 
-def mlp_backward(net: nn.Sequential, x: torch.Tensor, hidden: tuple[torch.Tensor, torch.Tensor], d_out: torch.Tensor) -> None:
+def mlp_backward(
+    net: nn.Sequential,
+    x: torch.Tensor,
+    hidden: tuple[torch.Tensor, torch.Tensor],
+    d_out: torch.Tensor,
+) -> None:
     """Backpropagate dL/d(output) ``d_out`` (B, n_out) through a :func:`mlp`; overwrite each ``.grad``."""
     l1, _, l2, _, l3 = net
     h1, h2 = hidden
@@ -334,7 +400,16 @@ def mlp_backward(net: nn.Sequential, x: torch.Tensor, hidden: tuple[torch.Tensor
 
 
 @torch.no_grad()
-def ppo_step(agent: ActorCritic, opt: FlatAdam, obs, actions, old_log_probs, advantages, returns, cfg: PPOConfig) -> None:
+def ppo_step(
+    agent: ActorCritic,
+    opt: FlatAdam,
+    obs,
+    actions,
+    old_log_probs,
+    advantages,
+    returns,
+    cfg: PPOConfig,
+) -> None:
     """One Adam step on :func:`ppo_loss` for one minibatch, with the gradient written out by hand.
 
     For B rows, with m_i = 1 where the unclipped term of Eq. 2.12 is the minimum::
@@ -352,25 +427,47 @@ def ppo_step(agent: ActorCritic, opt: FlatAdam, obs, actions, old_log_probs, adv
     unclipped = ratio * adv <= ratio.clamp(1 - cfg.clip_eps, 1 + cfg.clip_eps) * adv  # m_i
     n = obs.shape[0]
     d_log_prob = (adv * ratio * unclipped).mul_(-1.0 / n)  # (B,)
-    torch.sum(d_log_prob[:, None] * (z.square() - 1), 0, out=agent.log_std.grad).sub_(cfg.entropy_coef)
+    torch.sum(d_log_prob[:, None] * (z.square() - 1), 0, out=agent.log_std.grad).sub_(
+        cfg.entropy_coef
+    )
     mlp_backward(agent.actor, obs, actor_hidden, d_log_prob[:, None] * z * inv_std)
-    mlp_backward(agent.critic, obs, critic_hidden, (value - returns[:, None]).mul_(2 * cfg.value_coef / n))
+    mlp_backward(
+        agent.critic, obs, critic_hidden, (value - returns[:, None]).mul_(2 * cfg.value_coef / n)
+    )
     opt.step()
 
 
-def ppo_update(agent: ActorCritic, opt: FlatAdam, batch: Batch, cfg: PPOConfig, gen: torch.Generator) -> dict[str, float]:
+def ppo_update(
+    agent: ActorCritic, opt: FlatAdam, batch: Batch, cfg: PPOConfig, gen: torch.Generator
+) -> dict[str, float]:
     """``cfg.update_epochs`` passes of minibatch Adam steps on ``batch``; returns post-update diagnostics."""
     adv, ret = batch.advantages(cfg.gamma, cfg.gae_lambda)  # (N,), (N,)
     d_s, d_a = batch.obs.shape[1], batch.actions.shape[1]
-    data = torch.cat([batch.obs, batch.actions, batch.log_probs[:, None], adv[:, None], ret[:, None]], 1)
+    data = torch.cat(
+        [batch.obs, batch.actions, batch.log_probs[:, None], adv[:, None], ret[:, None]], 1
+    )
     n, mb = len(batch), cfg.minibatch_size
     for _ in range(cfg.update_epochs):
-        shuffled = data[torch.randperm(n, generator=gen)]  # one gather per epoch; minibatches are views
+        shuffled = data[
+            torch.randperm(n, generator=gen)
+        ]  # one gather per epoch; minibatches are views
         for start in range(0, n, mb):
-            rows = shuffled[start:start + mb]  # (B, d_s + d_a + 3)
-            ppo_step(agent, opt, rows[:, :d_s], rows[:, d_s:d_s + d_a], rows[:, -3], rows[:, -2], rows[:, -1], cfg)
+            rows = shuffled[start : start + mb]  # (B, d_s + d_a + 3)
+            ppo_step(
+                agent,
+                opt,
+                rows[:, :d_s],
+                rows[:, d_s : d_s + d_a],
+                rows[:, -3],
+                rows[:, -2],
+                rows[:, -1],
+                cfg,
+            )
     with torch.no_grad():  # diagnostics on the whole batch, once
-        log_ratio = gaussian_log_prob(batch.actions, agent.actor(batch.obs), agent.log_std) - batch.log_probs
+        log_ratio = (
+            gaussian_log_prob(batch.actions, agent.actor(batch.obs), agent.log_std)
+            - batch.log_probs
+        )
         ratio = log_ratio.exp()
         return {
             "approx_kl": float(((ratio - 1) - log_ratio).mean()),  # k3 estimator of KL(old || new)
@@ -388,7 +485,15 @@ class _EnvState:
     ep_length: int = 0
 
 
-def collect(env, agent: ActorCritic, state: _EnvState, horizon: int, gen: torch.Generator, episodes: dict, step0: int) -> Batch:
+def collect(
+    env,
+    agent: ActorCritic,
+    state: _EnvState,
+    horizon: int,
+    gen: torch.Generator,
+    episodes: dict,
+    step0: int,
+) -> Batch:
     """Run the Gaussian policy for ``horizon`` steps (continuing the episode in ``state``); label the batch.
 
     Finished episodes are appended to ``episodes`` (end step, return, length). Actions are
@@ -403,11 +508,15 @@ def collect(env, agent: ActorCritic, state: _EnvState, horizon: int, gen: torch.
     rewards = np.empty(horizon, np.float32)
     terminated, ends = np.zeros(horizon, bool), np.zeros(horizon, bool)
     with torch.no_grad():
-        noise = (torch.randn((horizon, d_a), generator=gen) * agent.log_std.exp()).numpy()  # (T, d_a)
+        noise = (
+            torch.randn((horizon, d_a), generator=gen) * agent.log_std.exp()
+        ).numpy()  # (T, d_a)
     for t in range(horizon):
         obs[t] = state.obs
         with torch.no_grad():
-            mean = mlp_forward(agent.actor, torch.from_numpy(obs[t:t + 1]))[0][0].numpy()  # (d_a,)
+            mean = mlp_forward(agent.actor, torch.from_numpy(obs[t : t + 1]))[0][
+                0
+            ].numpy()  # (d_a,)
         actions[t] = mean + noise[t]
         o, r, term, trunc, _ = env.step(np.clip(actions[t], low, high))
         rewards[t], next_obs[t], terminated[t], ends[t] = r, o, term, term or trunc
@@ -431,7 +540,9 @@ class PPOResult:
 
     config: PPOConfig
     seed: int
-    curve: dict[str, np.ndarray]  # one row per update: env_steps, episodes, mean_return, wall_time_s, ...
+    curve: dict[
+        str, np.ndarray
+    ]  # one row per update: env_steps, episodes, mean_return, wall_time_s, ...
     episodes: dict[str, np.ndarray]  # one row per finished episode: end_step, return, length
     agent: ActorCritic
     wall_time_s: float
@@ -476,27 +587,60 @@ def train(
     env = make_env(cfg.env_id) if env_fn is None else check_env(env_fn(), cfg.env_id)
     rng = seed_everything(seed)
     gen = torch.Generator().manual_seed(seed)
-    agent = ActorCritic(env.observation_space.shape[0], env.action_space.shape[0], cfg.hidden_size, cfg.init_log_std)
-    opt = FlatAdam(agent.parameters(), cfg.learning_rate, cfg.adam_eps, max_grad_norm=cfg.max_grad_norm)
-    curve: dict[str, list] = {k: [] for k in ("update", "env_steps", "episodes", "mean_return", "wall_time_s",
-                                              "simulated_steps", "approx_kl", "clip_fraction", "value_loss", "policy_std")}
+    agent = ActorCritic(
+        env.observation_space.shape[0], env.action_space.shape[0], cfg.hidden_size, cfg.init_log_std
+    )
+    opt = FlatAdam(
+        agent.parameters(), cfg.learning_rate, cfg.adam_eps, max_grad_norm=cfg.max_grad_norm
+    )
+    curve: dict[str, list] = {
+        k: []
+        for k in (
+            "update",
+            "env_steps",
+            "episodes",
+            "mean_return",
+            "wall_time_s",
+            "simulated_steps",
+            "approx_kl",
+            "clip_fraction",
+            "value_loss",
+            "policy_std",
+        )
+    }
     episodes: dict[str, list] = {"end_step": [], "return": [], "length": []}
     n_updates, update0, steps, elapsed = cfg.total_steps // cfg.horizon, 0, 0, 0.0
     env_seed = seed
     ckpt = load_checkpoint(checkpoint_path) if checkpoint_path else None
     if ckpt is not None:
-        same = {**ckpt["config"], "total_steps": cfg.total_steps} == dataclasses.asdict(cfg)  # may extend a run
+        same = {**ckpt["config"], "total_steps": cfg.total_steps} == dataclasses.asdict(
+            cfg
+        )  # may extend a run
         if not same or ckpt["seed"] != seed:
-            raise ValueError(f"{checkpoint_path}: checkpoint is for another config or seed; delete it or pass another path")
-        agent.load_state_dict(ckpt["agent"]), opt.load_state_dict(ckpt["opt"]), gen.set_state(ckpt["gen"])
+            raise ValueError(
+                f"{checkpoint_path}: checkpoint is for another config or seed; delete it or pass another path"
+            )
+        (
+            agent.load_state_dict(ckpt["agent"]),
+            opt.load_state_dict(ckpt["opt"]),
+            gen.set_state(ckpt["gen"]),
+        )
         rng.bit_generator.state = ckpt["rng"]
-        curve, episodes, update0, steps, elapsed = ckpt["curve"], ckpt["episodes"], ckpt["update"], ckpt["steps"], ckpt["elapsed"]
+        curve, episodes, update0, steps, elapsed = (
+            ckpt["curve"],
+            ckpt["episodes"],
+            ckpt["update"],
+            ckpt["steps"],
+            ckpt["elapsed"],
+        )
         env_seed = seed + 7919 * update0  # a fresh episode after resuming
     obs, _ = env.reset(seed=env_seed)
     env.action_space.seed(env_seed)
     state = _EnvState(obs)
     show = progress if progress is not None else (sys.stderr.isatty() and scale != "smoke")
-    bar = tqdm(total=n_updates * cfg.horizon, initial=steps, disable=not show, unit="step", desc=cfg.env_id)
+    bar = tqdm(
+        total=n_updates * cfg.horizon, initial=steps, disable=not show, unit="step", desc=cfg.env_id
+    )
     t0 = time.perf_counter() - elapsed
     for update in range(update0, n_updates):
         n_ep0 = len(episodes["return"])
@@ -510,26 +654,59 @@ def train(
                 batch = concat_batches(batch, extra)
         stats = ppo_update(agent, opt, batch, cfg, gen)
         new = episodes["return"][n_ep0:]
-        row = {"update": update + 1, "env_steps": steps, "episodes": len(episodes["return"]),
-               "mean_return": float(np.mean(new)) if new else float("nan"),
-               "wall_time_s": time.perf_counter() - t0, "simulated_steps": n_sim, **stats}
+        row = {
+            "update": update + 1,
+            "env_steps": steps,
+            "episodes": len(episodes["return"]),
+            "mean_return": float(np.mean(new)) if new else float("nan"),
+            "wall_time_s": time.perf_counter() - t0,
+            "simulated_steps": n_sim,
+            **stats,
+        }
         for k, v in row.items():
             curve[k].append(v)
         bar.update(cfg.horizon)
         bar.set_postfix(ret=f"{row['mean_return']:.1f}")
-        if checkpoint_path and ((update + 1) % cfg.checkpoint_every == 0 or update + 1 == n_updates):
-            save_checkpoint(checkpoint_path, {
-                "config": dataclasses.asdict(cfg), "seed": seed, "agent": agent.state_dict(), "opt": opt.state_dict(),
-                "gen": gen.get_state(), "rng": rng.bit_generator.state, "curve": curve, "episodes": episodes,
-                "update": update + 1, "steps": steps, "elapsed": time.perf_counter() - t0})
+        if checkpoint_path and (
+            (update + 1) % cfg.checkpoint_every == 0 or update + 1 == n_updates
+        ):
+            save_checkpoint(
+                checkpoint_path,
+                {
+                    "config": dataclasses.asdict(cfg),
+                    "seed": seed,
+                    "agent": agent.state_dict(),
+                    "opt": opt.state_dict(),
+                    "gen": gen.get_state(),
+                    "rng": rng.bit_generator.state,
+                    "curve": curve,
+                    "episodes": episodes,
+                    "update": update + 1,
+                    "steps": steps,
+                    "elapsed": time.perf_counter() - t0,
+                },
+            )
     bar.close()
     env.close()
     wall = time.perf_counter() - t0
-    result = PPOResult(cfg, seed, {k: np.asarray(v) for k, v in curve.items()},
-                       {k: np.asarray(v) for k, v in episodes.items()}, agent, wall)
+    result = PPOResult(
+        cfg,
+        seed,
+        {k: np.asarray(v) for k, v in curve.items()},
+        {k: np.asarray(v) for k, v in episodes.items()},
+        agent,
+        wall,
+    )
     if run_path is not None:
-        save_run(run_path, result.curve, config=cfg, seed=seed, scale=scale, wall_time_s=wall,
-                 extra={"episodes": result.episodes})
+        save_run(
+            run_path,
+            result.curve,
+            config=cfg,
+            seed=seed,
+            scale=scale,
+            wall_time_s=wall,
+            extra={"episodes": result.episodes},
+        )
     return result
 
 
@@ -541,14 +718,18 @@ def final_return(episodes: dict[str, np.ndarray], last: int = 10) -> float:
     return float(r[-last:].mean())
 
 
-def returns_per_window(episodes: dict[str, np.ndarray], window: int, total_steps: int) -> np.ndarray:
+def returns_per_window(
+    episodes: dict[str, np.ndarray], window: int, total_steps: int
+) -> np.ndarray:
     """Mean return of the episodes ending in each consecutive window of ``window`` env steps.
 
     Puts runs that log per episode (e.g. SB3's Monitor) and ours on one grid; NaN where no
     episode ended in a window. Window k covers env steps (k·window, (k+1)·window].
     """
     if window < 1 or total_steps < window:
-        raise ValueError(f"need 1 <= window <= total_steps, got window={window}, total_steps={total_steps}")
+        raise ValueError(
+            f"need 1 <= window <= total_steps, got window={window}, total_steps={total_steps}"
+        )
     end = np.asarray(episodes["end_step"], dtype=np.int64)
     ret = np.asarray(episodes["return"], dtype=float)
     k = (end - 1) // window  # (E,) window index of each episode's last step
@@ -560,7 +741,9 @@ def returns_per_window(episodes: dict[str, np.ndarray], window: int, total_steps
         return np.where(counts > 0, sums / np.maximum(counts, 1), np.nan)
 
 
-def random_policy_returns(env_id: str, seeds: tuple[int, ...] = (0,), episodes: int = 10) -> np.ndarray:
+def random_policy_returns(
+    env_id: str, seeds: tuple[int, ...] = (0,), episodes: int = 10
+) -> np.ndarray:
     """Returns of ``episodes`` episodes per seed of the uniformly random policy: the floor a learner must beat."""
     env = make_env(env_id)
     out = []

@@ -78,18 +78,24 @@ def check_factors(classes: np.ndarray, sizes: tuple[int, ...] = FACTOR_SIZES) ->
     """``classes`` as an int64 array (N, 5) of class indices, or ``ValueError`` saying what is wrong."""
     c = np.asarray(classes)
     if c.ndim != 2 or c.shape[1] != len(sizes):
-        raise ValueError(f"factor classes must have shape (N, {len(sizes)}) for {FACTOR_NAMES}, got {c.shape}")
+        raise ValueError(
+            f"factor classes must have shape (N, {len(sizes)}) for {FACTOR_NAMES}, got {c.shape}"
+        )
     if c.size and not np.issubdtype(c.dtype, np.integer):
         raise ValueError(f"factor classes must be integer class indices, got dtype {c.dtype}")
     c = c.astype(np.int64)
     for j, (name, n) in enumerate(zip(FACTOR_NAMES, sizes)):
         bad = (c[:, j] < 0) | (c[:, j] >= n)
         if bad.any():
-            raise ValueError(f"factor {name!r} (column {j}) has class index {c[bad, j][0]} out of range 0..{n - 1}")
+            raise ValueError(
+                f"factor {name!r} (column {j}) has class index {c[bad, j][0]} out of range 0..{n - 1}"
+            )
     return c
 
 
-def sample_uniform_factors(n: int, rng: np.random.Generator, sizes: tuple[int, ...] = FACTOR_SIZES) -> np.ndarray:
+def sample_uniform_factors(
+    n: int, rng: np.random.Generator, sizes: tuple[int, ...] = FACTOR_SIZES
+) -> np.ndarray:
     """``n`` factor combinations drawn uniformly from the grid: int64 (n, 5)."""
     if n < 0:
         raise ValueError(f"number of samples must be >= 0, got {n}")
@@ -166,7 +172,9 @@ class DSpritesNpz:
     def __init__(self, path: str | os.PathLike | None = None):
         path = path if path is not None else os.environ.get(NPZ_ENV_VAR)
         if not path:
-            raise ValueError(f"no dSprites file given: pass a path or set {NPZ_ENV_VAR} to the {NPZ_NAME} you have")
+            raise ValueError(
+                f"no dSprites file given: pass a path or set {NPZ_ENV_VAR} to the {NPZ_NAME} you have"
+            )
         self.path = Path(path)
         if not self.path.is_file():
             raise ValueError(f"{self.path}: no such file (expected the original {NPZ_NAME})")
@@ -178,7 +186,9 @@ class DSpritesNpz:
         if imgs.ndim != 3 or imgs.shape[1:] != (IMAGE_SIZE, IMAGE_SIZE):
             raise ValueError(f"{self.path}: imgs must have shape (N, 64, 64), got {imgs.shape}")
         if lat.shape != (len(imgs), 6):
-            raise ValueError(f"{self.path}: latents_classes must have shape ({len(imgs)}, 6), got {lat.shape}")
+            raise ValueError(
+                f"{self.path}: latents_classes must have shape ({len(imgs)}, 6), got {lat.shape}"
+            )
         self.factor_sizes, self.factor_names = FACTOR_SIZES, FACTOR_NAMES
         self._imgs = imgs
         self._classes = check_factors(lat[:, 1:].astype(np.int64))  # drop the constant colour
@@ -203,7 +213,9 @@ class DSpritesNpz:
         pos = np.clip(np.searchsorted(self._keys, keys), 0, len(self._keys) - 1)
         absent = self._keys[pos] != keys
         if absent.any():
-            raise ValueError(f"{self.path}: factor combination {np.asarray(classes)[absent][0]} is not in the file")
+            raise ValueError(
+                f"{self.path}: factor combination {np.asarray(classes)[absent][0]} is not in the file"
+            )
         return self._imgs[self._order[pos]][:, None].astype(np.float32)
 
     def sample(self, n: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
