@@ -7,6 +7,7 @@ import pytest
 import torch
 
 from thesis_rl.rl import dyna_ppo, dynamics, ppo
+from thesis_rl.repro import dyna_grid
 from thesis_rl.rl.dynamics import EnvModel, ModelConfig, TransitionVAE
 
 
@@ -216,9 +217,9 @@ def test_parallel_rollouts_keep_exactly_n_steps():
 # ----------------------------------------------------------------------------- Table 3.1
 def test_improvement_ratio_literal_and_sign_safe():
     base, better = np.array([-200.0, -100.0]), np.array([-100.0, -50.0])
-    assert dyna_ppo.improvement_ratio(better, base) == pytest.approx(-50.0)  # literal: sign flips
-    assert dyna_ppo.improvement_ratio(better, base, sign_safe=True) == pytest.approx(50.0)
-    assert dyna_ppo.improvement_ratio(
+    assert dyna_grid.improvement_ratio(better, base) == pytest.approx(-50.0)  # literal: sign flips
+    assert dyna_grid.improvement_ratio(better, base, sign_safe=True) == pytest.approx(50.0)
+    assert dyna_grid.improvement_ratio(
         np.array([110.0, np.nan]), np.array([100.0, 5.0])
     ) == pytest.approx(10.0)
 
@@ -301,7 +302,7 @@ def test_image_observations_are_refused():
 
 
 def test_grid_tasks_are_unique_and_named_by_arm_env_seed(tmp_path):
-    tasks = dyna_ppo.grid_tasks(tmp_path)
+    tasks = dyna_grid.grid_tasks(tmp_path)
     names = [t.name for t in tasks]
     assert len(names) == len(set(names)) == 45 + 12 * 3
     assert names[0] == "ppo__Pendulum-v1__s0"

@@ -11,6 +11,7 @@ from thesis_rl.representation import carracing as cr
 from thesis_rl.representation import generative as gen
 from thesis_rl.representation import latent as L
 from thesis_rl.rl import ppo
+from thesis_rl.repro import latent_runs
 
 torch.set_num_threads(1)
 TINY_ENV = cr.CarRacingConfig(max_episode_steps=16)  # 2 decisions per episode
@@ -172,8 +173,8 @@ def test_run_arm_trains_two_updates_stores_episodes_and_skips_a_finished_run(tmp
         hidden_size=8,
         calibration_decisions=2,
     )
-    run = L.run_arm("random", 0, cfg, out=tmp_path, scale="smoke")
-    assert run.path == L.run_path(tmp_path, "random", 0)
+    run = latent_runs.run_arm("random", 0, cfg, out=tmp_path, scale="smoke")
+    assert run.path == latent_runs.run_path(tmp_path, "random", 0)
     np.testing.assert_array_equal(run.table["end_step"], [4, 8, 12, 16])  # 4 decisions per episode
     assert np.all(run.table["length"] == 4) and np.all(np.isfinite(run.table["return"]))
     assert (
@@ -186,10 +187,10 @@ def test_run_arm_trains_two_updates_stores_episodes_and_skips_a_finished_run(tmp
         raise AssertionError("a finished run was trained again")
 
     monkeypatch.setattr(ppo, "train", must_not_train)
-    again = L.run_arm("random", 0, cfg, out=tmp_path, scale="smoke")
+    again = latent_runs.run_arm("random", 0, cfg, out=tmp_path, scale="smoke")
     np.testing.assert_array_equal(again.table["return"], run.table["return"])
     with pytest.raises(RunFileError, match="another configuration"):
-        L.run_arm(
+        latent_runs.run_arm(
             "random",
             0,
             L.LatentRLConfig(
@@ -205,7 +206,7 @@ def test_run_arm_trains_two_updates_stores_episodes_and_skips_a_finished_run(tmp
             scale="smoke",
         )
     with pytest.raises(FileNotFoundError, match="train the model first"):
-        L.run_arm(
+        latent_runs.run_arm(
             "vaegan",
             0,
             L.LatentRLConfig(arm="vaegan", decisions=16, horizon=8, minibatch_size=4),
@@ -242,7 +243,7 @@ def test_train_command_stores_a_model_the_encoder_loads(shards, tmp_path, capsys
         "--holdout",
         "1",
     ]
-    assert L.main(args) == 0
+    assert latent_runs.main(args) == 0
     assert stem.with_suffix(".pt").is_file() and stem.with_name("vaegan.ckpt").is_file()
     cfg = load_checkpoint(stem.with_name("vaegan.pt"))["cfg"]
     assert (
@@ -254,9 +255,9 @@ def test_train_command_stores_a_model_the_encoder_loads(shards, tmp_path, capsys
     ) == (3, 16, "gaussian", 100, 1e-4)
     enc = L.load_encoder(stem)
     assert enc.encode_frames(cr.load_rollouts(shards)[0]["frames"]).shape == (3, 16)
-    assert L.main(args) == 0  # resumes: the checkpoint is at the last step already
+    assert latent_runs.main(args) == 0  # resumes: the checkpoint is at the last step already
     with pytest.raises(SystemExit):
-        L.main(
+        latent_runs.main(
             [
                 "train",
                 "--model",
@@ -274,7 +275,7 @@ def test_train_command_stores_a_model_the_encoder_loads(shards, tmp_path, capsys
 
 def test_ppo_command_runs_the_smoke_profile_of_the_state_arm(tmp_path, capsys):
     args = ["ppo", "--arm", "state", "--seed", "1", "--out", str(tmp_path), "--scale", "smoke"]
-    assert L.main(args) == 0
+    assert latent_runs.main(args) == 0
     out = capsys.readouterr().out
     assert (
         "state_seed1.json: 4 episodes" in out
@@ -283,7 +284,7 @@ def test_ppo_command_runs_the_smoke_profile_of_the_state_arm(tmp_path, capsys):
 
     run = load_run(tmp_path / "state_seed1.json")
     assert run.meta["scale"] == "smoke" and run.meta["command"].startswith(
-        "python -m thesis_rl.representation.latent ppo --arm state"
+        "python -m thesis_rl.repro.latent_runs ppo --arm state"
     )
     assert run.meta["config"]["decisions"] == 32 and run.meta["encoder"] == "state"
 
@@ -307,28 +308,28 @@ def _fake_run(path, arm, seed, returns, cfg=None):
 def test_arm_runs_are_read_back_as_fig_4_9_curves_and_scores(tmp_path):
     from thesis_rl.core.results import RunFileError
 
-    cfg = _fake_run(L.run_path(tmp_path, "vae", 0), "vae", 0, [1.0, 2.0, 3.0, 4.0])
-    _fake_run(L.run_path(tmp_path, "vae", 1), "vae", 1, [0.0, 0.0, 6.0])
+    cfg = _fake_run(latent_runs.run_path(tmp_path, "vae", 0), "vae", 0, [1.0, 2.0, 3.0, 4.0])
+    _fake_run(latent_runs.run_path(tmp_path, "vae", 1), "vae", 1, [0.0, 0.0, 6.0])
     (tmp_path / "vaegan_seed0.ckpt").write_bytes(b"unfinished")  # an interrupted run is not a run
-    runs = L.load_arm_runs(tmp_path, ("vae", "vaegan"), (0, 1, 2), cfg={"vae": cfg})
+    runs = latent_runs.load_arm_runs(tmp_path, ("vae", "vaegan"), (0, 1, 2), cfg={"vae": cfg})
     assert sorted(runs["vae"]) == [0, 1] and runs["vaegan"] == {}
-    y = L.episode_returns([runs["vae"][0], runs["vae"][1]])
+    y = latent_runs.episode_returns([runs["vae"][0], runs["vae"][1]])
     np.testing.assert_array_equal(y, [[1, 2, 3], [0, 0, 6]])  # cut to the shortest run
     with pytest.raises(ValueError, match="episodes must be in"):
-        L.episode_returns([runs["vae"][0]], episodes=5)
-    np.testing.assert_allclose(L.moving_average(y, 2), [[1, 1.5, 2.5], [0, 0, 3]])
+        latent_runs.episode_returns([runs["vae"][0]], episodes=5)
+    np.testing.assert_allclose(latent_runs.moving_average(y, 2), [[1, 1.5, 2.5], [0, 0, 3]])
     np.testing.assert_allclose(
-        L.final_returns([runs["vae"][0], runs["vae"][1]], last=2), [3.5, 3.0]
+        latent_runs.final_returns([runs["vae"][0], runs["vae"][1]], last=2), [3.5, 3.0]
     )
     with pytest.raises(RunFileError, match="another configuration"):
-        L.load_arm_runs(tmp_path, ("vae",), (0,), cfg={"vae": L.LatentRLConfig(arm="vae")})
+        latent_runs.load_arm_runs(tmp_path, ("vae",), (0,), cfg={"vae": L.LatentRLConfig(arm="vae")})
     _fake_run(
-        L.run_path(tmp_path, "random", 0), "state", 0, [1.0]
+        latent_runs.run_path(tmp_path, "random", 0), "state", 0, [1.0]
     )  # a file under another arm's name
     with pytest.raises(RunFileError, match="holds arm 'state'"):
-        L.load_arm_runs(tmp_path, ("random",), (0,))
-    L.run_path(tmp_path, "vae", 1).write_text('{"format": "thesis-rl-run", "vers')  # truncated
+        latent_runs.load_arm_runs(tmp_path, ("random",), (0,))
+    latent_runs.run_path(tmp_path, "vae", 1).write_text('{"format": "thesis-rl-run", "vers')  # truncated
     with pytest.raises(RunFileError, match="vae_seed1.json"):
-        L.load_arm_runs(tmp_path, ("vae",), (0, 1))
+        latent_runs.load_arm_runs(tmp_path, ("vae",), (0, 1))
     with pytest.raises(ValueError, match="unknown arm"):
-        L.load_arm_runs(tmp_path, ("pixels",))
+        latent_runs.load_arm_runs(tmp_path, ("pixels",))

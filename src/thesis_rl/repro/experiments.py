@@ -13,7 +13,7 @@ Long runs (PPO, the dSprites models, the changing mazes) checkpoint next to thei
 
 To add an experiment, add one line to :data:`REGISTRY`, e.g. Chapter 3's grid::
 
-    "dyna_ppo": Experiment("thesis_rl.rl.dyna_ppo:run_experiment", "Ch. 3", "Dyna-PPO vs PPO", dyna_ppo_variants),
+    "dyna_ppo": Experiment("thesis_rl.repro.dyna_grid:run_experiment", "Ch. 3", "Dyna-PPO vs PPO", dyna_ppo_variants),
 """
 
 from __future__ import annotations
@@ -239,21 +239,21 @@ def run_dsprites(params: Mapping[str, Any], seed: int, out: Path) -> None:
 def dyna_ppo_variants(scale: str) -> dict[str, dict[str, Any]]:
     """Chapter 3's agents as ``<arm>__<env>`` variants: Table 3.1's three arms on three environments and
     Hopper's gate readings, Δs model and model-step sweep; paper scale uses the stored grid's budgets
-    (:data:`thesis_rl.rl.dyna_ppo.GRID_STEPS`), which ``python -m thesis_rl.rl.dyna_ppo grid`` runs with its seeds."""
-    from thesis_rl.rl import dyna_ppo as dp
+    (:data:`thesis_rl.rl.dyna_grid.GRID_STEPS`), which ``python -m thesis_rl.repro.dyna_grid grid`` runs with its seeds."""
+    from thesis_rl.repro import dyna_grid
 
     small = {
         "smoke": dict(total_steps=512, horizon=256, model_fit_passes=1, model_mc_iterations=4),
         "book": dict(total_steps=10 * 2048),
     }.get(scale)
     out = {}
-    for env_id, arms in [(e, dp.TABLE31_ARMS) for e in dp.TABLE31_ENVS] + [
-        ("Hopper-v5", dp.HOPPER_EXTRA_ARMS)
+    for env_id, arms in [(e, dyna_grid.TABLE31_ARMS) for e in dyna_grid.TABLE31_ENVS] + [
+        ("Hopper-v5", dyna_grid.HOPPER_EXTRA_ARMS)
     ]:
         for arm in arms:
-            steps = dp.GRID_STEPS["Hopper-v5/extra" if arm in dp.HOPPER_EXTRA_ARMS else env_id]
+            steps = dyna_grid.GRID_STEPS["Hopper-v5/extra" if arm in dyna_grid.HOPPER_EXTRA_ARMS else env_id]
             out[f"{arm}__{env_id}"] = {
-                **dp.ARMS[arm],
+                **dyna_grid.ARMS[arm],
                 "env_id": env_id,
                 **(small or {"total_steps": steps}),
             }
@@ -291,7 +291,7 @@ REGISTRY: dict[str, Experiment] = {
         {"smoke": (0,), "book": (0,), "paper": (0,)},
     ),
     "dyna_ppo": Experiment(
-        "thesis_rl.rl.dyna_ppo:run_experiment",
+        "thesis_rl.repro.dyna_grid:run_experiment",
         "Ch. 3 (Algorithm 1, Table 3.1)",
         "PPO, Dyna-PPO and Dyna-PPO with confidence gates on Pendulum, Hopper, Swimmer",
         dyna_ppo_variants,

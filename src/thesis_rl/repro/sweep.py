@@ -9,7 +9,7 @@ process per core by default, so two cores run two seeds side by side.
 
 Experiments are named by ``"module:function"`` so that a worker process can import them::
 
-    tasks = [Task("thesis_rl.rl.dyna_ppo:run_experiment", seed=s, params={"env_id": "Hopper-v5"},
+    tasks = [Task("thesis_rl.repro.dyna_grid:run_experiment", seed=s, params={"env_id": "Hopper-v5"},
                   out=f"data/dyna_ppo/hopper_s{s}.json") for s in range(5)]
     run_sweep(tasks, workers=2)
 

@@ -1,0 +1,252 @@
+"""Chapter 3's stored grid (§3.3): its arms, sweep tasks and run files, and the Table 3.1 statistics.
+
+The algorithm is :mod:`thesis_rl.rl.dyna_ppo`; this module only names the runs the chapter reads
+(``data/dyna_ppo/<arm>__<env>__s<seed>.json``), builds them as :mod:`thesis_rl.repro.sweep` tasks
+and computes Table 3.1's improvement ratio, the acceptance rates and Fig. 3.5's episode grid.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from thesis_rl.rl.dyna_ppo import make_config, train
+
+# ============================================================================ the experiments of §3.3
+ARMS: dict[str, dict[str, Any]] = {
+    # Table 3.1 / Fig. 3.5 (§3.3.2) and the ablation of Fig. 3.6 (§3.3.3)
+    "ppo": {"model_steps": 0},
+    "dyna": {"gate": "none"},
+    "dyna_ci": {"gate": "centred", "gate_k": 1.0},
+    # readings of the gate, and the controls (Hopper)
+    "ci_k2": {"gate": "centred", "gate_k": 2.0},
+    "ci_k3": {"gate": "centred", "gate_k": 3.0},
+    "literal": {"gate": "literal"},
+    "uncertainty": {"gate": "uncertainty"},
+    "ensemble": {"gate": "ensemble"},
+    "random": {"gate": "random"},
+    # the Δs reading of the transition model (PETS/MBPO) against the thesis's s'
+    "dyna_delta": {"gate": "none", "target": "delta"},
+    "dyna_ci_delta": {"gate": "centred", "gate_k": 1.0, "target": "delta"},
+    # the model-step sweep of §3.3.2, with the ±1σ gate (N = 128 is "dyna_ci")
+    **{f"ci_n{n}": {"gate": "centred", "gate_k": 1.0, "model_steps": n} for n in (16, 32, 64, 256)},
+}
+"""Named settings of the stored grid: the arm name is the first part of every run file's name."""
+
+TABLE31_ARMS = ("ppo", "dyna", "dyna_ci")
+TABLE31_ENVS = ("Pendulum-v1", "Hopper-v5", "Swimmer-v5")
+HOPPER_EXTRA_ARMS = (
+    "random",
+    "literal",
+    "ci_k2",
+    "ci_k3",
+    "uncertainty",
+    "ensemble",
+    "dyna_delta",
+    "dyna_ci_delta",
+    "ci_n16",
+    "ci_n32",
+    "ci_n64",
+    "ci_n256",
+)
+GRID_STEPS = {
+    "Pendulum-v1": 100_000,
+    "Hopper-v5": 200_000,
+    "Swimmer-v5": 200_000,
+    "Hopper-v5/extra": 100_000,
+}
+"""Environment steps per stored run (ours: the thesis gives no budget). The Hopper readings run 100k
+steps: nothing in a run depends on its length, so they compare exactly with the first 100k steps
+(48 epochs) of the 200k Table 3.1 runs of the same seeds."""
+GRID_SEEDS = {"table31": tuple(range(5)), "extra": tuple(range(3))}
+STORE = Path("data") / "dyna_ppo"
+
+
+def run_file(store: str | Path, arm: str, env_id: str, seed: int) -> Path:
+    return Path(store) / f"{arm}__{env_id}__s{seed}.json"
+
+
+def run_experiment(params: dict[str, Any], seed: int, out: str | Path) -> None:
+    """One run of the grid (the :mod:`thesis_rl.repro.sweep` experiment signature): ``params`` are
+    :func:`make_config` keywords plus ``scale``; the run file goes to ``out``."""
+    params = dict(params)
+    scale = params.pop("scale", "paper")
+    variant = params.pop("variant", None)  # set by the thesis-rl command line
+    cfg = make_config(**params)
+    cmd = (
+        f"thesis-rl run dyna_ppo --variant {variant} --scale {scale} --seeds {seed}"
+        if variant
+        else f"python -m thesis_rl.repro.dyna_grid grid  # task {Path(out).name}"
+    )
+    train(cfg, seed, run_path=out, progress=False, scale=scale, command=cmd)
+
+
+def grid_tasks(
+    store: str | Path | None = None,
+    *,
+    steps: dict[str, int] | None = None,
+    seeds: dict[str, tuple[int, ...]] | None = None,
+    scale: str = "paper",
+):
+    """The stored grid as :class:`thesis_rl.repro.sweep.Task` s, most important first, seed by seed:
+    Table 3.1's three arms on three environments (5 seeds), then Hopper's gate readings, the Δs
+    model and the model-step sweep (3 seeds, 100k steps)."""
+    from thesis_rl.core.results import project_root
+    from thesis_rl.repro.sweep import Task
+
+    store = Path(store) if store is not None else project_root() / STORE
+    steps, seeds = steps or GRID_STEPS, seeds or GRID_SEEDS
+    fn = "thesis_rl.repro.dyna_grid:run_experiment"
+    tasks = []
+    for seed in seeds["table31"]:
+        for env_id in TABLE31_ENVS:
+            for arm in TABLE31_ARMS:
+                tasks.append(
+                    Task(
+                        fn,
+                        seed,
+                        {
+                            **ARMS[arm],
+                            "env_id": env_id,
+                            "total_steps": steps[env_id],
+                            "scale": scale,
+                        },
+                        run_file(store, arm, env_id, seed),
+                    )
+                )
+    for arm in HOPPER_EXTRA_ARMS:  # arm by arm, so that an interrupted grid leaves whole arms
+        for seed in seeds["extra"]:
+            tasks.append(
+                Task(
+                    fn,
+                    seed,
+                    {
+                        **ARMS[arm],
+                        "env_id": "Hopper-v5",
+                        "total_steps": steps["Hopper-v5/extra"],
+                        "scale": scale,
+                    },
+                    run_file(store, arm, "Hopper-v5", seed),
+                )
+            )
+    return tasks
+
+
+def load_grid(store: str | Path | None = None) -> dict[tuple[str, str, int], Any]:
+    """Every stored run file of the grid, keyed by (arm, env_id, seed); missing runs are absent."""
+    from thesis_rl.core.results import load_run, project_root
+
+    store = Path(store) if store is not None else project_root() / STORE
+    runs = {}
+    for path in sorted(store.glob("*__*__s*.json")):
+        arm, env_id, s = path.stem.split("__")
+        runs[(arm, env_id, int(s[1:]))] = load_run(path)
+    return runs
+
+
+# ============================================================================ Table 3.1
+def improvement_ratio(r_model: np.ndarray, r_base: np.ndarray, *, sign_safe: bool = False) -> float:
+    """Table 3.1's (1/E) Σ_e (R^M_e - R^B_e) / R^B_e, in %, over the epochs where both are defined.
+
+    ``sign_safe`` divides by ``|R^B_e|`` instead: with negative rewards (Pendulum) the literal ratio
+    flips sign, so that a *better* agent (less negative R^M) gives a *negative* improvement.
+    """
+    rm, rb = np.asarray(r_model, float), np.asarray(r_base, float)
+    if rm.shape != rb.shape:
+        raise ValueError(f"the two runs have different numbers of epochs: {rm.shape} vs {rb.shape}")
+    ok = np.isfinite(rm) & np.isfinite(rb) & (rb != 0)
+    if not ok.any():
+        return float("nan")
+    denom = np.abs(rb[ok]) if sign_safe else rb[ok]
+    return float(100.0 * np.mean((rm[ok] - rb[ok]) / denom))
+
+
+R_READINGS = {"epoch reward sum": "real_reward_sum", "episode return": "mean_return"}
+"""Two readings of Table 3.1's "R is a cumulative reward in an epoch": the sum of the rewards of the
+epoch's T real steps, or the mean return of the episodes that ended in the epoch (the run-file column)."""
+
+
+def seeds_of(runs: dict, arm: str, env_id: str) -> list[int]:
+    return sorted(s for (a, e, s) in runs if a == arm and e == env_id)
+
+
+def paired_improvements(
+    runs: dict,
+    env_id: str,
+    arm: str,
+    base: str = "ppo",
+    *,
+    reading: str = "epoch reward sum",
+    sign_safe: bool = True,
+    epochs: int | None = None,
+) -> np.ndarray:
+    """Table 3.1's ratio (%) of ``arm`` over ``base`` for every seed both have, over their first
+    ``epochs`` epochs (default: all the shorter run has); one value per seed, seeds paired."""
+    col = R_READINGS[reading]
+    out = []
+    for seed in sorted(set(seeds_of(runs, arm, env_id)) & set(seeds_of(runs, base, env_id))):
+        rm, rb = runs[(arm, env_id, seed)].table[col], runs[(base, env_id, seed)].table[col]
+        n = min(len(rm), len(rb), epochs or len(rm))
+        out.append(improvement_ratio(rm[:n], rb[:n], sign_safe=sign_safe))
+    return np.asarray(out)
+
+
+def acceptance(table) -> np.ndarray:
+    """Per-epoch acceptance rate of the gate, accepted / candidate simulated transitions (NaN if none),
+    from a run file's table or a result's curve."""
+    cand, acc = np.asarray(table["sim_candidates"], float), np.asarray(table["sim_accepted"], float)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(cand > 0, acc / np.maximum(cand, 1), np.nan)
+
+
+def on_episode_grid(runs: list, n_points: int = 60) -> tuple[np.ndarray, np.ndarray]:
+    """Fig. 3.5's x-axis: each run's per-epoch mean episode return interpolated onto a common grid of
+    collected episodes (up to the fewest any run collected); returns (grid, runs x points)."""
+    ends = [float(r.table["episodes"][-1]) for r in runs]
+    starts = [float(r.table["episodes"][0]) for r in runs]
+    grid = np.linspace(max(starts), min(ends), n_points)
+    ys = []
+    for r in runs:
+        ep, ret = r.table["episodes"].astype(float), r.table["mean_return"].astype(float)
+        ok = np.isfinite(ret)
+        ys.append(np.interp(grid, ep[ok], ret[ok]))
+    return grid, np.asarray(ys)
+
+
+def _main(argv: list[str] | None = None) -> None:
+    import argparse
+
+    from thesis_rl.repro.sweep import run_sweep
+
+    ap = argparse.ArgumentParser(
+        prog="python -m thesis_rl.repro.dyna_grid",
+        description="Chapter 3's stored grid: Table 3.1, the ablation, the gate readings, the sweep.",
+    )
+    ap.add_argument(
+        "command",
+        choices=["grid", "list"],
+        help="grid: run what is missing; list: show tasks and status",
+    )
+    ap.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
+    ap.add_argument(
+        "--store", default=None, help="folder of the run files (default: data/dyna_ppo)"
+    )
+    args = ap.parse_args(argv)
+    tasks = grid_tasks(args.store)
+    if args.command == "list":
+        from thesis_rl.repro.sweep import is_done
+
+        for t in tasks:
+            print(("done " if is_done(t) else "todo ") + Path(t.out).name)
+        return
+    report = run_sweep(tasks, workers=args.workers)
+    print(
+        f"{len(report.done_before)} already done, {len(report.finished)} finished now, {len(report.failed)} failed"
+    )
+    report.raise_for_failures()
+
+
+if __name__ == "__main__":
+    _main()
