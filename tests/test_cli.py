@@ -10,7 +10,7 @@ import pytest
 
 from thesis_rl.core.results import load_run
 from thesis_rl.core.stats import Estimate
-from thesis_rl.repro import claims, cli, experiments
+from thesis_rl.repro import claims, cli, experiments, sweep
 
 
 def thesis_rl(*args, cwd=None, env=None):
@@ -48,9 +48,23 @@ def test_parse_seeds_refuses_nonsense(text):
 def test_list_shows_every_experiment(capsys):
     assert cli.main(["list", "--scale", "smoke"]) == 0
     out = capsys.readouterr().out
-    for name, exp in experiments.REGISTRY.items():
-        assert name in out and exp.fn in out
+    for name in experiments.REGISTRY:
+        assert name in out
+    for name in experiments.SETTINGS:  # the settings the chapters read
+        assert name in out
     assert "pendulum" in out and "vae_beta4" in out  # variants are listed
+
+
+@pytest.mark.parametrize("name", list(experiments.REGISTRY))
+def test_every_experiment_runs_at_smoke_scale(name, tmp_path):
+    # `thesis-rl run NAME --scale smoke` works for every registered experiment (its first variant)
+    variant = next(iter(experiments.get(name).variants("smoke")))
+    args = ["run", name, "--scale", "smoke", "--seeds", "0", "--variant", variant,
+            "--out-dir", str(tmp_path), "--workers", "1", "--quiet"]
+    assert cli.main(args) == 0
+    (task,) = experiments.tasks(name, "smoke", (0,), tmp_path, [variant])
+    assert sweep.is_done(task)
+    assert not Path(f"{task.out}.ckpt").exists()  # a finished run leaves no checkpoint
 
 
 @pytest.mark.parametrize(
@@ -165,12 +179,9 @@ def test_sweep_runs_a_grid_of_experiments_and_seeds(tmp_path):
 
 def test_a_failed_run_exits_1_and_names_it(tmp_path, monkeypatch, capsys):
     # a PPO run on an environment that does not exist fails inside the worker; the CLI reports it
-    monkeypatch.setitem(
-        experiments.PPO_BUDGETS, "NoSuchEnv-v0", experiments.PPO_BUDGETS["Pendulum-v1"]
-    )
     tasks = experiments.tasks("dyna_maze", "smoke", (0,), tmp_path, ["n0"])
     bad = experiments.Task(
-        "thesis_rl.repro.experiments:run_ppo",
+        "thesis_rl.repro.runners:run_ppo",
         0,
         {"env_id": "NoSuchEnv-v0", "scale": "smoke"},
         tmp_path / "ppo" / "broken.json",

@@ -144,13 +144,17 @@ def cmd_list(args) -> int:
     scale = get_scale(args.scale)
     print(f"experiments (variants and default seeds at scale {scale!r}):\n")
     for name, exp in experiments.REGISTRY.items():
-        seeds = exp.seeds[scale]
+        variants = exp.variants(scale)
+        seeds = sorted({s for v in variants for s in exp.default_seeds(scale, v)})
         seed_text = f"{seeds[0]}-{seeds[-1]}" if len(seeds) > 1 else str(seeds[0])
-        print(f"  {name:<15} {exp.where:<28} {exp.description}")
-        print(
-            f"  {'':<15} variants: {', '.join(exp.variants(scale))}; seeds: {seed_text}; runs {exp.fn}\n"
-        )
-    print("run one with: thesis-rl run NAME --scale smoke --seeds 0-1")
+        if exp.variant_seeds is not None:
+            seed_text += " (per variant)"
+        print(f"  {name:<18} {exp.where:<30} {exp.description}")
+        print(f"  {'':<18} variants: {', '.join(variants)}; seeds: {seed_text}\n")
+    print("settings the chapters read (thesis_rl.repro.experiments.setting(NAME)):\n")
+    for name, s in experiments.SETTINGS.items():
+        print(f"  {name:<26} {s.where}")
+    print("\nrun one with: thesis-rl run NAME --scale smoke --seeds 0")
     return 0
 
 
@@ -178,6 +182,9 @@ def _run_grid(tasks, args, backend: str = "local", address: str | None = None) -
         for t in tasks:
             print(f"{'done' if is_done(t) else 'todo'}  {t.out}")
         return 0
+    from thesis_rl.repro.sweep import check_writable
+
+    check_writable(tasks)  # before any work: an unwritable --out-dir loses nothing
     n_done = sum(is_done(t) for t in tasks)
     print(
         f"{len(tasks)} runs ({n_done} already done, skipped) -> {args.out_dir}/ [backend: {backend}]",
@@ -221,11 +228,12 @@ def _claims_dir(arg: str | None) -> Path:
         return Path(arg)
     if os.environ.get(ENV_VAR):
         return Path(os.environ[ENV_VAR])
-    for d in (
-        Path.cwd() / "_claims",
-        Path.cwd() / "_build" / "claims",
-        project_root() / "_build" / "claims",
-    ):
+    candidates = [Path.cwd() / "_claims", Path.cwd() / "build" / "claims"]
+    for build in (Path.cwd() / "_build" / "claims", project_root() / "_build" / "claims"):
+        # the book build keys its records by library version: _build/claims/<key>/; newest first
+        keyed = [d for d in build.glob("*/") if any(d.glob("*.json"))] if build.is_dir() else []
+        candidates += [build, *sorted(keyed, key=lambda d: d.stat().st_mtime, reverse=True)]
+    for d in candidates:
         if d.is_dir() and any(d.glob("*.json")):
             return d
     return Path.cwd() / "_claims"
@@ -304,9 +312,9 @@ def main(argv: list[str] | None = None) -> int:
     except MissingDependency as exc:
         print(f"thesis-rl: {exc}", file=sys.stderr)
         return EXIT_USAGE
-    except (
-        ValueError
-    ) as exc:  # bad input found after parsing (a variant, a config value, a claims file)
+    except (ValueError, OSError) as exc:
+        # bad input found after parsing (a variant, a config value, a claims file, an
+        # output folder that cannot be written): reported before any run starts
         print(f"thesis-rl {args.command}: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:

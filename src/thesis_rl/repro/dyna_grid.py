@@ -1,7 +1,7 @@
 """Chapter 3's stored grid (§3.3): its arms, sweep tasks and run files, and the Table 3.1 statistics.
 
 The algorithm is :mod:`thesis_rl.rl.dyna_ppo`; this module only names the runs the chapter reads
-(``data/dyna_ppo/<arm>__<env>__s<seed>.json``), builds them as :mod:`thesis_rl.repro.sweep` tasks
+(``data/dyna_ppo/<arm>__<env>_paper_s<seed>.json``), builds them as :mod:`thesis_rl.repro.sweep` tasks
 and computes Table 3.1's improvement ratio, the acceptance rates and Fig. 3.5's episode grid.
 """
 
@@ -64,85 +64,86 @@ GRID_SEEDS = {"table31": tuple(range(5)), "extra": tuple(range(3))}
 STORE = Path("data") / "dyna_ppo"
 
 
-def run_file(store: str | Path, arm: str, env_id: str, seed: int) -> Path:
-    return Path(store) / f"{arm}__{env_id}__s{seed}.json"
+def variants(scale: str) -> dict[str, dict[str, Any]]:
+    """The grid's runs as ``<arm>__<env>`` variants of the ``dyna_ppo`` experiment: Table 3.1's three
+    arms on three environments, then Hopper's gate readings, Δs model and model-step sweep. At
+    ``paper`` scale the stored grid's budgets (:data:`GRID_STEPS`), at ``book`` and ``smoke`` those of
+    the chapter's live run (:data:`thesis_rl.repro.experiments.SETTINGS` ``"dyna_ppo/live"``)."""
+    from thesis_rl.repro.experiments import setting
+
+    live = setting("dyna_ppo/live", scale)
+    small = {k: v for k, v in live.items() if k != "env_id"}
+    out = {}
+    for env_id, arms in [(e, TABLE31_ARMS) for e in TABLE31_ENVS] + [
+        ("Hopper-v5", HOPPER_EXTRA_ARMS)
+    ]:
+        for arm in arms:
+            steps = GRID_STEPS["Hopper-v5/extra" if arm in HOPPER_EXTRA_ARMS else env_id]
+            budget = {"total_steps": steps} if scale == "paper" else small
+            out[f"{arm}__{env_id}"] = {**ARMS[arm], "env_id": env_id, **budget}
+    return out
+
+
+def variant_seeds(scale: str, variant: str) -> tuple[int, ...]:
+    """The seeds of one variant: at ``paper`` scale 5 for Table 3.1's arms, 3 for Hopper's readings."""
+    if scale != "paper":
+        return {"smoke": (0,), "book": (0, 1)}[scale]
+    arm = variant.split("__")[0]
+    return GRID_SEEDS["extra" if arm in HOPPER_EXTRA_ARMS else "table31"]
+
+
+def run_file(store: str | Path, arm: str, env_id: str, seed: int, scale: str = "paper") -> Path:
+    """The stored run of (``arm``, ``env_id``, ``seed``): :func:`thesis_rl.repro.experiments.run_file`."""
+    from thesis_rl.repro.experiments import run_file as named
+
+    return named(store, f"{arm}__{env_id}", scale, seed)
 
 
 def run_experiment(params: dict[str, Any], seed: int, out: str | Path) -> None:
     """One run of the grid (the :mod:`thesis_rl.repro.sweep` experiment signature): ``params`` are
-    :func:`make_config` keywords plus ``scale``; the run file goes to ``out``."""
+    :func:`thesis_rl.rl.dyna_ppo.make_config` keywords plus ``variant`` and ``scale``; the run file
+    goes to ``out``, its checkpoint to ``<out>.ckpt``."""
     params = dict(params)
     scale = params.pop("scale", "paper")
-    variant = params.pop("variant", None)  # set by the thesis-rl command line
+    variant = params.pop("variant", None)
     cfg = make_config(**params)
     cmd = (
-        f"thesis-rl run dyna_ppo --variant {variant} --scale {scale} --seeds {seed}"
-        if variant
-        else f"python -m thesis_rl.repro.dyna_grid grid  # task {Path(out).name}"
+        f"thesis-rl run dyna_ppo --variant {variant} --scale {scale} --seeds {seed} "
+        f"--out-dir {Path(out).parent.parent}"
     )
     train(cfg, seed, run_path=out, progress=False, scale=scale, command=cmd)
 
 
-def grid_tasks(
-    store: str | Path | None = None,
-    *,
-    steps: dict[str, int] | None = None,
-    seeds: dict[str, tuple[int, ...]] | None = None,
-    scale: str = "paper",
-):
-    """The stored grid as :class:`thesis_rl.repro.sweep.Task` s, most important first, seed by seed:
-    Table 3.1's three arms on three environments (5 seeds), then Hopper's gate readings, the Δs
-    model and the model-step sweep (3 seeds, 100k steps)."""
+def grid_tasks(store: str | Path | None = None, *, scale: str = "paper"):
+    """The stored grid (``thesis-rl run dyna_ppo --scale paper --out-dir data``) as
+    :class:`thesis_rl.repro.sweep.Task` s, most important first: Table 3.1's arms seed by seed
+    (5 seeds), then Hopper's gate readings, the Δs model and the sweep arm by arm (3 seeds)."""
     from thesis_rl.core.results import project_root
-    from thesis_rl.repro.sweep import Task
+    from thesis_rl.repro.experiments import tasks
 
     store = Path(store) if store is not None else project_root() / STORE
-    steps, seeds = steps or GRID_STEPS, seeds or GRID_SEEDS
-    fn = "thesis_rl.repro.dyna_grid:run_experiment"
-    tasks = []
-    for seed in seeds["table31"]:
-        for env_id in TABLE31_ENVS:
-            for arm in TABLE31_ARMS:
-                tasks.append(
-                    Task(
-                        fn,
-                        seed,
-                        {
-                            **ARMS[arm],
-                            "env_id": env_id,
-                            "total_steps": steps[env_id],
-                            "scale": scale,
-                        },
-                        run_file(store, arm, env_id, seed),
-                    )
-                )
-    for arm in HOPPER_EXTRA_ARMS:  # arm by arm, so that an interrupted grid leaves whole arms
-        for seed in seeds["extra"]:
-            tasks.append(
-                Task(
-                    fn,
-                    seed,
-                    {
-                        **ARMS[arm],
-                        "env_id": "Hopper-v5",
-                        "total_steps": steps["Hopper-v5/extra"],
-                        "scale": scale,
-                    },
-                    run_file(store, arm, "Hopper-v5", seed),
-                )
-            )
-    return tasks
+    todo = tasks("dyna_ppo", scale, folder=store)
+
+    def priority(t):
+        arm, env_id = t.params["variant"].split("__")
+        if arm in HOPPER_EXTRA_ARMS:  # arm by arm, so that an interrupted grid leaves whole arms
+            return (1, HOPPER_EXTRA_ARMS.index(arm), t.seed, 0, 0)
+        return (0, t.seed, TABLE31_ENVS.index(env_id), TABLE31_ARMS.index(arm), 0)
+
+    return sorted(todo, key=priority)
 
 
 def load_grid(store: str | Path | None = None) -> dict[tuple[str, str, int], Any]:
     """Every stored run file of the grid, keyed by (arm, env_id, seed); missing runs are absent."""
     from thesis_rl.core.results import load_run, project_root
+    from thesis_rl.repro.experiments import parse_run_file
 
     store = Path(store) if store is not None else project_root() / STORE
     runs = {}
-    for path in sorted(store.glob("*__*__s*.json")):
-        arm, env_id, s = path.stem.split("__")
-        runs[(arm, env_id, int(s[1:]))] = load_run(path)
+    for path in sorted(store.glob("*__*_s*.json")):
+        variant, _, seed = parse_run_file(path)
+        arm, env_id = variant.split("__")
+        runs[(arm, env_id, seed)] = load_run(path)
     return runs
 
 
@@ -213,40 +214,3 @@ def on_episode_grid(runs: list, n_points: int = 60) -> tuple[np.ndarray, np.ndar
         ok = np.isfinite(ret)
         ys.append(np.interp(grid, ep[ok], ret[ok]))
     return grid, np.asarray(ys)
-
-
-def _main(argv: list[str] | None = None) -> None:
-    import argparse
-
-    from thesis_rl.repro.sweep import run_sweep
-
-    ap = argparse.ArgumentParser(
-        prog="python -m thesis_rl.repro.dyna_grid",
-        description="Chapter 3's stored grid: Table 3.1, the ablation, the gate readings, the sweep.",
-    )
-    ap.add_argument(
-        "command",
-        choices=["grid", "list"],
-        help="grid: run what is missing; list: show tasks and status",
-    )
-    ap.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
-    ap.add_argument(
-        "--store", default=None, help="folder of the run files (default: data/dyna_ppo)"
-    )
-    args = ap.parse_args(argv)
-    tasks = grid_tasks(args.store)
-    if args.command == "list":
-        from thesis_rl.repro.sweep import is_done
-
-        for t in tasks:
-            print(("done " if is_done(t) else "todo ") + Path(t.out).name)
-        return
-    report = run_sweep(tasks, workers=args.workers)
-    print(
-        f"{len(report.done_before)} already done, {len(report.finished)} finished now, {len(report.failed)} failed"
-    )
-    report.raise_for_failures()
-
-
-if __name__ == "__main__":
-    _main()

@@ -1,36 +1,289 @@
-"""The experiments the ``thesis-rl`` command line runs, one seed at a time, as sweep tasks.
+"""One source for every experiment's settings, and the registry the ``thesis-rl`` command runs.
 
-Each entry of :data:`REGISTRY` names a *run function* ``fn(params, seed, out)`` (as
-``"module:function"``, so a worker process or a Ray node can import it) that runs one seed
-of one configuration and writes the run file ``out`` with :func:`thesis_rl.core.results.save_run`,
-and a *variants* function ``scale -> {variant: params}``: the configurations of the
-experiment at that scale, sized by the same :class:`~thesis_rl.core.scale.Budgets` the chapters
-use. :func:`tasks` turns an experiment, a scale and seeds into :class:`~thesis_rl.repro.sweep.Task`
+:data:`SETTINGS` holds each experiment's configuration (the thesis's values, i.e. ``paper``) and
+its smaller per-scale budgets; the chapters, the benchmarks and the command line read them with
+:func:`setting` and never copy a number::
+
+    cfg = setting("ppo/Hopper-v5")            # PPOConfig at $THESIS_RL_SCALE
+    cfg = setting("bandit", "paper")          # the thesis's budget
+
+:data:`REGISTRY` names what ``thesis-rl run NAME`` runs: a *run function* ``fn(params, seed,
+out)`` (``"module:function"``, so a worker process or a Ray node can import it, all in
+:mod:`thesis_rl.repro.runners`) that runs one seed of one variant and writes the run file
+``out``, and a *variants* function ``scale -> {variant: params}`` built from :data:`SETTINGS`.
+:func:`tasks` turns an experiment, a scale and seeds into :class:`~thesis_rl.repro.sweep.Task`
 objects for :func:`thesis_rl.repro.sweep.run_sweep`, which skips runs already finished.
 
-Long runs (PPO, the dSprites models, the changing mazes) checkpoint next to their run file
-(``<out>.ckpt``) and resume from it; the checkpoint is removed once the run file is written.
+Every run file, whether written by ``thesis-rl run`` or stored under ``data/``, is named by
+:func:`run_file`: ``<folder>/<variant>_<scale>_s<seed>.json``, where the folder is
+``<out-dir>/<experiment>`` (``data/dyna_ppo`` for the stored Chapter 3 grid, for example).
+Long runs checkpoint next to their run file (``<run file>.ckpt``) and resume from it exactly;
+the checkpoint is removed once the run file is written.
 
-To add an experiment, add one line to :data:`REGISTRY`, e.g. Chapter 3's grid::
-
-    "dyna_ppo": Experiment("thesis_rl.repro.dyna_grid:run_experiment", "Ch. 3", "Dyna-PPO vs PPO", dyna_ppo_variants),
+To add an experiment, add its settings to :data:`SETTINGS`, a run function to
+:mod:`thesis_rl.repro.runners` and one entry to :data:`REGISTRY`.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import os
-import time
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from thesis_rl.core.scale import Budgets, check_scale, scaled
+from thesis_rl.core.scale import SCALES, Budgets, check_scale, get_scale, scaled
 from thesis_rl.repro.sweep import Task
 
 Variants = Callable[[str], dict[str, dict[str, Any]]]
 
 
+# ============================================================================ settings
+@dataclasses.dataclass(frozen=True)
+class Setting:
+    """One experiment's configuration at the thesis's values and its per-scale budgets."""
+
+    make: Callable[[], Any]
+    """builds the ``paper`` configuration: a config dataclass or a dict of parameters"""
+    budgets: Budgets
+    """the smaller ``smoke`` and ``book`` budgets (fields of the configuration)"""
+    where: str
+    """the thesis section it reproduces"""
+    seeds: Mapping[str, tuple[int, ...]] | None = None
+    """seeds per scale, where the chapter runs several"""
+
+    def config(self, scale: str | None = None) -> Any:
+        base = self.make()
+        if isinstance(base, dict):  # parameters of a factory such as dyna_ppo.make_config
+            return {**base, **self.budgets.for_scale(scale)}
+        return scaled(base, self.budgets, scale)
+
+
+def _lazy(module: str, name: str, **kwargs: Any) -> Callable[[], Any]:
+    """A factory that imports ``module`` only when the setting is used (the CLI starts fast)."""
+
+    def make() -> Any:
+        import importlib
+
+        return getattr(importlib.import_module(module), name)(**kwargs)
+
+    return make
+
+
+def _maze(task: str) -> Callable[[], Any]:
+    def make() -> Any:
+        from thesis_rl.rl import nonstationary as ns
+
+        return {"blocking": ns.BLOCKING, "shortcut": ns.SHORTCUT}[task]
+
+    return make
+
+
+PPO_ENVS = ("Pendulum-v1", "Hopper-v5", "Swimmer-v5")
+"""The environments of §3.3.2 (and of the PPO chapter)."""
+LATENT_ARMS = ("vae", "vaegan", "random", "state")
+"""Fig. 4.9's encoder arms (:data:`thesis_rl.representation.latent.ARMS`)."""
+_TABULAR = Budgets(smoke=dict(runs=2), book=dict(runs=10), paper={})
+_DSPRITES_SMOKE = dict(steps=3, batch_size=8, log_every=1)
+_GEN = "thesis_rl.representation.generative"
+_CARRACING_MODELS = "thesis_rl.representation.latent"
+
+SETTINGS: dict[str, Setting] = {
+    # ---------------------------------------------------------------- Chapter 2
+    "dyna_maze": Setting(
+        _lazy("thesis_rl.rl.mdp", "DynaMazeExperiment"), _TABULAR, "§2.2.1 (S&B Fig. 8.2)"
+    ),
+    "q_learning_maze": Setting(
+        _lazy("thesis_rl.rl.mdp", "DynaMazeExperiment", planning_steps=(0,)),
+        _TABULAR,
+        "§2.2.1 (Q-learning, n = 0)",
+    ),
+    **{
+        f"ppo/{env}": Setting(
+            _lazy("thesis_rl.rl.ppo", "PPOConfig", env_id=env),
+            Budgets(
+                smoke=dict(total_steps=2048),
+                book=dict(total_steps=40_960 if env == "Pendulum-v1" else 16_384),
+            ),
+            "§2.1.7 (Table 3.2)",
+        )
+        for env in PPO_ENVS
+    },
+    "ppo/one_update": Setting(
+        _lazy("thesis_rl.rl.ppo", "PPOConfig", env_id="Pendulum-v1"),
+        Budgets(
+            smoke=dict(total_steps=256, horizon=256),
+            book=dict(total_steps=2048),
+            paper=dict(total_steps=2048),
+        ),
+        "Eq. 2.12 (one PPO update)",
+    ),
+    "digits_vae": Setting(
+        _lazy("thesis_rl.representation.generative_toys", "DigitsVAEConfig"),
+        Budgets(smoke=dict(epochs=3), book={}),
+        "§2.3 (Kingma & Welling)",
+    ),
+    "mixture_gan": Setting(
+        _lazy("thesis_rl.representation.generative_toys", "MixtureGANConfig"),
+        Budgets(
+            smoke=dict(steps=60, snapshots=(0, 20, 60)),
+            book=dict(steps=1500, snapshots=(0, 100, 400, 1500)),
+        ),
+        "§2.3 (Goodfellow et al.)",
+    ),
+    "bimodal": Setting(
+        _lazy("thesis_rl.representation.generative_toys", "BimodalConfig"),
+        Budgets(smoke=dict(steps=60), book=dict(steps=800, batch_size=128)),
+        "§2.3 (Fig. 2.11)",
+        seeds={"smoke": (0, 1), "book": (0, 1, 2), "paper": (0, 1, 2, 3, 4)},
+    ),
+    # ---------------------------------------------------------------- Chapter 3
+    "dyna_ppo/live": Setting(
+        lambda: dict(env_id="Pendulum-v1", total_steps=10 * 2048),
+        Budgets(
+            smoke=dict(
+                total_steps=512,
+                horizon=256,
+                minibatch_size=16,
+                model_fit_passes=1,
+                model_mc_iterations=4,
+            ),
+            book={},
+        ),
+        "§3.3.2 (the chapter's live run)",
+        seeds={"smoke": (0,), "book": (0, 1), "paper": (0, 1)},
+    ),
+    "dyna_ppo/gate_reference": Setting(
+        lambda: dict(steps=2048),
+        Budgets(smoke=dict(steps=256), book={}),
+        "§3.2.4 (random-policy states for the gates' reference rates)",
+    ),
+    # ---------------------------------------------------------------- Chapter 4: dSprites
+    # book: the budgets of the stored models in data/dsprites (their run files name the command)
+    "dsprites/vae_beta1": Setting(
+        _lazy(_GEN, "GenerativeConfig", model="vae", beta=1.0),
+        Budgets(smoke=_DSPRITES_SMOKE, book=dict(steps=8000, lr=5e-4)),
+        "§4.2 (VAE, Eq. 4.1)",
+    ),
+    "dsprites/vae_beta4": Setting(
+        _lazy(_GEN, "GenerativeConfig", model="vae", beta=4.0),
+        Budgets(smoke=_DSPRITES_SMOKE, book=dict(steps=8000, lr=5e-4)),
+        "§4.2 (β-VAE, Eq. 4.2)",
+    ),
+    "dsprites/vaegan": Setting(
+        _lazy(_GEN, "GenerativeConfig", model="vaegan"),
+        Budgets(smoke=_DSPRITES_SMOKE, book=dict(steps=6000, lr=3e-4)),
+        "§4.2 (VAE/GAN, Eq. 4.3-4.4, Algorithm 2)",
+    ),
+    "dsprites/vaegan_pixel": Setting(
+        _lazy(_GEN, "GenerativeConfig", model="vaegan", pixel_weight=1.0),
+        Budgets(smoke=_DSPRITES_SMOKE, book=dict(steps=6000, lr=3e-4)),
+        "Algorithm 2 (a second reading: an extra pixel term)",
+    ),
+    "dsprites/metrics": Setting(
+        _lazy("thesis_rl.representation.disentanglement", "MetricConfig"),
+        Budgets(
+            smoke=dict(
+                higgins_pairs=2,
+                higgins_train=40,
+                higgins_eval=20,
+                higgins_epochs=20,
+                factorvae_batch=8,
+                factorvae_train=20,
+                factorvae_eval=10,
+                n_samples=200,
+                dci_trees=3,
+                seeds=2,
+            ),
+            book=dict(
+                higgins_pairs=16,
+                higgins_train=250,
+                higgins_eval=100,
+                factorvae_batch=32,
+                factorvae_train=100,
+                factorvae_eval=60,
+                n_samples=2000,
+                dci_trees=30,
+            ),
+        ),
+        "§4.4 (Higgins et al., FactorVAE, MIG, DCI)",
+    ),
+    # ---------------------------------------------------------------- Chapter 4: CarRacing
+    "carracing/rollouts": Setting(
+        lambda: dict(rollouts=2000, holdout=100),
+        Budgets(smoke=dict(rollouts=2, holdout=1), book={}),
+        "§4.3.1 (random-policy rollouts)",
+    ),
+    **{
+        f"carracing/{model}": Setting(
+            _lazy(_CARRACING_MODELS, "carracing_model_config", model=model, steps=470_000),
+            # paper: about 200 passes over the 1,900 training rollouts (Table 4.1)
+            Budgets(smoke=dict(steps=3, batch_size=8, log_every=1), book=dict(steps=4000)),
+            "§4.3.1 (Table 4.1)",
+        )
+        for model in ("vae", "vaegan")
+    },
+    **{
+        f"carracing_ppo/{arm}": Setting(
+            _lazy(_CARRACING_MODELS, "LatentRLConfig", arm=arm),
+            Budgets(
+                smoke=dict(
+                    decisions=32,
+                    horizon=16,
+                    minibatch_size=8,
+                    update_epochs=1,
+                    max_episode_steps=64,
+                    calibration_decisions=2,
+                ),
+                book=dict(decisions=100_000),
+            ),
+            "§4.3.2 (Fig. 4.9, Table 4.1)",
+        )
+        for arm in LATENT_ARMS
+    },
+    "carracing/forward": Setting(
+        _lazy("thesis_rl.representation.latent_forward", "ForwardModelConfig"),
+        Budgets(smoke=dict(steps=5, seq_len=4, batch_size=4), book=dict(steps=800)),
+        "§5.2 (Figs 5.4-5.5)",
+    ),
+    # ---------------------------------------------------------------- Chapter 5
+    "bandit": Setting(
+        _lazy("thesis_rl.rl.bandit", "BanditConfig"),
+        Budgets(smoke=dict(n_runs=5), book=dict(n_runs=300), paper={}),
+        "§5.1 (Figs 5.2-5.3)",
+    ),
+    **{
+        f"maze/{task}": Setting(
+            _maze(task),
+            Budgets(smoke=dict(runs=2), book=dict(runs=50), paper={}),
+            "§5.1 (S&B Figs 8.4-8.5)",
+        )
+        for task in ("blocking", "shortcut")
+    },
+}
+"""Every experiment's settings by name; :func:`setting` applies the scale."""
+
+
+def setting(name: str, scale: str | None = None) -> Any:
+    """The configuration ``name`` of :data:`SETTINGS` at ``scale`` (default: ``$THESIS_RL_SCALE``)."""
+    if name not in SETTINGS:
+        import difflib
+
+        near = difflib.get_close_matches(name, list(SETTINGS), n=1)
+        hint = f" (did you mean {near[0]!r}?)" if near else ""
+        raise ValueError(f"unknown setting {name!r}{hint}; settings: {', '.join(SETTINGS)}")
+    return SETTINGS[name].config(scale)
+
+
+def seeds(name: str, scale: str | None = None) -> tuple[int, ...]:
+    """The seeds the chapter runs for setting ``name`` at ``scale``."""
+    s = SETTINGS[name].seeds
+    if s is None:
+        raise ValueError(f"setting {name!r} names no seeds")
+    return s[get_scale(scale)]
+
+
+# ============================================================================ the registry
 @dataclasses.dataclass(frozen=True)
 class Experiment:
     """One entry of the registry."""
@@ -45,263 +298,114 @@ class Experiment:
     """scale -> {variant name: JSON-able params of one configuration}"""
     seeds: Mapping[str, tuple[int, ...]]
     """default seeds per scale (``--seeds`` overrides)"""
+    variant_seeds: Callable[[str, str], tuple[int, ...]] | None = None
+    """``(scale, variant) -> seeds`` where variants differ (overrides ``seeds``)"""
+
+    def default_seeds(self, scale: str, variant: str) -> tuple[int, ...]:
+        if self.variant_seeds is not None:
+            return self.variant_seeds(scale, variant)
+        return self.seeds[scale]
 
 
-# ----------------------------------------------------------------------------- helpers
-def _command(name: str, params: Mapping[str, Any], seed: int) -> str:
-    variant = f" --variant {params['variant']}" if "variant" in params else ""
-    return f"thesis-rl run {name} --scale {params['scale']} --seeds {seed}{variant}"
+def _names(prefix: str) -> list[str]:
+    return [k.split("/", 1)[1] for k in SETTINGS if k.startswith(prefix + "/")]
 
 
-def _overrides(cfg: Any, params: Mapping[str, Any]) -> dict[str, Any]:
-    """The entries of ``params`` that name fields of ``cfg`` (applied after the scale's budget)."""
-    fields = {f.name for f in dataclasses.fields(cfg)}
-    return {k: v for k, v in params.items() if k in fields}
-
-
-def _finish_checkpoint(out: Path) -> None:
-    Path(f"{out}.ckpt").unlink(missing_ok=True)  # the run file now holds everything
-
-
-# ----------------------------------------------------------------------------- Chapter 2: Dyna maze
 def dyna_maze_variants(scale: str) -> dict[str, dict[str, Any]]:
-    from thesis_rl.rl.mdp import DynaMazeExperiment
-
-    return {f"n{n}": {"planning_steps": n} for n in DynaMazeExperiment().planning_steps}
-
-
-def run_dyna_maze(params: Mapping[str, Any], seed: int, out: Path) -> None:
-    """One run of tabular Dyna-Q with ``planning_steps`` n on the Dyna maze (S&B Fig. 8.2, thesis §2.2.1)."""
-    from thesis_rl.core.results import save_run
-    from thesis_rl.rl import mdp
-
-    t0 = time.perf_counter()
-    cfg = mdp.DynaQConfig(planning_steps=int(params["planning_steps"]))
-    res = mdp.dyna_q(mdp.DYNA_MAZE, cfg, seed)
-    table = {
-        "episode": list(range(1, len(res.steps) + 1)),
-        "steps": res.steps,
-        "return": res.returns,
-    }
-    save_run(
-        out,
-        table,
-        config=cfg,
-        seed=seed,
-        scale=params["scale"],
-        wall_time_s=time.perf_counter() - t0,
-        command=_command("dyna_maze", params, seed),
-    )
-
-
-# ----------------------------------------------------------------------------- §5.1: the flipping bandit
-def bandit_variants(scale: str) -> dict[str, dict[str, Any]]:
-    return {"fig5_3": {}}
-
-
-def run_bandit(params: Mapping[str, Any], seed: int, out: Path) -> None:
-    """Figs 5.2-5.3: every static rate and Eq. 5.1's dynamic rate, ``n_runs`` runs (common random numbers
-    from ``seed``); one row per (scheme, run) with the metrics (a)-(c) of §5.1's chapter."""
-    from thesis_rl.core.results import save_run
-    from thesis_rl.rl import bandit
-
-    t0 = time.perf_counter()
-    cfg = scaled(bandit.BanditConfig(seed=seed), bandit.BANDIT_BUDGETS, params["scale"])
-    res = bandit.train(cfg)
-    m = bandit.metrics(res)
-    table: dict[str, list] = {"scheme": [], "run": [], **{k: [] for k in bandit.METRICS}}
-    for k, scheme in enumerate(res.schemes):
-        for r in range(cfg.n_runs):
-            table["scheme"].append(scheme.name)
-            table["run"].append(r)
-            for name in bandit.METRICS:
-                table[name].append(float(m[name][k, r]))
-    save_run(
-        out,
-        table,
-        config=cfg,
-        seed=seed,
-        scale=params["scale"],
-        wall_time_s=time.perf_counter() - t0,
-        command=_command("bandit", params, seed),
-    )
-
-
-# ----------------------------------------------------------------------------- §5.1: the changing mazes
-def maze_variants(scale: str) -> dict[str, dict[str, Any]]:
-    return {"blocking": {"task": "blocking"}, "shortcut": {"task": "shortcut"}}
-
-
-def run_changing_maze(params: Mapping[str, Any], seed: int, out: Path) -> None:
-    """S&B Figs 8.4/8.5 with Dyna-Q, Dyna-Q+ and the entropy-adaptive step size (§5.1); runs i use seed + i.
-    Checkpoints after every (agent, run) to ``<out>.ckpt``."""
-    from thesis_rl.core.results import save_run
-    from thesis_rl.rl import nonstationary as ns
-
-    t0 = time.perf_counter()
-    base = {"blocking": ns.BLOCKING, "shortcut": ns.SHORTCUT}[params["task"]]
-    cfg = scaled(dataclasses.replace(base, seed=seed), ns.MAZE_BUDGETS, params["scale"])
-    res = ns.train(cfg, checkpoint=f"{out}.ckpt", progress=False)
-    table: dict[str, list] = {
-        "agent": [],
-        "run": [],
-        "reward_before_change": [],
-        "reward_after_change": [],
-    }
-    for a in ns.AGENTS:
-        for i, (b, after) in enumerate(
-            zip(res.cum_reward[a][:, cfg.change_at - 1], res.reward_after_change(a))
-        ):
-            table["agent"].append(a)
-            table["run"].append(i)
-            table["reward_before_change"].append(float(b))
-            table["reward_after_change"].append(float(after))
-    save_run(
-        out,
-        table,
-        config=cfg,
-        seed=seed,
-        scale=params["scale"],
-        wall_time_s=time.perf_counter() - t0,
-        command=_command("changing_maze", params, seed),
-    )
-    _finish_checkpoint(out)
-
-
-# ----------------------------------------------------------------------------- §2.4: PPO (Table 3.2)
-PPO_BUDGETS = {
-    "Pendulum-v1": Budgets(smoke=dict(total_steps=2048), book=dict(total_steps=40_960)),
-    "Hopper-v5": Budgets(smoke=dict(total_steps=2048), book=dict(total_steps=16_384)),
-    "Swimmer-v5": Budgets(smoke=dict(total_steps=2048), book=dict(total_steps=16_384)),
-}
-"""Env steps per run at each scale: the budgets of the PPO chapter (paper: ``PPOConfig().total_steps``)."""
+    return {f"n{n}": {"planning_steps": n} for n in setting("dyna_maze", scale).planning_steps}
 
 
 def ppo_variants(scale: str) -> dict[str, dict[str, Any]]:
-    return {env.split("-")[0].lower(): {"env_id": env} for env in PPO_BUDGETS}
-
-
-def run_ppo(params: Mapping[str, Any], seed: int, out: Path) -> None:
-    """PPO with Table 3.2's hyperparameters on ``env_id`` (other ``PPOConfig`` fields in ``params`` override
-    the scale's budget); checkpoints to ``<out>.ckpt`` every ``checkpoint_every`` updates and resumes from it."""
-    from thesis_rl.rl import ppo
-
-    budgets = PPO_BUDGETS.get(
-        params["env_id"], Budgets(smoke=dict(total_steps=2048), book=dict(total_steps=16_384))
-    )
-    cfg = scaled(ppo.PPOConfig(env_id=params["env_id"]), budgets, params["scale"])
-    cfg = dataclasses.replace(cfg, **_overrides(cfg, params))
-    ppo.train(cfg, seed, run_path=out, checkpoint_path=f"{out}.ckpt", scale=params["scale"])
-    _finish_checkpoint(out)
-
-
-# ----------------------------------------------------------------------------- Ch. 4: dSprites models
-DSPRITES_MODELS = {
-    "vae_beta1": dict(model="vae", beta=1.0),
-    "vae_beta4": dict(model="vae", beta=4.0),
-    "vaegan": dict(model="vaegan"),
-    "vaegan_pixel": dict(model="vaegan", pixel_weight=1.0),
-}
-"""The four models of Chapter 4's chapter (VAE, beta-VAE, VAE/GAN and VAE/GAN with a pixel term)."""
-DSPRITES_BUDGETS = Budgets(smoke=dict(steps=3, batch_size=8, log_every=1), book=dict(steps=1500))
-"""Updates per model: the chapter's smoke budget, and the 1,500 steps of the stored book-scale models."""
+    return {env.split("-")[0].lower(): {"env_id": env} for env in PPO_ENVS}
 
 
 def dsprites_variants(scale: str) -> dict[str, dict[str, Any]]:
-    return {name: dict(kw) for name, kw in DSPRITES_MODELS.items()}
+    return {name: {"setting": name} for name in _names("dsprites") if name != "metrics"}
 
 
-def run_dsprites(params: Mapping[str, Any], seed: int, out: Path) -> None:
-    """Train one generative model on generated dSprites (Eq. 4.1-4.4, Algorithm 2); ``out`` is ``<stem>.json``
-    and the weights go to ``<stem>.pt`` (:func:`thesis_rl.representation.generative.save_trained`)."""
-    import torch
-
-    from thesis_rl.representation import generative as gen
-    from thesis_rl.representation.data import DSprites
-
-    cfg = scaled(gen.GenerativeConfig(), DSPRITES_BUDGETS, params["scale"])
-    cfg = dataclasses.replace(
-        cfg, **_overrides(cfg, params)
-    )  # the variant's model, beta, ... and any other field
-    torch.set_num_threads(1)
-    every = int(params.get("checkpoint_every", 100))
-    res = gen.train(
-        cfg, DSprites(), seed=seed, checkpoint=f"{out}.ckpt", checkpoint_every=every, progress=None
-    )
-    stem = str(out)[: -len(".json")] if str(out).endswith(".json") else str(out)
-    gen.save_trained(
-        res, stem, seed=seed, scale=params["scale"], command=_command("dsprites", params, seed)
-    )
-    _finish_checkpoint(out)
-
-
-# ----------------------------------------------------------------------------- Ch. 3: Dyna-PPO
 def dyna_ppo_variants(scale: str) -> dict[str, dict[str, Any]]:
-    """Chapter 3's agents as ``<arm>__<env>`` variants: Table 3.1's three arms on three environments and
-    Hopper's gate readings, Δs model and model-step sweep; paper scale uses the stored grid's budgets
-    (:data:`thesis_rl.rl.dyna_grid.GRID_STEPS`), which ``python -m thesis_rl.repro.dyna_grid grid`` runs with its seeds."""
+    """Chapter 3's agents as ``<arm>__<env>`` variants (:mod:`thesis_rl.repro.dyna_grid`)."""
     from thesis_rl.repro import dyna_grid
 
-    small = {
-        "smoke": dict(total_steps=512, horizon=256, model_fit_passes=1, model_mc_iterations=4),
-        "book": dict(total_steps=10 * 2048),
-    }.get(scale)
-    out = {}
-    for env_id, arms in [(e, dyna_grid.TABLE31_ARMS) for e in dyna_grid.TABLE31_ENVS] + [
-        ("Hopper-v5", dyna_grid.HOPPER_EXTRA_ARMS)
-    ]:
-        for arm in arms:
-            steps = dyna_grid.GRID_STEPS["Hopper-v5/extra" if arm in dyna_grid.HOPPER_EXTRA_ARMS else env_id]
-            out[f"{arm}__{env_id}"] = {
-                **dyna_grid.ARMS[arm],
-                "env_id": env_id,
-                **(small or {"total_steps": steps}),
-            }
-    return out
+    return dyna_grid.variants(scale)
 
 
-# ----------------------------------------------------------------------------- the registry
+def dyna_ppo_seeds(scale: str, variant: str) -> tuple[int, ...]:
+    from thesis_rl.repro import dyna_grid
+
+    return dyna_grid.variant_seeds(scale, variant)
+
+
 REGISTRY: dict[str, Experiment] = {
     "dyna_maze": Experiment(
-        "thesis_rl.repro.experiments:run_dyna_maze",
+        "thesis_rl.repro.runners:run_dyna_maze",
         "Ch. 2 (S&B Fig. 8.2)",
         "tabular Dyna-Q on the Dyna maze, n = 0, 5, 50 planning steps",
         dyna_maze_variants,
         {"smoke": (0, 1), "book": tuple(range(10)), "paper": tuple(range(30))},
     ),
     "ppo": Experiment(
-        "thesis_rl.repro.experiments:run_ppo",
-        "§2.4 (Table 3.2)",
+        "thesis_rl.repro.runners:run_ppo",
+        "§2.1.7 (Table 3.2)",
         "PPO on Pendulum-v1, Hopper-v5, Swimmer-v5",
         ppo_variants,
         {"smoke": (0, 1), "book": (0, 1, 2), "paper": (0, 1, 2, 3, 4)},
     ),
+    "dyna_ppo": Experiment(
+        "thesis_rl.repro.runners:run_dyna_ppo",
+        "Ch. 3 (Algorithm 1, Table 3.1)",
+        "PPO, Dyna-PPO and Dyna-PPO with confidence gates on Pendulum, Hopper, Swimmer",
+        dyna_ppo_variants,
+        {"smoke": (0,), "book": (0, 1), "paper": (0, 1, 2, 3, 4)},
+        variant_seeds=dyna_ppo_seeds,
+    ),
     "dsprites": Experiment(
-        "thesis_rl.repro.experiments:run_dsprites",
+        "thesis_rl.repro.runners:run_dsprites",
         "Ch. 4 (Eq. 4.1-4.4, Alg. 2)",
         "VAE, beta-VAE and VAE/GAN trained on generated dSprites",
         dsprites_variants,
         {"smoke": (0,), "book": (0,), "paper": (0,)},
     ),
-    "bandit": Experiment(
-        "thesis_rl.repro.experiments:run_bandit",
-        "§5.1 (Figs 5.2-5.3)",
-        "static vs entropy-adaptive learning rates on the flipping bandit",
-        bandit_variants,
+    "dsprites_metrics": Experiment(
+        "thesis_rl.repro.runners:run_dsprites_metrics",
+        "§4.4 (Fig. 4.11)",
+        "Higgins, FactorVAE, MIG and DCI scores of the stored dSprites models, one metric seed a run",
+        lambda scale: {"stored_models": {}},
+        {"smoke": (0, 1), "book": tuple(range(10)), "paper": tuple(range(10))},
+    ),
+    "carracing_rollouts": Experiment(
+        "thesis_rl.repro.runners:run_carracing_rollouts",
+        "§4.3.1",
+        "random-policy CarRacing-v3 rollouts (64 x 64 frames, car state) for the encoders",
+        lambda scale: {"random_policy": {}},
         {"smoke": (0,), "book": (0,), "paper": (0,)},
     ),
-    "dyna_ppo": Experiment(
-        "thesis_rl.repro.dyna_grid:run_experiment",
-        "Ch. 3 (Algorithm 1, Table 3.1)",
-        "PPO, Dyna-PPO and Dyna-PPO with confidence gates on Pendulum, Hopper, Swimmer",
-        dyna_ppo_variants,
-        {"smoke": (0,), "book": (0, 1), "paper": (0, 1, 2, 3, 4)},
+    "carracing_models": Experiment(
+        "thesis_rl.repro.runners:run_carracing_model",
+        "§4.3.1 (Table 4.1)",
+        "VAE and VAE/GAN trained on the CarRacing rollouts' frames",
+        lambda scale: {m: {"setting": m} for m in ("vae", "vaegan")},
+        {"smoke": (0,), "book": (0,), "paper": (0,)},
+    ),
+    "carracing_ppo": Experiment(
+        "thesis_rl.repro.runners:run_carracing_ppo",
+        "§4.3.2 (Fig. 4.9)",
+        "PPO on frozen VAE, VAE/GAN, random-encoder codes and the car's state",
+        lambda scale: {arm: {"arm": arm} for arm in LATENT_ARMS},
+        {"smoke": (0,), "book": (0, 1, 2), "paper": (0, 1, 2)},
+    ),
+    "bandit": Experiment(
+        "thesis_rl.repro.runners:run_bandit",
+        "§5.1 (Figs 5.2-5.3)",
+        "static vs entropy-adaptive learning rates on the flipping bandit",
+        lambda scale: {"fig5_3": {}},
+        {"smoke": (0,), "book": (0,), "paper": (0,)},
     ),
     "changing_maze": Experiment(
-        "thesis_rl.repro.experiments:run_changing_maze",
+        "thesis_rl.repro.runners:run_changing_maze",
         "§5.1 (S&B Figs 8.4-8.5)",
         "Dyna-Q, Dyna-Q+ and the entropy-adaptive rate on the blocking and shortcut mazes",
-        maze_variants,
+        lambda scale: {task: {"task": task} for task in _names("maze")},
         {"smoke": (0,), "book": (0,), "paper": (0,)},
     ),
 }
@@ -321,15 +425,32 @@ def get(name: str) -> Experiment:
     return REGISTRY[name]
 
 
+def run_file(folder: str | os.PathLike, variant: str, scale: str, seed: int) -> Path:
+    """The one naming scheme of run files: ``<folder>/<variant>_<scale>_s<seed>.json``."""
+    return Path(folder) / f"{variant}_{check_scale(scale)}_s{int(seed)}.json"
+
+
+def parse_run_file(path: str | os.PathLike) -> tuple[str, str, int]:
+    """``(variant, scale, seed)`` from a :func:`run_file` name; ``ValueError`` for another name."""
+    stem = Path(path).name.removesuffix(".json")
+    head, sep, seed = stem.rpartition("_s")
+    variant, _, scale = head.rpartition("_")
+    if not sep or not seed.isdigit() or scale not in SCALES or not variant:
+        raise ValueError(f"{path}: not a run-file name <variant>_<scale>_s<seed>.json")
+    return variant, scale, int(seed)
+
+
 def tasks(
     name: str,
     scale: str,
     seeds: Sequence[int] | None = None,
     out_dir: str | os.PathLike = "runs",
     variants: Sequence[str] | None = None,
+    *,
+    folder: str | os.PathLike | None = None,
 ) -> list[Task]:
     """The sweep tasks of experiment ``name`` at ``scale``: every variant x seed, one run file each,
-    ``<out_dir>/<name>/<variant>_<scale>_s<seed>.json``."""
+    :func:`run_file` in ``folder`` (default ``<out_dir>/<name>``)."""
     exp = get(name)
     check_scale(scale)
     table = exp.variants(scale)
@@ -339,18 +460,15 @@ def tasks(
         raise ValueError(
             f"experiment {name!r} has no variant(s) {unknown}; variants: {', '.join(table)}"
         )
-    seeds = exp.seeds[scale] if seeds is None else tuple(seeds)
-    for s in seeds:
+    given = None if seeds is None else tuple(seeds)
+    for s in given or ():
         if not isinstance(s, int) or isinstance(s, bool) or s < 0:
             raise ValueError(f"seeds must be non-negative integers, got {s!r}")
-    out = Path(out_dir) / name
+    where = Path(folder) if folder is not None else Path(out_dir) / name
     return [
         Task(
-            exp.fn,
-            int(s),
-            {**table[v], "variant": v, "scale": scale},
-            out / f"{v}_{scale}_s{s}.json",
+            exp.fn, int(s), {**table[v], "variant": v, "scale": scale}, run_file(where, v, scale, s)
         )
         for v in chosen
-        for s in seeds
+        for s in (given if given is not None else exp.default_seeds(scale, v))
     ]

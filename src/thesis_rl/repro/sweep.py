@@ -100,11 +100,44 @@ def _run_task_safe(task: Task) -> tuple[str, str | None]:
         return str(task.out), traceback.format_exc()
 
 
+def check_writable(tasks: Sequence[Task]) -> None:
+    """Create every task's output folder and write a probe file there, so that an unwritable
+    ``--out-dir`` fails before any run starts, not at the save after hours of work."""
+    for folder in sorted({Path(t.out).parent for t in tasks}):
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+            probe = folder / f".write-test-{os.getpid()}"
+            probe.write_bytes(b"")
+            probe.unlink()
+        except OSError as exc:
+            raise OSError(
+                f"cannot write run files to {folder} ({exc.strerror or exc}); "
+                "choose another --out-dir (nothing was run)"
+            ) from exc
+
+
+def set_aside_corrupt(task: Task) -> Path | None:
+    """Move a task's existing but unreadable run file to ``<name>.corrupt`` (``.corrupt.1``, ... if
+    taken) so that the rerun does not overwrite the evidence; returns the new path, or ``None``."""
+    path = Path(task.out)
+    if not path.exists() or is_done(task):
+        return None
+    aside = path.with_name(path.name + ".corrupt")
+    n = 0
+    while aside.exists():
+        n += 1
+        aside = path.with_name(f"{path.name}.corrupt.{n}")
+    path.rename(aside)
+    return aside
+
+
 @dataclasses.dataclass
 class SweepReport:
     done_before: list[str]
     finished: list[str]
     failed: dict[str, str]
+    set_aside: dict[str, str] = dataclasses.field(default_factory=dict)
+    """corrupt run files found before the sweep: run file -> where it was moved"""
 
     def raise_for_failures(self) -> None:
         if self.failed:
@@ -134,7 +167,9 @@ def run_sweep(
 ) -> SweepReport:
     """Run every task that is not done yet, ``workers`` processes at a time (default: all cores).
 
-    Tasks already done are skipped. A failing task is reported and the others go on.
+    Tasks already done are skipped. The output folders are checked to be writable first, and an
+    existing run file that does not validate is reported and moved to ``<name>.corrupt`` before its
+    task reruns. A failing task is reported and the others go on.
     ``backend="ray"`` runs them as Ray tasks, on the cluster at ``address`` if given (e.g.
     ``"auto"`` or ``"ray://head:10001"``), else on a local Ray instance with ``workers`` CPUs.
     """
@@ -151,10 +186,16 @@ def run_sweep(
     names = [str(t.out) for t in tasks]
     if len(set(names)) != len(names):
         raise ValueError("two tasks write the same run file")
+    check_writable(tasks)
     todo = [t for t in tasks if not is_done(t)]
     report = SweepReport(
         done_before=[str(t.out) for t in tasks if t not in todo], finished=[], failed={}
     )
+    for t in todo:
+        aside = set_aside_corrupt(t)
+        if aside is not None:
+            report.set_aside[str(t.out)] = str(aside)
+            print(f"{t.out}: corrupt run file moved to {aside.name}; running it again", file=sys.stderr)
     if not todo:
         return report
     workers = max(1, min(workers or os.cpu_count() or 1, len(todo)))

@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable
 
 import numpy as np
 import torch
@@ -50,7 +51,6 @@ from thesis_rl.core.validation import check_field_types
 TARGETS = ("next_state", "delta")
 Z_MODES = ("mean", "sample")
 REWARD_INPUTS = ("transition", "state_action")
-GATES = ("none", "centred", "literal", "uncertainty", "ensemble", "random")
 
 
 # ============================================================================ configuration
@@ -398,19 +398,104 @@ def uncertainty_gate(score: np.ndarray, threshold: float) -> np.ndarray:
     return np.asarray(score) <= threshold
 
 
-def mc_spread_reference(
-    model: EnvModel, obs: np.ndarray, act: np.ndarray, quantile: float
-) -> float:
-    """The ``quantile`` of :func:`uncertainty_score` on real transitions the model has not been fitted on.
+# ============================================================================ the gate registry
+@dataclasses.dataclass(frozen=True)
+class GateContext:
+    """What a gate may look at in one epoch, besides the candidate states themselves."""
 
-    Used as the uncertainty gate's threshold: a simulated state is as trustworthy as the model's
-    typical real-data prediction, with no per-task constant.
-    """
-    _, spread, _, _ = model.predict(
-        torch.as_tensor(obs, dtype=torch.float32), torch.as_tensor(act, dtype=torch.float32)
+    mu: np.ndarray
+    """(d_s,) mean of the epoch's real states (Alg. 1 l. 11)"""
+    sigma: np.ndarray
+    """(d_s,) standard deviation of the epoch's real states (Alg. 1 l. 11)"""
+    k: float = 1.0
+    """the width of a ±kσ interval (``DynaPPOConfig.gate_k``)"""
+    threshold: float = float("nan")
+    """the uncertainty gates' limit: a quantile of the model's spread on held-out real data"""
+    accept_rate: float = float("nan")
+    """the matched random gate's keep probability (the ±1σ gate's rate on one-step predictions)"""
+    rng: np.random.Generator | None = None
+    """the run's generator (the random gate draws from it)"""
+
+
+GateFn = Callable[[GateContext, np.ndarray, np.ndarray], np.ndarray]
+
+
+@dataclasses.dataclass(frozen=True)
+class Gate:
+    """One gate: ``accept(ctx, next_obs (B, d_s), spread (B, d_s)) -> (B,) bool``."""
+
+    name: str
+    label: str
+    """short label for tables and figures"""
+    doc: str
+    """what it implements, and where from"""
+    accept: GateFn
+    needs_reference: bool = False
+    """needs ``ctx.threshold`` from a fitted model: no simulation before the first fit"""
+    ensemble: bool = False
+    """uses the disagreement of an ensemble of deterministic models instead of MC dropout"""
+
+
+def _random_gate(ctx: GateContext, x: np.ndarray, spread: np.ndarray) -> np.ndarray:
+    if ctx.rng is None:
+        raise ValueError("the random gate needs ctx.rng")
+    return ctx.rng.random(len(x)) < ctx.accept_rate
+
+
+def _spread_gate(ctx: GateContext, x: np.ndarray, spread: np.ndarray) -> np.ndarray:
+    return uncertainty_gate(uncertainty_score(spread, ctx.sigma), ctx.threshold)
+
+
+GATES: dict[str, Gate] = {
+    g.name: g
+    for g in (
+        Gate(
+            "none",
+            "no gate",
+            "plain Dyna-PPO: every simulated state is kept",
+            lambda ctx, x, s: np.ones(len(x), bool),
+        ),
+        Gate(
+            "centred",
+            "±kσ",
+            "§3.2.4 / §3.3.1: every dimension within μ ± kσ of the "
+            "epoch's real states (k = 1 is the thesis's ±σ interval)",
+            lambda ctx, x, s: centred_gate(x, ctx.mu, ctx.sigma, ctx.k),
+        ),
+        Gate(
+            "literal",
+            "−σ < ŝ < σ",
+            "Alg. 1 l. 23 as printed: -σ < ŝ' < σ, not centred on μ",
+            lambda ctx, x, s: literal_gate(x, ctx.sigma),
+        ),
+        Gate(
+            "uncertainty",
+            "MC-dropout spread",
+            "beyond the thesis (§3.4): the MC-dropout "
+            "spread in units of σ, at most a quantile of the same score on held-out real data",
+            _spread_gate,
+            needs_reference=True,
+        ),
+        Gate(
+            "ensemble",
+            "ensemble spread",
+            "the uncertainty rule on the disagreement of an "
+            "ensemble of deterministic models (PETS / MBPO style)",
+            _spread_gate,
+            needs_reference=True,
+            ensemble=True,
+        ),
+        Gate(
+            "random",
+            "matched random",
+            "a control: keep each candidate with the ±1σ gate's "
+            "one-step acceptance rate, without looking at it",
+            _random_gate,
+        ),
     )
-    sigma = np.asarray(obs).std(0) + 1e-6
-    return float(np.quantile(uncertainty_score(spread.numpy(), sigma), quantile))
+}
+"""Every gate by name: ``DynaPPOConfig.gate``, the arms of the grid and the chapter look them up here.
+Adding a gate is one entry."""
 
 
 def real_state_acceptance(obs: np.ndarray, k: float = 1.0) -> dict[str, float]:

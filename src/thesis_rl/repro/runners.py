@@ -1,0 +1,301 @@
+"""The run functions of :data:`thesis_rl.repro.experiments.REGISTRY`: one seed of one variant each.
+
+Each is called as ``fn(params, seed, out)`` by :mod:`thesis_rl.repro.sweep` (in a worker process or
+a Ray task): ``params`` are the variant's parameters plus ``variant`` and ``scale``; the function
+reads its configuration from :data:`thesis_rl.repro.experiments.SETTINGS` (any other config field in
+``params`` overrides it) and writes the run file ``out``. Long runs checkpoint to ``<out>.ckpt`` and
+resume from it exactly; the checkpoint is removed once the run file is written.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from thesis_rl.repro.experiments import setting
+
+
+# ----------------------------------------------------------------------------- helpers
+def _command(name: str, params: Mapping[str, Any], seed: int) -> str:
+    variant = f" --variant {params['variant']}" if "variant" in params else ""
+    return f"thesis-rl run {name} --scale {params['scale']} --seeds {seed}{variant}"
+
+
+def _overrides(cfg: Any, params: Mapping[str, Any]) -> dict[str, Any]:
+    """The entries of ``params`` that name fields of ``cfg`` (applied after the scale's budget)."""
+    fields = {f.name for f in dataclasses.fields(cfg)}
+    return {k: v for k, v in params.items() if k in fields}
+
+
+def _finish_checkpoint(out: Path) -> None:
+    Path(f"{out}.ckpt").unlink(missing_ok=True)  # the run file now holds everything
+
+
+def _stem(out: Path) -> str:
+    return str(out)[: -len(".json")] if str(out).endswith(".json") else str(out)
+
+
+# ----------------------------------------------------------------------------- Chapter 2
+def run_dyna_maze(params: Mapping[str, Any], seed: int, out: Path) -> None:
+    """One run of tabular Dyna-Q with ``planning_steps`` n on the Dyna maze (S&B Fig. 8.2, §2.2.1)."""
+    from thesis_rl.core.results import save_run
+    from thesis_rl.rl import mdp
+
+    t0 = time.perf_counter()
+    cfg = mdp.DynaQConfig(planning_steps=int(params["planning_steps"]))
+    res = mdp.dyna_q(mdp.DYNA_MAZE, cfg, seed)
+    table = {
+        "episode": list(range(1, len(res.steps) + 1)),
+        "steps": res.steps,
+        "return": res.returns,
+    }
+    save_run(
+        out,
+        table,
+        config=cfg,
+        seed=seed,
+        scale=params["scale"],
+        wall_time_s=time.perf_counter() - t0,
+        command=_command("dyna_maze", params, seed),
+    )
+
+
+def run_ppo(params: Mapping[str, Any], seed: int, out: Path) -> None:
+    """PPO with Table 3.2's hyperparameters on ``env_id`` (other ``PPOConfig`` fields in ``params``
+    override the scale's budget); checkpoints to ``<out>.ckpt`` and resumes from it exactly."""
+    from thesis_rl.repro.experiments import PPO_ENVS
+    from thesis_rl.rl import ppo
+
+    env = params["env_id"]
+    # an environment beyond §3.3.2's three gets Hopper's budgets
+    cfg = setting(f"ppo/{env if env in PPO_ENVS else 'Hopper-v5'}", params["scale"])
+    cfg = dataclasses.replace(cfg, env_id=env)
+    cfg = dataclasses.replace(cfg, **_overrides(cfg, params))
+    ppo.train(cfg, seed, run_path=out, checkpoint_path=f"{out}.ckpt", scale=params["scale"])
+    _finish_checkpoint(out)
+
+
+# ----------------------------------------------------------------------------- Chapter 3
+def run_dyna_ppo(params: Mapping[str, Any], seed: int, out: Path) -> None:
+    """One Dyna-PPO run of Chapter 3's grid (:func:`thesis_rl.repro.dyna_grid.run_experiment`)."""
+    from thesis_rl.repro import dyna_grid
+
+    dyna_grid.run_experiment(params, seed, out)
+
+
+# ----------------------------------------------------------------------------- Chapter 4
+def run_dsprites(params: Mapping[str, Any], seed: int, out: Path) -> None:
+    """Train one generative model on generated dSprites (Eq. 4.1-4.4, Algorithm 2); ``out`` is
+    ``<stem>.json`` and the weights go to ``<stem>.pt``
+    (:func:`thesis_rl.representation.generative.save_trained`)."""
+    import torch
+
+    from thesis_rl.representation import generative as gen
+    from thesis_rl.representation.data import DSprites
+
+    cfg = setting(f"dsprites/{params['setting']}", params["scale"])
+    cfg = dataclasses.replace(cfg, **_overrides(cfg, params))
+    torch.set_num_threads(1)
+    every = int(params.get("checkpoint_every", 100))
+    res = gen.train(
+        cfg, DSprites(), seed=seed, checkpoint=f"{out}.ckpt", checkpoint_every=every, progress=None
+    )
+    gen.save_trained(
+        res,
+        _stem(out),
+        seed=seed,
+        scale=params["scale"],
+        command=_command("dsprites", params, seed),
+    )
+    _finish_checkpoint(out)
+
+
+def run_dsprites_metrics(params: Mapping[str, Any], seed: int, out: Path) -> None:
+    """The four disentanglement metrics (§4.4) of the stored dSprites models and the sanity
+    encoders for one metric seed: one row per representation; the Higgins classifier's curves go
+    to the run file's meta. ``params["models"]`` may name other model stems."""
+    import torch
+
+    from thesis_rl.core.results import project_root, save_run
+    from thesis_rl.representation import disentanglement as dis
+    from thesis_rl.representation.data import DSprites
+    from thesis_rl.representation.generative import load_trained
+
+    torch.set_num_threads(1)
+    stems = params.get("models") or [
+        str(project_root() / "data" / "dsprites" / m) for m in ("vae_beta1", "vae_beta4", "vaegan")
+    ]
+    cfg = setting("dsprites/metrics", params["scale"])
+    data = DSprites()
+    models = {Path(s).name: load_trained(s) for s in stems}
+    reps, image_reps = dis.standard_representations(models, data.factor_sizes)
+    t0 = time.perf_counter()
+    scores, curves = dis.evaluate_seeds(
+        reps, cfg, data.factor_sizes, data, image_reps, seeds=range(seed, seed + 1)
+    )
+    save_run(
+        out,
+        scores,
+        config=cfg,
+        seed=seed,
+        scale=params["scale"],
+        wall_time_s=time.perf_counter() - t0,
+        command=_command("dsprites_metrics", params, seed),
+        extra={"models": list(stems), "curves": curves},
+    )
+
+
+def run_carracing_rollouts(params: Mapping[str, Any], seed: int, out: Path) -> None:
+    """Random-policy CarRacing rollouts (§4.3.1) into the folder ``<stem>/`` (one shard each,
+    resumable); the run file holds the collection's statistics."""
+    import json
+
+    from thesis_rl.core.results import save_run
+    from thesis_rl.representation import carracing as cr
+
+    sizes = setting("carracing/rollouts", params["scale"])
+    t0 = time.perf_counter()
+    summary = cr.collect(int(sizes["rollouts"]), _stem(out), seed=seed, workers=1, progress=False)
+    stats = {k: v for k, v in summary.items() if isinstance(v, int | float)}
+    save_run(
+        out,
+        {k: [v] for k, v in stats.items()},
+        config=sizes,
+        seed=seed,
+        scale=params["scale"],
+        wall_time_s=time.perf_counter() - t0,
+        command=_command("carracing_rollouts", params, seed),
+        extra={"shards": Path(_stem(out)).name, "summary": json.loads(json.dumps(summary))},
+    )
+
+
+def _rollouts_for(params: Mapping[str, Any], out: Path) -> tuple[Path, dict[str, Any]]:
+    """The rollout folder a CarRacing model trains on: ``params["rollouts"]``, else the output of
+    ``thesis-rl run carracing_rollouts`` beside this run; at smoke scale the stored held-out
+    rollouts (two of them) so that the model trains in seconds without a collection."""
+    from thesis_rl.core.results import project_root
+    from thesis_rl.repro.experiments import run_file
+
+    if params.get("rollouts"):
+        return Path(params["rollouts"]), {}
+    if params["scale"] == "smoke":
+        return project_root() / "data" / "carracing" / "heldout", dict(holdout=0, max_rollouts=2)
+    sizes = setting("carracing/rollouts", params["scale"])
+    folder = Path(
+        _stem(
+            run_file(out.parent.parent / "carracing_rollouts", "random_policy", params["scale"], 0)
+        )
+    )
+    return folder, dict(holdout=int(sizes["holdout"]))
+
+
+def run_carracing_model(params: Mapping[str, Any], seed: int, out: Path) -> None:
+    """Train the VAE or VAE/GAN of §4.3.1 on rollout frames; stores ``<stem>.pt`` and ``<stem>.json``."""
+    from thesis_rl.repro import latent_runs
+
+    from thesis_rl.representation.latent import carracing_model_config
+
+    cfg = setting(f"carracing/{params['setting']}", params["scale"])
+    cfg = dataclasses.replace(cfg, **_overrides(cfg, params))
+    table41 = dataclasses.asdict(carracing_model_config(cfg.model, cfg.steps))
+    changed = {k: v for k, v in dataclasses.asdict(cfg).items() if table41[k] != v}
+    rollouts, data_kw = _rollouts_for(params, out)
+    latent_runs.train_model(
+        cfg.model,
+        rollouts,
+        cfg.steps,
+        _stem(out),
+        seed=seed,
+        scale=params["scale"],
+        command=_command("carracing_models", params, seed),
+        **data_kw,
+        **changed,
+    )
+    _finish_checkpoint(out)
+
+
+def run_carracing_ppo(params: Mapping[str, Any], seed: int, out: Path) -> None:
+    """PPO on one arm's frozen codes (Fig. 4.9); the stored models unless ``params`` name others."""
+    from thesis_rl.repro import latent_runs
+
+    arm = params["arm"]
+    cfg = setting(f"carracing_ppo/{arm}", params["scale"])
+    cfg = dataclasses.replace(cfg, **_overrides(cfg, params))
+    kw = {"stems": params["stems"]} if params.get("stems") else {}
+    latent_runs.run_arm(
+        arm,
+        seed,
+        cfg,
+        path=out,
+        scale=params["scale"],
+        progress=False,
+        command=_command("carracing_ppo", params, seed),
+        **kw,
+    )
+
+
+# ----------------------------------------------------------------------------- §5.1
+def run_bandit(params: Mapping[str, Any], seed: int, out: Path) -> None:
+    """Figs 5.2-5.3: every static rate and Eq. 5.1's dynamic rate, ``n_runs`` runs (common random
+    numbers from ``seed``); one row per (scheme, run) with the metrics (a)-(c) of §5.1's chapter."""
+    from thesis_rl.core.results import save_run
+    from thesis_rl.rl import bandit
+
+    t0 = time.perf_counter()
+    cfg = dataclasses.replace(setting("bandit", params["scale"]), seed=seed)
+    res = bandit.train(cfg)
+    m = bandit.metrics(res)
+    table: dict[str, list] = {"scheme": [], "run": [], **{k: [] for k in bandit.METRICS}}
+    for k, scheme in enumerate(res.schemes):
+        for r in range(cfg.n_runs):
+            table["scheme"].append(scheme.name)
+            table["run"].append(r)
+            for name in bandit.METRICS:
+                table[name].append(float(m[name][k, r]))
+    save_run(
+        out,
+        table,
+        config=cfg,
+        seed=seed,
+        scale=params["scale"],
+        wall_time_s=time.perf_counter() - t0,
+        command=_command("bandit", params, seed),
+    )
+
+
+def run_changing_maze(params: Mapping[str, Any], seed: int, out: Path) -> None:
+    """S&B Figs 8.4/8.5 with Dyna-Q, Dyna-Q+ and the entropy-adaptive step size (§5.1); runs i use
+    seed + i. Checkpoints after every (agent, run) to ``<out>.ckpt``."""
+    from thesis_rl.core.results import save_run
+    from thesis_rl.rl import nonstationary as ns
+
+    t0 = time.perf_counter()
+    cfg = dataclasses.replace(setting(f"maze/{params['task']}", params["scale"]), seed=seed)
+    res = ns.train(cfg, checkpoint=f"{out}.ckpt", progress=False)
+    table: dict[str, list] = {
+        "agent": [],
+        "run": [],
+        "reward_before_change": [],
+        "reward_after_change": [],
+    }
+    for a in ns.AGENTS:
+        for i, (b, after) in enumerate(
+            zip(res.cum_reward[a][:, cfg.change_at - 1], res.reward_after_change(a))
+        ):
+            table["agent"].append(a)
+            table["run"].append(i)
+            table["reward_before_change"].append(float(b))
+            table["reward_after_change"].append(float(after))
+    save_run(
+        out,
+        table,
+        config=cfg,
+        seed=seed,
+        scale=params["scale"],
+        wall_time_s=time.perf_counter() - t0,
+        command=_command("changing_maze", params, seed),
+    )
+    _finish_checkpoint(out)
