@@ -55,6 +55,15 @@ def test_list_shows_every_experiment(capsys):
     assert "pendulum" in out and "vae_beta4" in out  # variants are listed
 
 
+def test_an_unwritable_out_dir_is_refused_before_any_run(tmp_path, capsys):
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    args = ["run", "dyna_maze", "--scale", "smoke", "--seeds", "0", "--out-dir", str(blocker)]
+    assert cli.main(args) == 2
+    assert "cannot write run files" in capsys.readouterr().err
+    assert not list(tmp_path.rglob("*.json"))
+
+
 @pytest.mark.parametrize("name", list(experiments.REGISTRY))
 def test_every_experiment_runs_at_smoke_scale(name, tmp_path):
     # `thesis-rl run NAME --scale smoke` works for every registered experiment (its first variant)

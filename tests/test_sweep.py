@@ -52,6 +52,32 @@ def test_a_corrupt_run_file_is_run_again(tmp_path):
     assert sorted(_runs(log)) == [0, 1, 1, 2, 2]
 
 
+def test_a_corrupt_run_file_is_reported_and_kept_aside(tmp_path, capsys):
+    tasks, log = _grid(tmp_path)
+    run_sweep(tasks, workers=1, progress=False)
+    bad = Path(tasks[0].out)
+    broken = bad.read_text()[:40]
+    bad.write_text(broken)
+    report = run_sweep(tasks, workers=1, progress=False)
+    aside = bad.with_name(bad.name + ".corrupt")
+    assert report.set_aside == {str(bad): str(aside)}
+    assert aside.read_text() == broken  # the evidence is kept, not overwritten
+    assert is_done(tasks[0]) and "corrupt run file moved to" in capsys.readouterr().err
+    bad.write_text(broken)  # a second corrupt file does not overwrite the first one aside
+    run_sweep(tasks, workers=1, progress=False)
+    assert aside.exists() and bad.with_name(bad.name + ".corrupt.1").read_text() == broken
+
+
+def test_an_unwritable_output_folder_fails_before_any_run(tmp_path):
+    tasks, log = _grid(tmp_path)
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    tasks = [Task(t.experiment, t.seed, t.params, blocker / "sub" / Path(t.out).name) for t in tasks]
+    with pytest.raises(OSError, match="cannot write run files to .*nothing was run"):
+        run_sweep(tasks, workers=1, progress=False)
+    assert _runs(log) == []  # no task started
+
+
 def test_a_failing_task_is_reported_while_the_others_finish(tmp_path):
     workers = 1  # the same in worker processes: see test_parallel_workers_...
     tasks, log = _grid(tmp_path, seeds=(0, 1, 2, 3), fail=[1])
