@@ -1,6 +1,6 @@
 """The claims registry: every quantitative thesis claim, measured, with a computed verdict.
 
-Implements the protocol of ``shared/REPRODUCTION.md``. A chapter measures a
+Implements the rules of evidence of the book's preface ("How a claim is judged"). A chapter measures a
 claim and calls :func:`record`; the record (thesis statement and number, our
 estimate with its 95 % CI, the scale it comes from) is written as one JSON
 file under :func:`claims_dir`. The verdict is never typed in: :func:`verdict`
@@ -57,7 +57,8 @@ def export_dir() -> Path:
 
 @dataclasses.dataclass(frozen=True)
 class Reading:
-    """Another reading of an ambiguous claim (REPRODUCTION.md): its name, our estimate under it, how it is measured."""
+    """Another reading of an ambiguous claim (the preface's rules): its name, our estimate under it,
+    how it is measured."""
 
     name: str
     ours: Estimate
@@ -124,7 +125,7 @@ class Claim:
 
 
 def verdict(claim: Claim) -> str:
-    """The verdict of ``REPRODUCTION.md``, computed from the numbers (scale is reported separately).
+    """The verdict of the preface's rules, computed from the numbers (scale is reported apart).
 
     - *reproduced*: the effect has the thesis's sign and the CI excludes ``null``;
       for a magnitude, additionally the thesis's number lies inside our CI or
@@ -152,7 +153,7 @@ def verdict(claim: Claim) -> str:
 def seeds_to_settle(claim: Claim) -> int | None:
     """For a claim whose CI includes "no effect", about how many runs would make the CI exclude it if the
     effect and the spread stayed as measured, ``n * (half_width / abs(effect))**2``, since the half-width
-    shrinks as 1/√n (REPRODUCTION.md asks inconclusive verdicts to say this). ``None`` when the CI
+    shrinks as 1/√n (the preface's rules ask inconclusive verdicts to say this). ``None`` when the CI
     already excludes "no effect", or when the measured effect is exactly zero."""
     effect = claim.ours.value - claim.null
     if not claim.ours.low <= claim.null <= claim.ours.high or effect == 0 or claim.ours.n < 2:
@@ -162,7 +163,7 @@ def seeds_to_settle(claim: Claim) -> int | None:
 
 
 def verdict_label(claim: Claim) -> str:
-    """The verdict as the scorecard shows it, with the provisional flag of REPRODUCTION.md."""
+    """The verdict as the scorecard shows it, with the provisional flag of the preface's rules."""
     v = verdict(claim)
     if claim.provisional:
         return f"not yet measured at paper scale (provisional, {claim.scale} scale: {v})"
