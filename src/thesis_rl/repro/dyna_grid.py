@@ -12,91 +12,27 @@ from typing import Any
 
 import numpy as np
 
+from thesis_rl.repro.experiments import (
+    ARMS,
+    GRID_SEEDS,
+    GRID_STEPS,
+    HOPPER_EXTRA_ARMS,
+    TABLE31_ARMS,
+    TABLE31_ENVS,
+    parse_run_file,
+    tasks,
+)
+from thesis_rl.repro.experiments import run_file as _named
 from thesis_rl.rl.dyna_ppo import make_config, train
 
-# ============================================================================ the experiments of §3.3
-ARMS: dict[str, dict[str, Any]] = {
-    # Table 3.1 / Fig. 3.5 (§3.3.2) and the ablation of Fig. 3.6 (§3.3.3)
-    "ppo": {"model_steps": 0},
-    "dyna": {"gate": "none"},
-    "dyna_ci": {"gate": "centred", "gate_k": 1.0},
-    # readings of the gate, and the controls (Hopper)
-    "ci_k2": {"gate": "centred", "gate_k": 2.0},
-    "ci_k3": {"gate": "centred", "gate_k": 3.0},
-    "literal": {"gate": "literal"},
-    "uncertainty": {"gate": "uncertainty"},
-    "ensemble": {"gate": "ensemble"},
-    "random": {"gate": "random"},
-    # the Δs reading of the transition model (PETS/MBPO) against the thesis's s'
-    "dyna_delta": {"gate": "none", "target": "delta"},
-    "dyna_ci_delta": {"gate": "centred", "gate_k": 1.0, "target": "delta"},
-    # the model-step sweep of §3.3.2, with the ±1σ gate (N = 128 is "dyna_ci")
-    **{f"ci_n{n}": {"gate": "centred", "gate_k": 1.0, "model_steps": n} for n in (16, 32, 64, 256)},
-}
-"""Named settings of the stored grid: the arm name is the first part of every run file's name."""
+__all__ = ["ARMS", "GRID_SEEDS", "GRID_STEPS", "HOPPER_EXTRA_ARMS", "TABLE31_ARMS", "TABLE31_ENVS"]
 
-TABLE31_ARMS = ("ppo", "dyna", "dyna_ci")
-TABLE31_ENVS = ("Pendulum-v1", "Hopper-v5", "Swimmer-v5")
-HOPPER_EXTRA_ARMS = (
-    "random",
-    "literal",
-    "ci_k2",
-    "ci_k3",
-    "uncertainty",
-    "ensemble",
-    "dyna_delta",
-    "dyna_ci_delta",
-    "ci_n16",
-    "ci_n32",
-    "ci_n64",
-    "ci_n256",
-)
-GRID_STEPS = {
-    "Pendulum-v1": 100_000,
-    "Hopper-v5": 200_000,
-    "Swimmer-v5": 200_000,
-    "Hopper-v5/extra": 100_000,
-}
-"""Environment steps per stored run (ours: the thesis gives no budget). The Hopper readings run 100k
-steps: nothing in a run depends on its length, so they compare exactly with the first 100k steps
-(48 epochs) of the 200k Table 3.1 runs of the same seeds."""
-GRID_SEEDS = {"table31": tuple(range(5)), "extra": tuple(range(3))}
 STORE = Path("data") / "dyna_ppo"
-
-
-def variants(scale: str) -> dict[str, dict[str, Any]]:
-    """The grid's runs as ``<arm>__<env>`` variants of the ``dyna_ppo`` experiment: Table 3.1's three
-    arms on three environments, then Hopper's gate readings, Δs model and model-step sweep. At
-    ``paper`` scale the stored grid's budgets (:data:`GRID_STEPS`), at ``book`` and ``smoke`` those of
-    the chapter's live run (:data:`thesis_rl.repro.experiments.SETTINGS` ``"dyna_ppo/live"``)."""
-    from thesis_rl.repro.experiments import setting
-
-    live = setting("dyna_ppo/live", scale)
-    small = {k: v for k, v in live.items() if k != "env_id"}
-    out = {}
-    for env_id, arms in [(e, TABLE31_ARMS) for e in TABLE31_ENVS] + [
-        ("Hopper-v5", HOPPER_EXTRA_ARMS)
-    ]:
-        for arm in arms:
-            steps = GRID_STEPS["Hopper-v5/extra" if arm in HOPPER_EXTRA_ARMS else env_id]
-            budget = {"total_steps": steps} if scale == "paper" else small
-            out[f"{arm}__{env_id}"] = {**ARMS[arm], "env_id": env_id, **budget}
-    return out
-
-
-def variant_seeds(scale: str, variant: str) -> tuple[int, ...]:
-    """The seeds of one variant: at ``paper`` scale 5 for Table 3.1's arms, 3 for Hopper's readings."""
-    if scale != "paper":
-        return {"smoke": (0,), "book": (0, 1)}[scale]
-    arm = variant.split("__")[0]
-    return GRID_SEEDS["extra" if arm in HOPPER_EXTRA_ARMS else "table31"]
 
 
 def run_file(store: str | Path, arm: str, env_id: str, seed: int, scale: str = "paper") -> Path:
     """The stored run of (``arm``, ``env_id``, ``seed``): :func:`thesis_rl.repro.experiments.run_file`."""
-    from thesis_rl.repro.experiments import run_file as named
-
-    return named(store, f"{arm}__{env_id}", scale, seed)
+    return _named(store, f"{arm}__{env_id}", scale, seed)
 
 
 def run_experiment(params: dict[str, Any], seed: int, out: str | Path) -> None:
@@ -119,7 +55,6 @@ def grid_tasks(store: str | Path | None = None, *, scale: str = "paper"):
     :class:`thesis_rl.repro.sweep.Task` s, most important first: Table 3.1's arms seed by seed
     (5 seeds), then Hopper's gate readings, the Δs model and the sweep arm by arm (3 seeds)."""
     from thesis_rl.core.results import project_root
-    from thesis_rl.repro.experiments import tasks
 
     store = Path(store) if store is not None else project_root() / STORE
     todo = tasks("dyna_ppo", scale, folder=store)
@@ -136,7 +71,6 @@ def grid_tasks(store: str | Path | None = None, *, scale: str = "paper"):
 def load_grid(store: str | Path | None = None) -> dict[tuple[str, str, int], Any]:
     """Every stored run file of the grid, keyed by (arm, env_id, seed); missing runs are absent."""
     from thesis_rl.core.results import load_run, project_root
-    from thesis_rl.repro.experiments import parse_run_file
 
     store = Path(store) if store is not None else project_root() / STORE
     runs = {}

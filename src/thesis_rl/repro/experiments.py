@@ -323,17 +323,79 @@ def dsprites_variants(scale: str) -> dict[str, dict[str, Any]]:
     return {name: {"setting": name} for name in _names("dsprites") if name != "metrics"}
 
 
-def dyna_ppo_variants(scale: str) -> dict[str, dict[str, Any]]:
-    """Chapter 3's agents as ``<arm>__<env>`` variants (:mod:`thesis_rl.repro.dyna_grid`)."""
-    from thesis_rl.repro import dyna_grid
+# ---------------------------------------------------------------- Chapter 3's grid (§3.3)
+ARMS: dict[str, dict[str, Any]] = {
+    # Table 3.1 / Fig. 3.5 (§3.3.2) and the ablation of Fig. 3.6 (§3.3.3)
+    "ppo": {"model_steps": 0},
+    "dyna": {"gate": "none"},
+    "dyna_ci": {"gate": "centred", "gate_k": 1.0},
+    # readings of the gate, and the controls (Hopper)
+    "ci_k2": {"gate": "centred", "gate_k": 2.0},
+    "ci_k3": {"gate": "centred", "gate_k": 3.0},
+    "literal": {"gate": "literal"},
+    "uncertainty": {"gate": "uncertainty"},
+    "ensemble": {"gate": "ensemble"},
+    "random": {"gate": "random"},
+    # the Δs reading of the transition model (PETS/MBPO) against the thesis's s'
+    "dyna_delta": {"gate": "none", "target": "delta"},
+    "dyna_ci_delta": {"gate": "centred", "gate_k": 1.0, "target": "delta"},
+    # the model-step sweep of §3.3.2, with the ±1σ gate (N = 128 is "dyna_ci")
+    **{f"ci_n{n}": {"gate": "centred", "gate_k": 1.0, "model_steps": n} for n in (16, 32, 64, 256)},
+}
+"""Named settings of the stored grid: the arm name is the first part of every run file's name."""
 
-    return dyna_grid.variants(scale)
+TABLE31_ARMS = ("ppo", "dyna", "dyna_ci")
+TABLE31_ENVS = ("Pendulum-v1", "Hopper-v5", "Swimmer-v5")
+HOPPER_EXTRA_ARMS = (
+    "random",
+    "literal",
+    "ci_k2",
+    "ci_k3",
+    "uncertainty",
+    "ensemble",
+    "dyna_delta",
+    "dyna_ci_delta",
+    "ci_n16",
+    "ci_n32",
+    "ci_n64",
+    "ci_n256",
+)
+GRID_STEPS = {
+    "Pendulum-v1": 100_000,
+    "Hopper-v5": 200_000,
+    "Swimmer-v5": 200_000,
+    "Hopper-v5/extra": 100_000,
+}
+"""Environment steps per stored run (ours: the thesis gives no budget). The Hopper readings run 100k
+steps: nothing in a run depends on its length, so they compare exactly with the first 100k steps
+(48 epochs) of the 200k Table 3.1 runs of the same seeds."""
+GRID_SEEDS = {"table31": tuple(range(5)), "extra": tuple(range(3))}
+
+
+def dyna_ppo_variants(scale: str) -> dict[str, dict[str, Any]]:
+    """The grid's runs as ``<arm>__<env>`` variants of the ``dyna_ppo`` experiment: Table 3.1's three
+    arms on three environments, then Hopper's gate readings, Δs model and model-step sweep. At
+    ``paper`` scale the stored grid's budgets (:data:`GRID_STEPS`), at ``book`` and ``smoke`` those of
+    the chapter's live run (:data:`thesis_rl.repro.experiments.SETTINGS` ``"dyna_ppo/live"``)."""
+    live = setting("dyna_ppo/live", scale)
+    small = {k: v for k, v in live.items() if k != "env_id"}
+    out = {}
+    for env_id, arms in [(e, TABLE31_ARMS) for e in TABLE31_ENVS] + [
+        ("Hopper-v5", HOPPER_EXTRA_ARMS)
+    ]:
+        for arm in arms:
+            steps = GRID_STEPS["Hopper-v5/extra" if arm in HOPPER_EXTRA_ARMS else env_id]
+            budget = {"total_steps": steps} if scale == "paper" else small
+            out[f"{arm}__{env_id}"] = {**ARMS[arm], "env_id": env_id, **budget}
+    return out
 
 
 def dyna_ppo_seeds(scale: str, variant: str) -> tuple[int, ...]:
-    from thesis_rl.repro import dyna_grid
-
-    return dyna_grid.variant_seeds(scale, variant)
+    """The seeds of one variant: at ``paper`` scale 5 for Table 3.1's arms, 3 for Hopper's readings."""
+    if scale != "paper":
+        return {"smoke": (0,), "book": (0, 1)}[scale]
+    arm = variant.split("__")[0]
+    return GRID_SEEDS["extra" if arm in HOPPER_EXTRA_ARMS else "table31"]
 
 
 REGISTRY: dict[str, Experiment] = {
