@@ -194,9 +194,8 @@ def _rollouts_for(params: Mapping[str, Any], out: Path) -> tuple[Path, dict[str,
 
 def run_carracing_model(params: Mapping[str, Any], seed: int, out: Path) -> None:
     """Train the VAE or VAE/GAN of §4.3.1 on rollout frames; stores ``<stem>.pt`` and ``<stem>.json``."""
-    from thesis_rl.repro import latent_runs
-
     from thesis_rl.representation.latent import carracing_model_config
+    from thesis_rl.repro import latent_runs
 
     cfg = setting(f"carracing/{params['setting']}", params["scale"])
     cfg = dataclasses.replace(cfg, **_overrides(cfg, params))

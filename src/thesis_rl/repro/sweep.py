@@ -195,7 +195,10 @@ def run_sweep(
         aside = set_aside_corrupt(t)
         if aside is not None:
             report.set_aside[str(t.out)] = str(aside)
-            print(f"{t.out}: corrupt run file moved to {aside.name}; running it again", file=sys.stderr)
+            print(
+                f"{t.out}: corrupt run file moved to {aside.name}; running it again",
+                file=sys.stderr,
+            )
     if not todo:
         return report
     workers = max(1, min(workers or os.cpu_count() or 1, len(todo)))
