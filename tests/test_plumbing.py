@@ -44,6 +44,19 @@ def test_budget_with_unknown_field_is_an_error():
         scale.scaled(Cfg(), scale.Budgets(smoke=dict(epochs=1), book={}), "smoke")
 
 
+@dataclasses.dataclass(frozen=True)
+class Outer:
+    inner: Cfg = Cfg()
+    arm: str = "a"
+
+
+def test_a_dotted_budget_reaches_into_a_composed_config():
+    b = scale.Budgets(smoke={"inner.runs": 3, "arm": "b"}, book={})
+    assert scale.scaled(Outer(), b, "smoke") == Outer(inner=Cfg(runs=3), arm="b")
+    with pytest.raises(ValueError, match=r"unknown field\(s\) \['epochs'\]"):
+        scale.scaled(Outer(), scale.Budgets(smoke={"inner.epochs": 1}, book={}), "smoke")
+
+
 # ----------------------------------------------------------------------------- result store
 def test_run_file_roundtrip(tmp_path):
     path = results.save_run(
@@ -251,7 +264,8 @@ def test_claim_validation():
 
 
 def test_opposite_sign_is_inconclusive_only_while_the_ci_includes_no_effect():
-    # REPRODUCTION.md: opposite sign + CI through "no effect" -> inconclusive; CI excluding it -> not reproduced
+    # REPRODUCTION.md: opposite sign + CI through "no effect" -> inconclusive; CI excluding it ->
+    # not reproduced
     assert make_claim(-0.5, -3.0, 1.0).verdict == claims.INCONCLUSIVE
     assert make_claim(-0.5, -3.0, -0.1).verdict == claims.NOT_REPRODUCED
     assert (

@@ -58,15 +58,30 @@ class Budgets:
 def scaled(cfg: T, budgets: Budgets, scale: str | None = None) -> T:
     """``cfg`` with the budget fields of the active (or given) scale replaced.
 
-    Raises ``ValueError`` if a budget names a field the config does not have,
-    so a typo in a profile cannot silently leave a default in place.
+    A dotted name reaches into a composed config: ``"ppo.total_steps"`` replaces the field
+    ``total_steps`` of ``cfg.ppo``. Raises ``ValueError`` if a budget names a field the config
+    does not have, so a typo in a profile cannot silently leave a default in place.
     """
-    overrides = dict(budgets.for_scale(scale))
+    return replace_fields(cfg, budgets.for_scale(scale))
+
+
+def replace_fields(cfg: T, overrides: Mapping[str, Any]) -> T:
+    """``dataclasses.replace`` that also takes dotted names for fields of nested configs."""
+    flat: dict[str, Any] = {}
+    nested: dict[str, dict[str, Any]] = {}
+    for key, value in overrides.items():
+        head, dot, rest = key.partition(".")
+        if dot:
+            nested.setdefault(head, {})[rest] = value
+        else:
+            flat[key] = value
     fields = {f.name for f in dataclasses.fields(cfg)}  # type: ignore[arg-type]
-    unknown = sorted(set(overrides) - fields)
+    unknown = sorted((set(flat) | set(nested)) - fields)
     if unknown:
         raise ValueError(
             f"budget for {type(cfg).__name__} names unknown field(s) {unknown}; "
             f"known fields: {sorted(fields)}"
         )
-    return dataclasses.replace(cfg, **overrides)  # type: ignore[type-var]
+    for head, sub in nested.items():
+        flat[head] = replace_fields(getattr(cfg, head), sub)
+    return dataclasses.replace(cfg, **flat)  # type: ignore[type-var]
