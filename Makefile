@@ -23,11 +23,12 @@ CLAIMS_DIR := $(CURDIR)/build/claims
 # Chapters are the MyST notebooks under book/ (plain pages carry no jupytext header).
 CHAPTERS := $(shell grep -l "format_name: myst" book/*.md 2>/dev/null)
 
-.PHONY: help venv test book check chromium bench clean check-python check-ray
+.PHONY: help venv lint test book check chromium bench clean check-python check-ray
 
 help:
 	@echo "make book   - create .venv if needed and build the HTML book at THESIS_RL_SCALE (default: book)"
-	@echo "make test   - unit tests + every chapter executed with nbmake at smoke scale"
+	@echo "make lint   - ruff over src, tests, benchmarks, tools and the chapters' code cells"
+	@echo "make test   - make lint, then unit tests + every chapter executed with nbmake at smoke scale"
 	@echo "make check  - build the book at smoke scale and check every page in headless Chromium (offline)"
 	@echo "make bench  - benchmarks (ratios against peer implementations); BENCH_ARGS="ppo -- --quick" selects and passes flags"
 	@echo "make clean  - remove build outputs (keeps .venv)"
@@ -63,7 +64,34 @@ SCORECARD_NB := $(filter %scorecard.ipynb,$(NOTEBOOKS))
 # pytest-xdist workers for make test (both cores); PYTEST_JOBS=0 runs everything in one process.
 PYTEST_JOBS ?= 2
 
-test: $(STAMP)
+# make lint: ruff over the Python code (pyproject.toml's [tool.ruff]), then over the chapters'
+# code cells. Each chapter's code cells (its markdown cells, prose, left out) are written with
+# jupytext to a py:percent script in build/lint/, linted under the same rules except these, which
+# notebook code cells use on purpose:
+#   E402  imports in later cells, where the code that needs them starts (a cell is not a module top)
+#   B018  a bare expression as a cell's last line: Jupyter displays its value (a table, a figure)
+# Reported lines are those of build/lint/<chapter>.py; each cell there starts with "# %%".
+LINT_DIR := build/lint
+LINT_NOTEBOOK_IGNORE := E402,B018
+define CODE_CELLS_PY
+import pathlib, sys
+import jupytext
+out = pathlib.Path(sys.argv[1])
+for src in sys.argv[2:]:
+    nb = jupytext.read(src)
+    nb.cells = [c for c in nb.cells if c.cell_type == "code"]
+    jupytext.write(nb, out / (pathlib.Path(src).stem + ".py"), fmt="py:percent")
+endef
+export CODE_CELLS_PY
+
+lint: $(STAMP)
+	$(BIN)/ruff check src tests benchmarks tools
+	$(BIN)/ruff format --check src tests benchmarks tools
+	rm -rf $(LINT_DIR) && mkdir -p $(LINT_DIR)
+	$(BIN)/python -c "$$CODE_CELLS_PY" $(LINT_DIR) $(CHAPTERS)
+	$(BIN)/ruff check --extend-ignore $(LINT_NOTEBOOK_IGNORE) $(patsubst book/%.md,$(LINT_DIR)/%.py,$(CHAPTERS))
+
+test: $(STAMP) lint
 	rm -rf $(NB_DIR) $(CLAIMS_DIR) && mkdir -p $(NB_DIR)
 	for f in $(CHAPTERS); do $(BIN)/jupytext --quiet --to ipynb -o $(NB_DIR)/$$(basename $${f%.md}).ipynb $$f || exit 1; done
 	THESIS_RL_SCALE=smoke THESIS_RL_CLAIMS_DIR=$(CLAIMS_DIR) \

@@ -1,4 +1,5 @@
-"""CarRacing decisions per second: the render-skipping env against gymnasium's env with a plain repeat.
+"""CarRacing decisions per second: the render-skipping env against gymnasium's env with a plain
+repeat.
 
 Both run ``CarRacing-v3`` with action repeat 8 (Table 4.1) on the same seeds and the
 same actions (the smoothed random policy of ``thesis_rl.representation.carracing``):
@@ -18,10 +19,11 @@ CI of the median over repeats). A third timing, collection, gives rollouts per s
 before and after, and is printed.
 
 A fourth part, ``policies``, says what the random policies of §4.3.1 do: for the uniform
-and the smoothed policy, the statistics of :func:`thesis_rl.representation.carracing.rollout_stats` (mean
-speed, fraction of frames on the road, distance from the start, ...) over whole episodes.
+and the smoothed policy, the statistics of :func:`thesis_rl.representation.carracing.rollout_stats`
+(mean speed, fraction of frames on the road, distance from the start, ...) over whole episodes.
 
-    python benchmarks/bench_carracing.py [--quick] [--part all|speed|policies] [--repeats R] [--decisions D]
+    python benchmarks/bench_carracing.py [--quick] [--part all|speed|policies] [--repeats R] \
+        [--decisions D]
 """
 
 from __future__ import annotations
@@ -38,17 +40,19 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
+# runs as a plain script (no install needed): thesis_rl is imported from src/, put on the path
+# first, so the imports below follow code (hence their noqa for E402)
 sys.path.insert(0, str(ROOT / "src"))
 
 from thesis_rl.core.results import atomic_write_text, package_versions  # noqa: E402
 from thesis_rl.core.stats import bootstrap_ci  # noqa: E402
-from thesis_rl.representation.carracing import (
+from thesis_rl.representation.carracing import (  # noqa: E402
     ActionRepeat,
     CarRacingConfig,
     RandomPolicy,
     gym,
     make_env,
-    rollout,  # noqa: E402
+    rollout,
     rollout_stats,
 )
 
@@ -117,13 +121,15 @@ def speed(repeats: int, decisions: int, collect_n: int, quick: bool) -> dict:
         print(f"{k:<12} {v:8.1f} decisions/s   (make + reset {out['make_and_reset_s'][k]:.2f} s)")
     q = out["ratio_render_skip_over_reference"]
     print(
-        f"render_skip / reference: median {q['median']:.2f}x  (min {q['min']:.2f}, max {q['max']:.2f}, "
+        f"render_skip / reference: median {q['median']:.2f}x  "
+        f"(min {q['min']:.2f}, max {q['max']:.2f}, "
         f"95% CI of median {ci.low:.2f}-{ci.high:.2f}, {repeats} interleaved repeats)"
     )
     c = out["collection"]
     print(
-        f"collection: {c['rollouts_per_s_one_process']:.3f} rollouts/s, {c['decisions_per_s_one_process']:.1f} "
-        f"decisions/s in one process ({c['decisions']} decisions, {c['cpu_s_per_rollout']:.1f} CPU s per rollout)"
+        f"collection: {c['rollouts_per_s_one_process']:.3f} rollouts/s, "
+        f"{c['decisions_per_s_one_process']:.1f} decisions/s in one process "
+        f"({c['decisions']} decisions, {c['cpu_s_per_rollout']:.1f} CPU s per rollout)"
     )
     return out
 
@@ -148,7 +154,8 @@ def policies(n: int, quick: bool) -> dict:
         m = out[kind]["mean"]
         print(
             f"{kind:<9} speed {m['mean_speed']:5.1f}  on road {m['on_road_fraction']:.2f}  "
-            f"curve ahead (on road) {m['curve_ahead_fraction_on_road']:.2f}  farthest {m['max_distance_from_start']:5.1f}  "
+            f"curve ahead (on road) {m['curve_ahead_fraction_on_road']:.2f}  "
+            f"farthest {m['max_distance_from_start']:5.1f}  "
             f"return {m['return']:7.1f}  ({n} rollouts)"
         )
     return out
@@ -179,7 +186,8 @@ def main() -> None:
     out = ROOT / "benchmarks" / "results" / f"{name}.json"
     atomic_write_text(out, json.dumps(summary, indent=1))
     print(
-        f"load average before/after: {summary['loadavg_before']} / {summary['loadavg_after']}  -> {out}"
+        f"load average before/after: {summary['loadavg_before']} / {summary['loadavg_after']}  "
+        f"-> {out}"
     )
 
 

@@ -32,16 +32,18 @@ import numpy as np
 import torch
 
 ROOT = Path(__file__).resolve().parents[1]
+# runs as a plain script (no install needed): thesis_rl is imported from src/, put on the path
+# first, so the imports below follow code (hence their noqa for E402)
 sys.path.insert(0, str(ROOT / "src"))
 
 from thesis_rl.core.results import atomic_write_text, package_versions  # noqa: E402
 from thesis_rl.representation.data import DSprites  # noqa: E402
 from thesis_rl.representation.data.dsprites import render  # noqa: E402
-from thesis_rl.representation.generative import (
+from thesis_rl.representation.generative import (  # noqa: E402
     GenerativeConfig,
     Model,
     build,
-    discriminator_loss,  # noqa: E402
+    discriminator_loss,
     feature_matching_loss,
     kl_divergence,
     reconstruction_loss,

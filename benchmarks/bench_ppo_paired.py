@@ -16,8 +16,8 @@ Two protocols per run:
   ``10_000 + s`` (the same starts for both implementations).
 
 One run file per (implementation, env, budget, seed) under ``data/ppo/paired`` (written with
-:func:`thesis_rl.core.results.save_run`; an existing file is skipped, so the script resumes). For the
-training protocol, a seed without such a file but with a longer stored run of ``bench_ppo.py``
+:func:`thesis_rl.core.results.save_run`; an existing file is skipped, so the script resumes). For
+the training protocol, a seed without such a file but with a longer stored run of ``bench_ppo.py``
 (``data/ppo/bench``) is read from that run, cut at the same number of steps: runs are
 deterministic and nothing in either implementation depends on the total budget (constant
 learning rate and clip range), so the first ``updates`` updates are the same run. Where a seed
@@ -46,6 +46,8 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
+# runs as a plain script (no install needed): thesis_rl is imported from src/, put on the path
+# first, so the imports below follow code (hence their noqa for E402)
 sys.path.insert(0, str(ROOT / "src"))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
@@ -56,7 +58,8 @@ from thesis_rl.core.stats import bootstrap_ci, bootstrap_diff  # noqa: E402
 from thesis_rl.rl import ppo  # noqa: E402
 
 IMPLS = ("ours", "sb3")
-# updates of 2048 steps: Pendulum-v1 48 (98,304 steps, as the stored 100k runs of bench_ppo.py), Hopper-v5 50 (102,400)
+# updates of 2048 steps: Pendulum-v1 48 (98,304 steps, as the stored 100k runs of bench_ppo.py),
+# Hopper-v5 50 (102,400)
 BUDGETS = {
     "full": {"Pendulum-v1": 48, "Hopper-v5": 50},
     "quick": {"Pendulum-v1": 2, "Hopper-v5": 2},
@@ -72,7 +75,8 @@ def run_path(folder: Path, impl: str, env_id: str, updates: int, seed: int) -> P
 
 
 def evaluate(env_id: str, mean_action, seed: int, episodes: int = EVAL_EPISODES) -> np.ndarray:
-    """Returns of ``episodes`` episodes of the deterministic policy ``mean_action(obs) -> action``."""
+    """Returns of ``episodes`` episodes of the deterministic policy
+    ``mean_action(obs) -> action``."""
     env = ppo.make_env(env_id)
     low, high = env.action_space.low, env.action_space.high
     out = []
@@ -147,7 +151,8 @@ def late_return(episodes, steps: int, updates: int = 10) -> float:
 
 
 def training_stats(episodes, steps: int) -> tuple[float, float]:
-    """(mean of the last 10 training episodes, mean of the episodes of the last 10 updates), within ``steps``."""
+    """(mean of the last 10 training episodes, mean of the episodes of the last 10 updates), within
+    ``steps``."""
     eps = episodes_until(episodes, steps)
     return ppo.final_return(eps), late_return(eps, steps)
 
@@ -155,7 +160,8 @@ def training_stats(episodes, steps: int) -> tuple[float, float]:
 def stored_training_return(
     impl: str, env_id: str, steps: int, seed: int
 ) -> tuple[float, float] | None:
-    """:func:`training_stats` of a stored ``bench_ppo.py`` run cut at ``steps``, if that run is long enough."""
+    """:func:`training_stats` of a stored ``bench_ppo.py`` run cut at ``steps``, if that run is long
+    enough."""
     p = ROOT / "data" / "ppo" / "bench" / f"{impl}_{env_id}_s{seed}.json"
     if not p.exists():
         return None
@@ -250,7 +256,8 @@ def summarise(folder: Path, budgets: dict[str, int], seeds) -> list[dict]:
 
 
 def lockstep_part(mode: str, run_missing: bool = True) -> list[dict]:
-    """Swapped halves (one full update) and a few lockstep updates per env, stored under data/ppo/lockstep."""
+    """Swapped halves (one full update) and a few lockstep updates per env, stored under
+    data/ppo/lockstep."""
     import sb3_lockstep as L
     import torch
 
@@ -291,7 +298,8 @@ def lockstep_part(mode: str, run_missing: bool = True) -> list[dict]:
         )
         print(f"  lockstep {env_id}: swapped halves {run.meta['swap']}", flush=True)
         print(
-            f"  lockstep {env_id}: mean return per update ours {np.round(run.table['ours_mean_return'], 3).tolist()}"
+            f"  lockstep {env_id}: mean return per update "
+            f"ours {np.round(run.table['ours_mean_return'], 3).tolist()}"
             f" vs SB3 {np.round(run.table['sb3_mean_return'], 3).tolist()}",
             flush=True,
         )
@@ -346,7 +354,8 @@ def main(argv: list[str] | None = None) -> dict:
         for impl, env_id, u, s in todo:
             wall = run_one(impl, env_id, u, s, run_path(folder, impl, env_id, u, s))
             print(
-                f"  done {impl} {env_id} {u} updates seed {s}: {wall:.0f} s  ({time.strftime('%H:%M:%S')})",
+                f"  done {impl} {env_id} {u} updates seed {s}: {wall:.0f} s  "
+                f"({time.strftime('%H:%M:%S')})",
                 flush=True,
             )
     if lock is None:  # the stored lockstep runs, without running the missing ones
@@ -369,8 +378,10 @@ def main(argv: list[str] | None = None) -> dict:
             p = r[protocol]
             if "diff" in p:
                 print(
-                    f"  {r['env_id']:<12} {r['env_steps']:>7} steps, {protocol:<24} ({len(p['seeds'])} seeds): ours "
-                    f"{p['ours_mean']:.1f} [{p['ours_ci'][0]:.1f}, {p['ours_ci'][1]:.1f}], SB3 {p['sb3_mean']:.1f} "
+                    f"  {r['env_id']:<12} {r['env_steps']:>7} steps, {protocol:<24} "
+                    f"({len(p['seeds'])} seeds): ours "
+                    f"{p['ours_mean']:.1f} [{p['ours_ci'][0]:.1f}, {p['ours_ci'][1]:.1f}], "
+                    f"SB3 {p['sb3_mean']:.1f} "
                     f"[{p['sb3_ci'][0]:.1f}, {p['sb3_ci'][1]:.1f}]; ours - SB3 = {p['diff']:.1f} "
                     f"[{p['diff_ci'][0]:.1f}, {p['diff_ci'][1]:.1f}] (paired)"
                 )

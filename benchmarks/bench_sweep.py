@@ -71,7 +71,10 @@ def main() -> None:
         )
     n = len(grid(Path("x")))
     res = {
-        "grid": f"{n} runs: dyna_maze 3 variants x 4 seeds, bandit x 4 seeds, ppo pendulum x 2 seeds (smoke scale)",
+        "grid": (
+            f"{n} runs: dyna_maze 3 variants x 4 seeds, bandit x 4 seeds, "
+            "ppo pendulum x 2 seeds (smoke scale)"
+        ),
         "workers": a.workers,
         "cpu_count": os.cpu_count(),
         "repeats": repeats,

@@ -1,4 +1,5 @@
-"""Checks of thesis_rl.rl.bandit (thesis §5.1, Eq. 5.1): closed forms, the flip, convergence, seeding, errors."""
+"""Checks of thesis_rl.rl.bandit (thesis §5.1, Eq. 5.1): closed forms, the flip, convergence,
+seeding, errors."""
 
 import math
 

@@ -1,4 +1,5 @@
-"""CarRacing (§4.3, Table 4.1): render skipping is exact, frame preprocessing, ground truth, shards that survive a kill."""
+"""CarRacing (§4.3, Table 4.1): render skipping is exact, frame preprocessing, ground truth, shards
+that survive a kill."""
 
 import os
 import subprocess
@@ -27,7 +28,8 @@ from thesis_rl.representation.carracing import (
 
 
 def _run_both(seed, actions, max_episode_steps=1000, before_steps=None):
-    """Step gymnasium's env (plain repeat 8) and the render-skipping env with the same seed and actions."""
+    """Step gymnasium's env (plain repeat 8) and the render-skipping env with the same seed and
+    actions."""
     ref = ActionRepeat(gym.make("CarRacing-v3", max_episode_steps=max_episode_steps), 8)
     fast = make_env(CarRacingConfig(max_episode_steps=max_episode_steps))
     out = {"ref": [], "fast": []}
@@ -129,7 +131,8 @@ def test_indicator_bar_is_masked_or_cropped():
     ).any()  # rows 84..95 of 96 -> rows 56..63 of 64
     cropped = preprocess(a, indicator="crop")
     assert cropped.shape == (64, 64, 3) and (cropped[56:] > 0).any()
-    # the real bar: the bottom 12 rows of an env frame are the black band, the row above is track/grass
+    # the real bar: the bottom 12 rows of an env frame are the black band, the row above is
+    # track/grass
     env = make_env()
     obs, _ = env.reset(seed=0)
     env.close()
@@ -151,7 +154,7 @@ def test_preprocess_rejects_wrong_input(bad, match):
         to_model_input(np.zeros((64, 64, 3), np.uint8))
 
 
-# ----------------------------------------------------------------------------- ground truth and policy
+# -------------------------------------------------------------------------- ground truth and policy
 def test_car_state_at_rest_and_driving_forward():
     env = make_env()
     env.reset(seed=2)
@@ -278,8 +281,10 @@ def test_bad_paths_and_arguments_are_clear_errors(tmp_path):
 
 def test_limit_threads_sets_blas_and_torch_to_one_thread_in_a_fresh_process():
     code = (
-        "import threadpoolctl, torch, numpy; from thesis_rl.core.seeding import limit_threads; limit_threads(1); "
-        "print(sorted({d['num_threads'] for d in threadpoolctl.threadpool_info()}), torch.get_num_threads())"
+        "import threadpoolctl, torch, numpy; "
+        "from thesis_rl.core.seeding import limit_threads; limit_threads(1); "
+        "print(sorted({d['num_threads'] for d in threadpoolctl.threadpool_info()}), "
+        "torch.get_num_threads())"
     )
     out = subprocess.run(
         [sys.executable, "-c", code], capture_output=True, text=True, check=True

@@ -15,7 +15,8 @@ import thesis_rl
 
 
 def _config_classes():
-    """Every frozen config dataclass of the library: the classes named *Config or *Experiment, and Scheme."""
+    """Every frozen config dataclass of the library: the classes named *Config or *Experiment, and
+    Scheme."""
     out = {}
     for mod in pkgutil.walk_packages(thesis_rl.__path__, "thesis_rl."):
         if mod.name.endswith(
@@ -72,7 +73,8 @@ ANY = st.one_of(
 
 
 def _values_near_defaults(cls):
-    """Valid-looking perturbations too: each field's default scaled, negated, +-1, so range checks are hit."""
+    """Valid-looking perturbations too: each field's default scaled, negated, +-1, so range checks
+    are hit."""
     fields = [f for f in dataclasses.fields(cls) if f.name not in _REQUIRED.get(cls.__name__, {})]
     numeric = []
     for f in fields:

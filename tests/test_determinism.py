@@ -36,13 +36,15 @@ def test_dyna_q():
 
 
 def test_changing_maze_agents():
-    cfg = dataclasses.replace(
-        ns.BLOCKING, runs=1
-    )  # 3000 steps: long enough to reach the goal many times
+    # 3000 steps: long enough to reach the goal many times
+    cfg = dataclasses.replace(ns.BLOCKING, runs=1)
+
+    def run(agent: str, s: int) -> dict:
+        return dataclasses.asdict(ns.run(cfg, agent, s))
+
     for agent in ("dyna_q_plus", "entropy_dyna_q"):
-        run = lambda s: dataclasses.asdict(ns.run(cfg, agent, s))  # noqa: E731
-        _same(run(0), run(0))
-        assert _differs(run(0), run(1))
+        _same(run(agent, 0), run(agent, 0))
+        assert _differs(run(agent, 0), run(agent, 1))
 
 
 def test_bandit():
@@ -73,10 +75,11 @@ def test_ppo_in_process_and_in_a_fresh_interpreter(tmp_path):
     _same(a, _ppo(0))
     assert _differs(a, _ppo(1))
     # a fresh interpreter (new hash seed, fresh global RNGs and thread pools) gives the same numbers
+    here, out = str(__import__("pathlib").Path(__file__).parent), str(tmp_path / "r.json")
     code = (
-        "import json, sys; sys.path.insert(0, %r); import test_determinism as t; "
-        "r = t._ppo(0); json.dump({k: v.tolist() for k, v in r.items()}, open(%r, 'w'))"
-    ) % (str(__import__("pathlib").Path(__file__).parent), str(tmp_path / "r.json"))
+        f"import json, sys; sys.path.insert(0, {here!r}); import test_determinism as t; "
+        f"r = t._ppo(0); json.dump({{k: v.tolist() for k, v in r.items()}}, open({out!r}, 'w'))"
+    )
     subprocess.run(
         [sys.executable, "-c", code],
         check=True,

@@ -1,4 +1,5 @@
-"""Disentanglement metrics: closed forms, sanity encoders (ground truth high, constant/noise at chance), determinism."""
+"""Disentanglement metrics: closed forms, sanity encoders (ground truth high, constant/noise at
+chance), determinism."""
 
 import numpy as np
 import pytest

@@ -1,4 +1,5 @@
-"""Generated dSprites: the factor grid, known renders, the 2*pi rotation, bad input, and the .npz loader."""
+"""Generated dSprites: the factor grid, known renders, the 2*pi rotation, bad input, and the .npz
+loader."""
 
 import numpy as np
 import pytest
@@ -53,7 +54,8 @@ def test_rotation_by_two_pi_returns_the_same_image():
     for shape in range(3):
         a, b = render(np.array([[shape, 3, 0, 10, 20], [shape, 3, 39, 10, 20]]))
         np.testing.assert_array_equal(a, b)
-    # a quarter turn is not the identity for the ellipse and the heart (orientation 10 of 40 is about 92 deg)
+    # a quarter turn is not the identity for the ellipse and the heart (orientation 10 of 40 is
+    # about 92 deg)
     e0, e10 = render(np.array([[1, 5, 0, 16, 16], [1, 5, 10, 16, 16]]))
     assert (e0 != e10).sum() > 50
 

@@ -1,4 +1,5 @@
-"""The background chapter's toys: the VAE's ELBO improves, the GAN reaches both modes, squared error blurs."""
+"""The background chapter's toys: the VAE's ELBO improves, the GAN reaches both modes, squared error
+blurs."""
 
 import dataclasses
 

@@ -1,5 +1,5 @@
-"""Probes of CarRacing codes, t-SNE maps and their cluster quality (§4.3.1, Figs. 4.5-4.6), and the latent
-forward model against copy-last (§5.2, Fig. 5.5)."""
+"""Probes of CarRacing codes, t-SNE maps and their cluster quality (§4.3.1, Figs. 4.5-4.6), and the
+latent forward model against copy-last (§5.2, Fig. 5.5)."""
 
 import re
 
@@ -16,7 +16,8 @@ torch.set_num_threads(1)
 
 
 def _synthetic(n_groups=20, per=30, seed=0):
-    """Codes where column 0 carries a binary label and column 1 is noise; continuous target in column 2."""
+    """Codes where column 0 carries a binary label and column 1 is noise; continuous target in
+    column 2."""
     rng = np.random.default_rng(seed)
     groups = np.repeat(np.arange(n_groups), per)
     y = rng.random(len(groups)) < 0.4

@@ -14,7 +14,8 @@ pytestmark = pytest.mark.skipif(shutil.which("make") is None, reason="make is no
 
 @pytest.fixture
 def checkout(tmp_path):
-    """A copy of the build files in an empty folder (no .venv), so a make run there is observable."""
+    """A copy of the build files in an empty folder (no .venv), so a make run there is
+    observable."""
     for name in ("Makefile", "pyproject.toml", "requirements.lock"):
         shutil.copy(ROOT / name, tmp_path / name)
     (tmp_path / "book").mkdir()
@@ -22,7 +23,8 @@ def checkout(tmp_path):
 
 
 def _fake_python(folder: Path, version: str) -> Path:
-    """A python3 that says it is ``version`` and logs every call (it would create .venv if asked)."""
+    """A python3 that says it is ``version`` and logs every call (it would create .venv if
+    asked)."""
     folder.mkdir(exist_ok=True)
     exe = folder / "python3"
     exe.write_text(f"""#!/bin/sh

@@ -1,4 +1,5 @@
-"""A missing optional dependency (ray, stable-baselines3, openTSNE) gives a message naming the extra."""
+"""A missing optional dependency (ray, stable-baselines3, openTSNE) gives a message naming the
+extra."""
 
 import sys
 
@@ -10,7 +11,8 @@ from thesis_rl.core.optional import EXTRAS, MissingDependency, require
 @pytest.fixture
 def hide(monkeypatch):
     """Make importing NAME fail as if the package were not installed (a ``None`` entry in
-    ``sys.modules`` makes both ``import`` and ``importlib.import_module`` raise ModuleNotFoundError)."""
+    ``sys.modules`` makes both ``import`` and ``importlib.import_module`` raise
+    ModuleNotFoundError)."""
 
     def _hide(name):
         for mod in [m for m in sys.modules if m.startswith(name + ".")]:

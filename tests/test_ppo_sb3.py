@@ -1,4 +1,5 @@
-"""Everything around the PPO update, checked: the rollout rules, and Stable-Baselines3 given our random numbers.
+"""Everything around the PPO update, checked: the rollout rules, and Stable-Baselines3 given our
+random numbers.
 
 ``tests/test_ppo.py`` checks the update on a synthetic batch. Here the rollout is checked too:
 on a hand-made environment (always run), and against SB3 on real rollouts of Pendulum-v1
@@ -23,9 +24,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 
 
 class _Countdown(gym.Env):
-    """obs = [steps into the episode]; episodes alternate: truncated after 3 steps, terminated after 2.
+    """obs = [steps into the episode]; episodes alternate: truncated after 3 steps, terminated after
+    2.
 
-    A reset returns obs = [100 + k] for the k-th reset, so a bootstrap from the wrong (reset) state shows.
+    A reset returns obs = [100 + k] for the k-th reset, so a bootstrap from the wrong (reset) state
+    shows.
     """
 
     observation_space = gym.spaces.Box(-np.inf, np.inf, (1,), np.float32)
@@ -51,7 +54,7 @@ class _Countdown(gym.Env):
         return np.array([float(self.t)], np.float32), 1.0, term, trunc, {}
 
 
-def test_collect_clips_for_the_env_stores_unclipped_and_bootstraps_time_limits_from_the_final_state():
+def test_collect_clips_for_env_stores_unclipped_and_bootstraps_time_limits_from_final_state():
     torch.manual_seed(0)
     env = _Countdown()
     agent = ppo.ActorCritic(
@@ -60,7 +63,7 @@ def test_collect_clips_for_the_env_stores_unclipped_and_bootstraps_time_limits_f
     obs, _ = env.reset(seed=0)
     episodes = {"end_step": [], "return": [], "length": []}
     batch = ppo.collect(
-        env, agent, ppo._EnvState(obs), 7, torch.Generator().manual_seed(0), episodes, 0
+        ppo.Rollout(env, obs), agent, 7, torch.Generator().manual_seed(0), episodes, 0
     )
     sent = np.stack(env.received)
     stored = batch.actions.numpy()
@@ -71,7 +74,8 @@ def test_collect_clips_for_the_env_stores_unclipped_and_bootstraps_time_limits_f
             batch.log_probs,
             ppo.gaussian_log_prob(batch.actions, agent.actor(batch.obs), agent.log_std),
         )
-    # rows: episode 1 truncated at step 3 (rows 0-2), episode 2 terminated at step 2 (rows 3-4), episode 3 cut (rows 5-6)
+    # rows: episode 1 truncated at step 3 (rows 0-2), episode 2 terminated at step 2 (rows 3-4),
+    # episode 3 cut (rows 5-6)
     assert batch.terminated.tolist() == [False, False, False, False, True, False, False]
     assert batch.ends.tolist() == [False, False, True, False, True, False, True]
     np.testing.assert_array_equal(batch.obs[:, 0].numpy(), [101, 1, 2, 102, 1, 103, 1])
@@ -87,14 +91,15 @@ def test_collect_clips_for_the_env_stores_unclipped_and_bootstraps_time_limits_f
     assert episodes["return"] == [3.0, 2.0] and episodes["end_step"] == [3, 5]
 
 
-# ----------------------------------------------------------------------------- against SB3, same random numbers
+# ----------------------------------------------------------------- against SB3, same random numbers
 SMALL = dict(
     horizon=512, update_epochs=2
 )  # Table 3.2 otherwise (minibatch 16, λ 0.98, ...), to keep the test short
 
 
 def _register_short_hopper() -> str:
-    """Hopper-v5 with a 20-step time limit: time-limit truncations and terminations in one rollout."""
+    """Hopper-v5 with a 20-step time limit: time-limit truncations and terminations in one
+    rollout."""
     if "thesis-rl/HopperShort-v5" not in gym.envs.registry:
         gym.register(
             "thesis-rl/HopperShort-v5",
@@ -141,7 +146,8 @@ def test_lockstep_training_equals_sb3():
 
 
 def test_lockstep_detects_a_different_rollout_rule(monkeypatch):
-    """The comparison has teeth: bootstrapping time limits from the reset state (a classic bug) is caught."""
+    """The comparison has teeth: bootstrapping time limits from the reset state (a classic bug) is
+    caught."""
     pytest.importorskip("stable_baselines3")
     import sb3_lockstep as L
 

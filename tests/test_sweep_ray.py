@@ -1,9 +1,9 @@
-"""The Ray backend of thesis_rl.repro.sweep on a local Ray instance: the same run files (same numbers for the
-same seeds) as the local backend, finished runs skipped, a failing run reported.
+"""The Ray backend of thesis_rl.repro.sweep on a local Ray instance: the same run files (same
+numbers for the same seeds) as the local backend, finished runs skipped, a failing run reported.
 
 Runs in ``make check-ray`` (called by ``make check``), which installs the ``ray`` extra and sets
-``THESIS_RL_TEST_RAY=1``; then a missing ray is an error, not a skip. ``make test`` skips it: starting
-Ray costs tens of seconds and the extra is not part of the test environment.
+``THESIS_RL_TEST_RAY=1``; then a missing ray is an error, not a skip. ``make test`` skips it:
+starting Ray costs tens of seconds and the extra is not part of the test environment.
 """
 
 import os

@@ -1,4 +1,5 @@
-"""Loading a checkpoint never runs code from the file (torch.load(weights_only=True) + an allow-list)."""
+"""Loading a checkpoint never runs code from the file (torch.load(weights_only=True) + an
+allow-list)."""
 
 import os
 import pickle

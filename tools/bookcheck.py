@@ -1,4 +1,5 @@
-"""Check the built HTML book in a real browser, as a reader with no network sees it (``make check``).
+"""Check the built HTML book in a real browser, as a reader with no network sees it
+(``make check``).
 
 Every page under the HTML root is served on 127.0.0.1 and loaded in headless Debian Chromium
 (driven by selenium through Debian's chromedriver; nothing is downloaded at run time, and every
@@ -59,24 +60,37 @@ const done = arguments[arguments.length - 1];
 const dark = arguments[0];
 (async () => {
   const t0 = Date.now();
-  while (document.readyState !== "complete" && Date.now() - t0 < 20000) await new Promise(r => setTimeout(r, 50));
+  while (document.readyState !== "complete" && Date.now() - t0 < 20000)
+    await new Promise(r => setTimeout(r, 50));
   if (window.MathJax && MathJax.startup && MathJax.startup.promise) {
     try { await MathJax.startup.promise; } catch (e) {}
   }
   await Promise.all([...document.images].map(img => img.complete ? null :
-      new Promise(r => { img.addEventListener("load", r); img.addEventListener("error", r); setTimeout(r, 10000); })));
+      new Promise(r => {
+        img.addEventListener("load", r); img.addEventListener("error", r); setTimeout(r, 10000);
+      })));
   const out = {};
-  out.images = [...document.images].map(img => ({src: img.currentSrc || img.src, ok: img.complete && img.naturalWidth > 0}));
+  out.images = [...document.images].map(img => ({
+    src: img.currentSrc || img.src, ok: img.complete && img.naturalWidth > 0}));
   const maths = [...document.querySelectorAll(".math")];
   out.math_total = maths.length;
-  out.math_untypeset = maths.filter(m => !m.querySelector("mjx-container")).map(m => m.textContent.trim().slice(0, 80));
+  out.math_untypeset = maths.filter(m => !m.querySelector("mjx-container"))
+    .map(m => m.textContent.trim().slice(0, 80));
   // raw TeX in visible text
-  const skip = new Set(["SCRIPT", "STYLE", "PRE", "CODE", "TEXTAREA", "KBD", "SAMP", "MJX-CONTAINER", "NOSCRIPT"]);
-  const tex = /\\\(|\\\)|\\\[|\\\]|\$\$|\\(?:frac|mathrm|mathbb|mathcal|mathbf|sum|prod|alpha|beta|gamma|epsilon|theta|lambda|sigma|left|right|begin|cdot|leq|geq|infty|sqrt)(?![a-zA-Z])|\$[^$\s][^$]{0,200}?[\\^_{}][^$]{0,200}?\$/;
+  const skip = new Set(
+    ["SCRIPT", "STYLE", "PRE", "CODE", "TEXTAREA", "KBD", "SAMP", "MJX-CONTAINER", "NOSCRIPT"]);
+  // TeX delimiters, a TeX command, or $...$ holding a backslash, ^, _ or a brace
+  const tex = new RegExp([
+    String.raw`\\\(|\\\)|\\\[|\\\]|\$\$`,
+    String.raw`\\(?:frac|mathrm|mathbb|mathcal|mathbf|sum|prod|alpha|beta|gamma|epsilon|theta`
+      + String.raw`|lambda|sigma|left|right|begin|cdot|leq|geq|infty|sqrt)(?![a-zA-Z])`,
+    String.raw`\$[^$\s][^$]{0,200}?[\\^_{}][^$]{0,200}?\$`,
+  ].join("|"));
   const hits = [];
   const walker = document.createTreeWalker(document.body, NodeFilter.SHOW_TEXT, {acceptNode(n) {
     for (let e = n.parentElement; e; e = e.parentElement) {
-      if (skip.has(e.tagName.toUpperCase()) || e.classList.contains("highlight") || e.classList.contains("math")) return NodeFilter.FILTER_REJECT;
+      if (skip.has(e.tagName.toUpperCase()) || e.classList.contains("highlight")
+          || e.classList.contains("math")) return NodeFilter.FILTER_REJECT;
     }
     return NodeFilter.FILTER_ACCEPT;
   }});
@@ -86,34 +100,47 @@ const dark = arguments[0];
   }
   out.raw_tex = hits;
   // cell outputs
-  const bad = [...document.querySelectorAll(".cell_output .stderr, .cell_output .traceback, .cell_output .error, .output.stderr, .output.traceback")];
+  const bad = [...document.querySelectorAll(".cell_output .stderr, .cell_output .traceback, "
+    + ".cell_output .error, .output.stderr, .output.traceback")];
   out.cell_errors = bad.map(e => e.textContent.trim().slice(0, 160));
   for (const o of document.querySelectorAll(".cell_output")) {
-    if (o.textContent.includes("Traceback (most recent call last)") && !bad.some(b => o.contains(b))) out.cell_errors.push(o.textContent.trim().slice(0, 160));
+    if (o.textContent.includes("Traceback (most recent call last)")
+        && !bad.some(b => o.contains(b))) out.cell_errors.push(o.textContent.trim().slice(0, 160));
   }
   out.links = [...document.querySelectorAll("a[href]")].map(a => a.href);
-  out.ids = [...document.querySelectorAll("[id]")].map(e => e.id).concat([...document.querySelectorAll("a[name]")].map(a => a.name));
+  out.ids = [...document.querySelectorAll("[id]")].map(e => e.id)
+    .concat([...document.querySelectorAll("a[name]")].map(a => a.name));
   out.illegible = [];
   if (dark) {
-    const lum = c => { const m = c.match(/[\d.]+/g); if (!m) return [1, 0]; const [r, g, b, a] = m.map(Number);
-                       return [(0.2126 * r + 0.7152 * g + 0.0722 * b) / 255, a === undefined ? 1 : a]; };
-    const bgOf = el => { for (let e = el; e; e = e.parentElement) { const [l, a] = lum(getComputedStyle(e).backgroundColor);
-                         if (a > 0.5) return l; } return lum(getComputedStyle(document.documentElement).backgroundColor)[0] || 1; };
+    const lum = c => {
+      const m = c.match(/[\d.]+/g); if (!m) return [1, 0]; const [r, g, b, a] = m.map(Number);
+      return [(0.2126 * r + 0.7152 * g + 0.0722 * b) / 255, a === undefined ? 1 : a];
+    };
+    const bgOf = el => {
+      for (let e = el; e; e = e.parentElement) {
+        const [l, a] = lum(getComputedStyle(e).backgroundColor);
+        if (a > 0.5) return l;
+      }
+      return lum(getComputedStyle(document.documentElement).backgroundColor)[0] || 1;
+    };
     for (const img of document.images) {
       if (!(img.complete && img.naturalWidth > 0)) continue;
       try {
-        const w = Math.min(img.naturalWidth, 400), h = Math.max(1, Math.round(img.naturalHeight * w / img.naturalWidth));
+        const w = Math.min(img.naturalWidth, 400);
+        const h = Math.max(1, Math.round(img.naturalHeight * w / img.naturalWidth));
         const c = document.createElement("canvas"); c.width = w; c.height = h;
         const ctx = c.getContext("2d"); ctx.drawImage(img, 0, 0, w, h);
         const d = ctx.getImageData(0, 0, w, h).data;
         let transparent = 0, darkInk = 0;
         for (let i = 0; i < d.length; i += 4) {
           if (d[i + 3] < 20) transparent++;
-          else if (d[i + 3] > 200 && (0.2126 * d[i] + 0.7152 * d[i + 1] + 0.0722 * d[i + 2]) < 60) darkInk++;
+          else if (d[i + 3] > 200 && (0.2126 * d[i] + 0.7152 * d[i + 1] + 0.0722 * d[i + 2]) < 60)
+            darkInk++;
         }
         const n = d.length / 4, bg = bgOf(img);
         if (transparent / n > 0.05 && darkInk > 0 && bg < 0.5)
-          out.illegible.push({src: img.currentSrc || img.src, transparent: transparent / n, background_luminance: bg});
+          out.illegible.push({src: img.currentSrc || img.src, transparent: transparent / n,
+                              background_luminance: bg});
       } catch (e) { out.illegible.push({src: img.src, error: String(e)}); }
     }
   }
@@ -177,15 +204,17 @@ class Report:
         light = [p for p in self.pages if p.mode == "light"]
         dark = [p for p in self.pages if p.mode == "dark"]
         return (
-            f"{len(light)} pages ({len(dark)} also in dark mode): {sum(p.images for p in light)} images, "
-            f"{sum(p.math for p in light)} math elements, {sum(p.links for p in light)} links checked; "
+            f"{len(light)} pages ({len(dark)} also in dark mode): "
+            f"{sum(p.images for p in light)} images, {sum(p.math for p in light)} math elements, "
+            f"{sum(p.links for p in light)} links checked; "
             f"{len(self.problems)} problems"
         )
 
 
 class _QuietHandler(http.server.SimpleHTTPRequestHandler):
     def do_GET(self) -> None:
-        # Chromium asks every http page for /favicon.ico; a page opened from disk makes no such request
+        # Chromium asks every http page for /favicon.ico;
+        # a page opened from disk makes no such request
         if self.path == "/favicon.ico" and not (Path(self.directory) / "favicon.ico").exists():
             self.send_response(204)
             self.end_headers()
@@ -197,10 +226,14 @@ class _QuietHandler(http.server.SimpleHTTPRequestHandler):
 
 
 def browser_available() -> str | None:
-    """``None`` when Chromium and chromedriver are installed, else why not (for a clear skip or error)."""
+    """``None`` when Chromium and chromedriver are installed, else why not
+    (for a clear skip or error)."""
     missing = [p for p in (CHROMIUM, CHROMEDRIVER) if not Path(p).exists()]
     if missing:
-        return f"{' and '.join(missing)} not found: install Debian's chromium and chromium-driver (apt-get install chromium chromium-driver)"
+        return (
+            f"{' and '.join(missing)} not found: install Debian's chromium and chromium-driver "
+            "(apt-get install chromium chromium-driver)"
+        )
     try:
         import selenium  # noqa: F401
     except ImportError:
@@ -252,7 +285,8 @@ def _shot_name(page: str, mode: str) -> str:
 def check_site(
     root: str | Path, screenshots: str | Path | None = None, pages: list[str] | None = None
 ) -> Report:
-    """Load every page of the HTML tree ``root`` in headless Chromium (light, then dark mode) and check it."""
+    """Load every page of the HTML tree ``root`` in headless Chromium (light, then dark mode) and
+    check it."""
     why = browser_available()
     if why:
         raise RuntimeError(why)
@@ -306,7 +340,8 @@ def check_site(
                 if shots and page not in NO_SCREENSHOT:
                     if mode == "dark":
                         drv.execute_script(
-                            "const i = document.querySelector('.bd-content img'); if (i) i.scrollIntoView();"
+                            "const i = document.querySelector('.bd-content img'); "
+                            "if (i) i.scrollIntoView();"
                         )
                     rep.screenshot = str(shots / _shot_name(page, mode))
                     drv.save_screenshot(rep.screenshot)

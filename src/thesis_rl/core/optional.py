@@ -43,5 +43,6 @@ def require(module: str, extra: str | None = None, *, feature: str | None = None
         what = f" (needed for {feature})" if feature else ""
         raise MissingDependency(
             f"the optional package {PIP_NAMES.get(module, module)!r} is not installed{what}. "
-            f"Install the '{extra}' extra: .venv/bin/pip install -c requirements.lock -e \".[{extra}]\""
+            f"Install the '{extra}' extra: "
+            f'.venv/bin/pip install -c requirements.lock -e ".[{extra}]"'
         ) from exc

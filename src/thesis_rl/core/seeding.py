@@ -51,14 +51,16 @@ def seed_everything(
 
 
 def limit_threads(n: int = 1) -> None:
-    """Run this process's BLAS and OpenMP libraries (numpy's, via threadpoolctl) and torch on ``n`` threads.
+    """Run this process's BLAS and OpenMP libraries (numpy's, via threadpoolctl) and torch on ``n``
+    threads.
 
     One frame at a time gains nothing from threads, and processes that each start one BLAS
     thread per core spin against one another: on this book's 2-core machine, two CarRacing
     agents running side by side took about 28 ms per decision each (9 ms alone) until each
     was limited to one thread (9-11 ms each). CarRacing's rollout workers and the command-line
-    runs of :mod:`thesis_rl.representation.latent` call this (``thesis_rl.representation.carracing.limit_threads`` is this
-    function); a notebook that runs one agent at a time need not.
+    runs of :mod:`thesis_rl.representation.latent` call this
+    (``thesis_rl.representation.carracing.limit_threads`` is this function); a notebook that runs
+    one agent at a time need not.
     """
     if n < 1:
         raise ValueError(f"threads must be >= 1, got {n}")

@@ -46,7 +46,8 @@ def bootstrap_ci(
     confidence: float = 0.95,
     seed: int = 0,
 ) -> Estimate:
-    """Percentile-bootstrap CI of ``statistic`` over the first axis of ``samples`` (one row per run)."""
+    """Percentile-bootstrap CI of ``statistic`` over the first axis of ``samples``
+    (one row per run)."""
     x = np.asarray(samples, dtype=float)
     if x.ndim == 0 or x.shape[0] < 1:
         raise ValueError("bootstrap_ci needs at least one sample")
@@ -77,7 +78,8 @@ def bootstrap_diff(
     confidence: float = 0.95,
     seed: int = 0,
 ) -> Estimate:
-    """CI of ``statistic(a) - statistic(b)``; resamples the two groups independently unless ``paired``."""
+    """CI of ``statistic(a) - statistic(b)``; resamples the two groups independently unless
+    ``paired``."""
     a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
     if paired:
         if a.shape != b.shape:
@@ -96,7 +98,8 @@ def bootstrap_diff(
 
 
 def t_interval(samples: np.ndarray, *, confidence: float = 0.95) -> Estimate:
-    """Student-t CI of the mean of ``samples`` (1-D): the check beside a bootstrap when runs are few.
+    """Student-t CI of the mean of ``samples`` (1-D): the check beside a bootstrap when runs are
+    few.
 
     With three seeds a percentile bootstrap can only resample ten distinct means, and its
     interval is too narrow (it ignores that the spread itself is estimated from three

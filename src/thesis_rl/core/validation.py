@@ -26,7 +26,8 @@ def _hints(cls: type) -> dict[str, Any]:
 
 
 def _problem(value: Any, tp: Any) -> str | None:
-    """Why ``value`` does not fit the annotation ``tp`` (``None`` if it does, or if ``tp`` is not checked)."""
+    """Why ``value`` does not fit the annotation ``tp`` (``None`` if it does, or if ``tp`` is not
+    checked)."""
     origin = typing.get_origin(tp)
     if tp is bool:
         return None if isinstance(value, (bool, _np_bool())) else "a bool"

@@ -1,4 +1,4 @@
-"""CarRacing-v3 for the second half of Chapter 4: the environment, its frames and random-policy rollouts.
+"""CarRacing-v3, second half of Chapter 4: the environment, its frames and random-policy rollouts.
 
 Thesis Section 4.3 and Table 4.1. The agent sees top-down 96 x 96 RGB frames of
 gymnasium's ``CarRacing-v3`` (§4.3; the thesis used ``CarRacing-v0``, whose dynamics
@@ -93,11 +93,13 @@ class CarRacingConfig:
     image_size: int = 64
     """side of the frames given to the models (Table 4.1, "Input screen size")"""
     indicator: Literal["mask", "crop"] = "mask"
-    """how the indicator bar (§4.3, not used by the thesis) is removed: 'mask' (black rows) or 'crop'"""
+    """how the indicator bar (§4.3, not used by the thesis) is removed: 'mask' (black rows) or
+    'crop'"""
     max_episode_steps: int = 1000
     """frames per episode before truncation (gymnasium's CarRacing-v3 limit; 125 decisions)"""
     render_skip: bool = True
-    """draw the state pixels only for the frame the agent sees (identical results, several times faster)"""
+    """draw the state pixels only for the frame the agent sees (identical results, several times
+    faster)"""
 
     def __post_init__(self) -> None:
         check_field_types(self)  # a wrong type is a ValueError naming the field
@@ -193,7 +195,8 @@ class RenderSkipActionRepeat(ActionRepeat):
         super().__init__(env, repeat)
         if not isinstance(env.unwrapped, RenderSkipCarRacing):
             raise TypeError(
-                f"RenderSkipActionRepeat needs a RenderSkipCarRacing env, got {type(env.unwrapped).__name__}"
+                "RenderSkipActionRepeat needs a RenderSkipCarRacing env, got "
+                f"{type(env.unwrapped).__name__}"
             )
 
     def step(self, action):
@@ -286,7 +289,8 @@ def preprocess(frames: np.ndarray, image_size: int = 64, indicator: str = "mask"
 
 
 def to_model_input(frames: np.ndarray) -> np.ndarray:
-    """Stored (N, S, S, 3) uint8 frames -> (N, 3, S, S) float32 in [0, 1] (channels first, for torch)."""
+    """Stored (N, S, S, 3) uint8 frames -> (N, 3, S, S) float32 in [0, 1]
+    (channels first, for torch)."""
     frames = np.asarray(frames)
     if frames.ndim != 4 or frames.shape[-1] != 3:
         raise ValueError(f"frames must be (N, S, S, 3), got shape {frames.shape}")
@@ -297,7 +301,8 @@ def to_model_input(frames: np.ndarray) -> np.ndarray:
 
 # ----------------------------------------------------------------------------- ground truth
 CURVE_LOOKAHEAD_TILES = 10
-"""tiles ahead over which the road's turn is measured (~35 m: about the road visible ahead of the car)"""
+"""tiles ahead over which the road's turn is measured (~35 m: about the road visible ahead of the
+car)"""
 CURVE_THRESHOLD = 0.35
 """a turn of more than this many radians (~20 degrees) over the look-ahead counts as a curve"""
 
@@ -364,11 +369,13 @@ class RandomPolicy:
     """
 
     kind: Literal["smoothed", "uniform"] = "smoothed"
-    """'smoothed' (AR(1) steering, uniform gas and brake) or 'uniform' (each action ~ U(action box))"""
+    """'smoothed' (AR(1) steering, uniform gas and brake) or 'uniform' (each action ~
+    U(action box))"""
     steer_rho: float = 0.8
     """AR(1) coefficient of the smoothed steering"""
     steer_sigma: float = 0.3
-    """AR(1) innovation scale of the smoothed steering (stationary std 0.5 before clipping; uniform's is 0.58)"""
+    """AR(1) innovation scale of the smoothed steering (stationary std 0.5 before clipping;
+    uniform's is 0.58)"""
 
     def __post_init__(self) -> None:
         check_field_types(self)  # a wrong type is a ValueError naming the field
@@ -476,11 +483,13 @@ def save_shard(path: str | os.PathLike, data: dict[str, np.ndarray], meta: dict[
 
 
 def load_shard(path: str | os.PathLike) -> dict[str, Any]:
-    """Read and check a shard; returns its arrays and ``meta`` (dict). A bad file raises :class:`ShardError`."""
+    """Read and check a shard; returns its arrays and ``meta`` (dict). A bad file raises
+    :class:`ShardError`."""
     path = Path(path)
     if not path.is_file():
         raise ShardError(
-            f"{path}: no such rollout shard (collect it with `python -m thesis_rl.representation.carracing collect`)"
+            f"{path}: no such rollout shard "
+            "(collect it with `python -m thesis_rl.representation.carracing collect`)"
         )
     try:
         with np.load(path, allow_pickle=False) as z:
@@ -503,7 +512,8 @@ def load_shard(path: str | os.PathLike) -> dict[str, Any]:
     f = data["frames"]
     if f.dtype != np.uint8 or f.ndim != 4 or f.shape[0] != t + 1 or f.shape[-1] != 3:
         raise ShardError(
-            f"{path}: frames {f.dtype} {f.shape} do not fit {t} decisions (want uint8 ({t + 1}, S, S, 3))"
+            f"{path}: frames {f.dtype} {f.shape} do not fit {t} decisions "
+            f"(want uint8 ({t + 1}, S, S, 3))"
         )
     bad = [k for k in ("rewards", *STATE_NAMES) if len(data[k]) != (t if k == "rewards" else t + 1)]
     if data["actions"].shape != (t, 3) or bad:
@@ -625,7 +635,8 @@ def load_rollouts(
     out = Path(out)
     if not out.is_dir():
         raise FileNotFoundError(
-            f"{out}: no such rollout folder (collect it with `python -m thesis_rl.representation.carracing collect`)"
+            f"{out}: no such rollout folder "
+            "(collect it with `python -m thesis_rl.representation.carracing collect`)"
         )
     paths = (
         sorted(out.glob("rollout_*.npz"))

@@ -1,4 +1,5 @@
-"""Disentanglement metrics on dSprites: Higgins et al. (2017a) classifier metric, FactorVAE score, MIG, DCI.
+"""Disentanglement metrics on dSprites: Higgins et al. (2017a) classifier metric, FactorVAE score,
+MIG, DCI.
 
 The thesis (Section 4.3.2, "Disentanglement Measure", Figures 4.10 and 4.11)
 scores VAE and VAE/GAN with the classifier metric of Higgins et al. (2017a):
@@ -44,10 +45,12 @@ Represent = Callable[[np.ndarray], np.ndarray]  # factor classes (N, 5) -> codes
 
 @dataclass(frozen=True)
 class MetricConfig:
-    """Sizes of the metric samples; defaults are the thesis's where it gives them, else disentanglement_lib's."""
+    """Sizes of the metric samples; defaults are the thesis's where it gives them, else
+    disentanglement_lib's."""
 
     higgins_pairs: int = 64
-    """L, image pairs averaged into one classifier input (Higgins et al. 2017a use 64; the thesis gives none)"""
+    """L, image pairs averaged into one classifier input (Higgins et al. 2017a use 64; the thesis
+    gives none)"""
     higgins_train: int = 10_000
     """classifier training points (disentanglement_lib's beta-VAE score)"""
     higgins_eval: int = 5_000
@@ -101,9 +104,10 @@ class MetricConfig:
             raise ValueError(f"MetricConfig.higgins_lr must be > 0, got {self.higgins_lr}")
 
 
-# ----------------------------------------------------------------------------- Higgins et al. (2017a)
+# --------------------------------------------------------------------------- Higgins et al. (2017a)
 def fixed_factor_pairs(rng: np.random.Generator, n_points: int, pairs: int, sizes: tuple[int, ...]):
-    """Factor classes for ``n_points`` inputs of L = ``pairs`` pairs each, factor y fixed within a point.
+    """Factor classes for ``n_points`` inputs of L = ``pairs`` pairs each, factor y fixed within a
+    point.
 
     Returns f1, f2 (n_points * pairs, K) and y (n_points,)."""
     k = len(sizes)
@@ -135,7 +139,8 @@ def higgins_classifier(
     read literally would put a ReLU between the output layer and the softmax, which clips every
     negative logit to 0; we read it as the usual hidden-layer ReLU.
 
-    Returns per-epoch cross-entropy on train and eval points (the curves of Fig. 4.11) and final accuracies.
+    Returns per-epoch cross-entropy on train and eval points (the curves of Fig. 4.11) and final
+    accuracies.
     """
     g = torch.Generator().manual_seed(seed)
     d = x_train.shape[1]
@@ -173,11 +178,12 @@ def higgins_classifier(
     }
 
 
-# ----------------------------------------------------------------------------- FactorVAE (Kim & Mnih 2018)
+# ---------------------------------------------------------------------- FactorVAE (Kim & Mnih 2018)
 def fixed_factor_batches(
     rng: np.random.Generator, n_votes: int, batch: int, sizes: tuple[int, ...]
 ):
-    """Factor classes (n_votes * batch, K) where factor y[v] takes one random value within vote v."""
+    """Factor classes (n_votes * batch, K) where factor y[v] takes one random value within vote
+    v."""
     f = np.stack([rng.integers(0, s, size=n_votes * batch) for s in sizes], 1)
     y = rng.integers(0, len(sizes), size=n_votes)
     value = np.array([rng.integers(0, sizes[k]) for k in y], dtype=np.int64)
@@ -189,12 +195,13 @@ def fixed_factor_batches(
 def factorvae_score(
     z_votes: np.ndarray, y: np.ndarray, z_global: np.ndarray, n_train: int, prune: float = 0.05
 ) -> float:
-    """FactorVAE score: accuracy on votes[n_train:] of the majority-vote classifier fit on votes[:n_train].
+    """FactorVAE score: accuracy on votes[n_train:] of the majority-vote classifier fit on
+    votes[:n_train].
 
-    ``z_votes`` (V, B, d) are the codes of each vote's batch, ``z_global`` (M, d) codes of uniform samples
-    used to normalise each latent by its global std; a vote is the argmin of the normalised variance
-    over the active (variance >= ``prune``) latents. With no active latent every vote is the same and
-    the classifier predicts the most common factor (chance).
+    ``z_votes`` (V, B, d) are the codes of each vote's batch, ``z_global`` (M, d) codes of uniform
+    samples used to normalise each latent by its global std; a vote is the argmin of the normalised
+    variance over the active (variance >= ``prune``) latents. With no active latent every vote is
+    the same and the classifier predicts the most common factor (chance).
     """
     var = z_global.var(axis=0)  # (d,)
     active = var >= prune
@@ -212,7 +219,7 @@ def factorvae_score(
     return float((predict[votes[n_train:]] == y[n_train:]).mean())
 
 
-# ----------------------------------------------------------------------------- MIG (Chen et al. 2018)
+# --------------------------------------------------------------------------- MIG (Chen et al. 2018)
 def discretise(z: np.ndarray, bins: int) -> np.ndarray:
     """Each column of z (N, d) into ``bins`` equal-width histogram bins, int (N, d)."""
     out = np.zeros(z.shape, dtype=np.int64)
@@ -249,11 +256,12 @@ def mig(z: np.ndarray, factors: np.ndarray, bins: int = 20) -> tuple[float, np.n
     return float(gaps.mean()), gaps
 
 
-# ----------------------------------------------------------------------------- DCI (Eastwood & Williams 2018)
+# ------------------------------------------------------------------- DCI (Eastwood & Williams 2018)
 def dci_disentanglement(z_train, f_train, z_test, f_test, trees: int = 50, seed: int = 0) -> dict:
-    """DCI disentanglement D (and completeness C, informativeness = test accuracy) from random-forest
-    importances R (d, K) (every split considers all latents, as gradient boosting in disentanglement_lib):
-    D = sum_i rho_i (1 - H_K(P_i)), P_ij = R_ij / sum_k R_ik, rho_i = sum_j R_ij / sum R."""
+    """DCI disentanglement D (and completeness C, informativeness = test accuracy) from
+    random-forest importances R (d, K) (every split considers all latents, as gradient boosting in
+    disentanglement_lib): D = sum_i rho_i (1 - H_K(P_i)), P_ij = R_ij / sum_k R_ik, rho_i = sum_j
+    R_ij / sum R."""
     from sklearn.ensemble import RandomForestClassifier
 
     d, k = z_train.shape[1], f_train.shape[1]
@@ -285,7 +293,7 @@ def dci_disentanglement(z_train, f_train, z_test, f_test, trees: int = 50, seed:
     }
 
 
-# ----------------------------------------------------------------------------- does a model keep the shape?
+# --------------------------------------------------------------------- does a model keep the shape?
 def shape_recovery(
     reconstruct: Callable[[np.ndarray], np.ndarray],
     factors: np.ndarray,
@@ -360,11 +368,6 @@ def noise_encoder(dim: int = 10, seed: int = 0) -> Represent:
     """Sanity encoder: Gaussian noise independent of the image (chance on every metric)."""
     rng = np.random.default_rng(seed)
     return lambda f: rng.standard_normal((len(f), dim))
-
-
-def image_encoder(dataset, encode_images: Callable[[np.ndarray], np.ndarray]) -> Represent:
-    """Render the factors with ``dataset.images`` and encode them (e.g. a VAE's posterior mean)."""
-    return lambda f: encode_images(dataset.images(f))
 
 
 def random_projection(dim: int = 10, seed: int = 0) -> Callable[[np.ndarray], np.ndarray]:
@@ -445,7 +448,7 @@ def evaluate(
     return out
 
 
-# ----------------------------------------------------------------------------- many seeds, tidy tables
+# -------------------------------------------------------------------------- many seeds, tidy tables
 SCORE_COLUMNS = (
     "representation",
     "seed",
@@ -470,7 +473,8 @@ def evaluate_seeds(
     progress: bool = False,
 ) -> tuple[dict[str, list], dict[str, list]]:
     """:func:`evaluate` over ``seeds`` (default ``range(cfg.seeds)``): a score table (one row per
-    representation and seed) and a curve table (one row per representation, seed and classifier epoch)."""
+    representation and seed) and a curve table (one row per representation, seed and classifier
+    epoch)."""
     from tqdm import tqdm
 
     scores: dict[str, list] = {c: [] for c in SCORE_COLUMNS}
@@ -504,7 +508,8 @@ def evaluate_seeds(
 def standard_representations(
     models: Mapping[str, object], sizes: tuple[int, ...], latent_dim: int = 10
 ):
-    """The representations the chapter scores: the trained models' posterior means plus four sanity encoders."""
+    """The representations the chapter scores: the trained models' posterior means plus four sanity
+    encoders."""
     from thesis_rl.representation.generative import encode
 
     reps = {
@@ -529,13 +534,15 @@ BOOK_METRICS = MetricConfig(
     n_samples=2000,
     dci_trees=30,
 )
-"""The metric sizes of the stored book-scale run (a CPU budget; the defaults are disentanglement_lib's)."""
+"""The metric sizes of the stored book-scale run (a CPU budget; the defaults are
+disentanglement_lib's)."""
 
 
 def main(argv: list[str] | None = None) -> None:
-    """``python -m thesis_rl.representation.disentanglement --models data/dsprites/vae_beta1 ... --out data/dsprites/metrics``:
-    score stored models and the sanity encoders with all four metrics; writes <out>_scores.json and
-    <out>_curves.json (via :func:`thesis_rl.core.results.save_run`)."""
+    """``python -m thesis_rl.representation.disentanglement --models data/dsprites/vae_beta1 ...
+    --out data/dsprites/metrics``: score stored models and the sanity encoders with all four
+    metrics; writes <out>_scores.json and <out>_curves.json (via
+    :func:`thesis_rl.core.results.save_run`)."""
     import argparse
     import dataclasses
     import os

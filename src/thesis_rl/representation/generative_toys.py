@@ -1,14 +1,17 @@
-"""Small generative models for the background chapter (thesis Section 2.4.1, Eq. 2.13-2.15, Fig. 2.7, 2.11).
+"""Small generative models for the background chapter (thesis Section 2.4.1, Eq. 2.13-2.15,
+Fig. 2.7, 2.11).
 
 Three toys that run in seconds on a CPU, on data that ships with scikit-learn or is drawn here:
 
 - :func:`train_digits_vae`: a VAE (Kingma & Welling 2013) with a 2-d latent on scikit-learn's 8 x 8
-  digits, trained by maximising the ELBO of Eq. 2.13; its posterior means give the latent map of Fig. 2.7.
-- :func:`train_mixture_gan`: a GAN (Goodfellow et al. 2014) playing the minimax game of Eq. 2.15 on a
-  2-D mixture of Gaussians; :func:`mode_coverage` says which modes its samples reach.
-- :func:`train_bimodal_predictors`: why squared error blurs and an adversarial loss sharpens (Fig. 2.11):
-  the target is one of two values with equal probability, so the squared-error-optimal prediction is their
-  mean, which is neither; a predictor trained against a discriminator lands on one of them.
+  digits, trained by maximising the ELBO of Eq. 2.13; its posterior means give the latent map of
+  Fig. 2.7.
+- :func:`train_mixture_gan`: a GAN (Goodfellow et al. 2014) playing the minimax game of Eq. 2.15 on
+  a 2-D mixture of Gaussians; :func:`mode_coverage` says which modes its samples reach.
+- :func:`train_bimodal_predictors`: why squared error blurs and an adversarial loss sharpens
+  (Fig. 2.11): the target is one of two values with equal probability, so the squared-error-optimal
+  prediction is their mean, which is neither; a predictor trained against a discriminator lands on
+  one of them.
 
 Networks are small MLPs; every function takes a seed and gives the same numbers for the same seed.
 """
@@ -43,7 +46,7 @@ def _check_positive(cfg, names: tuple[str, ...]) -> None:
             raise ValueError(f"{type(cfg).__name__}.{name} must be > 0, got {getattr(cfg, name)}")
 
 
-# ----------------------------------------------------------------------------- the VAE on 8x8 digits
+# ---------------------------------------------------------------------------- the VAE on 8x8 digits
 @dataclass(frozen=True)
 class DigitsVAEConfig:
     """A VAE on scikit-learn's 8 x 8 digits; the thesis's Fig. 2.7 uses MNIST with a 2-d latent."""
@@ -81,7 +84,8 @@ class DigitsVAE(nn.Module):
         return mu, logvar
 
     def elbo(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """Per-image ELBO (Eq. 2.13, nats) with one reparameterised sample, and its two terms: (N,) each."""
+        """Per-image ELBO (Eq. 2.13, nats) with one reparameterised sample, and its two terms: (N,)
+        each."""
         mu, logvar = self.encode(x)
         logits = self.decoder(reparameterise(mu, logvar))
         log_lik = -F.binary_cross_entropy_with_logits(logits, x, reduction="none").sum(
@@ -102,8 +106,8 @@ def load_digits_unit() -> tuple[np.ndarray, np.ndarray]:
 def train_digits_vae(
     cfg: DigitsVAEConfig, seed: int = 0
 ) -> tuple[DigitsVAE, dict[str, list[float]], dict]:
-    """Train the digits VAE; returns the model, a per-epoch history (epoch, train / test ELBO, KL) and
-    the data split {"x_train", "y_train", "x_test", "y_test"}. ELBOs are nats per image."""
+    """Train the digits VAE; returns the model, a per-epoch history (epoch, train / test ELBO, KL)
+    and the data split {"x_train", "y_train", "x_test", "y_test"}. ELBOs are nats per image."""
     x, y = load_digits_unit()
     rng = np.random.default_rng(seed)
     perm = rng.permutation(len(x))
@@ -156,7 +160,7 @@ def digits_decode(model: DigitsVAE, z: np.ndarray) -> np.ndarray:
     )
 
 
-# ----------------------------------------------------------------------------- the GAN on a Gaussian mixture
+# -------------------------------------------------------------------- the GAN on a Gaussian mixture
 @dataclass(frozen=True)
 class MixtureGANConfig:
     """A GAN on a 2-D mixture of Gaussians on a ring (the classic mode-collapse test bed)."""
@@ -204,10 +208,11 @@ def sample_mixture(n: int, cfg: MixtureGANConfig, rng: np.random.Generator) -> n
 def mode_coverage(
     samples: np.ndarray, means: np.ndarray, std: float, k: float = 3.0
 ) -> dict[str, object]:
-    """Which modes the samples reach: a sample belongs to its nearest mode if within ``k * std`` of it.
+    """Which modes the samples reach: a sample belongs to its nearest mode if within ``k * std`` of
+    it.
 
-    Returns the per-mode share of all samples (modes,), the number of modes holding at least 1 % of the
-    samples, and the share of samples near some mode ("quality")."""
+    Returns the per-mode share of all samples (modes,), the number of modes holding at least 1 % of
+    the samples, and the share of samples near some mode ("quality")."""
     d = np.linalg.norm(samples[:, None, :] - means[None], axis=2)  # (N, modes)
     near, idx = d.min(1) <= k * std, d.argmin(1)
     share = np.bincount(idx[near], minlength=len(means)) / max(len(samples), 1)
@@ -221,9 +226,9 @@ def mode_coverage(
 def train_mixture_gan(
     cfg: MixtureGANConfig, seed: int = 0
 ) -> tuple[nn.Module, dict[str, list[float]], dict]:
-    """Eq. 2.15 by alternating gradient steps: the discriminator ascends V(D, G); the generator uses the
-    non-saturating form, maximising log D(G(z)) instead of minimising log(1 - D(G(z))) (Goodfellow et al.
-    2014, Sec. 3), which has the same fixed point and usable gradients early on.
+    """Eq. 2.15 by alternating gradient steps: the discriminator ascends V(D, G); the generator uses
+    the non-saturating form, maximising log D(G(z)) instead of minimising log(1 - D(G(z)))
+    (Goodfellow et al. 2014, Sec. 3), which has the same fixed point and usable gradients early on.
 
     Returns the generator, a history (step, discriminator loss, generator loss, modes reached every
     ``max(steps // 30, 1)`` steps) and {step: generated samples (1000, 2)} at ``cfg.snapshots``."""
@@ -304,8 +309,9 @@ def sample_bimodal(n: int, rng: np.random.Generator) -> tuple[np.ndarray, np.nda
 
 
 def train_bimodal_predictors(cfg: BimodalConfig, seed: int = 0) -> dict[str, nn.Module]:
-    """Two deterministic predictors y_hat = f(x) of the same size: one trained on squared error, one trained
-    only to fool a discriminator D(x, y) that tells real pairs from (x, f(x)) (non-saturating GAN loss)."""
+    """Two deterministic predictors y_hat = f(x) of the same size: one trained on squared error, one
+    trained only to fool a discriminator D(x, y) that tells real pairs from (x, f(x))
+    (non-saturating GAN loss)."""
     rng = np.random.default_rng(seed)
     torch.manual_seed(seed)
     mse_net, adv_net = _mlp((1, cfg.hidden, cfg.hidden, 1)), _mlp((1, cfg.hidden, cfg.hidden, 1))
@@ -340,7 +346,8 @@ def train_bimodal_predictors(cfg: BimodalConfig, seed: int = 0) -> dict[str, nn.
 
 @torch.no_grad()
 def branch_distance(net: nn.Module, x: np.ndarray) -> np.ndarray:
-    """Distance of the prediction to the nearer branch, ``min_s |f(x) - s g(x)|``, one value per row (N,)."""
+    """Distance of the prediction to the nearer branch, ``min_s |f(x) - s g(x)|``, one value per row
+    (N,)."""
     pred = net(torch.as_tensor(x, dtype=torch.float32)).numpy()[:, 0]
     g = bimodal_branch(np.asarray(x, dtype=np.float64)[:, 0])
     return np.minimum(np.abs(pred - g), np.abs(pred + g))

@@ -67,7 +67,8 @@ class ForwardModel(nn.Module):
         self.head = nn.Linear(hidden_size, latent_dim)
 
     def forward(self, z: torch.Tensor, a: torch.Tensor, h: torch.Tensor | None = None):
-        """``z`` (B, L, d), ``a`` (B, L, d_a) -> (predictions of z_{t+1} (B, L, d), last hidden state)."""
+        """``z`` (B, L, d), ``a`` (B, L, d_a) -> (predictions of z_{t+1} (B, L, d), last hidden
+        state)."""
         x = torch.cat([z, a], -1) if self.use_actions else z
         out, h = self.gru(x, h)  # (B, L, H)
         return z + self.head(out), h
@@ -89,12 +90,14 @@ def _check_sequences(codes: Sequence[np.ndarray], actions: Sequence[np.ndarray])
             or len(z) != len(a) + 1
         ):
             raise ValueError(
-                f"sequence {i}: codes must be (T+1, {d}) and actions (T, {da}), got {z.shape}, {a.shape}"
+                f"sequence {i}: codes must be (T+1, {d}) and actions (T, {da}), "
+                f"got {z.shape}, {a.shape}"
             )
 
 
 def _windows(codes, actions, length: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """All windows of ``length`` transitions: z (W, L, d), a (W, L, d_a), targets z_{t+1} (W, L, d)."""
+    """All windows of ``length`` transitions: z (W, L, d), a (W, L, d_a), targets z_{t+1}
+    (W, L, d)."""
     zs, as_, ys = [], [], []
     for z, a in zip(codes, actions):
         z, a = np.asarray(z, np.float32), np.asarray(a, np.float32)
@@ -145,7 +148,8 @@ def train_forward_model(
 def rollout_open_loop(
     model: ForwardModel, z_context: np.ndarray, a_context: np.ndarray, a_future: np.ndarray
 ) -> np.ndarray:
-    """Predict k codes ahead open loop: read the true codes of a context, then feed back predictions.
+    """Predict k codes ahead open loop: read the true codes of a context, then feed back
+    predictions.
 
     ``z_context`` (B, c, d) and ``a_context`` (B, c - 1, d_a) are z_{t-c+1..t} and the actions
     between them; ``a_future`` (B, k, d_a) are a_t .. a_{t+k-1}. Returns predicted z_{t+1..t+k}
@@ -159,8 +163,8 @@ def rollout_open_loop(
         zc, ac, af = zc[None], ac[None], af[None]
     if ac.shape[1] != zc.shape[1] - 1 or af.shape[0] != zc.shape[0]:
         raise ValueError(
-            f"context codes {tuple(zc.shape)} need {zc.shape[1] - 1} context actions and one future "
-            f"action sequence each; got {tuple(ac.shape)}, {tuple(af.shape)}"
+            f"context codes {tuple(zc.shape)} need {zc.shape[1] - 1} context actions "
+            f"and one future action sequence each; got {tuple(ac.shape)}, {tuple(af.shape)}"
         )
     h = None
     if zc.shape[1] > 1:
@@ -182,7 +186,8 @@ def prediction_errors(
     horizons: Sequence[int] = (1, 5, 10),
     context: int = 8,
 ) -> dict[str, float]:
-    """Mean squared errors per code dimension of the model and of copy-last, on sequences not trained on.
+    """Mean squared errors per code dimension of the model and of copy-last, on sequences not
+    trained on.
 
     For each sequence and each start t with ``context`` true codes up to it (z_{t-context+1..t}) and
     ``max(horizons)`` steps after it, the model predicts z_{t+1..t+k} open loop
@@ -240,10 +245,11 @@ def prediction_strip(
 ) -> dict[str, np.ndarray]:
     """The three rows of Fig. 5.5 for one rollout, from step ``t``: (k, S, S, 3) uint8 images each.
 
-    ``truth``: the frames of z_{t+1..t+k}; ``predicted``: the decoder's images of the model's open-loop
-    predictions of those codes (:func:`rollout_open_loop`, ``context`` true codes up to z_t);
-    ``encoded``: the decoder's images of the true codes. ``codes`` (T+1, d), ``actions`` (T, d_a),
-    ``frames`` (T+1, S, S, 3) of one rollout; ``decoder`` a :class:`thesis_rl.representation.generative.Decoder`.
+    ``truth``: the frames of z_{t+1..t+k}; ``predicted``: the decoder's images of the model's
+    open-loop predictions of those codes (:func:`rollout_open_loop`, ``context`` true codes up to
+    z_t); ``encoded``: the decoder's images of the true codes. ``codes`` (T+1, d), ``actions``
+    (T, d_a), ``frames`` (T+1, S, S, 3) of one rollout; ``decoder`` a
+    :class:`thesis_rl.representation.generative.Decoder`.
     """
     from thesis_rl.representation.generative import decode
 

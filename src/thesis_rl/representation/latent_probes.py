@@ -7,7 +7,8 @@ Here the claims become numbers, against ground truth stored with every frame
 (:func:`thesis_rl.representation.carracing.car_state`):
 
 - :func:`frame_labels` -- per frame: curve ahead vs straight (``|curvature_ahead| >``
-  :data:`thesis_rl.representation.carracing.CURVE_THRESHOLD`), on / off the road, speed, heading error.
+  :data:`thesis_rl.representation.carracing.CURVE_THRESHOLD`), on / off the road, speed, heading
+  error.
 - :func:`probe` / :func:`probe_all` -- how well each label can be read from the codes
   Z (N, d): k-nearest-neighbour and linear probes (logistic regression for the binary labels,
   ridge regression R^2 for the continuous ones), trained and tested on disjoint rollouts
@@ -47,7 +48,8 @@ CONTINUOUS_LABELS = ("speed", "heading_error")
 
 # ============================================================================ labels and splits
 def frame_labels(rollouts: Sequence[Mapping[str, np.ndarray]]) -> dict[str, np.ndarray]:
-    """Ground truth of every frame of ``rollouts`` (shards of :func:`thesis_rl.representation.carracing.load_rollouts`).
+    """Ground truth of every frame of ``rollouts`` (shards of
+    :func:`thesis_rl.representation.carracing.load_rollouts`).
 
     Returns (N,) arrays, N the total number of frames, in the order of the rollouts' frames:
     ``curve`` (bool: the road ahead turns by more than ``CURVE_THRESHOLD`` radians), ``on_road``
@@ -69,7 +71,8 @@ def frame_labels(rollouts: Sequence[Mapping[str, np.ndarray]]) -> dict[str, np.n
 def split_by_rollout(
     groups: np.ndarray, test_fraction: float = 0.3, seed: int = 0
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Indices (train, test) of the rows of ``groups`` (N,), whole groups on one side; deterministic given ``seed``.
+    """Indices (train, test) of the rows of ``groups`` (N,), whole groups on one side; deterministic
+    given ``seed``.
 
     A random ``test_fraction`` of the distinct groups (at least one, and at least one left for
     training) goes to the test side.
@@ -94,7 +97,8 @@ def _check(
     y, groups = np.asarray(y), np.asarray(groups)
     if z.ndim != 2 or y.shape != (len(z),) or groups.shape != (len(z),):
         raise ValueError(
-            f"need codes (N, d), labels (N,) and rollout ids (N,); got {z.shape}, {y.shape}, {groups.shape}"
+            "need codes (N, d), labels (N,) and rollout ids (N,); "
+            f"got {z.shape}, {y.shape}, {groups.shape}"
         )
     if not np.all(np.isfinite(z)):
         raise ValueError("codes contain NaN or infinite values")
@@ -111,7 +115,8 @@ def probe(
     seed: int = 0,
     test_fraction: float = 0.3,
 ) -> dict[str, float]:
-    """How well the label ``y`` (N,) can be read from codes ``z`` (N, d), on rollouts not trained on.
+    """How well the label ``y`` (N,) can be read from codes ``z`` (N, d), on rollouts not trained
+    on.
 
     ``kind="binary"``: ``knn_accuracy`` (k nearest neighbours, majority vote), ``linear_accuracy``
     (logistic regression), their balanced accuracies, and ``chance`` (the test accuracy of always
@@ -165,7 +170,8 @@ def probe_all(
     seed: int = 0,
     test_fraction: float = 0.3,
 ) -> dict[str, dict[str, float]]:
-    """:func:`probe` of every label of :func:`frame_labels` (binary and continuous) on codes ``z`` (N, d).
+    """:func:`probe` of every label of :func:`frame_labels` (binary and continuous) on codes ``z``
+    (N, d).
 
     A binary label with one class only among the training rollouts (e.g. ``on_road`` when the car
     never leaves the road) gets NaN scores instead of an error."""
@@ -213,8 +219,8 @@ def map_quality(
 ) -> dict[str, float]:
     """Do a 2-d map's clusters follow a binary ``label``? (the reading of Figs. 4.5-4.6, as numbers)
 
-    - ``silhouette``: mean silhouette of the map's points grouped by the label (from -1 to 1; near 0:
-      the two classes are not separated; above about 0.25: visible clusters), on at most
+    - ``silhouette``: mean silhouette of the map's points grouped by the label (from -1 to 1; near
+      0: the two classes are not separated; above about 0.25: visible clusters), on at most
       ``max_silhouette`` points drawn with ``seed``;
     - ``knn_accuracy`` (and ``chance``): k-NN accuracy of the label from map position, trained and
       tested on disjoint rollouts as in :func:`probe`.
@@ -238,9 +244,10 @@ def map_quality(
     }
 
 
-# ============================================================================ reconstructions (Fig. 4.4)
+# ======================================================================= reconstructions (Fig. 4.4)
 def laplacian_variance(images: np.ndarray) -> np.ndarray:
-    """Sharpness of each image: the variance of its discrete Laplacian (N,) float64 (ours, a standard focus measure).
+    """Sharpness of each image: the variance of its discrete Laplacian (N,) float64 (ours, a
+    standard focus measure).
 
     ``images`` (N, S, S, 3) uint8 or float in [0, 1] (uint8 is divided by 255); the Laplacian
     4 x[i, j] - x[i-1, j] - x[i+1, j] - x[i, j-1] - x[i, j+1] of the grey image (channel mean) on
@@ -256,17 +263,19 @@ def laplacian_variance(images: np.ndarray) -> np.ndarray:
 
 
 def reconstruction_scores(frames: np.ndarray, reconstructions: np.ndarray) -> dict[str, np.ndarray]:
-    """Per-frame quality of reconstructions: ``mse`` (pixel MSE, intensities in [0, 1]) and ``sharpness``.
+    """Per-frame quality of reconstructions: ``mse`` (pixel MSE, intensities in [0, 1]) and
+    ``sharpness``.
 
     ``frames`` (N, S, S, 3) uint8 originals, ``reconstructions`` the same shape (uint8, or float in
-    [0, 1]). ``sharpness`` is :func:`laplacian_variance` of the reconstruction divided by that of the
-    original (1: as sharp as the frame; below 1: blurred); ``lap_original`` and ``lap_reconstruction``
-    are the two variances. All (N,) float64.
+    [0, 1]). ``sharpness`` is :func:`laplacian_variance` of the reconstruction divided by that of
+    the original (1: as sharp as the frame; below 1: blurred); ``lap_original`` and
+    ``lap_reconstruction`` are the two variances. All (N,) float64.
     """
     frames, rec = np.asarray(frames), np.asarray(reconstructions)
     if frames.shape != rec.shape:
         raise ValueError(
-            f"need one reconstruction per frame of the same shape, got {frames.shape} and {rec.shape}"
+            "need one reconstruction per frame of the same shape, "
+            f"got {frames.shape} and {rec.shape}"
         )
     to01 = lambda a: a.astype(np.float64) / (255.0 if a.dtype == np.uint8 else 1.0)  # noqa: E731
     mse = ((to01(frames) - to01(rec)) ** 2).reshape(len(frames), -1).mean(1)
@@ -311,7 +320,8 @@ def tsne_map(
 
 
 def spread_sample(y2: np.ndarray, n: int, seed: int = 0) -> np.ndarray:
-    """Indices of about ``n`` points spread over a 2-d map: one random point per occupied cell of a grid."""
+    """Indices of about ``n`` points spread over a 2-d map: one random point per occupied cell of a
+    grid."""
     y2 = np.asarray(y2, dtype=np.float64)
     if y2.ndim != 2 or y2.shape[1] != 2:
         raise ValueError(f"a map is (N, 2), got {y2.shape}")
@@ -337,7 +347,8 @@ def thumbnail_plot(
     ax=None,
     label_names: tuple[str, str] = ("straight", "curve"),
 ):
-    """A 2-d map as Figs. 4.5-4.6 draw it: every point, and frame thumbnails at a spread sample of them.
+    """A 2-d map as Figs. 4.5-4.6 draw it: every point, and frame thumbnails at a spread sample of
+    them.
 
     ``y2`` (N, 2), ``frames`` (N, S, S, 3) uint8, ``label`` (N,) bool or None (colours the points).
     Returns the matplotlib Figure.
@@ -431,7 +442,8 @@ def interactive_map_html(
     for j, (x, y) in enumerate(xy):
         c = colours[int(lab[j])] if lab is not None else "#777777"
         circles.append(
-            f'<circle cx="{x:.1f}" cy="{size - y:.1f}" r="3.5" fill="{c}" fill-opacity="0.75" data-i="{j}"/>'
+            f'<circle cx="{x:.1f}" cy="{size - y:.1f}" r="3.5" fill="{c}" fill-opacity="0.75" '
+            f'data-i="{j}"/>'
         )
     caps = [str(captions[i]) if captions is not None else f"frame {i}" for i in idx]
     data = {"thumbs": [png_data_uri(frames[i]) for i in idx], "captions": caps}
@@ -443,7 +455,8 @@ def interactive_map_html(
             for v in (0, 1)
         )
     frag = (
-        f'<div id="{element_id}" class="tl-map" style="display:flex;gap:16px;align-items:flex-start;flex-wrap:wrap">'
+        f'<div id="{element_id}" class="tl-map" '
+        'style="display:flex;gap:16px;align-items:flex-start;flex-wrap:wrap">'
         f'<svg width="{size}" height="{size}" viewBox="0 0 {size} {size}" role="img" '
         f'aria-label="{html.escape(title or "2-d map of latent codes")}" '
         f'style="border:1px solid #ccc;background:#fff;cursor:crosshair">{"".join(circles)}</svg>'
@@ -459,7 +472,8 @@ def interactive_map_html(
         from thesis_rl.core.results import atomic_write_text
 
         page = (
-            f'<!DOCTYPE html><html lang="en"><head><meta charset="utf-8"><title>{html.escape(title or "map")}'
+            '<!DOCTYPE html><html lang="en"><head><meta charset="utf-8">'
+            f"<title>{html.escape(title or 'map')}"
             f"</title></head><body>{frag}</body></html>"
         )
         atomic_write_text(Path(path), page)
@@ -470,22 +484,11 @@ def encode_rollouts(encoder: Any, rollouts: Sequence[Mapping[str, np.ndarray]]) 
     """Codes of every frame of each rollout: a list of (T+1, d) float32 arrays.
 
     ``encoder``: a :class:`thesis_rl.representation.latent.PixelEncoder` (``encode_frames``) or
-    :class:`thesis_rl.representation.latent.StateEncoder` (``encode_states``, from the stored state arrays).
+    :class:`thesis_rl.representation.latent.StateEncoder` (``encode_states``, from the stored state
+    arrays).
     """
     if hasattr(encoder, "encode_frames"):
         return [encoder.encode_frames(r["frames"]) for r in rollouts]
     if hasattr(encoder, "encode_states"):
         return [encoder.encode_states(r) for r in rollouts]
     raise TypeError(f"{type(encoder).__name__} has neither encode_frames nor encode_states")
-
-
-def summary_table(results: Mapping[str, Mapping[str, Mapping[str, float]]]) -> Any:
-    """A ``pandas.DataFrame`` of :func:`probe_all` results per encoder: one row per (encoder, label)."""
-    import pandas as pd
-
-    rows = [
-        {"encoder": enc, "label": lab, **vals}
-        for enc, res in results.items()
-        for lab, vals in res.items()
-    ]
-    return pd.DataFrame(rows)

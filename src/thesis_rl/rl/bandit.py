@@ -63,9 +63,11 @@ class BanditConfig:
     n_runs: int = 1000
     """Independent runs averaged (not given in the thesis; 1,000 as in the issue's paper scale)."""
     temperature: float = 0.2
-    """Softmax temperature (not given; at Q = (0.8, 0.2) the better arm is then picked 95 % of the time)."""
+    """Softmax temperature (not given; at Q = (0.8, 0.2) the better arm is then picked 95 % of the
+    time)."""
     initial_q: float = 0.0
-    """Initial action values Q(A) = Q(B) (not given; 0, so the curves rise from 0 as in Fig. 5.2)."""
+    """Initial action values Q(A) = Q(B) (not given; 0, so the curves rise from 0 as in
+    Fig. 5.2)."""
     static_lrs: tuple[float, ...] = (0.001, 0.002, 0.003, 0.004, 0.005)
     """Static learning rates compared with the dynamic one (§5.1, Fig. 5.3)."""
     base_lr: float = 0.003
@@ -73,7 +75,8 @@ class BanditConfig:
     const: float = LN2 / 2
     """const of Eq. 5.1 (not given; the middle of the 2-action entropy range [0, ln 2])."""
     uncertainty_weight: float = 0.002 / (LN2 / 2)
-    """uncertainty_weight of Eq. 5.1 (not given; makes lr span [0.001, 0.005] as H spans [0, ln 2])."""
+    """uncertainty_weight of Eq. 5.1 (not given; makes lr span [0.001, 0.005] as H spans
+    [0, ln 2])."""
     lr_min: float = 0.0
     """Lower clip of the dynamic rate (keeps it a valid step size)."""
     lr_max: float = 1.0
@@ -93,7 +96,8 @@ class BanditConfig:
             raise ValueError(f"n_iterations must be >= 2, got {self.n_iterations}")
         if not 1 <= self.flip_at < self.n_iterations:
             raise ValueError(
-                f"flip_at={self.flip_at} must lie inside the horizon [1, n_iterations={self.n_iterations}); "
+                f"flip_at={self.flip_at} must lie inside the horizon "
+                f"[1, n_iterations={self.n_iterations}); "
                 "a flip at or beyond the horizon never happens"
             )
         if self.n_runs < 1:
@@ -105,7 +109,8 @@ class BanditConfig:
         check_lr(self.base_lr, "base_lr")
         if self.uncertainty_weight < 0:
             raise ValueError(
-                f"uncertainty_weight must be >= 0 (Eq. 5.1: a positive constant), got {self.uncertainty_weight}"
+                "uncertainty_weight must be >= 0 (Eq. 5.1: a positive constant), got "
+                f"{self.uncertainty_weight}"
             )
         if not 0.0 <= self.lr_min <= self.lr_max <= 1.0:
             raise ValueError(
@@ -171,7 +176,8 @@ def softmax(q: np.ndarray, temperature: float) -> np.ndarray:
 
 
 def entropy(probs: np.ndarray) -> np.ndarray:
-    """Shannon entropy -sum p ln p (nats) over the last axis, with 0 ln 0 = 0; ln 2 for a fair coin."""
+    """Shannon entropy -sum p ln p (nats) over the last axis, with 0 ln 0 = 0; ln 2 for a fair
+    coin."""
     p = np.asarray(probs, dtype=float)
     with np.errstate(divide="ignore", invalid="ignore"):
         terms = np.where(p > 0, -p * np.log(np.where(p > 0, p, 1.0)), 0.0)
@@ -186,7 +192,8 @@ def entropy_adaptive_lr(
     lr_min: float = 0.0,
     lr_max: float = 1.0,
 ) -> np.ndarray:
-    """Eq. 5.1, ``lr = base_lr + (H(pi) - const) * uncertainty_weight``, clipped to [lr_min, lr_max]."""
+    """Eq. 5.1, ``lr = base_lr + (H(pi) - const) * uncertainty_weight``, clipped to
+    [lr_min, lr_max]."""
     lr = np.asarray(base_lr) + (np.asarray(action_entropy) - np.asarray(const)) * np.asarray(
         uncertainty_weight
     )
@@ -194,7 +201,8 @@ def entropy_adaptive_lr(
 
 
 def reward_probabilities(cfg: BanditConfig, t: int) -> np.ndarray:
-    """(2,) reward probabilities of A and B at iteration ``t`` (0-based): flipped from ``flip_at`` on."""
+    """(2,) reward probabilities of A and B at iteration ``t`` (0-based): flipped from ``flip_at``
+    on."""
     return np.asarray(cfg.flipped_probs if t >= cfg.flip_at else cfg.reward_probs, dtype=float)
 
 
@@ -203,7 +211,8 @@ def reward_probabilities(cfg: BanditConfig, t: int) -> np.ndarray:
 
 @dataclass(frozen=True)
 class BanditResult:
-    """Trajectories of K schemes x R runs x T iterations (float32, values after each iteration's update)."""
+    """Trajectories of K schemes x R runs x T iterations (float32, values after each iteration's
+    update)."""
 
     config: BanditConfig
     schemes: tuple[Scheme, ...]
@@ -264,12 +273,14 @@ def train(
 
 
 def pre_flip_gap(curves: np.ndarray, target: float, flip_at: int, window: int) -> np.ndarray:
-    """(a) ``abs(target - mean of the curve over the window iterations before the flip)``, per run."""
+    """(a) ``abs(target - mean of the curve over the window iterations before the flip)``, per
+    run."""
     return np.abs(target - curves[..., flip_at - window : flip_at].mean(axis=-1))
 
 
 def halfway_time(curves: np.ndarray, new_target: float, flip_at: int, window: int) -> np.ndarray:
-    """(b) Iterations after the flip until the curve first gets halfway from where it was to the new target.
+    """(b) Iterations after the flip until the curve first gets halfway from where it was to the new
+    target.
 
     "Where it was" is the run's own mean over the ``window`` iterations before the flip, so a
     scheme that learned less before the flip is not rewarded for having less ground to cover
@@ -284,7 +295,8 @@ def halfway_time(curves: np.ndarray, new_target: float, flip_at: int, window: in
 
 
 def post_flip_area(curves: np.ndarray, new_target: float, flip_at: int) -> np.ndarray:
-    """(c) Sum over iterations after the flip of ``abs(curve - new_target)`` (probability x iterations), per run."""
+    """(c) Sum over iterations after the flip of ``abs(curve - new_target)``
+    (probability x iterations), per run."""
     return np.abs(curves[..., flip_at:] - new_target).sum(axis=-1)
 
 
@@ -329,14 +341,16 @@ def estimates(result: BanditResult, quantity: str = "q_a") -> dict[str, dict[str
 def versus(
     result: BanditResult, reference: str, challenger: str, quantity: str = "q_a"
 ) -> dict[str, Estimate]:
-    """Paired (common random numbers) CI of ``reference - challenger`` per metric: > 0 = challenger better."""
+    """Paired (common random numbers) CI of ``reference - challenger`` per metric: > 0 = challenger
+    better."""
     m = metrics(result, quantity)
     i, j = result.index(reference), result.index(challenger)
     return {k: bootstrap_diff(m[k][i], m[k][j], paired=True) for k in METRICS}
 
 
 def best_static(result: BanditResult, quantity: str = "q_a") -> dict[str, str]:
-    """Name of the static scheme with the lowest mean, per metric (the one the dynamic must beat)."""
+    """Name of the static scheme with the lowest mean, per metric (the one the dynamic must
+    beat)."""
     m = metrics(result, quantity)
     static_idx = [i for i, s in enumerate(result.schemes) if s.is_static]
     if not static_idx:

@@ -114,7 +114,8 @@ def discounted_return(rewards, gamma: float) -> float:
 
 
 def q_from_v(mdp: FiniteMDP, V: np.ndarray) -> np.ndarray:
-    """``q(s, a) = R(s, a) + gamma * sum_s' P(s' | s, a) v(s')`` (Eq. 2.4); terminal states have v = 0."""
+    """``q(s, a) = R(s, a) + gamma * sum_s' P(s' | s, a) v(s')`` (Eq. 2.4); terminal states have
+    v = 0."""
     V = np.where(mdp.terminal, 0.0, V)
     return mdp.R + mdp.gamma * mdp.P @ V  # (S, A)
 
@@ -178,7 +179,8 @@ def _as_stochastic(policy: np.ndarray, mdp: FiniteMDP) -> np.ndarray:
         return np.eye(mdp.n_actions)[policy]
     if policy.shape != (mdp.n_states, mdp.n_actions):
         raise ValueError(
-            f"policy must have shape (S,) or (S, A) = {(mdp.n_states, mdp.n_actions)}, got {policy.shape}"
+            f"policy must have shape (S,) or (S, A) = {(mdp.n_states, mdp.n_actions)}, "
+            f"got {policy.shape}"
         )
     if (policy < 0).any() or not np.allclose(policy.sum(axis=1), 1.0):
         raise ValueError("policy rows must be probability distributions")
@@ -188,7 +190,6 @@ def _as_stochastic(policy: np.ndarray, mdp: FiniteMDP) -> np.ndarray:
 # ============================================================================ mazes
 ACTIONS: tuple[tuple[int, int], ...] = ((-1, 0), (1, 0), (0, -1), (0, 1))
 """Up, down, left, right as (d_row, d_col)."""
-ACTION_NAMES = ("up", "down", "left", "right")
 _MAZE_CHARS = set(".#SG")
 
 
@@ -343,7 +344,8 @@ class DynaQConfig:
     epsilon: float = 0.1
     """Exploration probability of epsilon-greedy at the first episode (§2.1.4)."""
     epsilon_decay: float = 1.0
-    """Multiplicative decay of epsilon per episode (1.0 = constant epsilon; §2.1.4 'decaying epsilon-greedy')."""
+    """Multiplicative decay of epsilon per episode (1.0 = constant epsilon; §2.1.4 'decaying
+    epsilon-greedy')."""
     epsilon_min: float = 0.0
     """Floor of the decaying epsilon ('eventually converges to a very small constant', §2.1.4)."""
     max_steps: int = 100_000
@@ -376,13 +378,15 @@ class TabularResult:
 
 
 def td_error(Q, s: int, a: int, r: float, s2: int, terminated: bool, gamma: float) -> float:
-    """TD = r + gamma * max_a' Q(s', a') - Q(s, a)  (Eq. 2.7); the bootstrap is 0 at a terminal s'."""
+    """TD = r + gamma * max_a' Q(s', a') - Q(s, a)  (Eq. 2.7); the bootstrap is 0 at a terminal
+    s'."""
     target = r if terminated else r + gamma * max(Q[s2])
     return target - Q[s][a]
 
 
 def argmax_random_tie(values, rng: random.Random) -> int:
-    """Index of the largest value, ties broken uniformly at random (as S&B do: it matters early on)."""
+    """Index of the largest value, ties broken uniformly at random (as S&B do: it matters early
+    on)."""
     best = max(values)
     ties = [i for i, v in enumerate(values) if v == best]
     return ties[0] if len(ties) == 1 else ties[rng.randrange(len(ties))]
@@ -405,7 +409,8 @@ def dyna_q(env: TabularEnv, cfg: DynaQConfig, seed: int) -> TabularResult:
     env_gamma = getattr(env, "gamma", None)
     if env_gamma is not None and env_gamma != cfg.gamma:
         raise ValueError(
-            f"the MDP's gamma ({env_gamma}) differs from the agent's cfg.gamma ({cfg.gamma}); make them equal"
+            f"the MDP's gamma ({env_gamma}) differs from the agent's cfg.gamma ({cfg.gamma}); "
+            "make them equal"
         )
     rng = random.Random(seed)
     Q = [[0.0] * env.n_actions for _ in range(env.n_states)]
@@ -446,7 +451,7 @@ def q_learning(env: TabularEnv, cfg: DynaQConfig, seed: int) -> TabularResult:
     return dyna_q(env, dataclasses.replace(cfg, planning_steps=0), seed)
 
 
-# ============================================================================ the Fig. 8.2 experiment
+# ========================================================================== the Fig. 8.2 experiment
 @dataclass(frozen=True)
 class DynaMazeExperiment:
     """S&B Fig. 8.2: steps per episode on the Dyna maze for several n, averaged over runs."""

@@ -1,4 +1,5 @@
-"""Data sets the chapters generate or load (no downloads: everything here is generated or read from a user's file)."""
+"""Data sets the chapters generate or load (no downloads: everything here is generated or read from
+a user's file)."""
 
 from .dsprites import FACTOR_NAMES, FACTOR_SIZES, DSprites, DSpritesNpz, factor_values
 

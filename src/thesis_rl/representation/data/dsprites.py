@@ -1,4 +1,5 @@
-"""dSprites (Matthey et al. 2017), generated: 64x64 binary images of one sprite from its factor grid.
+"""dSprites (Matthey et al. 2017), generated: 64x64 binary images of one sprite from its factor
+grid.
 
 The thesis (Section 4.3.2, "Disentanglement Measure") trains VAE and VAE/GAN on
 dSprites and scores them with the classifier metric of Higgins et al. (2017).
@@ -75,7 +76,8 @@ def factor_values() -> dict[str, np.ndarray]:
 
 
 def check_factors(classes: np.ndarray, sizes: tuple[int, ...] = FACTOR_SIZES) -> np.ndarray:
-    """``classes`` as an int64 array (N, 5) of class indices, or ``ValueError`` saying what is wrong."""
+    """``classes`` as an int64 array (N, 5) of class indices, or ``ValueError`` saying what is
+    wrong."""
     c = np.asarray(classes)
     if c.ndim != 2 or c.shape[1] != len(sizes):
         raise ValueError(
@@ -88,7 +90,8 @@ def check_factors(classes: np.ndarray, sizes: tuple[int, ...] = FACTOR_SIZES) ->
         bad = (c[:, j] < 0) | (c[:, j] >= n)
         if bad.any():
             raise ValueError(
-                f"factor {name!r} (column {j}) has class index {c[bad, j][0]} out of range 0..{n - 1}"
+                f"factor {name!r} (column {j}) has class index {c[bad, j][0]} "
+                f"out of range 0..{n - 1}"
             )
     return c
 
@@ -161,7 +164,8 @@ class DSprites:
 
 
 class DSpritesNpz:
-    """The original ``dsprites_ndarray_co1sh3sc6or40x32y32_64x64.npz``, with :class:`DSprites`'s interface.
+    """The original ``dsprites_ndarray_co1sh3sc6or40x32y32_64x64.npz``, with :class:`DSprites`'s
+    interface.
 
     ``path`` defaults to ``$THESIS_RL_DSPRITES_NPZ``. The file needs ``imgs``
     (N, 64, 64) and ``latents_classes`` (N, 6: colour, shape, scale,
@@ -173,7 +177,8 @@ class DSpritesNpz:
         path = path if path is not None else os.environ.get(NPZ_ENV_VAR)
         if not path:
             raise ValueError(
-                f"no dSprites file given: pass a path or set {NPZ_ENV_VAR} to the {NPZ_NAME} you have"
+                f"no dSprites file given: pass a path or set {NPZ_ENV_VAR} "
+                f"to the {NPZ_NAME} you have"
             )
         self.path = Path(path)
         if not self.path.is_file():
@@ -214,7 +219,8 @@ class DSpritesNpz:
         absent = self._keys[pos] != keys
         if absent.any():
             raise ValueError(
-                f"{self.path}: factor combination {np.asarray(classes)[absent][0]} is not in the file"
+                f"{self.path}: factor combination {np.asarray(classes)[absent][0]} "
+                "is not in the file"
             )
         return self._imgs[self._order[pos]][:, None].astype(np.float32)
 
