@@ -1,12 +1,14 @@
-"""VAE / beta-VAE / VAE/GAN: closed-form losses, training smoke runs, determinism, resume, bad input."""
+"""VAE / beta-VAE / VAE/GAN: closed-form losses, training smoke runs, determinism, resume, bad
+input."""
 
 import dataclasses
+import random
 
 import numpy as np
 import pytest
 import torch
 
-from thesis_rl.core.results import project_root
+from thesis_rl.core.results import load_run, project_root
 from thesis_rl.representation.data import DSprites
 from thesis_rl.representation.generative import (
     Decoder,
@@ -96,9 +98,109 @@ def test_resume_from_checkpoint_gives_the_same_model(tmp_path):
         train(dataclasses.replace(cfg, beta=2.0), DSprites(), seed=1, checkpoint=ck)
 
 
+def _same_weights(a, b) -> bool:
+    return all(
+        torch.equal(x, y)
+        for k in a.networks()
+        for x, y in zip(
+            a.networks()[k].state_dict().values(), b.networks()[k].state_dict().values()
+        )
+    )
+
+
+def test_each_resume_is_recorded_in_the_result_and_the_run_file(tmp_path):
+    cfg = GenerativeConfig(steps=4, **TINY)
+    full = train(cfg, DSprites(), seed=3)
+    assert full.resumed_at == []
+    ck = tmp_path / "run.ckpt"
+    for steps in (2, 3):
+        train(dataclasses.replace(cfg, steps=steps), DSprites(), seed=3, checkpoint=ck)
+    resumed = train(cfg, DSprites(), seed=3, checkpoint=ck)
+    assert resumed.resumed_at == [2, 3] and resumed.exact_resume
+    assert resumed.history == full.history and _same_weights(full.model, resumed.model)
+    save_trained(resumed, tmp_path / "m", seed=3, scale="smoke", command="test")
+    meta = load_run(tmp_path / "m.json").meta
+    assert meta["resumed_at"] == [2, 3] and meta["exact_resume"] is True
+
+
+def test_a_checkpoint_of_the_old_layout_resumes_and_says_it_may_not_be_exact(tmp_path):
+    from thesis_rl.core.results import load_checkpoint, save_checkpoint
+
+    cfg = GenerativeConfig(steps=3, **TINY)
+    ck = tmp_path / "run.ckpt"
+    train(dataclasses.replace(cfg, steps=2), DSprites(), seed=0, checkpoint=ck)
+    new = ("data", "threads", "python_rng", "numpy_global_rng", "resumed_at", "exact_resume")
+    save_checkpoint(ck, {k: v for k, v in load_checkpoint(ck).items() if k not in new})
+    res = train(cfg, DSprites(), seed=0, checkpoint=ck)
+    assert res.resumed_at == [2] and res.exact_resume is False
+    assert load_checkpoint(ck)["exact_resume"] is False  # and so for every later resume
+    assert res.history == train(cfg, DSprites(), seed=0).history  # same threads: exact anyway
+
+
+def test_a_resumed_run_keeps_the_thread_count_it_started_with(tmp_path):
+    """The thread count changes the order of the convolutions' sums, so the last bits of every
+    number: a run started on 1 thread and resumed on 2 goes on on 1 and matches one never
+    interrupted."""
+    cfg = GenerativeConfig(model="vae", steps=4, **TINY)
+    full = train(cfg, DSprites(), seed=2)  # on 1 thread (set at the top of this file)
+    ck = tmp_path / "run.ckpt"
+    train(dataclasses.replace(cfg, steps=2), DSprites(), seed=2, checkpoint=ck)
+    torch.set_num_threads(2)
+    try:
+        two = train(cfg, DSprites(), seed=2)
+        with pytest.warns(RuntimeWarning, match="on 1 torch threads"):
+            resumed = train(cfg, DSprites(), seed=2, checkpoint=ck)
+        assert torch.get_num_threads() == 2  # the caller's thread count is given back
+    finally:
+        torch.set_num_threads(1)
+    assert two.history != full.history  # else this test would not test anything
+    assert resumed.history == full.history and _same_weights(full.model, resumed.model)
+
+
+def test_an_extended_run_has_the_history_of_one_trained_that_long(tmp_path):
+    cfg = GenerativeConfig(model="vae", steps=8, batch_size=8, log_every=3)
+    full = train(cfg, DSprites(), seed=4)
+    assert full.history["step"] == [0.0, 3.0, 6.0, 7.0]
+    ck = tmp_path / "run.ckpt"
+    short = train(dataclasses.replace(cfg, steps=5), DSprites(), seed=4, checkpoint=ck)
+    assert short.history["step"] == [0.0, 3.0, 4.0]  # the last step of a run is always logged
+    longer = train(cfg, DSprites(), seed=4, checkpoint=ck)
+    assert longer.history == full.history and _same_weights(full.model, longer.model)
+
+
+class NoisyImages:
+    """A dataset that also draws from Python's and NumPy's global RNGs (none of ours does)."""
+
+    def sample(self, n, rng):
+        x = DSprites().sample(n, rng)[0]
+        flip = np.random.random_sample(x.shape) < 0.05 * random.random()
+        return np.where(flip, 1.0 - x, x).astype(np.float32), None
+
+
+def test_resume_restores_the_global_rngs_a_dataset_may_use(tmp_path):
+    cfg = GenerativeConfig(steps=4, **TINY)
+    full = train(cfg, NoisyImages(), seed=6)
+    ck = tmp_path / "run.ckpt"
+    train(dataclasses.replace(cfg, steps=2), NoisyImages(), seed=6, checkpoint=ck)
+    resumed = train(cfg, NoisyImages(), seed=6, checkpoint=ck)
+    assert resumed.history == full.history and _same_weights(full.model, resumed.model)
+
+
+def test_a_checkpoint_is_not_resumed_on_other_data(tmp_path, images):
+    cfg = GenerativeConfig(steps=2, **TINY)
+    ck = tmp_path / "run.ckpt"
+    train(dataclasses.replace(cfg, steps=1), images, seed=0, checkpoint=ck)
+    with pytest.raises(ValueError, match="other data"):
+        train(cfg, images[::-1], seed=0, checkpoint=ck)
+    with pytest.raises(ValueError, match="other data"):
+        train(cfg, DSprites(), seed=0, checkpoint=ck)
+    assert train(cfg, images.copy(), seed=0, checkpoint=ck).resumed_at == [1]  # equal data
+
+
 def test_store_and_reload_a_trained_model(tmp_path, images):
     res = train(GenerativeConfig(steps=2, **TINY), images, seed=0)
     save_trained(res, tmp_path / "m", seed=0, scale="smoke", command="test")
+    assert load_run(tmp_path / "m.json").meta["resumed_at"] == []
     m = load_trained(tmp_path / "m")
     z_a, z_b = encode(res.model.encoder, images), encode(m.encoder, images)
     np.testing.assert_allclose(z_a, z_b, atol=2e-2)  # weights are stored as float16
@@ -173,9 +275,10 @@ def test_collapse_check_on_known_cases(probe):
 
 
 def test_the_first_recipe_vaegan_fails_the_collapse_check(probe):
-    """The VAE/GAN first stored for Chapter 4.1 (separate batch statistics per discriminator pass, no balance
-    rule) drew one image for every input. ``data/dsprites/previous/vaegan_reconstructions.npz`` holds its
-    reconstructions of ``probe`` (uint8, x 255), made by ``decode(m.decoder, encode(m.encoder, probe))``."""
+    """The VAE/GAN first stored for Chapter 4.1 (separate batch statistics per discriminator pass,
+    no balance rule) drew one image for every input.
+    ``data/dsprites/previous/vaegan_reconstructions.npz`` holds its reconstructions of ``probe``
+    (uint8, x 255), made by ``decode(m.decoder, encode(m.encoder, probe))``."""
     rec = np.load(STORE / "previous" / "vaegan_reconstructions.npz")["reconstructions"] / 255.0
     c = collapse_stats(probe, rec)
     assert c["spread"] < 0.01
@@ -185,8 +288,8 @@ def test_the_first_recipe_vaegan_fails_the_collapse_check(probe):
 
 @pytest.mark.parametrize("name", ["vae_beta1", "vae_beta4", "vaegan", "vaegan_pixel"])
 def test_stored_models_are_not_collapsed(probe, name):
-    """Every stored dSprites model of Chapter 4.1 must pass the collapse check (the first-recipe VAE/GAN above
-    fails it)."""
+    """Every stored dSprites model of Chapter 4.1 must pass the collapse check (the first-recipe
+    VAE/GAN above fails it)."""
     if name == "vaegan_pixel" and not (STORE / f"{name}.json").exists():
         pytest.skip("no stored run of the optional pixel-term reading")
     assert_not_collapsed(collapse_check(load_trained(STORE / name), probe))
@@ -194,7 +297,8 @@ def test_stored_models_are_not_collapsed(probe, name):
 
 @pytest.mark.parametrize("model", ["vae", "vaegan"])
 def test_short_training_on_a_tiny_image_set_reduces_reconstruction_error(model):
-    """Seeded training on 24 fixed synthetic images: the pixel error of the reconstructions falls, both models."""
+    """Seeded training on 24 fixed synthetic images: the pixel error of the reconstructions falls,
+    both models."""
     x = DSprites().sample(24, np.random.default_rng(3))[0]
     cfg = GenerativeConfig(model=model, steps=0, lr=1e-3, batch_size=24, log_every=1)
     before = collapse_check(train(cfg, x, seed=0).model, x)["mse"]

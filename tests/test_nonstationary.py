@@ -1,4 +1,5 @@
-"""Checks of thesis_rl.rl.nonstationary: the changing mazes, the Dyna-Q+ bonus, Eq. 5.1 in a maze, seeding, errors."""
+"""Checks of thesis_rl.rl.nonstationary: the changing mazes, the Dyna-Q+ bonus, Eq. 5.1 in a maze,
+seeding, resume, errors."""
 
 import dataclasses
 import math
@@ -6,6 +7,7 @@ import math
 import numpy as np
 import pytest
 
+from thesis_rl.core.results import load_checkpoint, save_checkpoint
 from thesis_rl.rl import bandit
 from thesis_rl.rl import nonstationary as ns
 from thesis_rl.rl.nonstationary import (
@@ -120,6 +122,30 @@ def test_checkpoint_resumes_and_refuses_another_config(tmp_path):
         ns.train(dataclasses.replace(cfg, seed=5), ("dyna_q",), checkpoint=path, progress=False)
 
 
+def test_resume_is_exact_keeps_other_agents_runs_and_is_recorded(tmp_path):
+    cfg = dataclasses.replace(BLOCKING, n_steps=200, change_at=100, runs=3)
+    agents = ("dyna_q", "entropy_dyna_q")
+    full = ns.train(cfg, agents, progress=False)
+    assert full.resumed_at == []
+    path = tmp_path / "ck.pt"
+    # a first process finishes dyna_q and the first entropy run, then is cut off (written here
+    # into its checkpoint); a second works on dyna_q_plus only; a third finishes the rest
+    part = ns.train(cfg, ("dyna_q",), checkpoint=path, progress=False)
+    state = load_checkpoint(path)
+    state["runs"]["entropy_dyna_q"] = [
+        (full.cum_reward["entropy_dyna_q"][0], full.step_size["entropy_dyna_q"][0])
+    ]
+    save_checkpoint(path, state)
+    plus = ns.train(cfg, ("dyna_q_plus",), checkpoint=path, progress=False)
+    assert part.resumed_at == [] and plus.resumed_at == [0]
+    assert set(load_checkpoint(path)["runs"]) == {"dyna_q", "entropy_dyna_q", "dyna_q_plus"}
+    resumed = ns.train(cfg, agents, checkpoint=path, progress=False)
+    assert resumed.resumed_at == [0, 3 + 1]  # finished (agent, run) pairs of the agents trained
+    for a in agents:
+        np.testing.assert_array_equal(resumed.cum_reward[a], full.cum_reward[a], strict=True)
+        np.testing.assert_array_equal(resumed.step_size[a], full.step_size[a], strict=True)
+
+
 def test_dyna_q_plus_step_size_1_finds_the_shortcut_and_dyna_q_does_not():
     """S&B Fig. 8.5's qualitative result, a regression check on the agents (2 seeds)."""
     res = ns.train(
@@ -162,7 +188,8 @@ def test_unknown_agent_raises_value_error():
 
 
 def test_dyna_q_agent_matches_mdp_dyna_q_on_a_maze_that_never_changes(monkeypatch):
-    """Against the independent episode-based implementation in thesis_rl.rl.mdp (same seed, same RNG calls)."""
+    """Against the independent episode-based implementation in thesis_rl.rl.mdp (same seed, same
+    RNG calls)."""
     from thesis_rl.rl import mdp
 
     monkeypatch.setitem(

@@ -1,4 +1,5 @@
-"""VAE, beta-VAE and VAE/GAN for 64x64 images (thesis Sections 2.4.1, 4.2.1, Algorithm 2, Eq. 4.1-4.4).
+"""VAE, beta-VAE and VAE/GAN for 64x64 images (thesis Sections 2.4.1, 4.2.1, Algorithm 2,
+Eq. 4.1-4.4).
 
 - **VAE** (Kingma & Welling 2013) with the beta weight of **beta-VAE**
   (Higgins et al. 2017a, Eq. 4.4): loss = reconstruction + beta * KL(q(z|x) || N(0, I));
@@ -46,7 +47,8 @@ class GenerativeConfig:
     model: Literal["vae", "vaegan"] = "vae"
     """'vae' (beta-VAE, Eq. 4.4) or 'vaegan' (VAE/GAN, Algorithm 2)"""
     latent_dim: int = 10
-    """latent size; Table 4.1 uses 16 for CarRacing, we use 10 for dSprites as Higgins et al. (2017a)"""
+    """latent size; Table 4.1 uses 16 for CarRacing, we use 10 for dSprites as Higgins et al.
+    (2017a)"""
     channels: int = 1
     """image channels: 1 for binary dSprites, 3 for RGB"""
     beta: float = 1.0
@@ -56,29 +58,36 @@ class GenerativeConfig:
     batch_size: int = 100
     """minibatch size (Table 4.1)"""
     steps: int = 30_000
-    """parameter updates (the thesis gives epochs for CarRacing only; 30k x 100 images ~ 4 passes over dSprites)"""
+    """parameter updates (the thesis gives epochs for CarRacing only; 30k x 100 images ~ 4 passes
+    over dSprites)"""
     likelihood: Literal["bernoulli", "gaussian"] = "bernoulli"
     """reconstruction term: Bernoulli (binary images) or Gaussian / squared error (RGB)"""
     feature_weight: float = 1.0
-    """VAE/GAN: gamma of Larsen et al. (2016, Sec. 2.2), weight of the feature reconstruction against the GAN term
-    in the decoder loss (the thesis gives none)"""
+    """VAE/GAN: gamma of Larsen et al. (2016, Sec. 2.2), weight of the feature reconstruction
+    against the GAN term in the decoder loss (the thesis gives none)"""
     pixel_weight: float = 0.0
-    """VAE/GAN: weight of an extra pixel reconstruction term (0 = as Larsen et al. and the thesis)"""
+    """VAE/GAN: weight of an extra pixel reconstruction term (0 = as Larsen et al. and the
+    thesis)"""
     feature_layer: int = 3
-    """VAE/GAN: the discriminator block whose output is f (Algorithm 2 line 7, Eq. 4.1); block 3 is 8 x 8 x 64,
-    an intermediate layer as in Larsen et al. (the thesis does not name the layer)"""
+    """VAE/GAN: the discriminator block whose output is f (Algorithm 2 line 7, Eq. 4.1); block 3
+    is 8 x 8 x 64, an intermediate layer as in Larsen et al. (the thesis does not name the
+    layer)"""
     real_weight: float = 0.5
-    """VAE/GAN: weight of the real images in Eq. 4.2 against the two fake batches (Larsen et al.'s code: 0.5)"""
+    """VAE/GAN: weight of the real images in Eq. 4.2 against the two fake batches (Larsen et al.'s
+    code: 0.5)"""
     equilibrium: float = 0.68
-    """VAE/GAN: target discriminator cross-entropy for the balance rule (Larsen et al.'s code: 0.68)"""
+    """VAE/GAN: target discriminator cross-entropy for the balance rule (Larsen et al.'s code:
+    0.68)"""
     margin: float = 0.4
-    """VAE/GAN: skip the discriminator's update when a cross-entropy is below equilibrium - margin and the
-    decoder's when one is above equilibrium + margin (Larsen et al.'s code: 0.4; 0 disables the rule)"""
+    """VAE/GAN: skip the discriminator's update when a cross-entropy is below equilibrium - margin
+    and the decoder's when one is above equilibrium + margin (Larsen et al.'s code: 0.4; 0
+    disables the rule)"""
     channels_last: bool = True
-    """store activations channels-last (NHWC): faster convolutions on the CPU, the same numbers up to rounding"""
+    """store activations channels-last (NHWC): faster convolutions on the CPU, the same numbers up
+    to rounding"""
     bf16: bool = True
-    """run the networks' forward and backward passes in bfloat16 on the CPU (torch.autocast; about 2x faster
-    where the CPU has bfloat16 units); weights, optimiser and losses stay float32"""
+    """run the networks' forward and backward passes in bfloat16 on the CPU (torch.autocast; about
+    2x faster where the CPU has bfloat16 units); weights, optimiser and losses stay float32"""
     log_every: int = 50
     """steps between history entries"""
 
@@ -179,7 +188,8 @@ class Decoder(nn.Module):
 class Discriminator(nn.Module):
     """D(x): image -> (real logit (N,), intermediate features f(x) (N, F)) for Eq. 4.1 / 4.2.
 
-    f is the output of conv block ``feature_layer`` (1..4: 32 x 32 x 32, 16 x 16 x 32, 8 x 8 x 64, 4 x 4 x 64)."""
+    f is the output of conv block ``feature_layer`` (1..4: 32 x 32 x 32, 16 x 16 x 32, 8 x 8 x 64,
+    4 x 4 x 64)."""
 
     def __init__(self, channels: int = 1, feature_layer: int = 4):
         super().__init__()
@@ -220,20 +230,14 @@ def reconstruction_loss(
     return 0.5 * (torch.sigmoid(logits) - x).pow(2).flatten(1).sum(1)
 
 
-def beta_vae_loss(
-    logits, x, mu, logvar, beta: float = 1.0, likelihood: str = "bernoulli"
-) -> torch.Tensor:
-    """Negative Eq. 4.4, averaged over the batch: E[-log p(x|z)] + beta * KL(q(z|x) || p(z))."""
-    return (reconstruction_loss(logits, x, likelihood) + beta * kl_divergence(mu, logvar)).mean()
-
-
 def feature_matching_loss(f_real: torch.Tensor, f_fake: torch.Tensor) -> torch.Tensor:
     """Eq. 4.1: || E_x f(x) - E_z f(G(z)) ||_2^2 over a batch of real and generated features."""
     return (f_real.mean(0) - f_fake.mean(0)).pow(2).sum()
 
 
 def discriminator_loss(logit_real: torch.Tensor, logits_fake: list[torch.Tensor]) -> torch.Tensor:
-    """Eq. 4.2, -(y log p + (1 - y) log(1 - p)), with y = 1 for data and y = 0 for each fake batch."""
+    """Eq. 4.2, -(y log p + (1 - y) log(1 - p)), with y = 1 for data and y = 0 for each fake
+    batch."""
     loss = F.binary_cross_entropy_with_logits(logit_real, torch.ones_like(logit_real))
     for lf in logits_fake:
         loss = loss + F.binary_cross_entropy_with_logits(lf, torch.zeros_like(lf))
@@ -301,8 +305,9 @@ def vae_step(m: Model, x: torch.Tensor) -> dict[str, float]:
 def balance(real_ce: float, fake_ce: float, equilibrium: float, margin: float) -> tuple[bool, bool]:
     """Larsen et al.'s discriminator / generator balance: (update discriminator?, update decoder?).
 
-    The discriminator pauses while it wins (a cross-entropy below ``equilibrium - margin``), the decoder
-    while it loses badly (one above ``equilibrium + margin``); if both would pause, both update."""
+    The discriminator pauses while it wins (a cross-entropy below ``equilibrium - margin``), the
+    decoder while it loses badly (one above ``equilibrium + margin``); if both would pause, both
+    update. The rule keeps no state: it sees only the current batch's cross-entropies."""
     if margin <= 0:
         return True, True
     dis_ok = real_ce >= equilibrium - margin and fake_ce >= equilibrium - margin
@@ -311,13 +316,15 @@ def balance(real_ce: float, fake_ce: float, equilibrium: float, margin: float) -
 
 
 def vaegan_step(m: Model, x: torch.Tensor) -> dict[str, float]:
-    """One VAE/GAN update following Algorithm 2; each network gets its own loss (Larsen et al. 2016).
+    """One VAE/GAN update following Algorithm 2; each network gets its own loss (Larsen et al.
+    2016).
 
-    Encoder: beta KL + feature reconstruction (lines 5, 7). Decoder: gamma x feature reconstruction +
-    feature matching against prior samples (lines 7, 11; Eq. 4.1). Discriminator: Eq. 4.2 on real,
-    reconstructed and generated images (line 10). One decoder pass makes the reconstructions and the prior
-    samples and one discriminator pass sees real and fake images together, so all three share
-    batch-norm statistics; the balance rule of :func:`balance` decides which networks step."""
+    Encoder: beta KL + feature reconstruction (lines 5, 7). Decoder: gamma x feature
+    reconstruction + feature matching against prior samples (lines 7, 11; Eq. 4.1).
+    Discriminator: Eq. 4.2 on real, reconstructed and generated images (line 10). One decoder
+    pass makes the reconstructions and the prior samples and one discriminator pass sees real and
+    fake images together, so all three share batch-norm statistics; the balance rule of
+    :func:`balance` decides which networks step."""
     cfg, dis = m.cfg, m.discriminator
     assert dis is not None
     x = _as_input(x, cfg)
@@ -357,10 +364,10 @@ def vaegan_step(m: Model, x: torch.Tensor) -> dict[str, float]:
     grads = {
         "discriminator": torch.autograd.grad(d_loss, params["discriminator"], retain_graph=True)
     }
-    if (
-        cfg.feature_weight == 1.0
-    ):  # then the decoder and encoder losses differ only in kl and fm, which the decoder
-        # (kl) does not see and the encoder sees only through shared batch-norm statistics (fm): one backward pass
+    if cfg.feature_weight == 1.0:
+        # then the decoder and encoder losses differ only in kl and fm, which the decoder (kl)
+        # does not see and the encoder sees only through shared batch-norm statistics (fm): one
+        # backward pass
         g = torch.autograd.grad(
             cfg.beta * kl + feat_rec + fm + cfg.pixel_weight * pix,
             params["encoder"] + params["decoder"],
@@ -393,17 +400,82 @@ def vaegan_step(m: Model, x: torch.Tensor) -> dict[str, float]:
 
 @dataclass
 class TrainResult:
-    """What :func:`train` returns: the model and its loss history (one row per ``log_every`` steps)."""
+    """What :func:`train` returns: the model and its loss history (one row per ``log_every`` steps).
+
+    ``resumed_at`` lists the steps at which the training that made this model resumed from its
+    checkpoint, in order ([] for a run that was never interrupted); ``exact_resume`` says whether
+    every resume was exact (false only after resuming a checkpoint of the layout before exact
+    resume, which did not record the thread count)."""
 
     model: Model
     history: dict[str, list[float]]
     wall_time_s: float
+    resumed_at: list[int] = field(default_factory=list)
+    exact_resume: bool = True
 
 
 def _batch(data, n: int, rng: np.random.Generator) -> np.ndarray:
     if isinstance(data, np.ndarray):
         return data[rng.integers(0, len(data), size=n)]
     return data.sample(n, rng)[0]  # a dataset such as DSprites: fresh images every step
+
+
+def data_fingerprint(data) -> dict:
+    """What identifies the training data, so that a checkpoint is never resumed on other data.
+
+    An array: its shape, dtype and SHA-256. A dataset with a ``fingerprint()`` method (such as
+    :class:`thesis_rl.representation.latent.FrameDataset`): what that returns. Any other dataset
+    (such as the generated :class:`~thesis_rl.representation.data.DSprites`): its type, and its
+    fields if it is a dataclass. The result is plain JSON (lists, not tuples)."""
+    import hashlib
+    import json
+
+    if isinstance(data, np.ndarray):
+        a = np.ascontiguousarray(data)
+        fp = {
+            "type": "ndarray",
+            "shape": list(a.shape),
+            "dtype": str(a.dtype),
+            "sha256": hashlib.sha256(a.data).hexdigest(),
+        }
+    elif callable(getattr(data, "fingerprint", None)):
+        fp = dict(data.fingerprint())
+    else:
+        fp = {"type": type(data).__qualname__}
+        if dataclasses.is_dataclass(data):
+            fp["fields"] = dataclasses.asdict(data)
+    return json.loads(json.dumps(fp))
+
+
+def _rng_states(rng: np.random.Generator) -> dict:
+    """Every RNG a training step may draw from: the run's generator, torch's global CPU generator,
+    and (for datasets that use them) Python's ``random`` and NumPy's legacy global state."""
+    import random
+
+    legacy = np.random.get_state(legacy=False)
+    legacy["state"] = {**legacy["state"], "key": legacy["state"]["key"].tolist()}
+    return {
+        "rng": rng.bit_generator.state,
+        "torch_rng": torch.get_rng_state(),
+        "python_rng": random.getstate(),
+        "numpy_global_rng": legacy,
+    }
+
+
+def _set_rng_states(rng: np.random.Generator, state: dict) -> None:
+    """Restore what :func:`_rng_states` saved (a checkpoint older than the last two keys lacks
+    them)."""
+    import random
+
+    rng.bit_generator.state = state["rng"]
+    torch.set_rng_state(state["torch_rng"])
+    if "python_rng" in state:
+        version, internal, gauss = state["python_rng"]
+        random.setstate((version, tuple(internal), gauss))
+    if "numpy_global_rng" in state:
+        legacy = state["numpy_global_rng"]
+        key = np.asarray(legacy["state"]["key"], dtype=np.uint32)
+        np.random.set_state({**legacy, "state": {**legacy["state"], "key": key}})
 
 
 def train(
@@ -415,11 +487,26 @@ def train(
     checkpoint_every: int = 1000,
     progress: bool | None = None,
 ) -> TrainResult:
-    """Train ``cfg.model`` for ``cfg.steps`` updates on ``data`` (an array (N, C, 64, 64) or a dataset
-    with ``sample(n, rng)``); resumes from ``checkpoint`` if it exists and saves to it as it goes.
+    """Train ``cfg.model`` for ``cfg.steps`` updates on ``data`` (an array (N, C, 64, 64) or a
+    dataset with ``sample(n, rng)``); resumes from ``checkpoint`` if it exists and saves to it
+    every ``checkpoint_every`` steps and at the end.
 
-    A checkpoint may be resumed with a larger or smaller ``steps`` (to extend or cut short a run);
-    every other field and the seed must match."""
+    Resuming is exact: a run killed at any point and resumed gives, on the CPU, the same loss
+    history and weights bit for bit as one never interrupted. The checkpoint holds the networks
+    (with their batch-norm statistics), the optimisers, every RNG (:func:`_rng_states`), the
+    history, the data's :func:`data_fingerprint` and torch's thread count, which changes the
+    order of the sums in the convolutions: a resumed run goes on with the thread count it was
+    started with (with a warning if the caller's differs) and restores the caller's at the end.
+    The VAE/GAN's balance rule keeps no state between steps (:func:`balance` sees only the
+    current batch), so there is nothing else to save.
+
+    A checkpoint may be resumed with a larger or smaller ``steps`` (to extend or cut short a
+    run; an extended run's history is then the same as one trained that long in one go); every
+    other field, the seed and the data must match. The steps at which the run resumed are in
+    the result's ``resumed_at``; ``exact_resume`` is false if one of them resumed a checkpoint
+    written before this layout (which is resumed all the same)."""
+    import warnings
+
     from tqdm import tqdm
 
     from thesis_rl.core.seeding import seed_everything
@@ -427,15 +514,25 @@ def train(
     rng = seed_everything(seed)
     m = build(cfg)
     history: dict[str, list[float]] = {}
+    resumed_at: list[int] = []
+    exact = True
     start, t0 = 0, time.perf_counter()
+    caller_threads = threads = torch.get_num_threads()
     state = load_checkpoint(checkpoint) if checkpoint else None
+    fingerprint = data_fingerprint(data) if checkpoint else None
     if state is not None:
         same = {k: v for k, v in state["cfg"].items() if k != "steps"} == {
             k: v for k, v in dataclasses.asdict(cfg).items() if k != "steps"
         }
         if not same or state["seed"] != seed:
             raise ValueError(
-                f"{checkpoint}: checkpoint is for another config or seed; delete it or pass another path"
+                f"{checkpoint}: checkpoint is for another config or seed; delete it or pass "
+                "another path"
+            )
+        if state.get("data", fingerprint) != fingerprint:
+            raise ValueError(
+                f"{checkpoint}: checkpoint was trained on other data ({state['data']}, now "
+                f"{fingerprint}); delete it or pass another path"
             )
         if state["step"] > cfg.steps:
             raise ValueError(
@@ -444,46 +541,72 @@ def train(
         for k, net in m.networks().items():
             net.load_state_dict(state["nets"][k])
             m.optimisers[k].load_state_dict(state["opts"][k])
-        rng.bit_generator.state, start, history = state["rng"], state["step"], state["history"]
+        _set_rng_states(rng, state)
+        start, history = state["step"], state["history"]
+        resumed_at = [*state.get("resumed_at", []), start]
+        exact = bool(state.get("exact_resume", "threads" in state))  # an older layout: unknown
         t0 -= state.get("wall_time_s", 0.0)  # wall time accumulates over resumed segments
-        torch.set_rng_state(state["torch_rng"])
+        last = history.get("step", [])
+        if start < cfg.steps and last and last[-1] == start - 1 and (start - 1) % cfg.log_every:
+            # the final row of a shorter run, which a run of these steps does not log
+            history = {k: v[:-1] for k, v in history.items()}
+        threads = state.get("threads", threads)
+        if threads != caller_threads:
+            warnings.warn(
+                f"{checkpoint}: resuming on {threads} torch threads, as the run was started "
+                f"(not {caller_threads}), so that it gives the same numbers",
+                RuntimeWarning,
+                stacklevel=2,
+            )
+            torch.set_num_threads(threads)
     step_fn = vaegan_step if cfg.model == "vaegan" else vae_step
     for net in m.networks().values():
         net.train()
     show = progress if progress is not None else (os.isatty(2) and cfg.steps >= 500)
-    for step in tqdm(
-        range(start, cfg.steps), initial=start, total=cfg.steps, disable=not show, desc=cfg.model
-    ):
-        x = torch.from_numpy(
-            np.ascontiguousarray(_batch(data, cfg.batch_size, rng), dtype=np.float32)
-        )
-        logs = step_fn(m, x)
-        if step % cfg.log_every == 0 or step == cfg.steps - 1:
-            for k, v in {"step": float(step), **logs}.items():
-                history.setdefault(k, []).append(v)
-        if checkpoint and ((step + 1) % checkpoint_every == 0 or step == cfg.steps - 1):
-            save_checkpoint(
-                checkpoint,
-                {
-                    "cfg": dataclasses.asdict(cfg),
-                    "seed": seed,
-                    "step": step + 1,
-                    "history": history,
-                    "wall_time_s": time.perf_counter() - t0,
-                    "rng": rng.bit_generator.state,
-                    "torch_rng": torch.get_rng_state(),
-                    "nets": {k: n.state_dict() for k, n in m.networks().items()},
-                    "opts": {k: o.state_dict() for k, o in m.optimisers.items()},
-                },
+    try:
+        for step in tqdm(
+            range(start, cfg.steps),
+            initial=start,
+            total=cfg.steps,
+            disable=not show,
+            desc=cfg.model,
+        ):
+            x = torch.from_numpy(
+                np.ascontiguousarray(_batch(data, cfg.batch_size, rng), dtype=np.float32)
             )
+            logs = step_fn(m, x)
+            if step % cfg.log_every == 0 or step == cfg.steps - 1:
+                for k, v in {"step": float(step), **logs}.items():
+                    history.setdefault(k, []).append(v)
+            if checkpoint and ((step + 1) % checkpoint_every == 0 or step == cfg.steps - 1):
+                save_checkpoint(
+                    checkpoint,
+                    {
+                        "cfg": dataclasses.asdict(cfg),
+                        "seed": seed,
+                        "step": step + 1,
+                        "history": history,
+                        "wall_time_s": time.perf_counter() - t0,
+                        **_rng_states(rng),
+                        "nets": {k: n.state_dict() for k, n in m.networks().items()},
+                        "opts": {k: o.state_dict() for k, o in m.optimisers.items()},
+                        "data": fingerprint,
+                        "threads": threads,
+                        "resumed_at": resumed_at,
+                        "exact_resume": exact,
+                    },
+                )
+    finally:
+        torch.set_num_threads(caller_threads)
     for net in m.networks().values():
         net.eval()
-    return TrainResult(m, history, time.perf_counter() - t0)
+    return TrainResult(m, history, time.perf_counter() - t0, resumed_at, exact)
 
 
 @torch.no_grad()
 def encode(encoder: Encoder, images: np.ndarray, batch: int = 500) -> np.ndarray:
-    """The posterior means mu(x) (N, d) of images (N, C, 64, 64): the representation the metrics score."""
+    """The posterior means mu(x) (N, d) of images (N, C, 64, 64): the representation the metrics
+    score."""
     encoder.eval()
     out = [
         encoder(torch.from_numpy(np.asarray(images[i : i + batch], dtype=np.float32)))[0]
@@ -506,16 +629,19 @@ def decode(decoder: Decoder, z: np.ndarray) -> np.ndarray:
 def collapse_stats(images: np.ndarray, reconstructions: np.ndarray) -> dict[str, float]:
     """Mode-collapse statistics of reconstructions (N, C, 64, 64) of ``images`` (N, C, 64, 64):
 
-    - ``spread``: mean pairwise RMS pixel distance between the reconstructions of different inputs,
-      divided by that between the inputs (about 1 if reconstructions follow the inputs, 0 if collapsed);
-    - ``mse_ratio``: the reconstructions' pixel MSE divided by the MSE of predicting the mean image
-      for every input (below 1 if the code carries information about the image; about 1 or more if not).
+    - ``spread``: mean pairwise RMS pixel distance between the reconstructions of different
+      inputs, divided by that between the inputs (about 1 if reconstructions follow the inputs, 0
+      if collapsed);
+    - ``mse_ratio``: the reconstructions' pixel MSE divided by the MSE of predicting the mean
+      image for every input (below 1 if the code carries information about the image; about 1 or
+      more if not).
     """
     x = np.asarray(images, dtype=np.float64)
     rec = np.asarray(reconstructions, dtype=np.float64)
     if len(x) < 2 or x.shape != rec.shape:
         raise ValueError(
-            f"need at least 2 images and reconstructions of the same shape, got {x.shape}, {rec.shape}"
+            "need at least 2 images and reconstructions of the same shape, got "
+            f"{x.shape}, {rec.shape}"
         )
 
     def mean_pairwise_rms(a: np.ndarray) -> float:
@@ -551,19 +677,23 @@ def collapse_check(m: Model, images: np.ndarray) -> dict[str, float]:
 def save_trained(
     result: TrainResult, stem: str | os.PathLike, *, seed: int, scale: str, command: str
 ) -> None:
-    """Store a trained model for the chapter: ``<stem>.pt`` (encoder + decoder weights) and ``<stem>.json``
-    (loss history and provenance, via :func:`thesis_rl.core.results.save_run`)."""
+    """Store a trained model for the chapter: ``<stem>.pt`` (encoder + decoder weights) and
+    ``<stem>.json`` (loss history and provenance, via :func:`thesis_rl.core.results.save_run`;
+    its meta also names the weights file, lists the steps at which training resumed from a
+    checkpoint, ``resumed_at`` ([] for a run never interrupted), and says whether every resume
+    was exact, ``exact_resume``)."""
     from thesis_rl.core.results import save_run
 
     m = result.model
-    half = lambda net: {
-        k: v.half() if v.is_floating_point() else v for k, v in net.state_dict().items()
-    }  # noqa: E731
+
+    def half(net: nn.Module) -> dict[str, torch.Tensor]:  # float16 halves the file
+        return {k: v.half() if v.is_floating_point() else v for k, v in net.state_dict().items()}
+
     save_checkpoint(
         f"{stem}.pt",
         {
             "cfg": dataclasses.asdict(m.cfg),
-            "seed": seed,  # float16 halves the file
+            "seed": seed,
             "encoder": half(m.encoder),
             "decoder": half(m.decoder),
         },
@@ -576,7 +706,11 @@ def save_trained(
         scale=scale,
         wall_time_s=result.wall_time_s,
         command=command,
-        extra={"weights": f"{os.path.basename(stem)}.pt"},
+        extra={
+            "weights": f"{os.path.basename(stem)}.pt",
+            "resumed_at": [int(s) for s in result.resumed_at],
+            "exact_resume": bool(result.exact_resume),
+        },
     )
 
 
@@ -603,8 +737,9 @@ def load_trained(stem: str | os.PathLike) -> Model:
 
 
 def main(argv: list[str] | None = None) -> None:
-    """``python -m thesis_rl.representation.generative --model vae --beta 4 --steps 2000 --seed 0 --out data/dsprites/bvae``:
-    train on generated dSprites (one thread by default) and store the model with :func:`save_trained`."""
+    """``python -m thesis_rl.representation.generative --model vae --beta 4 --steps 2000 --seed 0
+    --out data/dsprites/bvae``: train on generated dSprites (one thread by default) and store the
+    model with :func:`save_trained`."""
     import argparse
     import shlex
     import sys
@@ -636,8 +771,9 @@ def main(argv: list[str] | None = None) -> None:
         "--threads",
         type=int,
         default=1,
-        help="torch threads; 2 uses both cores of an idle machine, but on a shared one it is slower "
-        "than 1 (benchmarks/bench_dsprites.py)",
+        help="torch threads; 2 uses both cores of an idle machine, but on a shared one it is "
+        "slower than 1 (benchmarks/bench_dsprites.py); a resumed run keeps the thread count it "
+        "was started with, so that it gives the same numbers",
     )
     p.add_argument("--out", required=True, help="output stem: writes <out>.pt and <out>.json")
     p.add_argument(

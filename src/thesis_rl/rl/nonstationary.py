@@ -34,7 +34,7 @@ import math
 import os
 import random
 import sys
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
@@ -265,11 +265,14 @@ def run(cfg: NonstationaryConfig, agent: str, seed: int) -> MazeRun:
 # ============================================================================ all agents, all runs
 @dataclass
 class MazeResult:
-    """``cum_reward[agent]`` and ``step_size[agent]``: arrays (runs, n_steps)."""
+    """``cum_reward[agent]`` and ``step_size[agent]``: arrays (runs, n_steps). ``resumed_at``: the
+    number of finished (agent, run) pairs each time :func:`train` resumed from its checkpoint
+    ([] if it never did)."""
 
     config: NonstationaryConfig
     cum_reward: dict[str, np.ndarray]
     step_size: dict[str, np.ndarray]
+    resumed_at: list[int] = field(default_factory=list)
 
     def reward_after_change(self, agent: str) -> np.ndarray:
         """(runs,) reward collected from the change to the end of the run."""
@@ -286,7 +289,12 @@ def train(
 ) -> MazeResult:
     """Every agent for ``cfg.runs`` seeds; finished (agent, run) pairs are checkpointed and resumed.
 
-    A checkpoint written for a different config is refused (``ValueError``) rather than mixed in.
+    Resuming is exact: run i of an agent depends only on ``cfg`` and its seed ``cfg.seed + i``
+    (its own ``random.Random``), so a train killed at any point and resumed gives the same
+    arrays as one never interrupted; the (agent, run) that was running when it was killed is
+    run again from its start. A checkpoint written for a different config is refused
+    (``ValueError``) rather than mixed in; the finished runs of agents not in ``agents`` are
+    kept in it. The result's ``resumed_at`` counts the finished pairs at each resume.
     """
     from tqdm import tqdm
 
@@ -296,13 +304,17 @@ def train(
     if unknown:
         raise ValueError(f"unknown agent(s) {unknown}; choose from {AGENTS}")
     done: dict[str, list] = {a: [] for a in agents}
+    resumed_at: list[int] = []
     if checkpoint is not None and (state := load_checkpoint(checkpoint)) is not None:
         if state.get("config") != asdict(cfg):
             raise ValueError(
-                f"{checkpoint}: checkpoint was written for another config; delete it or pass another path"
+                f"{checkpoint}: checkpoint was written for another config; delete it or pass "
+                "another path"
             )
+        done = {**{a: list(r) for a, r in state["runs"].items()}, **done}
         for a in agents:
             done[a] = list(state["runs"].get(a, []))
+        resumed_at = [*state.get("resumed_at", []), sum(len(done[a]) for a in agents)]
     if progress is None:
         progress = sys.stderr.isatty() and os.environ.get("THESIS_RL_SCALE") != "smoke"
     todo = [(a, i) for a in agents for i in range(len(done[a]), cfg.runs)]
@@ -310,21 +322,49 @@ def train(
         out = run(cfg, a, cfg.seed + i)
         done[a].append((out.cum_reward, out.step_size))
         if checkpoint is not None:
-            save_checkpoint(checkpoint, {"config": asdict(cfg), "runs": done})
+            save_checkpoint(
+                checkpoint, {"config": asdict(cfg), "runs": done, "resumed_at": resumed_at}
+            )
     return MazeResult(
         cfg,
         {a: np.stack([c for c, _ in done[a]]) for a in agents},
         {a: np.stack([z for _, z in done[a]]) for a in agents},
+        resumed_at,
     )
+
+
+def change_table(result: MazeResult) -> dict[str, list]:
+    """One row per (agent, run) of ``result``: the reward collected before the change (cumulative
+    reward at step ``change_at - 1``) and after it (:meth:`MazeResult.reward_after_change`).
+
+    Columns ``agent``, ``run``, ``reward_before_change``, ``reward_after_change``: the table that
+    :func:`main` and the ``changing_maze`` experiment store with
+    :func:`thesis_rl.core.results.save_run`.
+    """
+    table: dict[str, list] = {
+        "agent": [],
+        "run": [],
+        "reward_before_change": [],
+        "reward_after_change": [],
+    }
+    for a, cum in result.cum_reward.items():
+        before = cum[:, result.config.change_at - 1]
+        for i, (b, after) in enumerate(zip(before, result.reward_after_change(a))):
+            table["agent"].append(a)
+            table["run"].append(i)
+            table["reward_before_change"].append(float(b))
+            table["reward_after_change"].append(float(after))
+    return table
 
 
 # ============================================================================ command line
 def main(argv: list[str] | None = None) -> str:
-    """``python -m thesis_rl.rl.nonstationary --task blocking --out runs/``: one task at the active scale.
+    """One task at the active scale: ``python -m thesis_rl.rl.nonstationary --task blocking``.
 
-    Checkpoints after every (agent, run) to ``OUT/<task>_<scale>.ckpt`` (rerun the same command
-    to resume) and writes the per-run results to ``OUT/<task>_<scale>.json`` with
-    :func:`thesis_rl.core.results.save_run`. Returns the run file's path.
+    ``--out runs/`` (the default): checkpoints after every (agent, run) to
+    ``OUT/<task>_<scale>.ckpt`` (rerun the same command to resume) and writes the per-run results
+    to ``OUT/<task>_<scale>.json`` with :func:`thesis_rl.core.results.save_run`. Returns the run
+    file's path.
     """
     import argparse
     import time
@@ -342,17 +382,9 @@ def main(argv: list[str] | None = None) -> str:
     out = Path(args.out)
     t0 = time.perf_counter()
     res = train(cfg, checkpoint=out / f"{cfg.task}_{scale}.ckpt")
-    table = {"agent": [], "run": [], "reward_before_change": [], "reward_after_change": []}
-    for a in AGENTS:
-        before = res.cum_reward[a][:, cfg.change_at - 1]
-        for i, (b, after) in enumerate(zip(before, res.reward_after_change(a))):
-            table["agent"].append(a)
-            table["run"].append(i)
-            table["reward_before_change"].append(float(b))
-            table["reward_after_change"].append(float(after))
     path = save_run(
         out / f"{cfg.task}_{scale}.json",
-        table,
+        change_table(res),
         config=cfg,
         seed=cfg.seed,
         scale=scale,
