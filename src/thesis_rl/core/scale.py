@@ -5,11 +5,11 @@
 - ``paper``: the thesis's own budgets (hours).
 
 Config dataclass defaults are the thesis's values, i.e. the ``paper`` profile.
-Each experiment declares its smaller budgets in one place, a
-:class:`Budgets` mapping, and applies them with :func:`scaled`::
+Each experiment's smaller budgets are a :class:`Budgets` mapping in one place, the
+settings of :mod:`thesis_rl.repro.experiments`, applied with :func:`scaled`::
 
-    DYNA_MAZE_BUDGETS = Budgets(smoke=dict(runs=2), book=dict(runs=10), paper={})
-    cfg = scaled(DynaMazeConfig(), DYNA_MAZE_BUDGETS)   # reads THESIS_RL_SCALE
+    budgets = Budgets(smoke=dict(runs=2), book=dict(runs=10), paper={})
+    cfg = scaled(DynaMazeExperiment(), budgets)   # reads THESIS_RL_SCALE
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ T = TypeVar("T")
 
 
 def check_scale(scale: str) -> str:
-    """Return ``scale`` if it is a known profile, else raise ``ValueError`` naming the valid ones."""
+    """``scale`` if it is a known profile, else ``ValueError`` naming the valid ones."""
     if scale not in SCALES:
         raise ValueError(
             f"unknown scale {scale!r}; valid scales are {', '.join(SCALES)} "

@@ -40,7 +40,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from thesis_rl.core.scale import Budgets
 from thesis_rl.core.seeding import seed_everything
 from thesis_rl.core.stats import Estimate, bootstrap_ci, bootstrap_diff
 from thesis_rl.core.validation import check_field_types
@@ -324,8 +323,6 @@ def metrics(result: BanditResult, quantity: str = "q_a") -> dict[str, np.ndarray
 
 # --- scales, comparisons and the sensitivity grid ----------------------------------------------
 
-BANDIT_BUDGETS = Budgets(smoke=dict(n_runs=5), book=dict(n_runs=300), paper={})
-"""Runs per scheme at each scale (the issue's smoke 5 / book >= 200 / paper 1,000)."""
 METRICS = ("pre_flip_gap", "halfway_time", "post_flip_area")
 """Metrics (a)-(c); lower is better for all three."""
 

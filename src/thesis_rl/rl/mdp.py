@@ -14,7 +14,8 @@ What is here, in the thesis's order:
   steps per real step; ``planning_steps=0`` is exactly Q-learning (TD error Eq. 2.7,
   update Eq. 2.8) with epsilon-greedy or decaying epsilon-greedy exploration (§2.1.4).
 - :func:`run_dyna_maze` -- the experiment of S&B Fig. 8.2 (steps per episode for
-  n = 0, 5, 50), sized by :data:`DYNA_MAZE_BUDGETS`.
+  n = 0, 5, 50); its per-scale run counts are the setting ``"dyna_maze"`` of
+  :mod:`thesis_rl.repro.experiments`.
 
 References: Sutton & Barto, *Reinforcement Learning: An Introduction*, 2nd ed. (2018),
 ch. 3, 4, 6, 8; Watkins & Dayan (1992); Sutton (1991).
@@ -31,7 +32,6 @@ from typing import Protocol
 
 import numpy as np
 
-from thesis_rl.core.scale import Budgets
 from thesis_rl.core.validation import check_field_types
 
 
@@ -469,10 +469,6 @@ class DynaMazeExperiment:
             raise ValueError(f"runs must be >= 1, got {self.runs}")
         if any(n < 0 for n in self.planning_steps):
             raise ValueError(f"planning_steps must all be >= 0, got {self.planning_steps}")
-
-
-DYNA_MAZE_BUDGETS = Budgets(smoke=dict(runs=2), book=dict(runs=10), paper={})
-"""Runs per n at each scale (the paper value, 30, is S&B's)."""
 
 
 def run_dyna_maze(
