@@ -59,7 +59,7 @@ def epoch_costs(epochs: int, seed: int = 0) -> dict[str, list[float]]:
             cfg.ppo.adam_eps,
             max_grad_norm=cfg.ppo.max_grad_norm,
         )
-        hook = dyna_ppo._Dyna(
+        hook = dyna_ppo.DynaHook(
             cfg,
             env.observation_space.shape[0],
             env.action_space.shape[0],
@@ -71,16 +71,16 @@ def epoch_costs(epochs: int, seed: int = 0) -> dict[str, list[float]]:
             env,
             agent,
             opt,
-            ppo._EnvState(obs),
+            ppo.Rollout(env, obs),
             torch.Generator().manual_seed(seed),
             hook,
         )
     rng = np.random.default_rng(seed)
     episodes = {"end_step": [], "return": [], "length": []}
     for _ in range(epochs):
-        for name, (env, agent, opt, state, gen, hook) in agents.items():
+        for name, (_env, agent, opt, state, gen, hook) in agents.items():
             t0 = time.perf_counter()
-            batch = ppo.collect(env, agent, state, cfg.ppo.horizon, gen, episodes, 0)
+            batch = ppo.collect(state, agent, cfg.ppo.horizon, gen, episodes, 0)
             t1 = time.perf_counter()
             if name == "dyna":
                 sim = hook(agent, batch, rng)

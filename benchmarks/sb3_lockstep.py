@@ -36,6 +36,8 @@ import numpy as np
 import torch
 
 ROOT = Path(__file__).resolve().parents[1]
+# runs as a plain script (no install needed): thesis_rl is imported from src/, put on the path
+# first, so the imports below follow code (hence their noqa for E402)
 sys.path.insert(0, str(ROOT / "src"))
 
 from thesis_rl.rl import ppo  # noqa: E402
@@ -91,7 +93,8 @@ def max_param_diff(agent: ppo.ActorCritic, model) -> float:
 
 @contextlib.contextmanager
 def sb3_permutations(perms: list[torch.Tensor]):
-    """Make SB3's ``RolloutBuffer.get`` use ``perms`` (one per epoch, in order) as its minibatch order."""
+    """Make SB3's ``RolloutBuffer.get`` use ``perms`` (one per epoch, in order) as its minibatch
+    order."""
     it = iter(perms)
     with mock.patch(
         "stable_baselines3.common.buffers.np.random.permutation", lambda n: next(it).numpy()
@@ -99,16 +102,24 @@ def sb3_permutations(perms: list[torch.Tensor]):
         yield
 
 
-def our_permutations(gen: torch.Generator, n: int, epochs: int) -> list[torch.Tensor]:
-    """The permutations ``ppo_update`` will draw from ``gen`` (drawn from a copy; ``gen`` is not advanced)."""
+def _copy(gen: torch.Generator) -> torch.Generator:
+    """A generator in ``gen``'s state: what it will draw can be seen without advancing ``gen``."""
     g = torch.Generator().manual_seed(0)
     g.set_state(gen.get_state())
+    return g
+
+
+def our_permutations(gen: torch.Generator, n: int, epochs: int) -> list[torch.Tensor]:
+    """The permutations ``ppo_update`` will draw from ``gen`` (drawn from a copy; ``gen`` is not
+    advanced)."""
+    g = _copy(gen)
     return [torch.randperm(n, generator=g) for _ in range(epochs)]
 
 
 @contextlib.contextmanager
 def sb3_noise(model, noise: np.ndarray):
-    """Make SB3's policy sample a_t = μ(s_t) + noise[t] (noise already scaled by σ) during a rollout."""
+    """Make SB3's policy sample a_t = μ(s_t) + noise[t] (noise already scaled by σ) during a
+    rollout."""
     pol = model.policy
     t = iter(range(len(noise)))
 
@@ -123,6 +134,33 @@ def sb3_noise(model, noise: np.ndarray):
 
 def _sb3_collect(model, callback) -> None:
     model.collect_rollouts(model.env, callback, model.rollout_buffer, n_rollout_steps=model.n_steps)
+
+
+def _our_adam(agent: ppo.ActorCritic, cfg: ppo.PPOConfig) -> ppo.FlatAdam:
+    return ppo.FlatAdam(
+        agent.parameters(), cfg.learning_rate, cfg.adam_eps, max_grad_norm=cfg.max_grad_norm
+    )
+
+
+def _label_diffs(batch: ppo.Batch, adv, ret, buf) -> dict[str, float]:
+    """Largest differences of our labels of ``batch`` (log π, V, GAE advantages ``adv`` and
+    returns ``ret``) from those in SB3's rollout buffer ``buf``, and the advantages' scale."""
+    return {
+        "log_prob_max_abs_diff": float(np.abs(batch.log_probs.numpy() - buf.log_probs[:, 0]).max()),
+        "value_max_abs_diff": float(np.abs(batch.values.numpy() - buf.values[:, 0]).max()),
+        "advantage_max_abs_diff": float(np.abs(adv.numpy() - buf.advantages[:, 0]).max()),
+        "return_max_abs_diff": float(np.abs(ret.numpy() - buf.returns[:, 0]).max()),
+        "advantage_scale": float(np.abs(buf.advantages).max()),
+    }
+
+
+def _update_both(model, agent, opt, batch, cfg: ppo.PPOConfig, gen: torch.Generator) -> float:
+    """SB3's ``train()`` on its buffer in our minibatch order, then our update of ``batch``; the
+    largest parameter difference after them."""
+    with sb3_permutations(our_permutations(gen, len(batch), cfg.update_epochs)):
+        model.train()
+    ppo.ppo_update(agent, opt, batch, cfg, gen)
+    return max_param_diff(agent, model)
 
 
 class _Recorder:
@@ -145,7 +183,8 @@ def recording_env(make, env_id: str, rec: _Recorder):
 
 
 def sb3_rollout_our_update(cfg: ppo.PPOConfig, seed: int) -> dict[str, float]:
-    """SB3 collects one rollout; our code labels it and updates on it; compared with SB3's labels and train()."""
+    """SB3 collects one rollout; our code labels it and updates on it; compared with SB3's labels
+    and train()."""
     import gymnasium as gym
     from stable_baselines3.common.monitor import Monitor
 
@@ -161,35 +200,29 @@ def sb3_rollout_our_update(cfg: ppo.PPOConfig, seed: int) -> dict[str, float]:
     next_obs = np.stack([r[0] for r in rec.rows])
     rewards = np.array([r[1] for r in rec.rows], np.float32)
     term = np.array([r[2] for r in rec.rows])
-    ends = term | np.array([r[3] for r in rec.rows])
+    trunc = np.array([r[3] for r in rec.rows])
+    ends = term | trunc
     ends[-1] = True
     batch = ppo.label_batch(
         agent, buf.observations[:, 0], buf.actions[:, 0], rewards, next_obs, term, ends
     )
     adv, ret = batch.advantages(cfg.gamma, cfg.gae_lambda)
     out = {
-        "episodes_in_rollout": int((term | np.array([r[3] for r in rec.rows])).sum()),
-        "truncations": int(np.array([r[3] for r in rec.rows]).sum()),
+        "episodes_in_rollout": int((term | trunc).sum()),
+        "truncations": int(trunc.sum()),
         "terminations": int(term.sum()),
-        "log_prob_max_abs_diff": float(np.abs(batch.log_probs.numpy() - buf.log_probs[:, 0]).max()),
-        "value_max_abs_diff": float(np.abs(batch.values.numpy() - buf.values[:, 0]).max()),
-        "advantage_max_abs_diff": float(np.abs(adv.numpy() - buf.advantages[:, 0]).max()),
-        "return_max_abs_diff": float(np.abs(ret.numpy() - buf.returns[:, 0]).max()),
-        "advantage_scale": float(np.abs(buf.advantages).max()),
+        **_label_diffs(batch, adv, ret, buf),
     }
     gen = torch.Generator().manual_seed(seed)
-    with sb3_permutations(our_permutations(gen, len(batch), cfg.update_epochs)):
-        model.train()
-    opt = ppo.FlatAdam(
-        agent.parameters(), cfg.learning_rate, cfg.adam_eps, max_grad_norm=cfg.max_grad_norm
+    out["param_max_abs_diff_after_update"] = _update_both(
+        model, agent, _our_adam(agent, cfg), batch, cfg, gen
     )
-    ppo.ppo_update(agent, opt, batch, cfg, gen)
-    out["param_max_abs_diff_after_update"] = max_param_diff(agent, model)
     return out
 
 
 def _fill_sb3_buffer(model, obs: np.ndarray, actions: np.ndarray, rows: list) -> None:
-    """Write a trajectory into SB3's rollout buffer by SB3's own rules (those of ``collect_rollouts``).
+    """Write a trajectory into SB3's rollout buffer by SB3's own rules (those of
+    ``collect_rollouts``).
 
     ``rows`` are the environment's own records (next_obs, reward, terminated, truncated) of each
     step, so nothing of our bookkeeping (ends, next values) is used: SB3's policy gives V and
@@ -222,7 +255,8 @@ def _fill_sb3_buffer(model, obs: np.ndarray, actions: np.ndarray, rows: list) ->
 
 
 def our_rollout_sb3_update(cfg: ppo.PPOConfig, seed: int) -> dict[str, float]:
-    """Our collect produces a batch; SB3's rules label it and SB3's train() learns from it; compared with ours."""
+    """Our collect produces a batch; SB3's rules label it and SB3's train() learns from it; compared
+    with ours."""
     import gymnasium as gym
 
     model, _ = sb3_model(cfg, seed)
@@ -232,7 +266,7 @@ def our_rollout_sb3_update(cfg: ppo.PPOConfig, seed: int) -> dict[str, float]:
     obs, _ = env.reset(seed=seed)
     gen = torch.Generator().manual_seed(seed)
     episodes = {"end_step": [], "return": [], "length": []}
-    batch = ppo.collect(env, agent, ppo._EnvState(obs), cfg.horizon, gen, episodes, 0)
+    batch = ppo.collect(ppo.Rollout(env, obs), agent, cfg.horizon, gen, episodes, 0)
     _fill_sb3_buffer(model, batch.obs.numpy(), batch.actions.numpy(), rec.rows)
     adv, ret = batch.advantages(cfg.gamma, cfg.gae_lambda)
     buf = model.rollout_buffer
@@ -240,19 +274,11 @@ def our_rollout_sb3_update(cfg: ppo.PPOConfig, seed: int) -> dict[str, float]:
         "episodes_in_rollout": len(episodes["return"]),
         "truncations": int(sum(r[3] for r in rec.rows)),
         "terminations": int(sum(r[2] for r in rec.rows)),
-        "log_prob_max_abs_diff": float(np.abs(batch.log_probs.numpy() - buf.log_probs[:, 0]).max()),
-        "value_max_abs_diff": float(np.abs(batch.values.numpy() - buf.values[:, 0]).max()),
-        "advantage_max_abs_diff": float(np.abs(adv.numpy() - buf.advantages[:, 0]).max()),
-        "return_max_abs_diff": float(np.abs(ret.numpy() - buf.returns[:, 0]).max()),
-        "advantage_scale": float(np.abs(buf.advantages).max()),
+        **_label_diffs(batch, adv, ret, buf),
     }
-    with sb3_permutations(our_permutations(gen, len(batch), cfg.update_epochs)):
-        model.train()
-    opt = ppo.FlatAdam(
-        agent.parameters(), cfg.learning_rate, cfg.adam_eps, max_grad_norm=cfg.max_grad_norm
+    out["param_max_abs_diff_after_update"] = _update_both(
+        model, agent, _our_adam(agent, cfg), batch, cfg, gen
     )
-    ppo.ppo_update(agent, opt, batch, cfg, gen)
-    out["param_max_abs_diff_after_update"] = max_param_diff(agent, model)
     env.close()
     return out
 
@@ -266,12 +292,10 @@ def lockstep(cfg: ppo.PPOConfig, seed: int, updates: int) -> dict[str, list]:
     """
     model, monitor = sb3_model(cfg, seed)
     agent = our_agent_from_sb3(model, cfg)
-    opt = ppo.FlatAdam(
-        agent.parameters(), cfg.learning_rate, cfg.adam_eps, max_grad_norm=cfg.max_grad_norm
-    )
+    opt = _our_adam(agent, cfg)
     env = ppo.make_env(cfg.env_id)
     obs, _ = env.reset(seed=seed)  # SB3: DummyVecEnv's first reset uses the model's seed
-    state = ppo._EnvState(obs)
+    state = ppo.Rollout(env, obs)
     gen = torch.Generator().manual_seed(seed)
     episodes = {"end_step": [], "return": [], "length": []}
     total, callback = model._setup_learn(updates * cfg.horizon, None)
@@ -289,14 +313,13 @@ def lockstep(cfg: ppo.PPOConfig, seed: int, updates: int) -> dict[str, list]:
     }
     n_sb3 = 0
     for u in range(updates):
-        g = torch.Generator().manual_seed(0)
-        g.set_state(gen.get_state())
         with torch.no_grad():  # the ε that collect() is about to draw
             noise = (
-                torch.randn((cfg.horizon, agent.log_std.numel()), generator=g) * agent.log_std.exp()
+                torch.randn((cfg.horizon, agent.log_std.numel()), generator=_copy(gen))
+                * agent.log_std.exp()
             ).numpy()
         n_ep0 = len(episodes["return"])
-        batch = ppo.collect(env, agent, state, cfg.horizon, gen, episodes, u * cfg.horizon)
+        batch = ppo.collect(state, agent, cfg.horizon, gen, episodes, u * cfg.horizon)
         with sb3_noise(model, noise):
             _sb3_collect(model, callback)
         model.num_timesteps = (u + 1) * cfg.horizon
@@ -317,9 +340,6 @@ def lockstep(cfg: ppo.PPOConfig, seed: int, updates: int) -> dict[str, list]:
         )
         out["sb3_mean_return"].append(float(np.mean(sb3_returns)) if sb3_returns else float("nan"))
         out["episodes"].append((len(ours_returns), len(sb3_returns)))
-        with sb3_permutations(our_permutations(gen, len(batch), cfg.update_epochs)):
-            model.train()
-        ppo.ppo_update(agent, opt, batch, cfg, gen)
-        out["param_max_abs_diff"].append(max_param_diff(agent, model))
+        out["param_max_abs_diff"].append(_update_both(model, agent, opt, batch, cfg, gen))
     env.close()
     return out

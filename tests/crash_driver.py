@@ -10,7 +10,7 @@ import sys
 from pathlib import Path
 
 from thesis_rl.representation import generative
-from thesis_rl.repro import experiments
+from thesis_rl.repro import runners
 from thesis_rl.rl import ppo
 
 N_UPDATES = {"ppo": 30, "dsprites": 40}
@@ -25,6 +25,7 @@ PARAMS = {
         "checkpoint_every": 1,
     },
     "dsprites": {
+        "setting": "vae_beta1",  # runners.run_dsprites starts from a named setting
         "model": "vae",
         "scale": "smoke",
         "steps": N_UPDATES["dsprites"],
@@ -47,10 +48,10 @@ def main(kind: str, out: str) -> None:
 
     if kind == "ppo":
         ppo.ppo_update = counted(ppo.ppo_update)
-        experiments.run_ppo(PARAMS[kind], 0, Path(out))
+        runners.run_ppo(PARAMS[kind], 0, Path(out))
     else:
         generative.vae_step = counted(generative.vae_step)
-        experiments.run_dsprites(PARAMS[kind], 0, Path(out))
+        runners.run_dsprites(PARAMS[kind], 0, Path(out))
     print(json.dumps({"updates": calls["n"]}))
 
 

@@ -1,5 +1,6 @@
-"""Crash safety: a checkpointing run killed with SIGKILL resumes on rerun, its run file is valid, and
-no partial or temporary file is left behind. Plus: a stale temporary file of a dead writer is removed."""
+"""Crash safety: a checkpointing run killed with SIGKILL resumes on rerun, its run file is valid,
+and no partial or temporary file is left behind. Plus: a stale temporary file of a dead writer is
+removed. (That the resumed run's numbers are the uninterrupted run's: test_exact_resume.py.)"""
 
 import json
 import os
@@ -61,8 +62,9 @@ def test_sigkill_mid_run_then_rerun_resumes(tmp_path, kind):
     run = load_run(out)  # valid: format, checksum, column lengths
     if kind == "ppo":
         assert run.table["update"].tolist() == list(range(1, total + 1))
-        # the rows before the crash are the killed process's own (its wall-clock times), kept as they were
+        # the rows before the crash are the killed process's own (its wall-clock times), kept
         assert run.table["wall_time_s"][:done].tolist() == state["curve"]["wall_time_s"]
+        assert run.meta["resumed_at"] == [done] and run.meta["exact_resume"] is True
     else:
         assert run.table["step"].tolist() == [float(s) for s in range(total)]
         assert Path(f"{str(out)[:-5]}.pt").exists()

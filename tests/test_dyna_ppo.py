@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 import torch
 
-from thesis_rl.rl import dyna_ppo, dynamics, ppo
 from thesis_rl.repro import dyna_grid
+from thesis_rl.rl import dyna_ppo, dynamics, ppo
 from thesis_rl.rl.dynamics import EnvModel, ModelConfig, TransitionVAE
 
 
@@ -305,7 +305,7 @@ def test_grid_tasks_are_unique_and_named_by_arm_env_seed(tmp_path):
     tasks = dyna_grid.grid_tasks(tmp_path)
     names = [t.name for t in tasks]
     assert len(names) == len(set(names)) == 45 + 12 * 3
-    assert names[0] == "ppo__Pendulum-v1__s0"
+    assert names[0] == "ppo__Pendulum-v1_paper_s0"
     assert all(
         t.params["total_steps"] == 100_000 for t in tasks if t.params["env_id"] == "Pendulum-v1"
     )

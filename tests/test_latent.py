@@ -1,6 +1,5 @@
-"""PPO on CarRacing codes (§4.3.2, Table 4.1): frozen encoders, the stacked-code observation, runs per arm,
-frames for training the models (§4.3.1)."""
-
+"""PPO on CarRacing codes (§4.3.2, Table 4.1): frozen encoders, the stacked-code observation, runs
+per arm, frames for training the models (§4.3.1)."""
 
 import numpy as np
 import pytest
@@ -10,8 +9,8 @@ from thesis_rl.core.results import RunFileError, load_checkpoint, save_checkpoin
 from thesis_rl.representation import carracing as cr
 from thesis_rl.representation import generative as gen
 from thesis_rl.representation import latent as L
-from thesis_rl.rl import ppo
 from thesis_rl.repro import latent_runs
+from thesis_rl.rl import ppo
 
 torch.set_num_threads(1)
 TINY_ENV = cr.CarRacingConfig(max_episode_steps=16)  # 2 decisions per episode
@@ -182,6 +181,8 @@ def test_run_arm_trains_two_updates_stores_episodes_and_skips_a_finished_run(tmp
         and run.meta["encoder"] == "random (seed 0), standardised on 3 frames"
     )
     assert run.meta["config"]["arm"] == "random" and run.meta["seed"] == 0
+    assert run.meta["resumed_at"] == [] and run.meta["exact_resume"] is True  # never interrupted
+    assert latent_runs.resume_points(tmp_path) == {"random_seed0": []}
 
     def must_not_train(*a, **k):
         raise AssertionError("a finished run was trained again")
@@ -322,13 +323,16 @@ def test_arm_runs_are_read_back_as_fig_4_9_curves_and_scores(tmp_path):
         latent_runs.final_returns([runs["vae"][0], runs["vae"][1]], last=2), [3.5, 3.0]
     )
     with pytest.raises(RunFileError, match="another configuration"):
-        latent_runs.load_arm_runs(tmp_path, ("vae",), (0,), cfg={"vae": L.LatentRLConfig(arm="vae")})
+        latent_runs.load_arm_runs(
+            tmp_path, ("vae",), (0,), cfg={"vae": L.LatentRLConfig(arm="vae")}
+        )
     _fake_run(
         latent_runs.run_path(tmp_path, "random", 0), "state", 0, [1.0]
     )  # a file under another arm's name
     with pytest.raises(RunFileError, match="holds arm 'state'"):
         latent_runs.load_arm_runs(tmp_path, ("random",), (0,))
-    latent_runs.run_path(tmp_path, "vae", 1).write_text('{"format": "thesis-rl-run", "vers')  # truncated
+    truncated = '{"format": "thesis-rl-run", "vers'
+    latent_runs.run_path(tmp_path, "vae", 1).write_text(truncated)
     with pytest.raises(RunFileError, match="vae_seed1.json"):
         latent_runs.load_arm_runs(tmp_path, ("vae",), (0, 1))
     with pytest.raises(ValueError, match="unknown arm"):

@@ -52,7 +52,7 @@ def test_gae_rejects_open_segments():
         ppo.gae(z, z, z, np.array([1, 0, 0], bool), np.array([0, 0, 1], bool), 0.99, 0.95)
 
 
-# ----------------------------------------------------------------------------- L^CLIP and the Gaussian
+# ----------------------------------------------------------------------------- L^CLIP, the Gaussian
 @pytest.mark.parametrize(
     "ratio, adv, value, grad",
     [
@@ -261,12 +261,18 @@ def test_run_file_and_checkpoint_resume(tmp_path):
     )
     assert resumed.curve["update"].tolist() == [1, 2, 3]
     np.testing.assert_array_equal(resumed.curve["value_loss"][:2], part.curve["value_loss"])
-    np.testing.assert_array_equal(resumed.curve["value_loss"][:2], full.curve["value_loss"][:2])
+    # the resume is exact: the extended run is the uninterrupted one, episode in progress included
+    for k in ("episodes", "mean_return", "approx_kl", "value_loss", "policy_std"):
+        np.testing.assert_array_equal(resumed.curve[k], full.curve[k])
+    for k in ("end_step", "return", "length"):
+        np.testing.assert_array_equal(resumed.episodes[k], full.episodes[k])
+    assert resumed.resumed_at == [2] and resumed.exact_resume and full.resumed_at == []
     run = load_run(
         run_path, required_columns=("env_steps", "episodes", "mean_return", "wall_time_s")
     )
     assert run.table["env_steps"].tolist() == [256, 512, 768]
     assert run.meta["seed"] == 0 and run.meta["config"]["env_id"] == "Pendulum-v1"
+    assert run.meta["resumed_at"] == [2] and run.meta["exact_resume"] is True
     with pytest.raises(ValueError, match="another config"):
         ppo.train(
             dataclasses.replace(cfg, learning_rate=1e-3),
@@ -274,6 +280,28 @@ def test_run_file_and_checkpoint_resume(tmp_path):
             checkpoint_path=ckpt,
             scale="smoke",
         )
+
+
+def test_runner_step_by_step_is_train():
+    runner = ppo.Runner(TINY, seed=5)
+    rows = []
+    while not runner.done:
+        batch = runner.collect()
+        assert len(batch) == TINY.horizon and not batch.simulated.any()
+        rows.append(runner.update(batch))
+    runner.close()
+    res, ref = runner.result(), ppo.train(TINY, seed=5, scale="smoke")
+    assert [r["update"] for r in rows] == [1, 2] and runner.steps == 512
+    for k in ("env_steps", "episodes", "mean_return", "approx_kl", "value_loss", "policy_std"):
+        np.testing.assert_array_equal(res.curve[k], ref.curve[k])
+    np.testing.assert_array_equal(res.episodes["return"], ref.episodes["return"])
+    with pytest.raises(RuntimeError, match="collect"):
+        runner.update(batch)  # one update per collect
+    runner = ppo.Runner(TINY, seed=5)
+    runner.collect()
+    with pytest.raises(RuntimeError, match="between updates"):
+        runner.state_dict()  # the batch of a collect() is not in a checkpoint
+    runner.close()
 
 
 # ----------------------------------------------------------------------------- errors for people
@@ -331,7 +359,8 @@ def test_returns_per_window_matches_the_training_curve():
 
 
 def test_update_equals_stable_baselines3_on_the_same_batch():
-    """Independent reference: SB3's PPO.train() and our ppo_update, same weights and data, full-batch epochs."""
+    """Independent reference: SB3's PPO.train() and our ppo_update, same weights and data,
+    full-batch epochs."""
     sb3 = pytest.importorskip(
         "stable_baselines3"
     )  # benchmark-only dependency; skipped where absent

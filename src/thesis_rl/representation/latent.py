@@ -424,11 +424,12 @@ def arm_encoder(
 class FrameDataset:
     """Frames of stored rollouts for training the models of §4.3.1, with ``sample(n, rng)``.
 
-    ``rollouts``: a folder of shards (:func:`thesis_rl.representation.carracing.collect`). The last ``holdout``
-    rollouts (by index) are held out for figures and probes and never trained on; ``train``
-    selects which part this dataset holds. The frames stay uint8 in memory ((N, 64, 64, 3):
-    12 KB each, 3 GB for 2,000 whole rollouts, twice that for a moment while loading) and become
-    (n, 3, 64, 64) float32 in [0, 1] per sample.
+    ``rollouts``: a folder of shards (:func:`thesis_rl.representation.carracing.collect`). The
+    last ``holdout`` rollouts (by index) are held out for figures and probes and never trained
+    on; ``train`` selects which part this dataset holds. The frames stay uint8 in memory
+    ((N, 64, 64, 3): 12 KB each, 3 GB for 2,000 whole rollouts, twice that for a moment while
+    loading) and become (n, 3, 64, 64) float32 in [0, 1] per sample. :meth:`fingerprint` names
+    the frames for training checkpoints (:func:`thesis_rl.representation.generative.train`).
     """
 
     def __init__(
@@ -465,24 +466,39 @@ class FrameDataset:
         self.rollout = np.concatenate(
             [np.full(len(f), i) for i, f in enumerate(shards)]
         )  # (N,) index in paths
+        self._fingerprint: dict[str, Any] | None = None
 
     def __len__(self) -> int:
         return len(self.frames)
 
+    def fingerprint(self) -> dict[str, Any]:
+        """What identifies these frames (the shards' names, frames per rollout and the SHA-256 of
+        all frames), so that a training checkpoint is never resumed on other frames, e.g. after
+        more rollouts were collected into the folder. The folder's own path is left out: a moved
+        folder holds the same data. Computed once (about 2 s per GB of frames)."""
+        if getattr(self, "_fingerprint", None) is None:
+            import hashlib
+
+            self._fingerprint = {
+                "type": "FrameDataset",
+                "rollouts": [p.name for p in self.paths],
+                "frames_per_rollout": np.bincount(self.rollout, minlength=len(self.paths)).tolist(),
+                "sha256": hashlib.sha256(np.ascontiguousarray(self.frames).data).hexdigest(),
+            }
+        return dict(self._fingerprint)
+
     def sample(self, n: int, rng: np.random.Generator) -> tuple[np.ndarray, None]:
-        """``n`` frames drawn uniformly with replacement: ((n, 3, 64, 64) float32 in [0, 1], None)."""
+        """``n`` frames drawn uniformly with replacement: ((n, 3, 64, 64) float32 in [0, 1],
+        None). The dataset keeps no state: every draw comes from ``rng``."""
         return cr.to_model_input(self.frames[rng.integers(0, len(self.frames), size=n)]), None
 
 
 def carracing_model_config(model: str, steps: int, **overrides: Any) -> gen.GenerativeConfig:
-    """The models of §4.3.1: 3 channels, Gaussian likelihood, z = 16, batch 100, lr 1e-4 for all networks (Table 4.1)."""
-    return gen.GenerativeConfig(
-        model=model,
-        latent_dim=LATENT_DIM,
-        channels=3,
-        likelihood="gaussian",
-        batch_size=100,
-        lr=1e-4,
-        steps=steps,
-        **overrides,
+    """The models of §4.3.1: 3 channels, Gaussian likelihood, z = 16, batch 100, lr 1e-4 for all
+    networks (Table 4.1); ``overrides`` replaces any field of
+    :class:`thesis_rl.representation.generative.GenerativeConfig`, these included (e.g. a smaller
+    ``batch_size`` for a test)."""
+    table41 = dict(
+        latent_dim=LATENT_DIM, channels=3, likelihood="gaussian", batch_size=100, lr=1e-4
     )
+    return gen.GenerativeConfig(**{**table41, **overrides, "model": model, "steps": steps})

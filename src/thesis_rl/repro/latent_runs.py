@@ -1,7 +1,8 @@
-"""The runs of §4.3 (Fig. 4.9): PPO on each arm's codes, the stored CarRacing models, and their readers.
+"""The runs of §4.3 (Fig. 4.9): PPO on each arm's codes, the CarRacing models, and their readers.
 
-The pieces (encoders, the latent environment, :class:`~thesis_rl.representation.latent.LatentRLConfig`)
-are :mod:`thesis_rl.representation.latent`; this module trains and stores runs and models and reads
+The pieces (encoders, the latent environment,
+:class:`~thesis_rl.representation.latent.LatentRLConfig`) are
+:mod:`thesis_rl.representation.latent`; this module trains and stores runs and models and reads
 them back for the chapter.
 """
 
@@ -48,14 +49,18 @@ def run_arm(
     progress: bool | None = None,
     command: str | None = None,
 ):
-    """Train PPO on the codes of ``arm`` with ``seed``; store and return the run (a ``results.Run``).
+    """Train PPO on the codes of ``arm`` with ``seed``; store and return the run (a
+    ``results.Run``).
 
     ``cfg`` defaults to :class:`LatentRLConfig` scaled to the active profile. The run file
-    ``<out>/<arm>_seed<seed>.json`` (:func:`thesis_rl.core.results.save_run`) has one row per finished
-    episode (``end_step`` in decisions, ``return``, ``length`` in decisions) and the per-update
-    curve under ``meta["curve"]``. A finished run with the same configuration is loaded, not
-    rerun; one with another configuration is an error (delete it or choose another ``out``). An
-    interrupted run resumes from ``<out>/<arm>_seed<seed>.ckpt``.
+    ``<out>/<arm>_seed<seed>.json`` (:func:`thesis_rl.core.results.save_run`) has one row per
+    finished episode (``end_step`` in decisions, ``return``, ``length`` in decisions) and the
+    per-update curve under ``meta["curve"]``. A finished run with the same configuration is
+    loaded, not rerun; one with another configuration is an error (delete it or choose another
+    ``out``). An interrupted run resumes from ``<out>/<arm>_seed<seed>.ckpt``, exactly
+    (:func:`thesis_rl.rl.ppo.train`): it gives the numbers of a run never interrupted, and its
+    run file lists the updates after which it resumed under ``meta["resumed_at"]`` (with
+    ``meta["exact_resume"]``; see :func:`resume_points`).
     """
     from thesis_rl.core.results import RunFileError, load_run, save_run
     from thesis_rl.core.scale import get_scale, scaled
@@ -70,7 +75,8 @@ def run_arm(
         run = load_run(path, required_columns=("end_step", "return", "length"))
         if run.meta.get("config") != dataclasses.asdict(cfg) or run.meta.get("seed") != seed:
             raise RunFileError(
-                f"{path}: a finished run of another configuration or seed; delete it or pass another out"
+                f"{path}: a finished run of another configuration or seed; delete it or pass "
+                "another out"
             )
         return run
     encoder = arm_encoder(arm, seed, stems, cfg.latent_dim, cfg.calibration_decisions)
@@ -96,6 +102,8 @@ def run_arm(
             "models": models,
             "curve": result.curve,
             "unit": "decision (8 frames)",
+            "resumed_at": result.resumed_at,
+            "exact_resume": result.exact_resume,
         },
     )
     return load_run(path)
@@ -108,7 +116,8 @@ def load_arm_runs(
     *,
     cfg: Mapping[str, LatentRLConfig] | None = None,
 ) -> dict[str, dict[int, Any]]:
-    """The finished runs of Fig. 4.9 in ``out``: ``{arm: {seed: Run}}`` for each ``<arm>_seed<seed>.json`` there.
+    """The finished runs of Fig. 4.9 in ``out``: ``{arm: {seed: Run}}`` for each
+    ``<arm>_seed<seed>.json`` there.
 
     A run that is not there (not started, or not finished: an interrupted run has only its
     ``.ckpt``) is left out, so a caller can report it as missing. A file that is there but
@@ -146,6 +155,43 @@ def load_arm_runs(
     return found
 
 
+RESUMES_FILE = "resumes.json"
+"""provenance of stored runs written before exact resume, next to them in their folder: which
+updates each was resumed after (:func:`resume_points`)"""
+
+
+def resume_points(out: str | os.PathLike) -> dict[str, list[int]]:
+    """The updates after which each stored run in ``out`` was resumed from its checkpoint:
+    ``{run file stem: [update, ...]}``, ``[]`` for a run trained in one go.
+
+    A run file's own ``meta["resumed_at"]`` (written by :func:`run_arm` since resumes are
+    exact) comes first. Runs stored before that do not have it; for them ``<out>/resumes.json``
+    (:data:`RESUMES_FILE`) says it, as ``{"runs": {file name: {"resumed_at": [...],
+    "exact_resume": false}}}``: such a resume restarted the interrupted episode from a fresh,
+    seeded reset, so the run drew other tracks from there on. A run that neither names is left
+    out (unknown). A corrupt run file is a :class:`thesis_rl.core.results.RunFileError`.
+    """
+    import json
+
+    from thesis_rl.core.results import RunFileError, load_run
+
+    out = Path(out)
+    labels: dict[str, Any] = {}
+    if (out / RESUMES_FILE).is_file():
+        try:
+            labels = json.loads((out / RESUMES_FILE).read_text(encoding="utf-8"))["runs"]
+        except (json.JSONDecodeError, KeyError, TypeError) as exc:
+            raise RunFileError(f"{out / RESUMES_FILE}: not a resume record ({exc})") from exc
+    found: dict[str, list[int]] = {}
+    for path in sorted(out.glob("*_seed*.json")):
+        meta = load_run(path).meta
+        if "resumed_at" in meta:
+            found[path.stem] = [int(u) for u in meta["resumed_at"]]
+        elif path.name in labels:
+            found[path.stem] = [int(u) for u in labels[path.name]["resumed_at"]]
+    return found
+
+
 def episode_returns(runs: Sequence[Any], episodes: int | None = None) -> np.ndarray:
     """Returns per episode of several runs as one (runs, episodes) array, cut to the shortest run
     (or to ``episodes``, which must not exceed it): the y-values of Fig. 4.9 before averaging."""
@@ -161,7 +207,8 @@ def episode_returns(runs: Sequence[Any], episodes: int | None = None) -> np.ndar
 
 
 def moving_average(x: np.ndarray, window: int) -> np.ndarray:
-    """Trailing mean over the last axis: entry i is the mean of entries max(0, i - window + 1) .. i."""
+    """Trailing mean over the last axis: entry i is the mean of entries max(0, i - window + 1)
+    .. i."""
     x = np.asarray(x, dtype=float)
     if window < 1:
         raise ValueError(f"window must be >= 1, got {window}")
@@ -172,7 +219,8 @@ def moving_average(x: np.ndarray, window: int) -> np.ndarray:
 
 
 def final_returns(runs: Sequence[Any], last: int) -> np.ndarray:
-    """Mean return of each run's last ``last`` finished episodes: (runs,) (ours, the score of Fig. 4.9's end)."""
+    """Mean return of each run's last ``last`` finished episodes: (runs,) (ours, the score of
+    Fig. 4.9's end)."""
     from thesis_rl.rl.ppo import final_return
 
     if last < 1:
@@ -192,17 +240,29 @@ def train_model(
     scale: str = "book",
     command: str | None = None,
     progress: bool | None = None,
+    checkpoint_every: int = 100,
     **overrides: Any,
 ) -> gen.TrainResult:
-    """Train ``model`` on the training frames of ``rollouts``; store it at ``out`` (``.pt`` + ``.json``).
+    """Train ``model`` on the training frames of ``rollouts``; store it at ``out`` (``.pt`` +
+    ``.json``). ``overrides`` replaces fields of the Table 4.1 configuration
+    (:func:`~thesis_rl.representation.latent.carracing_model_config`).
 
-    Resumable: ``<out>.ckpt`` is saved every 100 steps and picked up by a rerun of the same command.
+    Resumable, exactly (:func:`thesis_rl.representation.generative.train`): ``<out>.ckpt`` is
+    saved every ``checkpoint_every`` steps and picked up by a rerun of the same command, which
+    then gives the weights and history of a run never interrupted; ``<out>.json`` lists the
+    steps at which training resumed under ``meta["resumed_at"]``. A checkpoint of other frames
+    (e.g. after more rollouts were collected into ``rollouts``) is refused.
     """
     data = FrameDataset(rollouts, holdout=holdout, train=True, max_rollouts=max_rollouts)
     cfg = carracing_model_config(model, steps, **overrides)
     Path(out).parent.mkdir(parents=True, exist_ok=True)
     res = gen.train(
-        cfg, data, seed=seed, checkpoint=f"{out}.ckpt", checkpoint_every=100, progress=progress
+        cfg,
+        data,
+        seed=seed,
+        checkpoint=f"{out}.ckpt",
+        checkpoint_every=checkpoint_every,
+        progress=progress,
     )
     gen.save_trained(res, out, seed=seed, scale=scale, command=command or " ".join(sys.argv))
     return res

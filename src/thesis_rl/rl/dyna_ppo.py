@@ -1,38 +1,44 @@
 """Dyna-PPO with simulation confidence (thesis Chapter 3, Algorithm 1, §3.2.4, §3.3).
 
-Every epoch (Algorithm 1): PPO collects T = 2048 real steps (l. 6-10); the epoch's real states give a
-mean μ and standard deviation σ per state dimension (l. 11, Fig. 3.2); the three models of
-:mod:`thesis_rl.rl.dynamics` are fitted on that epoch's transitions (l. 4 empties the dataset every
-epoch; l. 13); then N model steps are simulated (l. 15-26) and the policy is updated on real and
-accepted simulated transitions together (l. 27).
+Every epoch (Algorithm 1): PPO collects T = 2048 real steps (l. 6-10); the epoch's real states
+give a mean μ and standard deviation σ per state dimension (l. 11, Fig. 3.2); the three models
+of :mod:`thesis_rl.rl.dynamics` are fitted on that epoch's transitions (l. 4 empties the
+dataset every epoch; l. 13); then N model steps are simulated (l. 15-26) and the policy is
+updated on real and accepted simulated transitions together (l. 27).
 
-Simulation (§3.2.4, §3.3.1). A rollout starts from a real state of the epoch chosen at random, acts
-with the current policy, and steps the models: ŝ' is the MC-dropout mean (l. 21), r̂ and the
-termination come from the reward and termination models. At a predicted termination a new rollout
-starts from another random real state, "until the total number reaches N". A simulated next state
-is accepted only if it passes the gate; a rejected one is "simulated again" (a fresh action and fresh
-dropout masks), and after ``max_rejections`` (R) rejections in a row "the model simulation step is
-skipped altogether in that iteration". Rollouts run ``parallel_rollouts`` at a time as one batch;
-1, a single chain at a time, is the thesis's sequential description.
+Simulation (§3.2.4, §3.3.1). A rollout starts from a real state of the epoch chosen at random,
+acts with the current policy, and steps the models: ŝ' is the MC-dropout mean (l. 21), r̂ and
+the termination come from the reward and termination models. At a predicted termination a new
+rollout starts from another random real state, "until the total number reaches N". A simulated
+next state is accepted only if it passes the gate; a rejected one is "simulated again" (a fresh
+action and fresh dropout masks), and after ``max_rejections`` (R) rejections in a row "the
+model simulation step is skipped altogether in that iteration". Rollouts run
+``parallel_rollouts`` at a time as one batch; 1, a single chain at a time, is the thesis's
+sequential description.
 
 Gates (``gate``), each a reading of the text or a control:
 
-- ``"centred"``: every dimension within μ ± kσ (§3.2.4; k = 1 is "the ±σ confidence interval", §3.3.1);
+- ``"centred"``: every dimension within μ ± kσ (§3.2.4; k = 1 is "the ±σ confidence interval",
+  §3.3.1);
 - ``"literal"``: Alg. 1 l. 23 as printed, -σ < ŝ' < σ, not centred on μ;
 - ``"uncertainty"``: beyond the thesis (its §3.4 future work): the MC-dropout spread, in units of
-  each dimension's σ, at most the ``uncertainty_quantile`` of the same score on real transitions the
-  model has not been fitted on yet (the epoch's new data, before fitting) -- no per-task constant;
-- ``"ensemble"``: the same rule on the disagreement of ``ModelConfig.ensemble_size`` transition models
-  (PETS/MBPO style) instead of the dropout spread;
+  each dimension's σ, at most the ``uncertainty_quantile`` of the same score on real transitions
+  the model has not been fitted on yet (the epoch's new data, before fitting) -- no per-task
+  constant;
+- ``"ensemble"``: the same rule on the disagreement of ``ModelConfig.ensemble_size`` transition
+  models (PETS/MBPO style) instead of the dropout spread;
 - ``"random"``: a control the thesis lacks: each candidate is kept with probability p_e, the
   acceptance rate of the ±1σ gate on one-step predictions from the epoch's real states, without
   looking at the candidate. If it does as well as the ±1σ gate, the gain is from using less model
   data, not from confidence;
 - ``"none"``: plain Dyna-PPO.
 
-With ``model_steps = 0`` no model is fitted: that is the PPO baseline ("no model steps", §3.3.2).
-Simulated transitions reach PPO through the :func:`thesis_rl.rl.ppo.train` seam, labelled with the
-current policy's log-probabilities and values and flagged ``simulated``.
+With ``model_steps = 0`` no model is fitted: that is the PPO baseline ("no model steps",
+§3.3.2). Simulated transitions reach PPO through the seam of :func:`thesis_rl.rl.ppo.train`
+(:class:`thesis_rl.rl.ppo.Runner`): :class:`DynaHook` is its ``extra_transitions`` hook, and
+returns them labelled with the current policy's log-probabilities and values and flagged
+``simulated``. A checkpoint of :func:`train` holds the hook's state (its models, their
+optimiser, normalisers and RNGs, its log and diagnostics), so a resumed run is exact.
 """
 
 from __future__ import annotations
@@ -53,7 +59,8 @@ from thesis_rl.rl.dynamics import GATES, EnvModel, ModelConfig
 # ============================================================================ configuration
 @dataclasses.dataclass(frozen=True)
 class DynaPPOConfig:
-    """Dyna-PPO: PPO (Table 3.2), the models (Table 3.2) and the simulation and gate (§3.2.4, §3.3)."""
+    """Dyna-PPO: PPO (Table 3.2), the models (Table 3.2) and the simulation and gate (§3.2.4,
+    §3.3)."""
 
     ppo: ppo.PPOConfig = ppo.PPOConfig()
     """The model-free learner (Table 3.2; :class:`thesis_rl.rl.ppo.PPOConfig`)."""
@@ -66,9 +73,11 @@ class DynaPPOConfig:
     gate_k: float = 1.0
     """Width of the centred gate, μ ± kσ (§3.3.1: ±σ; §3.2.4 also names ±2σ and ±3σ)."""
     uncertainty_quantile: float = 0.9
-    """Quantile of real-data model spread that the uncertainty/ensemble gates accept up to (ours)."""
+    """Quantile of real-data model spread that the uncertainty/ensemble gates accept up to
+    (ours)."""
     max_rejections: int = 10
-    """R: rejections in a row after which the epoch's model steps are skipped (ours; §3.3.1 "multiple times")."""
+    """R: rejections in a row after which the epoch's model steps are skipped (ours; §3.3.1
+    "multiple times")."""
     parallel_rollouts: int = 1
     """Simulated rollouts stepped side by side (ours; 1 is the thesis's one chain at a time)."""
     random_gate_pilot: int = 256
@@ -95,7 +104,8 @@ class DynaPPOConfig:
             )
         if not 0.0 < self.uncertainty_quantile <= 1.0:
             raise ValueError(
-                f"DynaPPOConfig.uncertainty_quantile must lie in (0, 1], got {self.uncertainty_quantile!r}"
+                "DynaPPOConfig.uncertainty_quantile must lie in (0, 1], "
+                f"got {self.uncertainty_quantile!r}"
             )
         for name in ("max_rejections", "parallel_rollouts", "random_gate_pilot"):
             v = getattr(self, name)
@@ -103,7 +113,8 @@ class DynaPPOConfig:
                 raise ValueError(f"DynaPPOConfig.{name} must be a positive integer, got {v!r}")
         if self.diagnostics_every < 0:
             raise ValueError(
-                f"DynaPPOConfig.diagnostics_every must be an integer >= 0, got {self.diagnostics_every!r}"
+                "DynaPPOConfig.diagnostics_every must be an integer >= 0, "
+                f"got {self.diagnostics_every!r}"
             )
 
 
@@ -113,7 +124,8 @@ OWN_FIELDS = {f.name for f in dataclasses.fields(DynaPPOConfig)} - {"ppo", "mode
 
 
 def make_config(**params: Any) -> DynaPPOConfig:
-    """A :class:`DynaPPOConfig` from flat keyword parameters (``env_id=..., total_steps=..., gate=...``).
+    """A :class:`DynaPPOConfig` from flat keyword parameters (``env_id=..., total_steps=...,
+    gate=...``).
 
     PPO fields go to ``ppo``, model fields to ``model`` (``hidden_size`` means the PPO one;
     ``model_hidden_size`` the models'). An unknown name is a ``ValueError`` listing the known ones.
@@ -136,7 +148,8 @@ def make_config(**params: Any) -> DynaPPOConfig:
 
 # ============================================================================ helpers
 def scale_actions(actions: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
-    """Clip to the action bounds (what the environment executes) and map to [-1, 1] for the models."""
+    """Clip to the action bounds (what the environment executes) and map to [-1, 1] for the
+    models."""
     a = np.clip(actions, low, high)
     return 2.0 * (a - low) / (high - low) - 1.0
 
@@ -168,11 +181,12 @@ def simulate(
     high: np.ndarray,
     rng: np.random.Generator,
 ) -> SimResult:
-    """Generate ``cfg.model_steps`` accepted simulated transitions (§3.2.4), or skip (after R rejections).
+    """Generate ``cfg.model_steps`` accepted simulated transitions (§3.2.4), or skip (after R
+    rejections).
 
-    ``accept_fn(next_obs, spread) -> (P,) bool`` is the gate. Segments end at a predicted termination
-    (no bootstrap) or, for the rollouts still running when N is reached, with a cut that bootstraps
-    from V(ŝ'), exactly as a horizon cut of a real rollout.
+    ``accept_fn(next_obs, spread) -> (P,) bool`` is the gate. Segments end at a predicted
+    termination (no bootstrap) or, for the rollouts still running when N is reached, with a cut
+    that bootstraps from V(ŝ'), exactly as a horizon cut of a real rollout.
     """
     n_target, n_par = cfg.model_steps, cfg.parallel_rollouts
     gen = model.gen
@@ -252,8 +266,9 @@ def k_step_errors(
     n_starts: int = 64,
     rng: np.random.Generator | None = None,
 ) -> np.ndarray:
-    """Compounding error of open-loop model rollouts along real action sequences: RMS over dimensions of
-    (ŝ_{t+k} - s_{t+k}) / σ, averaged over up to ``n_starts`` real start points; returns (k_max,)."""
+    """Compounding error of open-loop model rollouts along real action sequences: RMS over
+    dimensions of (ŝ_{t+k} - s_{t+k}) / σ, averaged over up to ``n_starts`` real start points;
+    returns (k_max,)."""
     ends = batch.ends.numpy()
     n = len(ends)
     # starts t such that rows t .. t+k_max-1 lie in one segment (no end before the last one)
@@ -276,7 +291,8 @@ def k_step_errors(
 # ============================================================================ the agent
 @dataclasses.dataclass
 class DynaPPOResult:
-    """PPO's per-update curve with the model's per-epoch diagnostics, per-episode returns, extras."""
+    """PPO's per-update curve with the model's per-epoch diagnostics, per-episode returns,
+    extras; ``resumed_at`` and ``exact_resume`` as :class:`thesis_rl.rl.ppo.PPOResult`'s."""
 
     config: DynaPPOConfig
     seed: int
@@ -285,6 +301,8 @@ class DynaPPOResult:
     diagnostics: dict[str, Any]
     agent: ppo.ActorCritic
     wall_time_s: float
+    resumed_at: list[int] = dataclasses.field(default_factory=list)
+    exact_resume: bool = True
 
 
 EPOCH_COLUMNS = (
@@ -307,8 +325,21 @@ EPOCH_COLUMNS = (
 )
 
 
-class _Dyna:
-    """The ``extra_transitions`` hook of :func:`thesis_rl.rl.ppo.train`: fit, simulate, gate, log."""
+class DynaHook:
+    """Dyna-PPO's model side: the ``extra_transitions`` hook of :class:`thesis_rl.rl.ppo.Runner`.
+
+    Called once per epoch with the epoch's real batch (``hook(agent, real, rng)``), it logs
+    the epoch's state statistics, fits the models of :mod:`thesis_rl.rl.dynamics` on the real
+    transitions, simulates ``cfg.model_steps`` gated model steps and returns them as a
+    simulated :class:`thesis_rl.rl.ppo.Batch` (or ``None``: no model, or skipped).
+
+    ``log``: one list per column of :data:`EPOCH_COLUMNS`, one entry per epoch (``t_fit_s`` and
+    ``t_sim_s`` are wall-clock times); ``diag``: every ``cfg.diagnostics_every`` epochs,
+    calibration pairs and k-step errors; ``model``: the :class:`EnvModel` (``None`` when
+    ``model_steps`` is 0); ``epoch``: epochs so far. :meth:`state_dict` and
+    :meth:`load_state_dict` carry all of it (the models' networks, optimiser, normalisers and
+    RNGs included) through a checkpoint of :func:`thesis_rl.rl.ppo.train`.
+    """
 
     def __init__(self, cfg: DynaPPOConfig, obs_dim: int, act_dim: int, low, high, seed: int):
         self.cfg, self.low, self.high = cfg, low, high
@@ -418,6 +449,32 @@ class _Dyna:
         )
         return res.batch
 
+    def state_dict(self) -> dict[str, Any]:
+        """The hook's state for a checkpoint: its config, epoch counter, log, diagnostics and
+        model (tensors, numbers, NumPy arrays and containers only)."""
+        return {
+            "config": dataclasses.asdict(self.cfg),
+            "epoch": self.epoch,
+            "log": self.log,
+            "diag": self.diag,
+            "model": None if self.model is None else model_state(self.model),
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Continue from ``state`` (:meth:`state_dict`); a hook of another config is an error
+        (``ppo.total_steps`` may differ: a run may be extended, as in PPO's checkpoints)."""
+        mine = dataclasses.asdict(self.cfg)
+        theirs = {**state["config"], "ppo": {**state["config"]["ppo"]}}
+        theirs["ppo"]["total_steps"] = mine["ppo"]["total_steps"]
+        if theirs != mine:
+            raise ValueError(
+                "the checkpoint's Dyna-PPO hook has another configuration; delete the checkpoint "
+                "or pass another path"
+            )
+        self.epoch, self.log, self.diag = int(state["epoch"]), state["log"], state["diag"]
+        if self.model is not None:
+            load_model_state(self.model, state["model"])
+
     def _gate(self, mu, sigma, threshold, p_e, rng):
         cfg = self.cfg
         if cfg.gate == "none":
@@ -435,20 +492,69 @@ class _Dyna:
         )
 
 
+def model_state(model: EnvModel) -> dict[str, Any]:
+    """Everything of an :class:`EnvModel` that its next fit or prediction depends on: the
+    networks, the flat Adam state, the three normalisers, both RNGs and whether it is fitted."""
+    norms = ("obs_norm", "target_norm", "reward_norm")
+    return {
+        "transitions": [m.state_dict() for m in model.transitions],
+        "reward": model.reward.state_dict(),
+        "termination": model.termination.state_dict(),
+        "opt": model.opt.state_dict(),
+        "norms": {
+            k: {
+                "n": int(getattr(model, k).n),
+                "mean": torch.from_numpy(getattr(model, k).mean.copy()),
+                "m2": torch.from_numpy(getattr(model, k).m2.copy()),
+            }
+            for k in norms
+        },
+        "gen": model.gen.get_state(),
+        "rng": model.rng.bit_generator.state,
+        "fitted": bool(model.fitted),
+    }
+
+
+def load_model_state(model: EnvModel, state: dict[str, Any]) -> None:
+    """Restore :func:`model_state` into ``model``, an :class:`EnvModel` of the same shapes."""
+    if len(state["transitions"]) != len(model.transitions):
+        raise ValueError(
+            f"checkpoint has {len(state['transitions'])} transition models, this model "
+            f"{len(model.transitions)}"
+        )
+    for m, sd in zip(model.transitions, state["transitions"]):
+        m.load_state_dict(sd)
+    model.reward.load_state_dict(state["reward"])
+    model.termination.load_state_dict(state["termination"])
+    model.opt.load_state_dict(state["opt"])
+    for k, v in state["norms"].items():
+        norm = getattr(model, k)
+        norm.n, norm.mean, norm.m2 = int(v["n"]), v["mean"].numpy().copy(), v["m2"].numpy().copy()
+    model.gen.set_state(state["gen"])
+    model.rng.bit_generator.state = state["rng"]
+    model.fitted = bool(state["fitted"])
+
+
 def train(
     cfg: DynaPPOConfig,
     seed: int = 0,
     *,
     run_path: str | Path | None = None,
+    checkpoint_path: str | Path | None = None,
     progress: bool | None = None,
     scale: str | None = None,
     command: str | None = None,
 ) -> DynaPPOResult:
     """Algorithm 1: PPO on ``cfg.ppo.env_id`` with ``cfg.model_steps`` gated model steps per epoch.
 
-    ``run_path`` stores the merged per-epoch table (PPO's curve plus the model's columns) and the
-    episodes and diagnostics with :func:`thesis_rl.core.results.save_run`. A whole run is the unit of
-    resumption: a grid skips finished run files (:mod:`thesis_rl.repro.sweep`).
+    ``run_path`` stores the merged per-epoch table (PPO's curve plus the model's columns) and
+    the episodes and diagnostics with :func:`thesis_rl.core.results.save_run`; its meta has
+    ``resumed_at`` (the epochs after which the run was resumed, [] if none) and
+    ``exact_resume``. ``checkpoint_path`` checkpoints every ``cfg.ppo.checkpoint_every`` epochs
+    (PPO's checkpoint, with the :class:`DynaHook`'s state inside) and resumes from an existing
+    checkpoint exactly: the resumed run gives the uninterrupted run's numbers (all but the
+    wall-clock columns ``wall_time_s``, ``t_fit_s``, ``t_sim_s``). A grid skips finished run
+    files (:mod:`thesis_rl.repro.sweep`).
     """
     from thesis_rl.core.results import save_run
     from thesis_rl.core.scale import get_scale
@@ -458,11 +564,28 @@ def train(
     obs_dim, act_dim = env.observation_space.shape[0], env.action_space.shape[0]
     low, high = env.action_space.low.astype(np.float64), env.action_space.high.astype(np.float64)
     env.close()
-    hook = _Dyna(cfg, obs_dim, act_dim, low, high, seed)
-    res = ppo.train(cfg.ppo, seed, extra_transitions=hook, progress=progress, scale=scale)
+    hook = DynaHook(cfg, obs_dim, act_dim, low, high, seed)
+    res = ppo.train(
+        cfg.ppo,
+        seed,
+        extra_transitions=hook,
+        checkpoint_path=checkpoint_path,
+        progress=progress,
+        scale=scale,
+    )
     curve = {**res.curve, **{k: np.asarray(v, dtype=float) for k, v in hook.log.items()}}
     diag = hook.diag  # arrays; save_run writes them as JSON lists
-    out = DynaPPOResult(cfg, seed, curve, res.episodes, diag, res.agent, res.wall_time_s)
+    out = DynaPPOResult(
+        cfg,
+        seed,
+        curve,
+        res.episodes,
+        diag,
+        res.agent,
+        res.wall_time_s,
+        res.resumed_at,
+        res.exact_resume,
+    )
     if run_path is not None:
         save_run(
             run_path,
@@ -472,6 +595,11 @@ def train(
             scale=scale,
             wall_time_s=res.wall_time_s,
             command=command,
-            extra={"episodes": res.episodes, "diagnostics": diag},
+            extra={
+                "episodes": res.episodes,
+                "diagnostics": diag,
+                "resumed_at": res.resumed_at,
+                "exact_resume": res.exact_resume,
+            },
         )
     return out
