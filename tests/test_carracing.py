@@ -274,9 +274,6 @@ def test_bad_paths_and_arguments_are_clear_errors(tmp_path):
         collect(1, tmp_path / "file", progress=False)
     with pytest.raises(ValueError, match="rollouts"):
         collect(0, tmp_path / "x", progress=False)
-    with pytest.raises(SystemExit) as exc:
-        cr.main(["collect", "--rollouts", "1", "--out", str(tmp_path / "file")])
-    assert exc.value.code == 2
 
 
 def test_limit_threads_sets_blas_and_torch_to_one_thread_in_a_fresh_process():

@@ -27,8 +27,8 @@ What is here, top to bottom:
   ahead, wheels on the road), for probing the learned codes later.
 - :class:`RandomPolicy` -- what "a random policy" (§4.3.1) means here.
 - :func:`collect` -- rollouts in parallel processes, one compressed ``.npz`` shard
-  per rollout, written atomically, resumable; ``python -m thesis_rl.representation.carracing
-  collect --rollouts 2000 --out runs/carracing``.
+  per rollout, written atomically, resumable; ``thesis-rl run carracing_rollouts`` collects the
+  2,000 of §4.3.1.
 
 The indicator bar is the bottom 12 rows of the 96-row frame (``CarRacing._render_indicators``
 draws a black band of height 5/40 of the window: true speed, four ABS sensors, the
@@ -42,7 +42,6 @@ information, and the score printed in the bar cannot leak into the codes.
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import io
 import json
@@ -489,7 +488,7 @@ def load_shard(path: str | os.PathLike) -> dict[str, Any]:
     if not path.is_file():
         raise ShardError(
             f"{path}: no such rollout shard "
-            "(collect it with `python -m thesis_rl.representation.carracing collect`)"
+            "(collect it with `thesis-rl run carracing_rollouts`)"
         )
     try:
         with np.load(path, allow_pickle=False) as z:
@@ -636,7 +635,7 @@ def load_rollouts(
     if not out.is_dir():
         raise FileNotFoundError(
             f"{out}: no such rollout folder "
-            "(collect it with `python -m thesis_rl.representation.carracing collect`)"
+            "(collect it with `thesis-rl run carracing_rollouts`)"
         )
     paths = (
         sorted(out.glob("rollout_*.npz"))
@@ -649,49 +648,3 @@ def load_rollouts(
 
 
 # ----------------------------------------------------------------------------- command line
-def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        prog="python -m thesis_rl.representation.carracing", description=__doc__.splitlines()[0]
-    )
-    sub = parser.add_subparsers(dest="command", required=True)
-    c = sub.add_parser(
-        "collect", help="collect random-policy rollouts (resumes: finished shards are skipped)"
-    )
-    c.add_argument("--rollouts", type=int, default=2000, help="number of rollouts (§4.3.1: 2,000)")
-    c.add_argument("--out", required=True, help="folder for the shards rollout_00000.npz, ...")
-    c.add_argument("--seed", type=int, default=0, help="rollout i uses seed + i")
-    c.add_argument("--workers", type=int, default=None, help="processes (default: one per core)")
-    c.add_argument(
-        "--policy", choices=("smoothed", "uniform"), default="smoothed", help="the random policy"
-    )
-    c.add_argument(
-        "--max-decisions",
-        type=int,
-        default=None,
-        help="cap on decisions per rollout (default: whole episode)",
-    )
-    c.add_argument(
-        "--indicator",
-        choices=("mask", "crop"),
-        default="mask",
-        help="how the indicator bar is removed",
-    )
-    args = parser.parse_args(argv)
-    try:
-        summary = collect(
-            args.rollouts,
-            args.out,
-            seed=args.seed,
-            workers=args.workers,
-            cfg=CarRacingConfig(indicator=args.indicator),
-            policy=RandomPolicy(kind=args.policy),
-            max_decisions=args.max_decisions,
-        )
-    except (ValueError, OSError) as exc:
-        parser.exit(2, f"error: {exc}\n")
-    print(json.dumps(summary))
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())
