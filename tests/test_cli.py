@@ -1,4 +1,4 @@
-"""The thesis-rl command line: list, run (resume), sweep, claims; bad input exits 2 with a message."""
+"""The thesis-rl CLI: list, run (resume), sweep, claims; bad input exits 2 with a message."""
 
 import argparse
 import os
@@ -68,8 +68,21 @@ def test_an_unwritable_out_dir_is_refused_before_any_run(tmp_path, capsys):
 def test_every_experiment_runs_at_smoke_scale(name, tmp_path):
     # `thesis-rl run NAME --scale smoke` works for every registered experiment (its first variant)
     variant = next(iter(experiments.get(name).variants("smoke")))
-    args = ["run", name, "--scale", "smoke", "--seeds", "0", "--variant", variant,
-            "--out-dir", str(tmp_path), "--workers", "1", "--quiet"]
+    args = [
+        "run",
+        name,
+        "--scale",
+        "smoke",
+        "--seeds",
+        "0",
+        "--variant",
+        variant,
+        "--out-dir",
+        str(tmp_path),
+        "--workers",
+        "1",
+        "--quiet",
+    ]
     assert cli.main(args) == 0
     (task,) = experiments.tasks(name, "smoke", (0,), tmp_path, [variant])
     assert sweep.is_done(task)

@@ -1,4 +1,4 @@
-"""The package's architecture holds: layers by concern, nothing imports upward, no cycles, small files."""
+"""The package's layout holds: layers by concern, nothing imports upward, no cycles, small files."""
 
 from pathlib import Path
 
@@ -17,7 +17,9 @@ def test_nothing_imports_upward_and_there_are_no_cycles():
 def test_every_module_lives_in_a_layer_and_stays_small():
     r = layout.report(ROOT)
     for name in r["sizes"]:
-        assert layout.layer(name) is not None, f"{name} is outside core/, rl/, representation/, repro/"
+        assert layout.layer(name) is not None, (
+            f"{name} is outside core/, rl/, representation/, repro/"
+        )
     big = {n: s for n, s in r["sizes"].items() if s > MAX_LINES}
     assert not big, f"modules over {MAX_LINES} lines: {big}"
 

@@ -206,17 +206,17 @@ def test_dyna_q_agent_matches_mdp_dyna_q_on_a_maze_that_never_changes(monkeypatc
     )
 
 
-def test_command_line_writes_a_valid_run_file_and_resumes(tmp_path, monkeypatch):
+def test_the_registry_run_writes_a_valid_run_file_and_resumes(tmp_path):
     from thesis_rl.core.results import load_run
+    from thesis_rl.repro import runners
+    from thesis_rl.repro.experiments import setting
 
-    monkeypatch.setenv("THESIS_RL_SCALE", "smoke")
-    path = ns.main(["--task", "blocking", "--out", str(tmp_path)])
-    run = load_run(path, required_columns=("agent", "run", "reward_after_change"))
-    assert len(run.table["agent"]) == len(ns.AGENTS) * ns.MAZE_BUDGETS.smoke["runs"]
-    assert run.meta["scale"] == "smoke"
-    again = load_run(
-        ns.main(["--task", "blocking", "--out", str(tmp_path)])
-    )  # resumed from the checkpoint
-    np.testing.assert_array_equal(
-        run.table["reward_after_change"], again.table["reward_after_change"]
-    )
+    out = tmp_path / "blocking_smoke_s0.json"
+    runners.run_changing_maze({"task": "blocking", "scale": "smoke"}, 0, out)
+    run = load_run(out, required_columns=("agent", "run", "reward_after_change"))
+    assert len(run.table["agent"]) == len(ns.AGENTS) * setting("maze/blocking", "smoke").runs
+    assert run.meta["scale"] == "smoke" and run.meta["resumed_at"] == []
+    first = run.table["reward_after_change"]
+    out.unlink()
+    runners.run_changing_maze({"task": "blocking", "scale": "smoke"}, 0, out)  # same numbers again
+    np.testing.assert_array_equal(first, load_run(out).table["reward_after_change"])

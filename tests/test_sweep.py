@@ -1,4 +1,7 @@
-"""thesis_rl.repro.sweep: resumable grids (skip finished, redo corrupt, report failures, refuse bad names)."""
+"""thesis_rl.repro.sweep: resumable grids.
+
+Skip finished, redo corrupt, report failures, refuse bad names.
+"""
 
 import json
 from pathlib import Path
@@ -72,7 +75,9 @@ def test_an_unwritable_output_folder_fails_before_any_run(tmp_path):
     tasks, log = _grid(tmp_path)
     blocker = tmp_path / "file"
     blocker.write_text("not a folder")
-    tasks = [Task(t.experiment, t.seed, t.params, blocker / "sub" / Path(t.out).name) for t in tasks]
+    tasks = [
+        Task(t.experiment, t.seed, t.params, blocker / "sub" / Path(t.out).name) for t in tasks
+    ]
     with pytest.raises(OSError, match="cannot write run files to .*nothing was run"):
         run_sweep(tasks, workers=1, progress=False)
     assert _runs(log) == []  # no task started
@@ -133,8 +138,8 @@ def test_bad_sweep_arguments(tmp_path):
 
 
 def test_parallel_workers_give_the_same_numbers_as_one_process(tmp_path):
-    """Two processes at a time (spawned, one torch thread each) write the same tables as one process,
-    and a task failing in a worker process is reported while the others finish."""
+    """Two processes at a time (spawned, one torch thread each) write the same tables as one
+    process, and a task failing in a worker process is reported while the others finish."""
     a = experiments.tasks("dyna_maze", "smoke", (0, 1), tmp_path / "a", ["n5"])
     b = experiments.tasks("dyna_maze", "smoke", (0, 1), tmp_path / "b", ["n5"])
     (tmp_path / "f").mkdir()

@@ -246,7 +246,7 @@ def save_run(
 
 
 def load_run(path: str | os.PathLike, *, required_columns: tuple[str, ...] = ()) -> Run:
-    """Load and validate a run file; raise :class:`RunFileError` naming the file if anything is wrong."""
+    """Load and validate a run file; any problem raises :class:`RunFileError` naming the file."""
     path = Path(path)
     if not path.is_file():
         raise RunFileError(
@@ -286,7 +286,7 @@ def load_run(path: str | os.PathLike, *, required_columns: tuple[str, ...] = ())
 
 # ----------------------------------------------------------------------------- checkpoints
 def save_checkpoint(path: str | os.PathLike, state: Mapping[str, Any]) -> Path:
-    """``torch.save(state)`` to ``path`` atomically (so an interrupted save keeps the old checkpoint)."""
+    """``torch.save(state)`` to ``path`` atomically (interrupted saves keep the old checkpoint)."""
     import io
 
     import torch
@@ -319,7 +319,7 @@ def _checkpoint_allow_list() -> list:
 
 
 def load_checkpoint(path: str | os.PathLike) -> dict[str, Any] | None:
-    """The checkpoint at ``path``, or ``None`` if there is none; a corrupt one raises :class:`RunFileError`.
+    """The checkpoint at ``path``, or ``None`` if none; a corrupt one raises :class:`RunFileError`.
 
     Loading never runs code from the file: ``torch.load(weights_only=True)`` unpickles only
     tensors, containers, numbers and strings, plus the NumPy types of ``_checkpoint_allow_list()``;
@@ -359,9 +359,9 @@ def load_checkpoint(path: str | os.PathLike) -> dict[str, Any] | None:
                 "delete it to start afresh"
             ) from exc
         raise RunFileError(
-            f"{path}: refused to load: the checkpoint holds objects outside the allow-list of tensors, numbers, "
-            f"containers and NumPy arrays ({why}), so it was not written by this library "
-            "and could run code; delete it to start afresh"
+            f"{path}: refused to load: the checkpoint holds objects outside the allow-list of "
+            f"tensors, numbers, containers and NumPy arrays ({why}), so it was not written by "
+            "this library and could run code; delete it to start afresh"
         ) from exc
     except Exception as exc:  # torch raises several types for a damaged file
         raise RunFileError(
@@ -369,6 +369,7 @@ def load_checkpoint(path: str | os.PathLike) -> dict[str, Any] | None:
         ) from exc
     if not isinstance(state, dict):
         raise RunFileError(
-            f"{path}: not a checkpoint (a {type(state).__name__}, not a dict); delete it to start afresh"
+            f"{path}: not a checkpoint (a {type(state).__name__}, not a dict); "
+            "delete it to start afresh"
         )
     return state

@@ -1,1 +1,1 @@
-"""The reproduction machinery: claims and the scorecard, the experiment registry, sweeps, the command line."""
+"""The reproduction machinery: claims, scorecard, experiment registry, sweeps, command line."""

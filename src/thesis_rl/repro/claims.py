@@ -1,7 +1,7 @@
 """The claims registry: every quantitative thesis claim, measured, with a computed verdict.
 
-Implements the rules of evidence of the book's preface ("How a claim is judged"). A chapter measures a
-claim and calls :func:`record`; the record (thesis statement and number, our
+Implements the rules of evidence of the book's preface ("How a claim is judged"). A chapter measures
+a claim and calls :func:`record`; the record (thesis statement and number, our
 estimate with its 95 % CI, the scale it comes from) is written as one JSON
 file under :func:`claims_dir`. The verdict is never typed in: :func:`verdict`
 computes it from the numbers. The scorecard page (Chapter 6) renders all
@@ -46,12 +46,15 @@ EXPORT_ENV_VAR = "THESIS_RL_CLAIMS_EXPORT_DIR"
 
 
 def claims_dir() -> Path:
-    """Where records go: ``$THESIS_RL_CLAIMS_DIR``, else ``./_claims`` (``make`` sets the variable)."""
+    """Where records go: ``$THESIS_RL_CLAIMS_DIR``, else ``./_claims`` (set by ``make``)."""
     return Path(os.environ.get(ENV_VAR) or Path.cwd() / "_claims")
 
 
 def export_dir() -> Path:
-    """Where :func:`export` writes: ``$THESIS_RL_CLAIMS_EXPORT_DIR`` (set by the book build), else ``claims_dir()/export``."""
+    """Where :func:`export` writes: ``$THESIS_RL_CLAIMS_EXPORT_DIR``, else ``claims_dir()/export``.
+
+    The book build sets the variable.
+    """
     return Path(os.environ.get(EXPORT_ENV_VAR) or claims_dir() / "export")
 
 
@@ -76,7 +79,7 @@ class Reading:
 
 @dataclasses.dataclass(frozen=True)
 class Claim:
-    """One thesis claim and our measurement of it (see module docstring for the sign conventions)."""
+    """One thesis claim and our measurement (see module docstring for the sign conventions)."""
 
     id: str
     statement: str  # the thesis's words, quoted
@@ -151,10 +154,11 @@ def verdict(claim: Claim) -> str:
 
 
 def seeds_to_settle(claim: Claim) -> int | None:
-    """For a claim whose CI includes "no effect", about how many runs would make the CI exclude it if the
-    effect and the spread stayed as measured, ``n * (half_width / abs(effect))**2``, since the half-width
-    shrinks as 1/√n (the preface's rules ask inconclusive verdicts to say this). ``None`` when the CI
-    already excludes "no effect", or when the measured effect is exactly zero."""
+    """For a claim whose CI includes "no effect", about how many runs would make the CI exclude it
+    if the effect and the spread stayed as measured, ``n * (half_width / abs(effect))**2``, since
+    the half-width shrinks as 1/√n (the preface's rules ask inconclusive verdicts to say this).
+    ``None`` when the CI already excludes "no effect", or when the measured effect is exactly
+    zero."""
     effect = claim.ours.value - claim.null
     if not claim.ours.low <= claim.null <= claim.ours.high or effect == 0 or claim.ours.n < 2:
         return None
@@ -182,7 +186,7 @@ def record(claim: Claim, directory: str | os.PathLike | None = None) -> Path:
 
 
 def load_all(directory: str | os.PathLike | None = None) -> list[Claim]:
-    """Every recorded claim, sorted by id; a corrupt record raises ``ValueError`` naming the file."""
+    """Every recorded claim sorted by id; a corrupt record raises ``ValueError`` naming the file."""
     directory = Path(directory) if directory is not None else claims_dir()
     out = []
     for path in sorted(directory.glob("*.json")):

@@ -38,7 +38,8 @@ def parse_seeds(text: str) -> tuple[int, ...]:
             b = int(hi) if sep else a
         except ValueError:
             raise argparse.ArgumentTypeError(
-                f"invalid seeds {text!r}: use N, A-B (inclusive) or a comma list such as 0-4 or 0,3,7"
+                f"invalid seeds {text!r}: use N, A-B (inclusive) or a comma list "
+                "such as 0-4 or 0,3,7"
             ) from None
         if a < 0 or b < a:
             raise argparse.ArgumentTypeError(f"invalid seed range {part!r}: need 0 <= A <= B")
@@ -187,14 +188,16 @@ def _run_grid(tasks, args, backend: str = "local", address: str | None = None) -
     check_writable(tasks)  # before any work: an unwritable --out-dir loses nothing
     n_done = sum(is_done(t) for t in tasks)
     print(
-        f"{len(tasks)} runs ({n_done} already done, skipped) -> {args.out_dir}/ [backend: {backend}]",
+        f"{len(tasks)} runs ({n_done} already done, skipped) -> {args.out_dir}/ "
+        f"[backend: {backend}]",
         file=sys.stderr,
     )
     report = run_sweep(
         tasks, workers=args.workers, progress=not args.quiet, backend=backend, address=address
     )
     print(
-        f"finished {len(report.finished)}, skipped {len(report.done_before)}, failed {len(report.failed)}"
+        f"finished {len(report.finished)}, skipped {len(report.done_before)}, "
+        f"failed {len(report.failed)}"
     )
     for out, err in sorted(report.failed.items()):
         last = err.strip().splitlines()[-1] if err.strip() else "unknown error"
@@ -285,7 +288,8 @@ def cmd_claims(args) -> int:
         print(f"{c.id}  [{claims.verdict(c).upper()}]  ({c.source}, {c.scale} scale)")
         print(textwrap.fill(c.statement, width, initial_indent="    ", subsequent_indent="    "))
         print(
-            f"    {thesis}ours {c.ours.value:.4g}{unit} [{c.ours.low:.4g}, {c.ours.high:.4g}], n = {c.ours.n}"
+            f"    {thesis}ours {c.ours.value:.4g}{unit} "
+            f"[{c.ours.low:.4g}, {c.ours.high:.4g}], n = {c.ours.n}"
         )
         print(
             textwrap.fill(
@@ -319,7 +323,8 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_USAGE
     except KeyboardInterrupt:
         print(
-            "\nthesis-rl: interrupted; run the same command again to resume (finished runs are kept)",
+            "\nthesis-rl: interrupted; run the same command again to resume "
+            "(finished runs are kept)",
             file=sys.stderr,
         )
         return 130

@@ -1,8 +1,8 @@
-"""Chapter 3's stored grid (§3.3): its arms, sweep tasks and run files, and the Table 3.1 statistics.
+"""Chapter 3's stored grid (§3.3): its arms, sweep tasks and run files, and Table 3.1's statistics.
 
 The algorithm is :mod:`thesis_rl.rl.dyna_ppo`; this module only names the runs the chapter reads
-(``data/dyna_ppo/<arm>__<env>_paper_s<seed>.json``), builds them as :mod:`thesis_rl.repro.sweep` tasks
-and computes Table 3.1's improvement ratio, the acceptance rates and Fig. 3.5's episode grid.
+(``data/dyna_ppo/<arm>__<env>_paper_s<seed>.json``), builds them as :mod:`thesis_rl.repro.sweep`
+tasks and computes Table 3.1's improvement ratio, the acceptance rates and Fig. 3.5's episode grid.
 """
 
 from __future__ import annotations
@@ -31,7 +31,10 @@ STORE = Path("data") / "dyna_ppo"
 
 
 def run_file(store: str | Path, arm: str, env_id: str, seed: int, scale: str = "paper") -> Path:
-    """The stored run of (``arm``, ``env_id``, ``seed``): :func:`thesis_rl.repro.experiments.run_file`."""
+    """The stored run of (``arm``, ``env_id``, ``seed``).
+
+    See :func:`thesis_rl.repro.experiments.run_file`.
+    """
     return _named(store, f"{arm}__{env_id}", scale, seed)
 
 
@@ -100,7 +103,8 @@ def improvement_ratio(r_model: np.ndarray, r_base: np.ndarray, *, sign_safe: boo
 
 R_READINGS = {"epoch reward sum": "real_reward_sum", "episode return": "mean_return"}
 """Two readings of Table 3.1's "R is a cumulative reward in an epoch": the sum of the rewards of the
-epoch's T real steps, or the mean return of the episodes that ended in the epoch (the run-file column)."""
+epoch's T real steps, or the mean return of the episodes that ended in the epoch (the run-file
+column)."""
 
 
 def seeds_of(runs: dict, arm: str, env_id: str) -> list[int]:
@@ -129,16 +133,16 @@ def paired_improvements(
 
 
 def acceptance(table) -> np.ndarray:
-    """Per-epoch acceptance rate of the gate, accepted / candidate simulated transitions (NaN if none),
-    from a run file's table or a result's curve."""
+    """Per-epoch acceptance rate of the gate, accepted / candidate simulated transitions (NaN if
+    none), from a run file's table or a result's curve."""
     cand, acc = np.asarray(table["sim_candidates"], float), np.asarray(table["sim_accepted"], float)
     with np.errstate(invalid="ignore", divide="ignore"):
         return np.where(cand > 0, acc / np.maximum(cand, 1), np.nan)
 
 
 def on_episode_grid(runs: list, n_points: int = 60) -> tuple[np.ndarray, np.ndarray]:
-    """Fig. 3.5's x-axis: each run's per-epoch mean episode return interpolated onto a common grid of
-    collected episodes (up to the fewest any run collected); returns (grid, runs x points)."""
+    """Fig. 3.5's x-axis: each run's per-epoch mean episode return interpolated onto a common grid
+    of collected episodes (up to the fewest any run collected); returns (grid, runs x points)."""
     ends = [float(r.table["episodes"][-1]) for r in runs]
     starts = [float(r.table["episodes"][0]) for r in runs]
     grid = np.linspace(max(starts), min(ends), n_points)

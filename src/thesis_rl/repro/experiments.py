@@ -265,7 +265,7 @@ SETTINGS: dict[str, Setting] = {
 
 
 def setting(name: str, scale: str | None = None) -> Any:
-    """The configuration ``name`` of :data:`SETTINGS` at ``scale`` (default: ``$THESIS_RL_SCALE``)."""
+    """The setting ``name`` of :data:`SETTINGS` at ``scale`` (default: ``$THESIS_RL_SCALE``)."""
     if name not in SETTINGS:
         import difflib
 
@@ -373,10 +373,11 @@ GRID_SEEDS = {"table31": tuple(range(5)), "extra": tuple(range(3))}
 
 
 def dyna_ppo_variants(scale: str) -> dict[str, dict[str, Any]]:
-    """The grid's runs as ``<arm>__<env>`` variants of the ``dyna_ppo`` experiment: Table 3.1's three
-    arms on three environments, then Hopper's gate readings, Δs model and model-step sweep. At
-    ``paper`` scale the stored grid's budgets (:data:`GRID_STEPS`), at ``book`` and ``smoke`` those of
-    the chapter's live run (:data:`thesis_rl.repro.experiments.SETTINGS` ``"dyna_ppo/live"``)."""
+    """The grid's runs as ``<arm>__<env>`` variants of the ``dyna_ppo`` experiment: Table 3.1's
+    three arms on three environments, then Hopper's gate readings, Δs model and model-step sweep.
+    At ``paper`` scale the stored grid's budgets (:data:`GRID_STEPS`), at ``book`` and ``smoke``
+    those of the chapter's live run (:data:`thesis_rl.repro.experiments.SETTINGS`
+    ``"dyna_ppo/live"``)."""
     live = setting("dyna_ppo/live", scale)
     small = {k: v for k, v in live.items() if k != "env_id"}
     out = {}
@@ -391,7 +392,7 @@ def dyna_ppo_variants(scale: str) -> dict[str, dict[str, Any]]:
 
 
 def dyna_ppo_seeds(scale: str, variant: str) -> tuple[int, ...]:
-    """The seeds of one variant: at ``paper`` scale 5 for Table 3.1's arms, 3 for Hopper's readings."""
+    """One variant's seeds: at ``paper`` scale 5 for Table 3.1's arms, 3 for Hopper's readings."""
     if scale != "paper":
         return {"smoke": (0,), "book": (0, 1)}[scale]
     arm = variant.split("__")[0]
@@ -431,7 +432,8 @@ REGISTRY: dict[str, Experiment] = {
     "dsprites_metrics": Experiment(
         "thesis_rl.repro.runners:run_dsprites_metrics",
         "§4.4 (Fig. 4.11)",
-        "Higgins, FactorVAE, MIG and DCI scores of the stored dSprites models, one metric seed a run",
+        "Higgins, FactorVAE, MIG and DCI scores of the stored dSprites models, "
+        "one metric seed a run",
         lambda scale: {"stored_models": {}},
         {"smoke": (0, 1), "book": tuple(range(10)), "paper": tuple(range(10))},
     ),
@@ -475,7 +477,7 @@ REGISTRY: dict[str, Experiment] = {
 
 
 def get(name: str) -> Experiment:
-    """The registered experiment ``name``; an unknown name raises ``ValueError`` listing the known ones."""
+    """The registered experiment ``name``; unknown names raise ``ValueError`` listing known ones."""
     if name not in REGISTRY:
         import difflib
 

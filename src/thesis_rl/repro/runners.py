@@ -40,7 +40,7 @@ def _stem(out: Path) -> str:
 
 # ----------------------------------------------------------------------------- Chapter 2
 def run_dyna_maze(params: Mapping[str, Any], seed: int, out: Path) -> None:
-    """One run of tabular Dyna-Q with ``planning_steps`` n on the Dyna maze (S&B Fig. 8.2, §2.2.1)."""
+    """One tabular Dyna-Q run with ``planning_steps`` n on the Dyna maze (S&B Fig. 8.2, §2.2.1)."""
     from thesis_rl.core.results import save_run
     from thesis_rl.rl import mdp
 
@@ -193,7 +193,7 @@ def _rollouts_for(params: Mapping[str, Any], out: Path) -> tuple[Path, dict[str,
 
 
 def run_carracing_model(params: Mapping[str, Any], seed: int, out: Path) -> None:
-    """Train the VAE or VAE/GAN of §4.3.1 on rollout frames; stores ``<stem>.pt`` and ``<stem>.json``."""
+    """Train §4.3.1's VAE or VAE/GAN on rollout frames; stores ``<stem>.pt`` and ``<stem>.json``."""
     from thesis_rl.representation.latent import carracing_model_config
     from thesis_rl.repro import latent_runs
 
@@ -274,20 +274,7 @@ def run_changing_maze(params: Mapping[str, Any], seed: int, out: Path) -> None:
     t0 = time.perf_counter()
     cfg = dataclasses.replace(setting(f"maze/{params['task']}", params["scale"]), seed=seed)
     res = ns.train(cfg, checkpoint=f"{out}.ckpt", progress=False)
-    table: dict[str, list] = {
-        "agent": [],
-        "run": [],
-        "reward_before_change": [],
-        "reward_after_change": [],
-    }
-    for a in ns.AGENTS:
-        for i, (b, after) in enumerate(
-            zip(res.cum_reward[a][:, cfg.change_at - 1], res.reward_after_change(a))
-        ):
-            table["agent"].append(a)
-            table["run"].append(i)
-            table["reward_before_change"].append(float(b))
-            table["reward_after_change"].append(float(after))
+    table = ns.change_table(res)
     save_run(
         out,
         table,
@@ -296,5 +283,6 @@ def run_changing_maze(params: Mapping[str, Any], seed: int, out: Path) -> None:
         scale=params["scale"],
         wall_time_s=time.perf_counter() - t0,
         command=_command("changing_maze", params, seed),
+        extra={"resumed_at": res.resumed_at},
     )
     _finish_checkpoint(out)

@@ -48,7 +48,7 @@ def _row(c: Claim) -> dict[str, Any]:
 
 
 def table(directory: str | os.PathLike | None = None):
-    """All recorded claims as one ``pandas.DataFrame`` (one row per claim), for the scorecard page."""
+    """All recorded claims as a ``pandas.DataFrame`` (one row per claim), for the scorecard page."""
     import pandas as pd
 
     return pd.DataFrame(
@@ -70,9 +70,10 @@ def table(directory: str | os.PathLike | None = None):
 def export(
     out_dir: str | os.PathLike | None = None, directory: str | os.PathLike | None = None
 ) -> tuple[Path, Path]:
-    """Write every record to ``out_dir`` as ``claims.json`` (full records) and ``claims.csv`` (one row per claim).
+    """Write every record to ``out_dir`` as ``claims.json`` and ``claims.csv``.
 
-    Both files are written atomically; returns their paths. ``out_dir`` defaults to :func:`export_dir`.
+    ``claims.json`` holds the full records, ``claims.csv`` one row per claim. Both files are
+    written atomically; returns their paths. ``out_dir`` defaults to :func:`export_dir`.
     """
     out = Path(out_dir) if out_dir is not None else export_dir()
     recs = load_all(directory)
@@ -153,13 +154,14 @@ _CSS = """
 .sc-wrap{overflow-x:auto;margin-bottom:1.5em}
 table.scorecard{min-width:1100px;width:100%;font-size:0.84em;border-collapse:collapse;word-break:normal;
   overflow-wrap:normal;hyphens:none}
-table.scorecard td,table.scorecard th{vertical-align:top;padding:5px 7px;border-bottom:1px solid #8884;text-align:left}
+table.scorecard td,table.scorecard th{vertical-align:top;padding:5px 7px;
+  border-bottom:1px solid #8884;text-align:left}
 table.scorecard td.sc-num,table.scorecard td.sc-nowrap{white-space:nowrap}
 table.scorecard small{opacity:.75}
-.sc-badge{display:inline-block;padding:1px 8px;border-radius:10px;font-size:.85em;font-weight:600;white-space:nowrap;
-  line-height:1.6}
-.sc-prov{display:inline-block;padding:0 6px;border:1px solid currentColor;border-radius:10px;font-size:.75em;
-  white-space:nowrap;opacity:.8;margin-top:2px}
+.sc-badge{display:inline-block;padding:1px 8px;border-radius:10px;font-size:.85em;font-weight:600;
+  white-space:nowrap;line-height:1.6}
+.sc-prov{display:inline-block;padding:0 6px;border:1px solid currentColor;border-radius:10px;
+  font-size:.75em;white-space:nowrap;opacity:.8;margin-top:2px}
 .sc-bar{display:flex;height:14px;border-radius:4px;overflow:hidden;min-width:200px;max-width:420px}
 .sc-bar span{display:block;height:100%}
 table.sc-summary td{padding:3px 8px;vertical-align:middle;white-space:nowrap}
@@ -178,11 +180,12 @@ def _fmt(e: Estimate, unit: str) -> str:
 
 
 def html(directory: str | os.PathLike | None = None) -> str:
-    """The scorecard as HTML: a verdict summary per chapter (badges and a stacked bar), then one table per chapter.
+    """The scorecard as HTML, per chapter: a verdict summary (badges, a stacked bar), then a table.
 
-    Each row: the thesis's words and source, the thesis's number, ours with its 95 % CI, a verdict badge
-    (marked provisional below paper scale), the scale, the reading used, and the other readings collapsed.
-    Implementation checks (kind ``check``) are summarised apart from thesis claims.
+    Each row: the thesis's words and source, the thesis's number, ours with its 95 % CI, a verdict
+    badge (marked provisional below paper scale), the scale, the reading used, and the other
+    readings collapsed. Implementation checks (kind ``check``) are summarised apart from thesis
+    claims.
     """
     import html as html_lib
     from collections import Counter
@@ -206,7 +209,8 @@ def html(directory: str | os.PathLike | None = None) -> str:
         )
         prov = sum(c.provisional for c in group)
         return (
-            f"<tr><td><b>{esc(label)}</b></td><td>{len(group)}</td><td><div class='sc-bar'>{bar}</div></td>"
+            f"<tr><td><b>{esc(label)}</b></td><td>{len(group)}</td>"
+            f"<td><div class='sc-bar'>{bar}</div></td>"
             f"<td>{badges}</td><td><small>{prov} provisional</small></td></tr>"
         )
 
@@ -224,8 +228,8 @@ def html(directory: str | os.PathLike | None = None) -> str:
     parts = [
         _CSS,
         f"<p><b>{len(recs)} records</b> ({scales}).</p>",
-        "<div class='sc-wrap'><table class='sc-summary'><tr><th>chapter</th><th>claims</th><th>verdicts</th>"
-        "<th></th><th></th></tr>" + "".join(rows) + "</table></div>",
+        "<div class='sc-wrap'><table class='sc-summary'><tr><th>chapter</th><th>claims</th>"
+        "<th>verdicts</th><th></th><th></th></tr>" + "".join(rows) + "</table></div>",
     ]
     head = (
         "<tr><th style='width:25%'>the thesis says</th><th style='width:9%'>thesis's number</th>"
@@ -248,7 +252,8 @@ def html(directory: str | os.PathLike | None = None) -> str:
                 reading += f"<br><small>{esc(c.note)}</small>"
             if c.other_readings:
                 items = "".join(
-                    f"<li><b>{esc(r.name)}</b>: {_fmt(r.ours, esc(unit))} {_badge(c.reading_verdict(r))}"
+                    f"<li><b>{esc(r.name)}</b>: {_fmt(r.ours, esc(unit))} "
+                    f"{_badge(c.reading_verdict(r))}"
                     + (f"<br><small>{esc(r.measure)}</small>" if r.measure else "")
                     + (f"<br><small>{esc(r.note)}</small>" if r.note else "")
                     + "</li>"
@@ -256,7 +261,8 @@ def html(directory: str | os.PathLike | None = None) -> str:
                 )
                 others = (
                     f"<details><summary>{len(c.other_readings)} other reading"
-                    f"{'s' if len(c.other_readings) > 1 else ''}</summary><ul>{items}</ul></details>"
+                    f"{'s' if len(c.other_readings) > 1 else ''}</summary>"
+                    f"<ul>{items}</ul></details>"
                 )
             else:
                 others = "<small>none</small>"

@@ -9,8 +9,9 @@ process per core by default, so two cores run two seeds side by side.
 
 Experiments are named by ``"module:function"`` so that a worker process can import them::
 
-    tasks = [Task("thesis_rl.repro.dyna_grid:run_experiment", seed=s, params={"env_id": "Hopper-v5"},
-                  out=f"data/dyna_ppo/hopper_s{s}.json") for s in range(5)]
+    tasks = [Task("thesis_rl.repro.dyna_grid:run_experiment", seed=s,
+                  params={"env_id": "Hopper-v5"}, out=f"data/dyna_ppo/hopper_s{s}.json")
+             for s in range(5)]
     run_sweep(tasks, workers=2)
 
 The same grid runs on a Ray cluster with ``run_sweep(tasks, backend="ray", address=ADDR)``
@@ -143,7 +144,8 @@ class SweepReport:
         if self.failed:
             first = next(iter(self.failed.values()))
             raise RuntimeError(
-                f"{len(self.failed)} task(s) failed: {sorted(self.failed)}\nfirst traceback:\n{first}"
+                f"{len(self.failed)} task(s) failed: {sorted(self.failed)}\n"
+                f"first traceback:\n{first}"
             )
 
 

@@ -1,6 +1,6 @@
 """Learned environment models for Dyna-PPO: the MC-dropout VAE transition model, the reward and
-termination models, and the gates that accept or reject a simulated transition (thesis §3.2.2-§3.2.4,
-Figs 3.1 and 3.7, Algorithm 1 lines 11 and 18-25).
+termination models, and the gates that accept or reject a simulated transition (thesis
+§3.2.2-§3.2.4, Figs 3.1 and 3.7, Algorithm 1 lines 11 and 18-25).
 
 State-transition model (§3.2.3). "An Encoder-Decoder architecture, in particular, a Variational
 Autoencoder": the encoder maps (s, a) to the mean μ and standard deviation σ of a Gaussian over a
@@ -15,8 +15,8 @@ Choices the thesis leaves open, ours (each is a field of :class:`ModelConfig`):
 - inputs and targets are standardised with running statistics of all real data seen so far
   (networks train badly on raw MuJoCo scales; running, not per-epoch, statistics keep the meaning of
   a warm-started network's inputs stable from epoch to epoch);
-- the decoder predicts s' (the thesis) or Δs = s' - s (PETS, MBPO), ``target`` = ``"next_state"`` or ``"delta"``:
-  a reading the chapter measures;
+- the decoder predicts s' (the thesis) or Δs = s' - s (PETS, MBPO), ``target`` =
+  ``"next_state"`` or ``"delta"``: a reading the chapter measures;
 - at inference z = μ (``z_at_inference="mean"``), so the MC spread is the dropout (epistemic) part
   that §3.2.2 is about, not the code's sampling noise; ``"sample"`` draws z for every pass;
 - one hidden layer of 100 units (Table 3.2 "hidden size") in the encoder and two in the decoder,
@@ -31,8 +31,8 @@ input is the transition (s, a, ŝ') -- §3.2.3, "given the simulated state trans
 model predicts a reward based on the transition" -- rather than Alg. 1 l. 22's r(s_t, a_t);
 ``reward_inputs="state_action"`` gives the pseudo-code's reading.
 
-References: Kingma & Welling 2013 (VAE); Gal & Ghahramani 2016 (MC-dropout); Chua et al. 2018 (PETS);
-Janner et al. 2019 (MBPO).
+References: Kingma & Welling 2013 (VAE); Gal & Ghahramani 2016 (MC-dropout); Chua et al. 2018
+(PETS); Janner et al. 2019 (MBPO).
 """
 
 from __future__ import annotations
@@ -77,7 +77,10 @@ class ModelConfig:
     z_at_inference: str = "mean"
     """The code used at inference: the posterior "mean" (ours) or a "sample" per pass."""
     reward_inputs: str = "transition"
-    """Reward/termination inputs: "transition" (s, a, s') as §3.2.3, or "state_action" as Alg. 1 l. 22."""
+    """Reward/termination inputs: "transition" (s, a, s') as §3.2.3, or "state_action".
+
+    "state_action" is as Alg. 1 l. 22.
+    """
     ensemble_size: int = 5
     """Members of the ensemble-disagreement model (beyond the thesis; PETS/MBPO use 5-7)."""
 
@@ -150,7 +153,10 @@ def relu_mlp(n_in: int, hidden: int, n_out: int, layers: int) -> nn.Sequential:
 
 
 class TransitionVAE(nn.Module):
-    """``q(z | s, a) = N(μ, diag σ²)``, z ∈ R^{d_s}; decoder z -> s' (or Δs) with dropout (Figs 3.1, 3.7)."""
+    """``q(z | s, a) = N(μ, diag σ²)``, z ∈ R^{d_s}; decoder z -> s' (or Δs) with dropout.
+
+    Figs 3.1 and 3.7.
+    """
 
     def __init__(self, obs_dim: int, act_dim: int, hidden: int, dropout_rate: float):
         super().__init__()
@@ -196,7 +202,7 @@ class TransitionVAE(nn.Module):
         kl_weight: float,
         generator: torch.Generator | None = None,
     ) -> torch.Tensor:
-        """Squared prediction error + KL per row, averaged (§3.3.1): one fresh dropout mask per row."""
+        """Row-mean squared prediction error + KL (§3.3.1): one fresh dropout mask per row."""
         mu, log_sigma = self.encode(x)
         z = mu + log_sigma.exp() * torch.randn(mu.shape, generator=generator)
         pred = self.decode(z, self.masks(x.shape[0], generator))
@@ -213,7 +219,7 @@ class TransitionVAE(nn.Module):
         z_mode: str = "mean",
         generator: torch.Generator | None = None,
     ) -> tuple[torch.Tensor, torch.Tensor]:
-        """MC-dropout: I passes as one (I·B)-row forward; returns mean and std over passes, (B, d_s) each."""
+        """MC-dropout: I passes as one (I·B)-row forward; mean and std over them, (B, d_s) each."""
         b = x.shape[0]
         mu, log_sigma = self.encode(
             x
@@ -252,7 +258,8 @@ class EnvModel:
         params = [
             p for m in (*self.transitions, self.reward, self.termination) for p in m.parameters()
         ]
-        # one flat Adam for the three models (the same optimiser as PPO's: few whole-buffer operations)
+        # one flat Adam for the three models (the same optimiser as PPO's: few whole-buffer
+        # operations)
         from thesis_rl.core.optim import FlatAdam
 
         self.opt = FlatAdam(params, cfg.learning_rate, eps=1e-8)
@@ -289,7 +296,7 @@ class EnvModel:
         next_obs: np.ndarray,
         terminated: np.ndarray,
     ) -> dict[str, float]:
-        """``cfg.fit_passes`` passes of minibatch Adam over the given real transitions (Alg. 1 l. 13).
+        """``cfg.fit_passes`` passes of minibatch Adam on the given real transitions (Alg. 1 l. 13).
 
         Rows whose next state is unknown carry NaN in ``next_obs``; they train only the termination
         model when ``reward_inputs="state_action"``, and are dropped otherwise.
@@ -345,7 +352,7 @@ class EnvModel:
     def predict(
         self, obs: torch.Tensor, act: torch.Tensor
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
-        """ŝ' (MC mean, raw units), its per-dimension spread (raw units), r̂ and P(terminal); (B, ·) each.
+        """ŝ' (MC mean) and its per-dimension spread, in raw units; r̂ and P(terminal); (B, ·) each.
 
         One model: MC-dropout over ``mc_iterations`` passes. An ensemble: the members' predictions
         without dropout, mean and standard deviation across members.
@@ -373,7 +380,7 @@ class EnvModel:
 
 # ============================================================================ the gates
 def centred_gate(next_obs: np.ndarray, mu: np.ndarray, sigma: np.ndarray, k: float) -> np.ndarray:
-    """§3.2.4: accept iff every dimension lies in μ ± kσ of the epoch's real states; (B, d_s) -> (B,)."""
+    """§3.2.4: accept iff each dimension is in the epoch's real-state μ ± kσ; (B, d_s) -> (B,)."""
     if not k > 0:
         raise ValueError(f"gate width k must be > 0, got {k!r}")
     return (np.abs(np.asarray(next_obs) - mu) < k * sigma).all(-1)
@@ -386,7 +393,7 @@ def literal_gate(next_obs: np.ndarray, sigma: np.ndarray) -> np.ndarray:
 
 
 def uncertainty_score(spread: np.ndarray, state_sigma: np.ndarray) -> np.ndarray:
-    """The model's spread in units of each dimension's real-state σ, averaged over dimensions; (B, d_s) -> (B,).
+    """The model's spread in units of each dimension's real-state σ, averaged; (B, d_s) -> (B,).
 
     Dividing by σ makes dimensions of different units comparable without per-task tuning (§3.4).
     """
@@ -394,7 +401,10 @@ def uncertainty_score(spread: np.ndarray, state_sigma: np.ndarray) -> np.ndarray
 
 
 def uncertainty_gate(score: np.ndarray, threshold: float) -> np.ndarray:
-    """Beyond the thesis (§3.4's future work): accept iff the model's own uncertainty is at most ``threshold``."""
+    """Accept iff the model's own uncertainty is at most ``threshold``.
+
+    Beyond the thesis (§3.4's future work).
+    """
     return np.asarray(score) <= threshold
 
 
@@ -494,12 +504,12 @@ GATES: dict[str, Gate] = {
         ),
     )
 }
-"""Every gate by name: ``DynaPPOConfig.gate``, the arms of the grid and the chapter look them up here.
+"""Every gate by name: ``DynaPPOConfig.gate``, the grid's arms and the chapter look them up here.
 Adding a gate is one entry."""
 
 
 def real_state_acceptance(obs: np.ndarray, k: float = 1.0) -> dict[str, float]:
-    """How often the epoch's *real* states pass the gate tests: the reference a perfect model would get."""
+    """How often the epoch's *real* states pass the gates: the reference a perfect model gets."""
     obs = np.asarray(obs, dtype=np.float64)
     mu, sigma = obs.mean(0), obs.std(0) + 1e-12
     return {
@@ -509,5 +519,5 @@ def real_state_acceptance(obs: np.ndarray, k: float = 1.0) -> dict[str, float]:
 
 
 def gaussian_all_dims(k: float, dims: int) -> float:
-    """P(all of ``dims`` independent Gaussians lie within ±kσ) = erf(k/√2)^dims (e.g. 0.68^11 for Hopper)."""
+    """P(all ``dims`` independent Gaussians lie in ±kσ) = erf(k/√2)^dims, e.g. 0.68^11 (Hopper)."""
     return math.erf(k / math.sqrt(2)) ** dims

@@ -1,4 +1,4 @@
-"""Non-stationary mazes: Dyna-Q, Dyna-Q+ and Dyna-Q with the entropy-adaptive step size (thesis §5.1).
+"""Non-stationary mazes: Dyna-Q, Dyna-Q+ and Dyna-Q with the entropy-adaptive step size (§5.1).
 
 Thesis §5.1 motivates the entropy-adaptive learning rate (Eq. 5.1) with Sutton &
 Barto's Blocking Maze and Shortcut Maze, where a wall moves after some steps, and
@@ -16,11 +16,13 @@ module runs the thesis's proposed direction:
   r + kappa sqrt(tau), untried actions modelled as "stay, reward 0"),
   ``"entropy_dyna_q"`` (Dyna-Q whose step size in every update of state s is
   Eq. 5.1 at the entropy of softmax(Q(s, .) / T)), and ``"dyna_q_alpha1"`` /
-  ``"dyna_q_plus_alpha1"`` (step size 1: the largest valid rate, a reference for "just learn faster").
+  ``"dyna_q_plus_alpha1"`` (step size 1: the largest valid rate, a reference for "just learn
+  faster").
 - :func:`train` -- every agent, ``runs`` seeds, with a progress bar and an optional
   checkpoint so an interrupted long run resumes.
-- :func:`main` -- ``python -m thesis_rl.rl.nonstationary --task shortcut --out runs/``:
-  a checkpointed run at the active scale, saved as a run file (``thesis_rl.core.results``).
+- :func:`change_table` -- the run file's table: reward before and after the change.
+
+``thesis-rl run changing_maze`` runs both tasks, checkpointed, at the active scale.
 
 S&B give the layouts, the change times and the horizons, not alpha, epsilon, n or
 kappa; the values below are our choices and are stated in each field's docstring.
@@ -38,7 +40,6 @@ from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
-from thesis_rl.core.scale import Budgets
 from thesis_rl.core.validation import check_field_types
 from thesis_rl.rl.bandit import entropy_adaptive_lr
 from thesis_rl.rl.mdp import Maze, check_gamma, epsilon_greedy, td_error
@@ -63,7 +64,7 @@ AGENT_LABELS = {
 # ============================================================================ the mazes
 @dataclass(frozen=True)
 class ChangingMaze:
-    """A maze whose layout is ``before`` for time steps ``t < change_at`` and ``after`` from then on."""
+    """A maze whose layout is ``before`` for steps ``t < change_at`` and ``after`` from then on."""
 
     name: str
     before: Maze
@@ -103,7 +104,9 @@ BLOCKING_MAZE = ChangingMaze(
     Maze(_TOP + (".########",) + _BOTTOM),  # right blocked, gap on the left: shortest path 22 steps
     change_at=1000,
 )
-"""S&B Example 8.2 / Fig. 8.4: 6 x 9 grid, S in the bottom row, G top right; wall moves after 1000 steps."""
+"""S&B Example 8.2 / Fig. 8.4: 6 x 9 grid, S in the bottom row, G top right.
+
+The wall moves after 1000 steps."""
 SHORTCUT_MAZE = ChangingMaze(
     "shortcut",
     Maze(_TOP + (".########",) + _BOTTOM),  # the long way round on the left
@@ -128,7 +131,7 @@ class NonstationaryConfig:
     runs: int = 100
     """Independent runs per agent (not given by S&B; ours)."""
     alpha: float = 0.1
-    """Step size of Dyna-Q and Dyna-Q+ (not given for Figs 8.4/8.5; S&B's Dyna-maze value, Example 8.1)."""
+    """Dyna-Q/Dyna-Q+ step size (not given for Figs 8.4/8.5; S&B's Dyna-maze value, Example 8.1)."""
     gamma: float = 0.95
     """Discount (S&B Example 8.1)."""
     epsilon: float = 0.1
@@ -136,13 +139,13 @@ class NonstationaryConfig:
     planning_steps: int = 10
     """n planning updates per real step (not given for Figs 8.4/8.5; ours)."""
     kappa: float = 1e-4
-    """Dyna-Q+ bonus weight in r + kappa sqrt(tau) (not given by S&B; ours, 1e-3 for the shortcut maze)."""
+    """Dyna-Q+ bonus weight in r + kappa sqrt(tau) (not given by S&B; ours; shortcut maze: 1e-3)."""
     base_lr: float = 0.1
-    """Eq. 5.1 base_lr for the maze agent: Dyna-Q's alpha, so the two differ only by the entropy term."""
+    """Eq. 5.1 base_lr (maze agent): Dyna-Q's alpha, so the two differ only by the entropy term."""
     lr_const: float = 0.0
     """Eq. 5.1 const (ours): 0, so the adaptive rate never falls below Dyna-Q's alpha."""
     uncertainty_weight: float = (1.0 - 0.1) / LN4
-    """Eq. 5.1 uncertainty_weight (ours): the rate reaches 1 at a uniform 4-action policy (H = ln 4)."""
+    """Eq. 5.1 uncertainty_weight (ours): the rate is 1 at a uniform 4-action policy (H = ln 4)."""
     entropy_temperature: float = 0.02
     """Softmax temperature for H (ours): about the Q gap of a one-step detour at mid-maze values."""
     seed: int = 0
@@ -156,7 +159,8 @@ class NonstationaryConfig:
             raise ValueError(f"n_steps must be >= 2, got {self.n_steps}")
         if not 1 <= self.change_at < self.n_steps:
             raise ValueError(
-                f"change_at={self.change_at} must lie inside the horizon [1, n_steps={self.n_steps}); "
+                f"change_at={self.change_at} must lie inside the horizon "
+                f"[1, n_steps={self.n_steps}); "
                 "a change at or beyond the horizon never happens"
             )
         if self.runs < 1:
@@ -171,7 +175,8 @@ class NonstationaryConfig:
             raise ValueError(f"planning_steps must be >= 0, got {self.planning_steps}")
         if self.kappa < 0 or self.uncertainty_weight < 0:
             raise ValueError(
-                f"kappa and uncertainty_weight must be >= 0, got {self.kappa}, {self.uncertainty_weight}"
+                "kappa and uncertainty_weight must be >= 0, got "
+                f"{self.kappa}, {self.uncertainty_weight}"
             )
         if not self.entropy_temperature > 0:
             raise ValueError(f"entropy_temperature must be > 0, got {self.entropy_temperature}")
@@ -185,20 +190,21 @@ BLOCKING = NonstationaryConfig()
 """S&B Fig. 8.4 settings: change after 1000 of 3000 steps."""
 SHORTCUT = NonstationaryConfig(task="shortcut", n_steps=6000, change_at=3000, kappa=1e-3)
 """S&B Fig. 8.5 settings: change after 3000 of 6000 steps."""
-MAZE_BUDGETS = Budgets(smoke=dict(runs=2), book=dict(runs=50), paper={})
-"""Runs per agent at each scale (the horizons are S&B's at every scale)."""
 
 
 # ============================================================================ the equations
 def exploration_bonus(kappa: float, tau: float) -> float:
-    """Dyna-Q+ planning bonus kappa sqrt(tau), tau = steps since the pair was last tried for real (S&B §8.3)."""
+    """Dyna-Q+ planning bonus kappa sqrt(tau) (S&B §8.3).
+
+    tau = steps since the pair was last tried for real.
+    """
     if tau < 0:
         raise ValueError(f"tau (steps since last tried) must be >= 0, got {tau}")
     return kappa * math.sqrt(tau)
 
 
 def policy_entropy(q_row: list[float], temperature: float) -> float:
-    """``H(softmax(q / T))`` in nats: 0 for a deterministic policy, ``ln(n_actions)`` for a uniform one."""
+    """``H(softmax(q / T))`` in nats: 0 if deterministic, ``ln(n_actions)`` for a uniform policy."""
     top = max(q_row)
     w = [math.exp((q - top) / temperature) for q in q_row]
     z = sum(w)
@@ -216,7 +222,7 @@ def adaptive_step_size(q_row: list[float], cfg: NonstationaryConfig) -> float:
 # ============================================================================ one run
 @dataclass
 class MazeRun:
-    """One agent, one seed: cumulative reward and the step size of the real update, per time step."""
+    """One agent, one seed: cumulative reward and the step size of the real update, per step."""
 
     cum_reward: np.ndarray  # (n_steps,)
     step_size: np.ndarray  # (n_steps,)
@@ -358,41 +364,3 @@ def change_table(result: MazeResult) -> dict[str, list]:
 
 
 # ============================================================================ command line
-def main(argv: list[str] | None = None) -> str:
-    """One task at the active scale: ``python -m thesis_rl.rl.nonstationary --task blocking``.
-
-    ``--out runs/`` (the default): checkpoints after every (agent, run) to
-    ``OUT/<task>_<scale>.ckpt`` (rerun the same command to resume) and writes the per-run results
-    to ``OUT/<task>_<scale>.json`` with :func:`thesis_rl.core.results.save_run`. Returns the run
-    file's path.
-    """
-    import argparse
-    import time
-    from pathlib import Path
-
-    from thesis_rl.core.results import save_run
-    from thesis_rl.core.scale import get_scale, scaled
-
-    parser = argparse.ArgumentParser(description=main.__doc__.splitlines()[0])
-    parser.add_argument("--task", choices=sorted(TASKS), default="blocking")
-    parser.add_argument("--out", default="runs")
-    args = parser.parse_args(argv)
-    scale = get_scale()
-    cfg = scaled({"blocking": BLOCKING, "shortcut": SHORTCUT}[args.task], MAZE_BUDGETS)
-    out = Path(args.out)
-    t0 = time.perf_counter()
-    res = train(cfg, checkpoint=out / f"{cfg.task}_{scale}.ckpt")
-    path = save_run(
-        out / f"{cfg.task}_{scale}.json",
-        change_table(res),
-        config=cfg,
-        seed=cfg.seed,
-        scale=scale,
-        wall_time_s=time.perf_counter() - t0,
-    )
-    print(path)
-    return str(path)
-
-
-if __name__ == "__main__":
-    main()
