@@ -11,7 +11,7 @@ from pathlib import Path
 
 from thesis_rl.representation import generative
 from thesis_rl.repro import runners
-from thesis_rl.rl import ppo
+from thesis_rl.rl.ppo import runner
 
 N_UPDATES = {"ppo": 30, "dsprites": 40}
 PARAMS = {
@@ -47,7 +47,7 @@ def main(kind: str, out: str) -> None:
         return wrapper
 
     if kind == "ppo":
-        ppo.ppo_update = counted(ppo.ppo_update)
+        runner.ppo_update = counted(runner.ppo_update)  # the update the Runner calls
         runners.run_ppo(PARAMS[kind], 0, Path(out))
     else:
         generative.vae_step = counted(generative.vae_step)

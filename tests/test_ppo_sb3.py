@@ -165,7 +165,7 @@ def test_lockstep_detects_a_different_rollout_rule(monkeypatch):
         ]  # V(reset state) instead of V(s_T)
         return real_label(agent, obs, actions, rewards, next_obs, terminated, ends, simulated)
 
-    monkeypatch.setattr(ppo, "label_batch", reset_state_bootstrap)
+    monkeypatch.setattr(ppo.rollout, "label_batch", reset_state_bootstrap)
     cfg = ppo.PPOConfig(env_id="Pendulum-v1", total_steps=512, **SMALL)
     r = L.our_rollout_sb3_update(cfg, seed=1)
     assert r["advantage_max_abs_diff"] > 1e-3 * r["advantage_scale"], r
