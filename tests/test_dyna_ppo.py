@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from thesis_rl.repro import dyna_grid
-from thesis_rl.rl import dyna_ppo, dynamics, ppo
+from thesis_rl.rl import dyna_ppo, gates, ppo, simulation
 from thesis_rl.rl.dynamics import EnvModel, ModelConfig, TransitionVAE
 
 
@@ -75,14 +75,14 @@ def test_transition_model_error_falls_on_a_linear_system():
 def test_centred_gate_needs_every_dimension_inside_k_sigma():
     mu, sigma = np.array([10.0, -5.0]), np.array([1.0, 2.0])
     states = np.array([[10.5, -5.0], [11.5, -5.0], [10.0, -2.0], [10.0, -7.9]])
-    assert dynamics.centred_gate(states, mu, sigma, 1.0).tolist() == [True, False, False, False]
-    assert dynamics.centred_gate(states, mu, sigma, 2.0).tolist() == [True, True, True, True]
+    assert gates.centred_gate(states, mu, sigma, 1.0).tolist() == [True, False, False, False]
+    assert gates.centred_gate(states, mu, sigma, 2.0).tolist() == [True, True, True, True]
 
 
 def test_literal_gate_is_not_centred_on_the_mean():
     sigma = np.array([1.0, 2.0])
     # the state at the empirical mean (10, -5) is rejected by the printed -σ < ŝ < σ
-    assert dynamics.literal_gate(
+    assert gates.literal_gate(
         np.array([[10.0, -5.0], [0.5, -1.9], [0.5, 2.1]]), sigma
     ).tolist() == [False, True, False]
 
@@ -90,16 +90,16 @@ def test_literal_gate_is_not_centred_on_the_mean():
 def test_uncertainty_gate_compares_the_scaled_spread_with_its_threshold():
     sigma = np.array([1.0, 10.0])
     spread = np.array([[0.1, 1.0], [0.5, 5.0]])
-    score = dynamics.uncertainty_score(spread, sigma)
+    score = gates.uncertainty_score(spread, sigma)
     np.testing.assert_allclose(score, [0.1, 0.5])
-    assert dynamics.uncertainty_gate(score, 0.3).tolist() == [True, False]
+    assert gates.uncertainty_gate(score, 0.3).tolist() == [True, False]
 
 
 def test_real_state_reference_and_independent_gaussian_rate():
     obs = np.random.default_rng(0).normal(size=(200_000, 3))
-    ref = dynamics.real_state_acceptance(obs)
-    assert ref["centred"] == pytest.approx(dynamics.gaussian_all_dims(1.0, 3), abs=0.005)
-    assert dynamics.gaussian_all_dims(1.0, 11) == pytest.approx(0.6827**11, rel=1e-3)
+    ref = gates.real_state_acceptance(obs)
+    assert ref["centred"] == pytest.approx(gates.gaussian_all_dims(1.0, 3), abs=0.005)
+    assert gates.gaussian_all_dims(1.0, 11) == pytest.approx(0.6827**11, rel=1e-3)
 
 
 # ----------------------------------------------------------------------------- simulation
@@ -131,7 +131,7 @@ def _cfg(**kw):
 
 def test_simulated_segments_end_at_predicted_terminations_with_correct_gae_boundaries():
     agent, starts = _agent(), np.zeros((4, 2))
-    res = dyna_ppo.simulate(
+    res = simulation.simulate(
         agent,
         CountingModel(3),
         starts,
@@ -172,7 +172,7 @@ def test_rejected_transitions_are_simulated_again():
         calls["n"] += 1
         return np.full(len(x), calls["n"] > 3)
 
-    res = dyna_ppo.simulate(
+    res = simulation.simulate(
         _agent(),
         CountingModel(100),
         np.zeros((4, 2)),
@@ -187,7 +187,7 @@ def test_rejected_transitions_are_simulated_again():
 
 
 def test_model_steps_are_skipped_after_r_rejections_in_a_row():
-    res = dyna_ppo.simulate(
+    res = simulation.simulate(
         _agent(),
         CountingModel(100),
         np.zeros((4, 2)),
@@ -201,7 +201,7 @@ def test_model_steps_are_skipped_after_r_rejections_in_a_row():
 
 
 def test_parallel_rollouts_keep_exactly_n_steps():
-    res = dyna_ppo.simulate(
+    res = simulation.simulate(
         _agent(),
         CountingModel(4),
         np.zeros((4, 2)),
@@ -291,7 +291,7 @@ def test_bad_config_is_a_clear_error(kw, field):
 
 def test_gate_width_must_be_positive():
     with pytest.raises(ValueError, match="k must be > 0"):
-        dynamics.centred_gate(np.zeros((1, 2)), np.zeros(2), np.ones(2), 0.0)
+        gates.centred_gate(np.zeros((1, 2)), np.zeros(2), np.ones(2), 0.0)
 
 
 def test_image_observations_are_refused():

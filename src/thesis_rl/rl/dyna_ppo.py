@@ -52,8 +52,10 @@ import numpy as np
 import torch
 
 from thesis_rl.core.validation import check_field_types
-from thesis_rl.rl import dynamics, ppo
-from thesis_rl.rl.dynamics import GATES, EnvModel, ModelConfig
+from thesis_rl.rl import gates, ppo
+from thesis_rl.rl.dynamics import EnvModel, ModelConfig
+from thesis_rl.rl.gates import GATES
+from thesis_rl.rl.simulation import k_step_errors, scale_actions, simulate, spearman
 
 
 # ============================================================================ configuration
@@ -97,7 +99,10 @@ class DynaPPOConfig:
                 f"DynaPPOConfig.model_steps (N) must be an integer >= 0, got {self.model_steps!r}"
             )
         if self.gate not in GATES:
-            raise ValueError(f"DynaPPOConfig.gate must be one of {GATES}, got {self.gate!r}")
+            raise ValueError(
+                f"DynaPPOConfig.gate must be one of {tuple(GATES)} (thesis_rl.rl.gates), "
+                f"got {self.gate!r}"
+            )
         if not self.gate_k > 0:
             raise ValueError(
                 f"DynaPPOConfig.gate_k must be > 0 (the interval is μ ± kσ), got {self.gate_k!r}"
@@ -144,148 +149,6 @@ def make_config(**params: Any) -> DynaPPOConfig:
             known = sorted(OWN_FIELDS | PPO_FIELDS | MODEL_FIELDS)
             raise ValueError(f"unknown Dyna-PPO parameter {key!r}; known: {', '.join(known)}")
     return DynaPPOConfig(ppo=ppo.PPOConfig(**p), model=ModelConfig(**m), **own)
-
-
-# ============================================================================ helpers
-def scale_actions(actions: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
-    """Clip to the action bounds (what the environment executes) and map to [-1, 1] for the
-    models."""
-    a = np.clip(actions, low, high)
-    return 2.0 * (a - low) / (high - low) - 1.0
-
-
-def _spearman(x: np.ndarray, y: np.ndarray) -> float:
-    from scipy.stats import spearmanr
-
-    if len(x) < 3 or np.ptp(x) == 0 or np.ptp(y) == 0:
-        return float("nan")
-    return float(spearmanr(x, y).statistic)
-
-
-@dataclasses.dataclass
-class SimResult:
-    batch: ppo.Batch | None
-    candidates: int
-    accepted: int
-    skipped: bool
-
-
-# ============================================================================ simulation
-def simulate(
-    agent: ppo.ActorCritic,
-    model: EnvModel,
-    starts: np.ndarray,
-    cfg: DynaPPOConfig,
-    accept_fn,
-    low: np.ndarray,
-    high: np.ndarray,
-    rng: np.random.Generator,
-) -> SimResult:
-    """Generate ``cfg.model_steps`` accepted simulated transitions (§3.2.4), or skip (after R
-    rejections).
-
-    ``accept_fn(next_obs, spread) -> (P,) bool`` is the gate. Segments end at a predicted
-    termination (no bootstrap) or, for the rollouts still running when N is reached, with a cut
-    that bootstraps from V(ŝ'), exactly as a horizon cut of a real rollout.
-    """
-    n_target, n_par = cfg.model_steps, cfg.parallel_rollouts
-    gen = model.gen
-    state = torch.as_tensor(
-        starts[rng.integers(0, len(starts), n_par)], dtype=torch.float32
-    )  # (P, d_s)
-    open_rows: list[list[tuple]] = [[] for _ in range(n_par)]  # the running segment of each slot
-    segments: list[list[tuple]] = []
-    fails = np.zeros(n_par, dtype=np.int64)
-    kept = candidates = accepted_total = 0
-    std = agent.log_std.detach().exp()
-    while kept < n_target:
-        with torch.no_grad():
-            mean = ppo.mlp_forward(agent.actor, state)[0]
-            act = mean + std * torch.randn(
-                mean.shape, generator=gen
-            )  # (P, d_a), the unclipped sample
-        a_model = torch.as_tensor(scale_actions(act.numpy(), low, high), dtype=torch.float32)
-        next_obs, spread, reward, p_term = model.predict(state, a_model)
-        accept = np.asarray(accept_fn(next_obs.numpy(), spread.numpy()), dtype=bool)  # (P,)
-        candidates += n_par
-        idx = np.flatnonzero(accept)[: n_target - kept]  # never keep more than N
-        accepted_total += int(accept.sum())
-        fails[accept] = 0
-        fails[~accept] += 1
-        if (fails >= cfg.max_rejections).any():
-            return SimResult(None, candidates, accepted_total, skipped=True)
-        term = (p_term > 0.5).numpy()
-        for i in idx:
-            open_rows[i].append(
-                (
-                    state[i].numpy(),
-                    act[i].numpy(),
-                    float(reward[i]),
-                    next_obs[i].numpy(),
-                    bool(term[i]),
-                )
-            )
-        kept += len(idx)
-        state = state.clone()
-        state[idx] = next_obs[idx]
-        for i in idx:
-            if term[
-                i
-            ]:  # a predicted terminal state ends the rollout; restart from a random real state
-                segments.append(open_rows[i])
-                open_rows[i] = []
-                state[i] = torch.as_tensor(
-                    starts[rng.integers(0, len(starts))], dtype=torch.float32
-                )
-    segments.extend(rows for rows in open_rows if rows)
-    obs, acts, rews, nxt, terms, ends = [], [], [], [], [], []
-    for rows in segments:
-        for j, (s, a, r, s2, t) in enumerate(rows):
-            obs.append(s), acts.append(a), rews.append(r), nxt.append(s2), terms.append(t)
-            ends.append(t or j == len(rows) - 1)
-    batch = ppo.label_batch(
-        agent,
-        np.stack(obs),
-        np.stack(acts),
-        np.asarray(rews),
-        np.stack(nxt),
-        np.asarray(terms),
-        np.asarray(ends),
-        simulated=True,
-    )
-    return SimResult(batch, candidates, accepted_total, skipped=False)
-
-
-def k_step_errors(
-    model: EnvModel,
-    batch: ppo.Batch,
-    low,
-    high,
-    sigma: np.ndarray,
-    k_max: int = 10,
-    n_starts: int = 64,
-    rng: np.random.Generator | None = None,
-) -> np.ndarray:
-    """Compounding error of open-loop model rollouts along real action sequences: RMS over
-    dimensions of (ŝ_{t+k} - s_{t+k}) / σ, averaged over up to ``n_starts`` real start points;
-    returns (k_max,)."""
-    ends = batch.ends.numpy()
-    n = len(ends)
-    # starts t such that rows t .. t+k_max-1 lie in one segment (no end before the last one)
-    csum = np.concatenate([[0], np.cumsum(ends[:-1] if n else [])])
-    valid = [t for t in range(n - k_max + 1) if csum[t + k_max - 1] - csum[t] == 0]
-    if not valid:
-        return np.full(k_max, np.nan)
-    rng = rng or np.random.default_rng(0)
-    ts = rng.choice(valid, size=min(n_starts, len(valid)), replace=False)
-    obs, acts, nxt = batch.obs.numpy(), batch.actions.numpy(), batch.next_obs.numpy()
-    state = torch.as_tensor(obs[ts])
-    err = np.empty(k_max)
-    for k in range(k_max):
-        a = torch.as_tensor(scale_actions(acts[ts + k], low, high), dtype=torch.float32)
-        state, _, _, _ = model.predict(state, a)
-        err[k] = float(np.sqrt((((state.numpy() - nxt[ts + k]) / sigma) ** 2).mean(-1)).mean())
-    return err
 
 
 # ============================================================================ the agent
@@ -347,9 +210,9 @@ class DynaHook:
         self.diag: dict[str, Any] = {"calibration": [], "k_step": []}
         self.model = None
         if cfg.model_steps > 0:
-            if (
-                cfg.gate == "ensemble"
-            ):  # deterministic members; their disagreement is the uncertainty
+            if GATES[
+                cfg.gate
+            ].ensemble:  # deterministic members; their disagreement is the uncertainty
                 self.model = EnvModel(
                     obs_dim,
                     act_dim,
@@ -379,8 +242,8 @@ class DynaHook:
             t_sim_s=0.0,
         )
         for k in (1, 2, 3):
-            row[f"ref_centred_k{k}"] = float(dynamics.centred_gate(obs, mu, sigma, k).mean())
-        row["ref_literal"] = float(dynamics.literal_gate(obs, sigma).mean())
+            row[f"ref_centred_k{k}"] = float(gates.centred_gate(obs, mu, sigma, k).mean())
+        row["ref_literal"] = float(gates.literal_gate(obs, sigma).mean())
         sim = None
         if self.model is not None:
             sim = self._model_epoch(agent, real, rng, mu, sigma, row)
@@ -399,9 +262,9 @@ class DynaHook:
             err = np.sqrt(
                 (((pred.numpy() - nxt) / sigma) ** 2).mean(-1)
             )  # (T,) normalised RMS error
-            score = dynamics.uncertainty_score(spread.numpy(), sigma)
+            score = gates.uncertainty_score(spread.numpy(), sigma)
             row["onestep_error"] = float(err.mean())
-            row["calib_rho"] = _spearman(score, err)
+            row["calib_rho"] = spearman(score, err)
             threshold = float(np.quantile(score, cfg.uncertainty_quantile))
             if cfg.diagnostics_every and self.epoch % cfg.diagnostics_every == 0:
                 pick = rng.choice(len(err), size=min(256, len(err)), replace=False)
@@ -430,7 +293,7 @@ class DynaHook:
         pred, _, _, _ = model.predict(
             o, torch.as_tensor(scale_actions(a.numpy(), self.low, self.high), dtype=torch.float32)
         )
-        p_e = float(dynamics.centred_gate(pred.numpy(), mu, sigma, 1.0).mean())
+        p_e = float(gates.centred_gate(pred.numpy(), mu, sigma, 1.0).mean())
         row["pilot_accept_k1"] = p_e
         accept_fn = self._gate(mu, sigma, threshold, p_e, rng)
         if (
@@ -476,20 +339,13 @@ class DynaHook:
             load_model_state(self.model, state["model"])
 
     def _gate(self, mu, sigma, threshold, p_e, rng):
-        cfg = self.cfg
-        if cfg.gate == "none":
-            return lambda x, s: np.ones(len(x), bool)
-        if cfg.gate == "centred":
-            return lambda x, s: dynamics.centred_gate(x, mu, sigma, cfg.gate_k)
-        if cfg.gate == "literal":
-            return lambda x, s: dynamics.literal_gate(x, sigma)
-        if cfg.gate == "random":
-            return lambda x, s: rng.random(len(x)) < p_e
-        if np.isnan(threshold):
+        """The accept function of the configured gate (:data:`thesis_rl.rl.gates.GATES`), or
+        ``None`` where it needs a held-out reference that the model does not have yet."""
+        gate = GATES[self.cfg.gate]
+        if gate.needs_reference and np.isnan(threshold):
             return None
-        return lambda x, s: dynamics.uncertainty_gate(
-            dynamics.uncertainty_score(s, sigma), threshold
-        )
+        ctx = gates.GateContext(mu, sigma, self.cfg.gate_k, threshold, p_e, rng)
+        return lambda x, s: gate.accept(ctx, x, s)
 
 
 def model_state(model: EnvModel) -> dict[str, Any]:
