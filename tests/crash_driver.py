@@ -9,7 +9,7 @@ import json
 import sys
 from pathlib import Path
 
-from thesis_rl.representation import generative
+from thesis_rl.representation.generative import training
 from thesis_rl.repro import runners
 from thesis_rl.rl.ppo import runner
 
@@ -50,7 +50,7 @@ def main(kind: str, out: str) -> None:
         runner.ppo_update = counted(runner.ppo_update)  # the update the Runner calls
         runners.run_ppo(PARAMS[kind], 0, Path(out))
     else:
-        generative.vae_step = counted(generative.vae_step)
+        training.vae_step = counted(training.vae_step)  # the step train() calls
         runners.run_dsprites(PARAMS[kind], 0, Path(out))
     print(json.dumps({"updates": calls["n"]}))
 

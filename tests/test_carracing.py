@@ -9,6 +9,7 @@ import textwrap
 import numpy as np
 import pytest
 
+from thesis_rl.core.seeding import limit_threads
 from thesis_rl.representation import carracing as cr
 from thesis_rl.representation.carracing import (
     ActionRepeat,
@@ -288,4 +289,4 @@ def test_limit_threads_sets_blas_and_torch_to_one_thread_in_a_fresh_process():
     ).stdout.split()
     assert out == ["[1]", "1"]
     with pytest.raises(ValueError, match="threads must be >= 1"):
-        cr.limit_threads(0)
+        limit_threads(0)

@@ -10,7 +10,7 @@ import pytest
 
 from thesis_rl.core.results import load_run
 from thesis_rl.core.stats import Estimate
-from thesis_rl.repro import claims, cli, experiments, sweep
+from thesis_rl.repro import claims, cli, experiments, settings, sweep
 
 
 def thesis_rl(*args, cwd=None, env=None):
@@ -50,7 +50,7 @@ def test_list_shows_every_experiment(capsys):
     out = capsys.readouterr().out
     for name in experiments.REGISTRY:
         assert name in out
-    for name in experiments.SETTINGS:  # the settings the chapters read
+    for name in settings.SETTINGS:  # the settings the chapters read
         assert name in out
     assert "pendulum" in out and "vae_beta4" in out  # variants are listed
 

@@ -85,8 +85,8 @@ def run_case(case: str, out: Path) -> tuple[Path, Path]:
         from thesis_rl.representation import latent as L
         from thesis_rl.repro import latent_runs
 
-        run = latent_runs.run_path(out, LATENT["arm"], 0)
-        ckpt = run.with_suffix(".ckpt")
+        run = latent_runs.run_path(out, LATENT["arm"], 0, "smoke")
+        ckpt = Path(f"{run}.ckpt")
         cfg = L.LatentRLConfig(**LATENT)
         latent_runs.run_arm(LATENT["arm"], 0, cfg, out=out, scale="smoke", command="test")
     else:
@@ -172,7 +172,7 @@ def test_killed_and_resumed_run_equals_the_uninterrupted_run(tmp_path, case):
 def run_case_paths(case: str) -> tuple[Path, Path]:
     """The names of the run file and checkpoint of ``case`` (in any folder)."""
     if case == "latent":
-        return Path(f"{LATENT['arm']}_seed0.json"), Path(f"{LATENT['arm']}_seed0.ckpt")
+        return Path(f"{LATENT['arm']}_smoke_s0.json"), Path(f"{LATENT['arm']}_smoke_s0.json.ckpt")
     return Path("run.json"), Path("run.ckpt")
 
 

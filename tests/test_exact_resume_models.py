@@ -34,6 +34,7 @@ import torch
 
 from thesis_rl.core import results
 from thesis_rl.representation import generative as gen
+from thesis_rl.representation.generative import training as gen_training
 from thesis_rl.rl import nonstationary as ns
 
 STEPS = {"vae": 12, "vaegan": 8, "carracing": 8}
@@ -161,8 +162,10 @@ def _instrument(slow: float) -> None:
             print(json.dumps({"progress": n}), flush=True)
         return out
 
-    gen.vae_step, gen.vaegan_step, ns.run = map(slowed, (gen.vae_step, gen.vaegan_step, ns.run))
-    results.save_checkpoint = gen.save_checkpoint = save_and_report
+    # the names train() calls live in the training module
+    tr = gen_training
+    tr.vae_step, tr.vaegan_step, ns.run = map(slowed, (tr.vae_step, tr.vaegan_step, ns.run))
+    results.save_checkpoint = tr.save_checkpoint = save_and_report
 
 
 # ----------------------------------------------------------------------------- the checks

@@ -1,6 +1,8 @@
 """PPO on CarRacing codes (§4.3.2, Table 4.1): frozen encoders, the stacked-code observation, runs
 per arm, frames for training the models (§4.3.1)."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 import torch
@@ -173,7 +175,7 @@ def test_run_arm_trains_two_updates_stores_episodes_and_skips_a_finished_run(tmp
         calibration_decisions=2,
     )
     run = latent_runs.run_arm("random", 0, cfg, out=tmp_path, scale="smoke")
-    assert run.path == latent_runs.run_path(tmp_path, "random", 0)
+    assert run.path == latent_runs.run_path(tmp_path, "random", 0, "smoke")
     np.testing.assert_array_equal(run.table["end_step"], [4, 8, 12, 16])  # 4 decisions per episode
     assert np.all(run.table["length"] == 4) and np.all(np.isfinite(run.table["return"]))
     assert (
@@ -182,7 +184,7 @@ def test_run_arm_trains_two_updates_stores_episodes_and_skips_a_finished_run(tmp
     )
     assert run.meta["config"]["arm"] == "random" and run.meta["seed"] == 0
     assert run.meta["resumed_at"] == [] and run.meta["exact_resume"] is True  # never interrupted
-    assert latent_runs.resume_points(tmp_path) == {"random_seed0": []}
+    assert latent_runs.resume_points(tmp_path) == {"random_smoke_s0": []}
 
     def must_not_train(*a, **k):
         raise AssertionError("a finished run was trained again")
@@ -229,64 +231,53 @@ def test_frame_dataset_holds_out_the_last_rollouts(shards):
         L.FrameDataset(shards / "nope")
 
 
-def test_train_command_stores_a_model_the_encoder_loads(shards, tmp_path, capsys):
-    stem = tmp_path / "m" / "vaegan"
-    args = [
-        "train",
-        "--model",
-        "vaegan",
-        "--rollouts",
-        str(shards),
-        "--steps",
-        "2",
-        "--out",
-        str(stem),
-        "--holdout",
-        "1",
-    ]
-    assert latent_runs.main(args) == 0
-    assert stem.with_suffix(".pt").is_file() and stem.with_name("vaegan.ckpt").is_file()
-    cfg = load_checkpoint(stem.with_name("vaegan.pt"))["cfg"]
-    assert (
-        cfg["channels"],
-        cfg["latent_dim"],
-        cfg["likelihood"],
-        cfg["batch_size"],
-        cfg["lr"],
-    ) == (3, 16, "gaussian", 100, 1e-4)
+def test_the_model_runner_stores_a_model_the_encoder_loads(shards, tmp_path):
+    from thesis_rl.repro import runners
+
+    out = tmp_path / "carracing_models" / "vaegan_smoke_s0.json"
+    params = {"setting": "vaegan", "scale": "smoke", "rollouts": str(shards), "holdout": 1}
+    runners.run_carracing_model(params, 0, out)
+    stem = out.with_suffix("")
+    assert stem.with_suffix(".pt").is_file() and not Path(f"{out}.ckpt").exists()
+    cfg = load_checkpoint(stem.with_suffix(".pt"))["cfg"]
+    # Table 4.1's model (3 channels, z = 16, Gaussian likelihood, lr 1e-4) at the smoke batch
+    assert (cfg["channels"], cfg["latent_dim"], cfg["likelihood"], cfg["lr"]) == (
+        3,
+        16,
+        "gaussian",
+        1e-4,
+    )
+    assert cfg["batch_size"] == 8
     enc = L.load_encoder(stem)
     assert enc.encode_frames(cr.load_rollouts(shards)[0]["frames"]).shape == (3, 16)
-    assert latent_runs.main(args) == 0  # resumes: the checkpoint is at the last step already
-    with pytest.raises(SystemExit):
-        latent_runs.main(
-            [
-                "train",
-                "--model",
-                "vae",
-                "--rollouts",
-                str(shards / "nope"),
-                "--steps",
-                "1",
-                "--out",
-                str(stem),
-            ]
-        )
-    assert "no such rollout folder" in capsys.readouterr().err
+    with pytest.raises(FileNotFoundError, match="no such rollout folder"):
+        runners.run_carracing_model({**params, "rollouts": str(shards / "nope")}, 0, out)
 
 
-def test_ppo_command_runs_the_smoke_profile_of_the_state_arm(tmp_path, capsys):
-    args = ["ppo", "--arm", "state", "--seed", "1", "--out", str(tmp_path), "--scale", "smoke"]
-    assert latent_runs.main(args) == 0
-    out = capsys.readouterr().out
-    assert (
-        "state_seed1.json: 4 episodes" in out
-    )  # 32 decisions of 8-decision episodes (smoke budget)
+def test_thesis_rl_run_carracing_ppo_runs_the_smoke_profile_of_the_state_arm(tmp_path):
     from thesis_rl.core.results import load_run
+    from thesis_rl.repro import cli
 
-    run = load_run(tmp_path / "state_seed1.json")
-    assert run.meta["scale"] == "smoke" and run.meta["command"].startswith(
-        "python -m thesis_rl.repro.latent_runs ppo --arm state"
-    )
+    args = [
+        "run",
+        "carracing_ppo",
+        "--variant",
+        "state",
+        "--seeds",
+        "1",
+        "--scale",
+        "smoke",
+        "--out-dir",
+        str(tmp_path),
+        "--workers",
+        "1",
+        "--quiet",
+    ]
+    assert cli.main(args) == 0
+    run = load_run(tmp_path / "carracing_ppo" / "state_smoke_s1.json")
+    assert len(run.table["return"]) == 4  # 32 decisions of 8-decision episodes (smoke budget)
+    assert run.meta["scale"] == "smoke"
+    assert run.meta["command"].startswith("thesis-rl run carracing_ppo --scale smoke --seeds 1")
     assert run.meta["config"]["decisions"] == 32 and run.meta["encoder"] == "state"
 
 
@@ -309,10 +300,16 @@ def _fake_run(path, arm, seed, returns, cfg=None):
 def test_arm_runs_are_read_back_as_fig_4_9_curves_and_scores(tmp_path):
     from thesis_rl.core.results import RunFileError
 
-    cfg = _fake_run(latent_runs.run_path(tmp_path, "vae", 0), "vae", 0, [1.0, 2.0, 3.0, 4.0])
-    _fake_run(latent_runs.run_path(tmp_path, "vae", 1), "vae", 1, [0.0, 0.0, 6.0])
-    (tmp_path / "vaegan_seed0.ckpt").write_bytes(b"unfinished")  # an interrupted run is not a run
-    runs = latent_runs.load_arm_runs(tmp_path, ("vae", "vaegan"), (0, 1, 2), cfg={"vae": cfg})
+    cfg = _fake_run(
+        latent_runs.run_path(tmp_path, "vae", 0, "smoke"), "vae", 0, [1.0, 2.0, 3.0, 4.0]
+    )
+    _fake_run(latent_runs.run_path(tmp_path, "vae", 1, "smoke"), "vae", 1, [0.0, 0.0, 6.0])
+    (tmp_path / "vaegan_smoke_s0.json.ckpt").write_bytes(
+        b"unfinished"
+    )  # an interrupted run is not a run
+    runs = latent_runs.load_arm_runs(
+        tmp_path, ("vae", "vaegan"), (0, 1, 2), scale="smoke", cfg={"vae": cfg}
+    )
     assert sorted(runs["vae"]) == [0, 1] and runs["vaegan"] == {}
     y = latent_runs.episode_returns([runs["vae"][0], runs["vae"][1]])
     np.testing.assert_array_equal(y, [[1, 2, 3], [0, 0, 6]])  # cut to the shortest run
@@ -324,16 +321,16 @@ def test_arm_runs_are_read_back_as_fig_4_9_curves_and_scores(tmp_path):
     )
     with pytest.raises(RunFileError, match="another configuration"):
         latent_runs.load_arm_runs(
-            tmp_path, ("vae",), (0,), cfg={"vae": L.LatentRLConfig(arm="vae")}
+            tmp_path, ("vae",), (0,), scale="smoke", cfg={"vae": L.LatentRLConfig(arm="vae")}
         )
     _fake_run(
-        latent_runs.run_path(tmp_path, "random", 0), "state", 0, [1.0]
+        latent_runs.run_path(tmp_path, "random", 0, "smoke"), "state", 0, [1.0]
     )  # a file under another arm's name
     with pytest.raises(RunFileError, match="holds arm 'state'"):
-        latent_runs.load_arm_runs(tmp_path, ("random",), (0,))
+        latent_runs.load_arm_runs(tmp_path, ("random",), (0,), scale="smoke")
     truncated = '{"format": "thesis-rl-run", "vers'
-    latent_runs.run_path(tmp_path, "vae", 1).write_text(truncated)
-    with pytest.raises(RunFileError, match="vae_seed1.json"):
-        latent_runs.load_arm_runs(tmp_path, ("vae",), (0, 1))
+    latent_runs.run_path(tmp_path, "vae", 1, "smoke").write_text(truncated)
+    with pytest.raises(RunFileError, match="vae_smoke_s1.json"):
+        latent_runs.load_arm_runs(tmp_path, ("vae",), (0, 1), scale="smoke")
     with pytest.raises(ValueError, match="unknown arm"):
         latent_runs.load_arm_runs(tmp_path, ("pixels",))

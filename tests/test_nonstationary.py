@@ -209,7 +209,7 @@ def test_dyna_q_agent_matches_mdp_dyna_q_on_a_maze_that_never_changes(monkeypatc
 def test_the_registry_run_writes_a_valid_run_file_and_resumes(tmp_path):
     from thesis_rl.core.results import load_run
     from thesis_rl.repro import runners
-    from thesis_rl.repro.experiments import setting
+    from thesis_rl.repro.settings import setting
 
     out = tmp_path / "blocking_smoke_s0.json"
     runners.run_changing_maze({"task": "blocking", "scale": "smoke"}, 0, out)

@@ -16,23 +16,19 @@ Fig. 4.7). The encoders stay frozen while PPO learns. What is here, top to botto
   (random) or to perfect knowledge of the state (state).
 - :class:`LatentObservation` / :func:`make_latent_env` -- CarRacing as the agent of
   Fig. 4.7 sees it: a 64-d Box observation of four stacked 16-d codes.
-- :class:`LatentRLConfig`, :func:`run_arm` -- Table 4.1's PPO settings and one stored,
-  resumable training run per (arm, seed), for Fig. 4.9; :func:`load_arm_runs`,
-  :func:`episode_returns`, :func:`moving_average` and :func:`final_returns` read the stored
-  runs back as Fig. 4.9's curves and end-of-training scores.
-- :class:`FrameDataset` and the ``train`` command -- the VAE and VAE/GAN of §4.3.1 trained
-  on the frames of stored rollouts (3 channels, Gaussian likelihood, z = 16, batch 100,
-  lr 1e-4 for all networks: Table 4.1).
+- :class:`LatentRLConfig` -- Table 4.1's PPO settings for one arm of Fig. 4.9; the runs
+  themselves (train, store, read back) are :mod:`thesis_rl.repro.latent_runs`.
+- :class:`FrameDataset`, :func:`carracing_model_config` -- the frames of stored rollouts and
+  the VAE and VAE/GAN of §4.3.1 trained on them (3 channels, Gaussian likelihood, z = 16,
+  batch 100, lr 1e-4 for all networks: Table 4.1).
 
 Counting. In this code one PPO *step* is one *decision*: an action held for 8 frames
 (Table 4.1, "Action repeat 8"). Table 4.1's horizon T = 2000 therefore collects 2000
 decisions (16,000 frames) per update; ``decisions`` budgets count decisions too. The
 thesis does not say whether its horizon counted frames or decisions.
 
-Command line::
-
-    python -m thesis_rl.repro.latent_runs train --model vaegan --rollouts runs/carracing --steps 20000 --out data/carracing/vaegan
-    python -m thesis_rl.repro.latent_runs ppo --arm vaegan --seed 0 --out runs/carracing_ppo
+Command line: ``thesis-rl run carracing_models`` trains the models, ``thesis-rl run
+carracing_ppo`` the PPO arms (:mod:`thesis_rl.repro.runners`).
 """
 
 from __future__ import annotations
@@ -48,7 +44,6 @@ import numpy as np
 import torch
 
 from thesis_rl.core.results import load_checkpoint
-from thesis_rl.core.scale import Budgets
 from thesis_rl.core.validation import check_field_types
 from thesis_rl.representation import carracing as cr
 from thesis_rl.representation import generative as gen
@@ -65,9 +60,9 @@ ARMS = ("vae", "vaegan", "random", "state")
 class PixelEncoder:
     """A frozen image encoder: 64 x 64 RGB frames -> posterior means mu (the codes of §4.3.2).
 
-    ``encoder``: a 3-channel :class:`thesis_rl.representation.generative.Encoder`; ``name`` says where it came
-    from. :meth:`encode_frames` codes stored frames in batches; :meth:`encode` codes one frame
-    as the wrapper needs it (the ``env`` argument is unused, for the same interface as
+    ``encoder``: a 3-channel :class:`thesis_rl.representation.generative.Encoder`; ``name`` says
+    where it came from. :meth:`encode_frames` codes stored frames in batches; :meth:`encode` codes
+    one frame as the wrapper needs it (the ``env`` argument is unused, for the same interface as
     :class:`StateEncoder`).
     """
 
@@ -80,7 +75,8 @@ class PixelEncoder:
     ):
         if encoder.channels != 3:
             raise ValueError(
-                f"{name}: a CarRacing encoder needs 3 input channels (RGB), this one has {encoder.channels}"
+                f"{name}: a CarRacing encoder needs 3 input channels (RGB), "
+                f"this one has {encoder.channels}"
             )
         self.encoder = encoder.eval()
         for p in self.encoder.parameters():
@@ -101,7 +97,10 @@ class PixelEncoder:
             raise ValueError(f"{name}: shift and scale must be ({self.dim},) with scale > 0")
 
     def standardised(self, frames: np.ndarray) -> PixelEncoder:
-        """This encoder with codes shifted and scaled to mean 0, std 1 per dimension over ``frames`` (N, 64, 64, 3)."""
+        """This encoder with standardised codes.
+
+        Codes shifted and scaled to mean 0, std 1 per dimension over ``frames`` (N, 64, 64, 3).
+        """
         z = self.encode_frames(frames)
         if len(z) < 2:
             raise ValueError(f"need at least 2 frames to standardise codes, got {len(z)}")
@@ -114,11 +113,15 @@ class PixelEncoder:
         )
 
     def encode_frames(self, frames: np.ndarray, batch: int = 500) -> np.ndarray:
-        """Stored frames (N, 64, 64, 3) uint8 -> codes (N, d) float32 (mu, shifted and scaled if standardised)."""
+        """Stored frames (N, 64, 64, 3) uint8 -> codes (N, d) float32.
+
+        The codes are mu, shifted and scaled if standardised.
+        """
         frames = np.asarray(frames)
         if frames.ndim != 4 or frames.shape[1:] != (gen.IMAGE_SIZE, gen.IMAGE_SIZE, 3):
             raise ValueError(
-                f"frames must be (N, 64, 64, 3) uint8 (carracing.preprocess), got shape {frames.shape}"
+                f"frames must be (N, 64, 64, 3) uint8 (carracing.preprocess), "
+                f"got shape {frames.shape}"
             )
         out = [
             gen.encode(self.encoder, cr.to_model_input(frames[i : i + batch]))
@@ -134,12 +137,13 @@ class PixelEncoder:
 
 
 def load_encoder(stem: str | os.PathLike, latent_dim: int = LATENT_DIM) -> PixelEncoder:
-    """The frozen encoder of a model stored by :func:`thesis_rl.representation.generative.save_trained` at ``stem``.
+    """The frozen encoder of a stored model.
 
-    ``stem`` names ``<stem>.pt`` (weights) and ``<stem>.json`` (provenance). A missing file is a
-    ``FileNotFoundError``; a model that cannot code CarRacing frames (not 3 channels, e.g. a
-    dSprites model, or a latent size other than ``latent_dim``) or whose weights do not fit its
-    own configuration is a ``ValueError`` naming the file.
+    The model is the one stored by :func:`thesis_rl.representation.generative.save_trained` at
+    ``stem``. ``stem`` names ``<stem>.pt`` (weights) and ``<stem>.json`` (provenance). A missing
+    file is a ``FileNotFoundError``; a model that cannot code CarRacing frames (not 3 channels,
+    e.g. a dSprites model, or a latent size other than ``latent_dim``) or whose weights do not fit
+    its own configuration is a ``ValueError`` naming the file.
     """
     stem = Path(stem)
     for suffix in (".pt", ".json"):
@@ -191,16 +195,18 @@ STATE_SCALES: dict[str, float] = {
     "curvature_ahead": float(np.pi),
     "wheels_on_road": 4.0,
 }
-"""ground-truth variables of the state control and the fixed scales they are divided by (ours: about unit range
-for a driving car; heading and curvature in units of pi, wheels as a fraction of 4)"""
+"""ground-truth variables of the state control and the fixed scales they are divided by (ours:
+about unit range for a driving car; heading and curvature in units of pi, wheels as a fraction
+of 4)"""
 
 
 class StateEncoder:
     """The ground-truth control (ours): the simulation's state instead of a code of the frame.
 
-    The variables of :data:`STATE_SCALES` (from :func:`thesis_rl.representation.carracing.car_state`), each divided
-    by its scale: a (5,) float32 vector. :meth:`encode` reads the env; :meth:`encode_states` reads
-    the arrays stored in a rollout shard, so probes can use the same vectors.
+    The variables of :data:`STATE_SCALES` (from
+    :func:`thesis_rl.representation.carracing.car_state`), each divided by its scale: a (5,)
+    float32 vector. :meth:`encode` reads the env; :meth:`encode_states` reads the arrays stored
+    in a rollout shard, so probes can use the same vectors.
     """
 
     name = "state"
@@ -218,15 +224,16 @@ class StateEncoder:
         )
 
 
-# ============================================================================ the agent's observation
+# ========================================================================== the agent's observation
 class LatentObservation(cr.gym.Wrapper):
     """Frames -> codes -> the last ``stack`` codes concatenated, oldest first (Fig. 4.7; Table 4.1).
 
     Each observation of the wrapped CarRacing env (one per decision) is preprocessed as the models'
-    training frames were (:func:`thesis_rl.representation.carracing.preprocess`: 64 x 64, indicator bar removed)
-    and coded by ``encoder`` (anything with ``dim`` and ``encode(frame, env) -> (dim,)``). The
-    observation is a (stack * dim,) float32 Box: [z_{t-3}, z_{t-2}, z_{t-1}, z_t]. At reset the
-    first code fills all ``stack`` slots. ``info["frame"]`` holds the 64 x 64 frame.
+    training frames were (:func:`thesis_rl.representation.carracing.preprocess`: 64 x 64,
+    indicator bar removed) and coded by ``encoder`` (anything with ``dim`` and
+    ``encode(frame, env) -> (dim,)``). The observation is a (stack * dim,) float32 Box:
+    [z_{t-3}, z_{t-2}, z_{t-1}, z_t]. At reset the first code fills all ``stack`` slots.
+    ``info["frame"]`` holds the 64 x 64 frame.
     """
 
     def __init__(
@@ -283,10 +290,11 @@ class LatentObservation(cr.gym.Wrapper):
 def make_latent_env(
     encoder: Any, cfg: cr.CarRacingConfig = cr.CarRacingConfig(), stack: int = STACK
 ) -> LatentObservation:
-    """:func:`thesis_rl.representation.carracing.make_env` (action repeat 8) seen through ``encoder``, ``stack`` codes deep.
+    """:func:`thesis_rl.representation.carracing.make_env` seen through ``encoder``.
 
-    The action space is CarRacing's: steer [-1, 1], gas [0, 1], brake [0, 1] (PPO clips its
-    Gaussian samples to it)."""
+    The env has action repeat 8 and is seen ``stack`` codes deep. The action space is
+    CarRacing's: steer [-1, 1], gas [0, 1], brake [0, 1] (PPO clips its Gaussian samples to it).
+    """
     return LatentObservation(cr.make_env(cfg), encoder, stack, cfg.image_size, cfg.indicator)
 
 
@@ -296,19 +304,23 @@ class LatentRLConfig:
     """PPO on codes for one arm of Fig. 4.9. Defaults are Table 4.1 where it gives a value."""
 
     arm: Literal["vae", "vaegan", "random", "state"] = "vaegan"
-    """which codes the agent sees: the thesis's 'vae' and 'vaegan' (Fig. 4.9), or our controls 'random', 'state'"""
+    """which codes the agent sees: the thesis's 'vae' and 'vaegan' (Fig. 4.9), or our controls
+    'random', 'state'"""
     decisions: int = 400_000
-    """decisions of training, each 8 frames (ours: the thesis gives no budget; 200 updates of T = 2000)"""
+    """decisions of training, each 8 frames (ours: the thesis gives no budget; 200 updates of
+    T = 2000)"""
     stack: int = STACK
     """codes per observation (Table 4.1, "Image stacking")"""
     latent_dim: int = LATENT_DIM
     """size of each code of the vae, vaegan and random arms (Table 4.1)"""
     learning_rate: float = 1e-3
-    """Adam learning rate of the policy and value networks (Table 4.1, "Learning rate for the policy learning")"""
+    """Adam learning rate of the policy and value networks (Table 4.1, "Learning rate for the
+    policy learning")"""
     gamma: float = 0.99
     """discount (Table 4.1)"""
     horizon: int = 2000
-    """decisions collected before each update (Table 4.1, "Horizon (T)"; here decisions, not frames)"""
+    """decisions collected before each update (Table 4.1, "Horizon (T)"; here decisions, not
+    frames)"""
     minibatch_size: int = 128
     """minibatch of the policy update (Table 4.1)"""
     clip_eps: float = 0.1
@@ -326,7 +338,8 @@ class LatentRLConfig:
     checkpoint_every: int = 5
     """updates between checkpoints of a run (ours)"""
     calibration_decisions: int = 100
-    """random arm: decisions of the rollout whose frames standardise its codes (ours, see ``arm_encoder``)"""
+    """random arm: decisions of the rollout whose frames standardise its codes (ours, see
+    ``arm_encoder``)"""
 
     def __post_init__(self) -> None:
         check_field_types(self)
@@ -341,7 +354,8 @@ class LatentRLConfig:
             raise ValueError(
                 f"decisions ({self.decisions}) must be >= horizon ({self.horizon}) and >= 1"
             )
-        self.ppo_config()  # PPOConfig checks the rest under the same field names (e.g. horizon >= minibatch_size)
+        # PPOConfig checks the rest under the same field names (e.g. horizon >= minibatch_size)
+        self.ppo_config()
         self.env_config()
 
     def ppo_config(self):
@@ -363,32 +377,23 @@ class LatentRLConfig:
         )
 
     def env_config(self) -> cr.CarRacingConfig:
-        """The :class:`thesis_rl.representation.carracing.CarRacingConfig` of this run (Table 4.1's 64 x 64 frames, indicator masked)."""
+        """The :class:`thesis_rl.representation.carracing.CarRacingConfig` of this run.
+
+        Table 4.1's 64 x 64 frames, indicator masked.
+        """
         return cr.CarRacingConfig(
             action_repeat=self.action_repeat, max_episode_steps=self.max_episode_steps
         )
 
 
-LATENT_RL_BUDGETS = Budgets(
-    smoke=dict(
-        decisions=32,
-        horizon=16,
-        minibatch_size=8,
-        update_epochs=1,
-        max_episode_steps=64,
-        calibration_decisions=2,
-    ),
-    book=dict(decisions=100_000),
-)
-"""smaller runs per scale profile (``thesis_rl.core.scale.scaled``); ``paper`` is the defaults"""
-
 MODEL_STEMS: dict[str, str] = {"vae": "data/carracing/vae", "vaegan": "data/carracing/vaegan"}
-"""where :func:`run_arm` looks for the trained models by default (the ``--out`` of the ``train`` command)"""
+"""where the arms find the trained models, relative to the checkout (``data/carracing/``)"""
 
 
 CALIBRATION_SEED = 1_000_000
-"""the random arm's codes are standardised on the frames of the random-policy rollout of seed CALIBRATION_SEED + run
-seed (ours: a track no training rollout of ``carracing.collect`` with fewer than a million rollouts uses)"""
+"""the random arm's codes are standardised on the frames of the random-policy rollout of seed
+CALIBRATION_SEED + run seed (ours: a track no training rollout of ``carracing.collect`` with fewer
+than a million rollouts uses)"""
 
 
 def arm_encoder(
@@ -398,7 +403,9 @@ def arm_encoder(
     latent_dim: int = LATENT_DIM,
     calibration_decisions: int = 100,
 ) -> PixelEncoder | StateEncoder:
-    """The encoder of an arm: a stored model (vae, vaegan), a random one seeded by the run (random), or the state.
+    """The encoder of an arm.
+
+    A stored model (vae, vaegan), a random one seeded by the run (random), or the state.
 
     The random arm's codes are standardised per dimension (mean 0, std 1) over the frames of one
     random-policy rollout of ``calibration_decisions`` decisions (:data:`CALIBRATION_SEED`): an

@@ -23,6 +23,7 @@ from pathlib import Path
 
 from thesis_rl.core.scale import SCALES, get_scale
 from thesis_rl.repro import experiments
+from thesis_rl.repro.settings import SETTINGS
 
 EXIT_USAGE, EXIT_FAILED = 2, 1
 
@@ -152,8 +153,8 @@ def cmd_list(args) -> int:
             seed_text += " (per variant)"
         print(f"  {name:<18} {exp.where:<30} {exp.description}")
         print(f"  {'':<18} variants: {', '.join(variants)}; seeds: {seed_text}\n")
-    print("settings the chapters read (thesis_rl.repro.experiments.setting(NAME)):\n")
-    for name, s in experiments.SETTINGS.items():
+    print("settings the chapters read (thesis_rl.repro.settings.setting(NAME)):\n")
+    for name, s in SETTINGS.items():
         print(f"  {name:<26} {s.where}")
     print("\nrun one with: thesis-rl run NAME --scale smoke --seeds 0")
     return 0

@@ -12,17 +12,16 @@ from typing import Any
 
 import numpy as np
 
-from thesis_rl.repro.experiments import (
+from thesis_rl.repro.experiments import parse_run_file, tasks
+from thesis_rl.repro.experiments import run_file as _named
+from thesis_rl.repro.settings import (
     ARMS,
     GRID_SEEDS,
     GRID_STEPS,
     HOPPER_EXTRA_ARMS,
     TABLE31_ARMS,
     TABLE31_ENVS,
-    parse_run_file,
-    tasks,
 )
-from thesis_rl.repro.experiments import run_file as _named
 from thesis_rl.rl.dyna_ppo import make_config, train
 
 __all__ = ["ARMS", "GRID_SEEDS", "GRID_STEPS", "HOPPER_EXTRA_ARMS", "TABLE31_ARMS", "TABLE31_ENVS"]

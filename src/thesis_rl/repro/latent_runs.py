@@ -8,10 +8,8 @@ them back for the chapter.
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import os
-import shlex
 import sys
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -19,11 +17,9 @@ from typing import Any
 
 import numpy as np
 
-from thesis_rl.representation import carracing as cr
 from thesis_rl.representation import generative as gen
 from thesis_rl.representation.latent import (
     ARMS,
-    LATENT_RL_BUDGETS,
     MODEL_STEMS,
     FrameDataset,
     LatentRLConfig,
@@ -33,9 +29,12 @@ from thesis_rl.representation.latent import (
 )
 
 
-def run_path(out: str | os.PathLike, arm: str, seed: int) -> Path:
-    """The run file of one (arm, seed) in ``out``: ``<out>/<arm>_seed<seed>.json``."""
-    return Path(out) / f"{arm}_seed{seed}.json"
+def run_path(out: str | os.PathLike, arm: str, seed: int, scale: str) -> Path:
+    """The run file of one (arm, seed) at ``scale`` in ``out``:
+    :func:`thesis_rl.repro.experiments.run_file`, ``<out>/<arm>_<scale>_s<seed>.json``."""
+    from thesis_rl.repro.experiments import run_file
+
+    return run_file(out, arm, scale, seed)
 
 
 def run_arm(
@@ -53,24 +52,26 @@ def run_arm(
     ``results.Run``).
 
     ``cfg`` defaults to :class:`LatentRLConfig` scaled to the active profile. The run file
-    ``<out>/<arm>_seed<seed>.json`` (:func:`thesis_rl.core.results.save_run`) has one row per
+    ``<out>/<arm>_<scale>_s<seed>.json`` (:func:`thesis_rl.core.results.save_run`) has one row per
     finished episode (``end_step`` in decisions, ``return``, ``length`` in decisions) and the
     per-update curve under ``meta["curve"]``. A finished run with the same configuration is
     loaded, not rerun; one with another configuration is an error (delete it or choose another
-    ``out``). An interrupted run resumes from ``<out>/<arm>_seed<seed>.ckpt``, exactly
+    ``out``). An interrupted run resumes from ``<run file>.ckpt``, exactly
     (:func:`thesis_rl.rl.ppo.train`): it gives the numbers of a run never interrupted, and its
     run file lists the updates after which it resumed under ``meta["resumed_at"]`` (with
     ``meta["exact_resume"]``; see :func:`resume_points`).
     """
     from thesis_rl.core.results import RunFileError, load_run, save_run
-    from thesis_rl.core.scale import get_scale, scaled
+    from thesis_rl.core.scale import get_scale
+    from thesis_rl.repro.settings import setting
     from thesis_rl.rl.ppo import train
 
     scale = get_scale(scale)
-    cfg = scaled(LatentRLConfig(arm=arm), LATENT_RL_BUDGETS, scale) if cfg is None else cfg
+    cfg = setting(f"carracing_ppo/{arm}", scale) if cfg is None else cfg
     if cfg.arm != arm:
         raise ValueError(f"cfg.arm is {cfg.arm!r} but arm is {arm!r}")
-    path = run_path(out, arm, seed)
+    path = run_path(out, arm, seed, scale)
+    ckpt = Path(f"{path}.ckpt")
     if path.exists():
         run = load_run(path, required_columns=("end_step", "return", "length"))
         if run.meta.get("config") != dataclasses.asdict(cfg) or run.meta.get("seed") != seed:
@@ -84,7 +85,7 @@ def run_arm(
         cfg.ppo_config(),
         seed,
         env_fn=lambda: make_latent_env(encoder, cfg.env_config(), cfg.stack),
-        checkpoint_path=path.with_suffix(".ckpt"),
+        checkpoint_path=ckpt,
         progress=progress,
         scale=scale,
     )
@@ -114,10 +115,11 @@ def load_arm_runs(
     arms: Sequence[str] = ARMS,
     seeds: Sequence[int] = (0, 1, 2),
     *,
+    scale: str = "book",
     cfg: Mapping[str, LatentRLConfig] | None = None,
 ) -> dict[str, dict[int, Any]]:
-    """The finished runs of Fig. 4.9 in ``out``: ``{arm: {seed: Run}}`` for each
-    ``<arm>_seed<seed>.json`` there.
+    """The finished runs of Fig. 4.9 at ``scale`` in ``out``: ``{arm: {seed: Run}}`` for each
+    ``<arm>_<scale>_s<seed>.json`` there.
 
     A run that is not there (not started, or not finished: an interrupted run has only its
     ``.ckpt``) is left out, so a caller can report it as missing. A file that is there but
@@ -133,7 +135,7 @@ def load_arm_runs(
     found: dict[str, dict[int, Any]] = {a: {} for a in arms}
     for arm in arms:
         for seed in seeds:
-            path = run_path(out, arm, seed)
+            path = run_path(out, arm, seed, scale)
             if not path.exists():
                 continue
             run = load_run(path, required_columns=("end_step", "return", "length"))
@@ -183,7 +185,7 @@ def resume_points(out: str | os.PathLike) -> dict[str, list[int]]:
         except (json.JSONDecodeError, KeyError, TypeError) as exc:
             raise RunFileError(f"{out / RESUMES_FILE}: not a resume record ({exc})") from exc
     found: dict[str, list[int]] = {}
-    for path in sorted(out.glob("*_seed*.json")):
+    for path in sorted(out.glob("*_s*.json")):
         meta = load_run(path).meta
         if "resumed_at" in meta:
             found[path.stem] = [int(u) for u in meta["resumed_at"]]
@@ -266,89 +268,3 @@ def train_model(
     )
     gen.save_trained(res, out, seed=seed, scale=scale, command=command or " ".join(sys.argv))
     return res
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    p = argparse.ArgumentParser(
-        prog="python -m thesis_rl.repro.latent_runs", description=__doc__.splitlines()[0]
-    )
-    sub = p.add_subparsers(dest="command", required=True)
-    t = sub.add_parser(
-        "train", help="train a VAE or VAE/GAN on rollout frames (resumes from <out>.ckpt)"
-    )
-    t.add_argument("--model", choices=gen.MODELS, required=True)
-    t.add_argument(
-        "--rollouts",
-        required=True,
-        help="folder of rollout shards (python -m thesis_rl.representation.carracing collect)",
-    )
-    t.add_argument(
-        "--steps",
-        type=int,
-        required=True,
-        help="parameter updates of batch 100 (one epoch is frames / 100; §4.3.1 trains 200 epochs)",
-    )
-    t.add_argument("--out", required=True, help="output stem: writes <out>.pt and <out>.json")
-    t.add_argument("--seed", type=int, default=0)
-    t.add_argument(
-        "--holdout", type=int, default=100, help="last rollouts held out for figures and probes"
-    )
-    t.add_argument(
-        "--max-rollouts", type=int, default=None, help="use only the first rollouts (default: all)"
-    )
-    t.add_argument("--threads", type=int, default=1, help="torch and BLAS threads")
-    r = sub.add_parser(
-        "ppo",
-        help="train PPO on one arm's codes (skips a finished run, resumes an interrupted one)",
-    )
-    r.add_argument("--arm", choices=ARMS, required=True)
-    r.add_argument("--seed", type=int, default=0)
-    r.add_argument("--out", default="runs/carracing_ppo", help="folder for <arm>_seed<seed>.json")
-    r.add_argument("--vae", default=MODEL_STEMS["vae"], help="stem of the stored VAE")
-    r.add_argument("--vaegan", default=MODEL_STEMS["vaegan"], help="stem of the stored VAE/GAN")
-    r.add_argument(
-        "--scale", default=None, help="smoke | book | paper (default: $THESIS_RL_SCALE or book)"
-    )
-    r.add_argument(
-        "--threads", type=int, default=1, help="torch and BLAS threads (one run per core: 1)"
-    )
-    a = p.parse_args(argv)
-    cmd = "python -m thesis_rl.repro.latent_runs " + " ".join(
-        shlex.quote(s) for s in (sys.argv[1:] if argv is None else argv)
-    )
-    try:
-        cr.limit_threads(a.threads)  # BLAS threads of parallel runs would spin against each other
-        if a.command == "train":
-            res = train_model(
-                a.model,
-                a.rollouts,
-                a.steps,
-                a.out,
-                seed=a.seed,
-                holdout=a.holdout,
-                max_rollouts=a.max_rollouts,
-                command=cmd,
-                progress=True,
-            )
-            print(f"stored {a.out}.pt and {a.out}.json after {res.wall_time_s:.0f} s")
-        else:
-            run = run_arm(
-                a.arm,
-                a.seed,
-                out=a.out,
-                stems={"vae": a.vae, "vaegan": a.vaegan},
-                scale=a.scale,
-                command=cmd,
-            )
-            ret = run.table["return"]
-            print(
-                f"{run.path}: {len(ret)} episodes, last-10 mean return "
-                f"{float(np.mean(ret[-10:])) if len(ret) else float('nan'):.1f}"
-            )
-    except (ValueError, OSError) as exc:
-        p.exit(2, f"error: {exc}\n")
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

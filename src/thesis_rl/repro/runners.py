@@ -2,7 +2,7 @@
 
 Each is called as ``fn(params, seed, out)`` by :mod:`thesis_rl.repro.sweep` (in a worker process or
 a Ray task): ``params`` are the variant's parameters plus ``variant`` and ``scale``; the function
-reads its configuration from :data:`thesis_rl.repro.experiments.SETTINGS` (any other config field in
+reads its configuration from :data:`thesis_rl.repro.settings.SETTINGS` (any other config field in
 ``params`` overrides it) and writes the run file ``out``. Long runs checkpoint to ``<out>.ckpt`` and
 resume from it exactly; the checkpoint is removed once the run file is written.
 """
@@ -15,7 +15,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from thesis_rl.repro.experiments import setting
+from thesis_rl.repro.settings import setting
 
 
 # ----------------------------------------------------------------------------- helpers
@@ -66,7 +66,7 @@ def run_dyna_maze(params: Mapping[str, Any], seed: int, out: Path) -> None:
 def run_ppo(params: Mapping[str, Any], seed: int, out: Path) -> None:
     """PPO with Table 3.2's hyperparameters on ``env_id`` (other ``PPOConfig`` fields in ``params``
     override the scale's budget); checkpoints to ``<out>.ckpt`` and resumes from it exactly."""
-    from thesis_rl.repro.experiments import PPO_ENVS
+    from thesis_rl.repro.settings import PPO_ENVS
     from thesis_rl.rl import ppo
 
     env = params["env_id"]
@@ -180,7 +180,9 @@ def _rollouts_for(params: Mapping[str, Any], out: Path) -> tuple[Path, dict[str,
     from thesis_rl.repro.experiments import run_file
 
     if params.get("rollouts"):
-        return Path(params["rollouts"]), {}
+        return Path(params["rollouts"]), {
+            k: params[k] for k in ("holdout", "max_rollouts") if k in params
+        }
     if params["scale"] == "smoke":
         return project_root() / "data" / "carracing" / "heldout", dict(holdout=0, max_rollouts=2)
     sizes = setting("carracing/rollouts", params["scale"])
@@ -217,23 +219,28 @@ def run_carracing_model(params: Mapping[str, Any], seed: int, out: Path) -> None
 
 
 def run_carracing_ppo(params: Mapping[str, Any], seed: int, out: Path) -> None:
-    """PPO on one arm's frozen codes (Fig. 4.9); the stored models unless ``params`` name others."""
+    """PPO on one arm's frozen codes (Fig. 4.9); the stored models (``data/carracing/``) unless
+    ``params["stems"]`` names others. The run file is :func:`latent_runs.run_path` in ``out``'s
+    folder, which is ``out`` itself."""
+    from thesis_rl.core.results import project_root
+    from thesis_rl.representation.latent import MODEL_STEMS
     from thesis_rl.repro import latent_runs
 
     arm = params["arm"]
     cfg = setting(f"carracing_ppo/{arm}", params["scale"])
     cfg = dataclasses.replace(cfg, **_overrides(cfg, params))
-    kw = {"stems": params["stems"]} if params.get("stems") else {}
+    stems = params.get("stems") or {k: project_root() / v for k, v in MODEL_STEMS.items()}
     latent_runs.run_arm(
         arm,
         seed,
         cfg,
-        path=out,
+        out=out.parent,
+        stems=stems,
         scale=params["scale"],
         progress=False,
         command=_command("carracing_ppo", params, seed),
-        **kw,
     )
+    _finish_checkpoint(out)
 
 
 # ----------------------------------------------------------------------------- §5.1

@@ -1,0 +1,289 @@
+"""Training a model of :mod:`~thesis_rl.representation.generative.model` with checkpoints that
+resume exactly, and storing / loading a trained model for the chapters."""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+from torch import nn
+
+from thesis_rl.core.results import load_checkpoint, save_checkpoint
+from thesis_rl.representation.generative.model import (
+    GenerativeConfig,
+    Model,
+    build,
+    vae_step,
+    vaegan_step,
+)
+
+
+@dataclass
+class TrainResult:
+    """What :func:`train` returns: the model and its loss history (one row per ``log_every`` steps).
+
+    ``resumed_at`` lists the steps at which the training that made this model resumed from its
+    checkpoint, in order ([] for a run that was never interrupted); ``exact_resume`` says whether
+    every resume was exact (false only after resuming a checkpoint of the layout before exact
+    resume, which did not record the thread count)."""
+
+    model: Model
+    history: dict[str, list[float]]
+    wall_time_s: float
+    resumed_at: list[int] = field(default_factory=list)
+    exact_resume: bool = True
+
+
+def _batch(data, n: int, rng: np.random.Generator) -> np.ndarray:
+    if isinstance(data, np.ndarray):
+        return data[rng.integers(0, len(data), size=n)]
+    return data.sample(n, rng)[0]  # a dataset such as DSprites: fresh images every step
+
+
+def data_fingerprint(data) -> dict:
+    """What identifies the training data, so that a checkpoint is never resumed on other data.
+
+    An array: its shape, dtype and SHA-256. A dataset with a ``fingerprint()`` method (such as
+    :class:`thesis_rl.representation.latent.FrameDataset`): what that returns. Any other dataset
+    (such as the generated :class:`~thesis_rl.representation.data.DSprites`): its type, and its
+    fields if it is a dataclass. The result is plain JSON (lists, not tuples)."""
+    import hashlib
+    import json
+
+    if isinstance(data, np.ndarray):
+        a = np.ascontiguousarray(data)
+        fp = {
+            "type": "ndarray",
+            "shape": list(a.shape),
+            "dtype": str(a.dtype),
+            "sha256": hashlib.sha256(a.data).hexdigest(),
+        }
+    elif callable(getattr(data, "fingerprint", None)):
+        fp = dict(data.fingerprint())
+    else:
+        fp = {"type": type(data).__qualname__}
+        if dataclasses.is_dataclass(data):
+            fp["fields"] = dataclasses.asdict(data)
+    return json.loads(json.dumps(fp))
+
+
+def _rng_states(rng: np.random.Generator) -> dict:
+    """Every RNG a training step may draw from: the run's generator, torch's global CPU generator,
+    and (for datasets that use them) Python's ``random`` and NumPy's legacy global state."""
+    import random
+
+    legacy = np.random.get_state(legacy=False)
+    legacy["state"] = {**legacy["state"], "key": legacy["state"]["key"].tolist()}
+    return {
+        "rng": rng.bit_generator.state,
+        "torch_rng": torch.get_rng_state(),
+        "python_rng": random.getstate(),
+        "numpy_global_rng": legacy,
+    }
+
+
+def _set_rng_states(rng: np.random.Generator, state: dict) -> None:
+    """Restore what :func:`_rng_states` saved (a checkpoint older than the last two keys lacks
+    them)."""
+    import random
+
+    rng.bit_generator.state = state["rng"]
+    torch.set_rng_state(state["torch_rng"])
+    if "python_rng" in state:
+        version, internal, gauss = state["python_rng"]
+        random.setstate((version, tuple(internal), gauss))
+    if "numpy_global_rng" in state:
+        legacy = state["numpy_global_rng"]
+        key = np.asarray(legacy["state"]["key"], dtype=np.uint32)
+        np.random.set_state({**legacy, "state": {**legacy["state"], "key": key}})
+
+
+def train(
+    cfg: GenerativeConfig,
+    data,
+    *,
+    seed: int = 0,
+    checkpoint: str | os.PathLike | None = None,
+    checkpoint_every: int = 1000,
+    progress: bool | None = None,
+) -> TrainResult:
+    """Train ``cfg.model`` for ``cfg.steps`` updates on ``data`` (an array (N, C, 64, 64) or a
+    dataset with ``sample(n, rng)``); resumes from ``checkpoint`` if it exists and saves to it
+    every ``checkpoint_every`` steps and at the end.
+
+    Resuming is exact: a run killed at any point and resumed gives, on the CPU, the same loss
+    history and weights bit for bit as one never interrupted. The checkpoint holds the networks
+    (with their batch-norm statistics), the optimisers, every RNG (:func:`_rng_states`), the
+    history, the data's :func:`data_fingerprint` and torch's thread count, which changes the
+    order of the sums in the convolutions: a resumed run goes on with the thread count it was
+    started with (with a warning if the caller's differs) and restores the caller's at the end.
+    The VAE/GAN's balance rule keeps no state between steps (:func:`balance` sees only the
+    current batch), so there is nothing else to save.
+
+    A checkpoint may be resumed with a larger or smaller ``steps`` (to extend or cut short a
+    run; an extended run's history is then the same as one trained that long in one go); every
+    other field, the seed and the data must match. The steps at which the run resumed are in
+    the result's ``resumed_at``; ``exact_resume`` is false if one of them resumed a checkpoint
+    written before this layout (which is resumed all the same)."""
+    import warnings
+
+    from tqdm import tqdm
+
+    from thesis_rl.core.seeding import seed_everything
+
+    rng = seed_everything(seed)
+    m = build(cfg)
+    history: dict[str, list[float]] = {}
+    resumed_at: list[int] = []
+    exact = True
+    start, t0 = 0, time.perf_counter()
+    caller_threads = threads = torch.get_num_threads()
+    state = load_checkpoint(checkpoint) if checkpoint else None
+    fingerprint = data_fingerprint(data) if checkpoint else None
+    if state is not None:
+        same = {k: v for k, v in state["cfg"].items() if k != "steps"} == {
+            k: v for k, v in dataclasses.asdict(cfg).items() if k != "steps"
+        }
+        if not same or state["seed"] != seed:
+            raise ValueError(
+                f"{checkpoint}: checkpoint is for another config or seed; delete it or pass "
+                "another path"
+            )
+        if state.get("data", fingerprint) != fingerprint:
+            raise ValueError(
+                f"{checkpoint}: checkpoint was trained on other data ({state['data']}, now "
+                f"{fingerprint}); delete it or pass another path"
+            )
+        if state["step"] > cfg.steps:
+            raise ValueError(
+                f"{checkpoint}: checkpoint is at step {state['step']}, beyond steps={cfg.steps}"
+            )
+        for k, net in m.networks().items():
+            net.load_state_dict(state["nets"][k])
+            m.optimisers[k].load_state_dict(state["opts"][k])
+        _set_rng_states(rng, state)
+        start, history = state["step"], state["history"]
+        resumed_at = [*state.get("resumed_at", []), start]
+        exact = bool(state.get("exact_resume", "threads" in state))  # an older layout: unknown
+        t0 -= state.get("wall_time_s", 0.0)  # wall time accumulates over resumed segments
+        last = history.get("step", [])
+        if start < cfg.steps and last and last[-1] == start - 1 and (start - 1) % cfg.log_every:
+            # the final row of a shorter run, which a run of these steps does not log
+            history = {k: v[:-1] for k, v in history.items()}
+        threads = state.get("threads", threads)
+        if threads != caller_threads:
+            warnings.warn(
+                f"{checkpoint}: resuming on {threads} torch threads, as the run was started "
+                f"(not {caller_threads}), so that it gives the same numbers",
+                RuntimeWarning,
+                stacklevel=2,
+            )
+            torch.set_num_threads(threads)
+    step_fn = vaegan_step if cfg.model == "vaegan" else vae_step
+    for net in m.networks().values():
+        net.train()
+    show = progress if progress is not None else (os.isatty(2) and cfg.steps >= 500)
+    try:
+        for step in tqdm(
+            range(start, cfg.steps),
+            initial=start,
+            total=cfg.steps,
+            disable=not show,
+            desc=cfg.model,
+        ):
+            x = torch.from_numpy(
+                np.ascontiguousarray(_batch(data, cfg.batch_size, rng), dtype=np.float32)
+            )
+            logs = step_fn(m, x)
+            if step % cfg.log_every == 0 or step == cfg.steps - 1:
+                for k, v in {"step": float(step), **logs}.items():
+                    history.setdefault(k, []).append(v)
+            if checkpoint and ((step + 1) % checkpoint_every == 0 or step == cfg.steps - 1):
+                save_checkpoint(
+                    checkpoint,
+                    {
+                        "cfg": dataclasses.asdict(cfg),
+                        "seed": seed,
+                        "step": step + 1,
+                        "history": history,
+                        "wall_time_s": time.perf_counter() - t0,
+                        **_rng_states(rng),
+                        "nets": {k: n.state_dict() for k, n in m.networks().items()},
+                        "opts": {k: o.state_dict() for k, o in m.optimisers.items()},
+                        "data": fingerprint,
+                        "threads": threads,
+                        "resumed_at": resumed_at,
+                        "exact_resume": exact,
+                    },
+                )
+    finally:
+        torch.set_num_threads(caller_threads)
+    for net in m.networks().values():
+        net.eval()
+    return TrainResult(m, history, time.perf_counter() - t0, resumed_at, exact)
+
+
+def save_trained(
+    result: TrainResult, stem: str | os.PathLike, *, seed: int, scale: str, command: str
+) -> None:
+    """Store a trained model for the chapter: ``<stem>.pt`` (encoder + decoder weights) and
+    ``<stem>.json`` (loss history and provenance, via :func:`thesis_rl.core.results.save_run`;
+    its meta also names the weights file, lists the steps at which training resumed from a
+    checkpoint, ``resumed_at`` ([] for a run never interrupted), and says whether every resume
+    was exact, ``exact_resume``)."""
+    from thesis_rl.core.results import save_run
+
+    m = result.model
+
+    def half(net: nn.Module) -> dict[str, torch.Tensor]:  # float16 halves the file
+        return {k: v.half() if v.is_floating_point() else v for k, v in net.state_dict().items()}
+
+    save_checkpoint(
+        f"{stem}.pt",
+        {
+            "cfg": dataclasses.asdict(m.cfg),
+            "seed": seed,
+            "encoder": half(m.encoder),
+            "decoder": half(m.decoder),
+        },
+    )
+    save_run(
+        f"{stem}.json",
+        result.history,
+        config=m.cfg,
+        seed=seed,
+        scale=scale,
+        wall_time_s=result.wall_time_s,
+        command=command,
+        extra={
+            "weights": f"{os.path.basename(stem)}.pt",
+            "resumed_at": [int(s) for s in result.resumed_at],
+            "exact_resume": bool(result.exact_resume),
+        },
+    )
+
+
+def load_trained(stem: str | os.PathLike) -> Model:
+    """The model stored by :func:`save_trained` (encoder and decoder, in eval mode)."""
+    from thesis_rl.core.results import RunFileError, load_run
+
+    load_run(f"{stem}.json")  # validates provenance and checksum
+    state = load_checkpoint(f"{stem}.pt")
+    if state is None:
+        raise RunFileError(
+            f"{stem}.pt: no such weights file (regenerate with the command in {stem}.json)"
+        )
+    m = build(GenerativeConfig(**state["cfg"]))
+    m.encoder.load_state_dict(
+        {k: v.float() if v.is_floating_point() else v for k, v in state["encoder"].items()}
+    )
+    m.decoder.load_state_dict(
+        {k: v.float() if v.is_floating_point() else v for k, v in state["decoder"].items()}
+    )
+    m.encoder.eval()
+    m.decoder.eval()
+    return m
