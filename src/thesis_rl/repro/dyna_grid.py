@@ -49,7 +49,9 @@ def run_experiment(params: dict[str, Any], seed: int, out: str | Path) -> None:
         f"thesis-rl run dyna_ppo --variant {variant} --scale {scale} --seeds {seed} "
         f"--out-dir {Path(out).parent.parent}"
     )
-    train(cfg, seed, run_path=out, progress=False, scale=scale, command=cmd)
+    ckpt = Path(f"{out}.ckpt")
+    train(cfg, seed, run_path=out, checkpoint_path=ckpt, progress=False, scale=scale, command=cmd)
+    ckpt.unlink(missing_ok=True)  # the run file now holds everything
 
 
 def grid_tasks(store: str | Path | None = None, *, scale: str = "paper"):
