@@ -120,7 +120,8 @@ def main() -> None:
     torch.set_num_threads(1)
     load0 = os.getloadavg()
     costs = epoch_costs(3 if quick else 12)
-    skip = 1  # the first epoch fits no model before simulating from scratch; keep it out of the medians
+    # the first epoch fits no model before simulating from scratch; keep it out of the medians
+    skip = 1
     med = {k: statistics.median(v[skip:]) for k, v in costs.items()}
     ppo_epoch = med["ppo_collect"] + med["ppo_update"]
     dyna_epoch = med["dyna_collect"] + med["dyna_fit"] + med["dyna_sim"] + med["dyna_update"]

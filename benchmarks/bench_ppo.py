@@ -21,7 +21,8 @@ file is reused unless ``--fresh``, so an interrupted benchmark resumes. ``--jobs
 the learning runs in two processes (throughput is always measured alone, single-threaded).
 The summary goes to ``benchmarks/results/ppo.json`` (``ppo_quick.json``) and is printed.
 
-    python benchmarks/bench_ppo.py [--quick] [--part all|throughput|steps|learning] [--fresh] [--jobs N]
+    python benchmarks/bench_ppo.py [--quick] [--part all|throughput|steps|learning] [--fresh]
+        [--jobs N]
 """
 
 from __future__ import annotations
@@ -88,7 +89,10 @@ def sb3_model(cfg: ppo.PPOConfig, seed: int):
 
 
 def updates_steps(cfg: ppo.PPOConfig) -> int:
-    """Environment steps of ours' ``total_steps // horizon`` updates: the budget both implementations get."""
+    """Environment steps of ours' ``total_steps // horizon`` updates.
+
+    The budget both implementations get.
+    """
     return (cfg.total_steps // cfg.horizon) * cfg.horizon
 
 
@@ -162,7 +166,10 @@ def throughput(repeats: int, updates: int) -> list[dict]:
 
 
 def step_costs(calls: int = 500, blocks: int = 5) -> list[dict]:
-    """Where the update's time goes: µs per minibatch step (B = 16, Hopper-v5 sizes) for three variants."""
+    """Where the update's time goes.
+
+    µs per minibatch step (B = 16, Hopper-v5 sizes) for three variants.
+    """
     import copy
 
     import torch
@@ -261,7 +268,8 @@ def learning(mode: str, fresh: bool, jobs: int) -> list[dict]:
             for seed in SEEDS[mode]:
                 run = load_run(folder / f"{impl}_{env_id}_s{seed}.json")
                 eps = run.meta["episodes"] if impl == "ours" else run.table
-                # SB3 runs stored before the budgets were matched ran one update more: cut them at ours' steps
+                # SB3 runs stored before the budgets were matched ran one update more:
+                # cut them at ours' steps
                 end = updates_steps(ppo.PPOConfig(env_id=env_id, total_steps=steps))
                 keep = np.asarray(eps["end_step"]) <= end
                 finals[impl].append(
@@ -347,15 +355,17 @@ def main(argv: list[str] | None = None) -> dict:
     for r in summary.get("throughput", []):
         print(
             f"  {r['env_id']:<12} throughput: ours {r['ours_steps_per_s']:.0f} steps/s, SB3 "
-            f"{r['sb3_steps_per_s']:.0f} steps/s, median ratio {r['ratio_median']:.2f} ({r['repeats']} repeats)"
+            f"{r['sb3_steps_per_s']:.0f} steps/s, median ratio {r['ratio_median']:.2f} "
+            f"({r['repeats']} repeats)"
         )
     for r in summary.get("step_cost", []):
         print(f"  one minibatch step (B = 16), {r['variant']}: {r['us_per_step']:.0f} µs")
     for r in summary.get("learning", []):
         print(
-            f"  {r['env_id']:<12} final return at {r['total_steps']} steps: ours {r['ours_mean']:.1f} "
-            f"[{r['ours_ci'][0]:.1f}, {r['ours_ci'][1]:.1f}], SB3 {r['sb3_mean']:.1f} [{r['sb3_ci'][0]:.1f}, "
-            f"{r['sb3_ci'][1]:.1f}]; ours - SB3 = {r['diff']:.1f} [{r['diff_low']:.1f}, {r['diff_high']:.1f}]"
+            f"  {r['env_id']:<12} final return at {r['total_steps']} steps: "
+            f"ours {r['ours_mean']:.1f} [{r['ours_ci'][0]:.1f}, {r['ours_ci'][1]:.1f}], "
+            f"SB3 {r['sb3_mean']:.1f} [{r['sb3_ci'][0]:.1f}, {r['sb3_ci'][1]:.1f}]; "
+            f"ours - SB3 = {r['diff']:.1f} [{r['diff_low']:.1f}, {r['diff_high']:.1f}]"
         )
     return summary
 
