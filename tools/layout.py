@@ -62,8 +62,11 @@ def layer(module: str) -> int | None:
 
 def upward(es: set[tuple[str, str]]) -> list[tuple[str, str]]:
     """Imports from a lower layer into a higher one (none is allowed)."""
-    return sorted((a, b) for a, b in es
-                  if layer(a) is not None and layer(b) is not None and layer(b) > layer(a))
+    return sorted(
+        (a, b)
+        for a, b in es
+        if layer(a) is not None and layer(b) is not None and layer(b) > layer(a)
+    )
 
 
 def cycles(es: set[tuple[str, str]]) -> list[list[str]]:
@@ -110,8 +113,14 @@ def report(root: Path) -> dict:
     es = edges(root)
     sizes = {n: len(p.read_text(encoding="utf-8").splitlines()) for n, p in mods.items()}
     largest = max(sizes, key=sizes.get)
-    return {"modules": len(mods), "import_edges": len(es), "upward_imports": upward(es),
-            "cycles": cycles(es), "largest_module": (largest, sizes[largest]), "sizes": sizes}
+    return {
+        "modules": len(mods),
+        "import_edges": len(es),
+        "upward_imports": upward(es),
+        "cycles": cycles(es),
+        "largest_module": (largest, sizes[largest]),
+        "sizes": sizes,
+    }
 
 
 def main(argv: list[str] | None = None) -> int:
