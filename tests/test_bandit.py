@@ -11,7 +11,7 @@ from thesis_rl.rl.bandit import BanditConfig, Scheme
 
 
 def small(**kw) -> BanditConfig:
-    base = dict(n_runs=20, n_iterations=600, flip_at=300, window=50)
+    base = dict(runs=20, n_iterations=600, flip_at=300, window=50)
     base.update(kw)
     return BanditConfig(**base)
 
@@ -60,7 +60,7 @@ def test_flip_happens_exactly_at_the_configured_iteration():
 
 
 def test_static_agent_q_a_converges_to_0_8_before_the_flip():
-    cfg = BanditConfig(n_runs=50, seed=3)
+    cfg = BanditConfig(runs=50, seed=3)
     res = bandit.train(cfg, [bandit.static(0.005)])
     q_before = res.q_a[0, :, cfg.flip_at - 1]
     assert q_before.mean() == pytest.approx(0.8, abs=0.03)
@@ -101,7 +101,7 @@ def test_metrics_of_a_result_have_one_value_per_scheme_and_run():
     for qty in ("q_a", "p_a"):
         m = bandit.metrics(res, qty)
         assert set(m) == {"pre_flip_gap", "halfway_time", "post_flip_area"}
-        assert all(v.shape == (len(res.schemes), cfg.n_runs) for v in m.values())
+        assert all(v.shape == (len(res.schemes), cfg.runs) for v in m.values())
     with pytest.raises(ValueError, match="quantity"):
         bandit.metrics(res, "q_b")
     with pytest.raises(ValueError, match="no scheme named"):
@@ -119,7 +119,7 @@ def test_metrics_of_a_result_have_one_value_per_scheme_and_run():
         (dict(flip_at=3000), "horizon"),
         (dict(flip_at=5000), "horizon"),
         (dict(temperature=0.0), "temperature"),
-        (dict(n_runs=0), "n_runs"),
+        (dict(runs=0), "runs"),
     ],
 )
 def test_invalid_config_raises_value_error(kw, match):
@@ -137,7 +137,7 @@ def test_invalid_scheme_raises_value_error():
 
 
 def test_estimates_versus_and_best_static():
-    cfg = small(n_runs=30)
+    cfg = small(runs=30)
     res = bandit.train(cfg)
     est = bandit.estimates(res)
     assert set(est) == {s.name for s in res.schemes}
@@ -156,7 +156,7 @@ def test_estimates_versus_and_best_static():
 
 
 def test_sensitivity_grid_shapes_and_rate_ranges():
-    cfg = small(n_runs=10, static_lrs=(0.002, 0.005))
+    cfg = small(runs=10, static_lrs=(0.002, 0.005))
     out = bandit.sensitivity(
         cfg, weights=[0.0, cfg.uncertainty_weight], consts=[0.0, bandit.LN2 / 2, bandit.LN2]
     )
@@ -169,7 +169,7 @@ def test_sensitivity_grid_shapes_and_rate_ranges():
 
 def test_train_matches_a_plain_python_reference_loop():
     """The vectorised simulation against a scalar re-implementation fed the same random numbers."""
-    cfg = small(n_runs=1, n_iterations=400, flip_at=200, seed=5)
+    cfg = small(runs=1, n_iterations=400, flip_at=200, seed=5)
     res = bandit.train(cfg, [bandit.dynamic(cfg)])
     rng = np.random.default_rng(cfg.seed)
     q = [cfg.initial_q, cfg.initial_q]

@@ -50,7 +50,7 @@ def test_changing_maze_agents():
 def test_bandit():
     def run(seed):
         r = bandit.train(
-            bandit.BanditConfig(n_runs=4, n_iterations=400, flip_at=200, window=50, seed=seed)
+            bandit.BanditConfig(runs=4, n_iterations=400, flip_at=200, window=50, seed=seed)
         )
         return {"q_a": r.q_a, "p_a": r.p_a, "lr": r.lr_mean, "reward": r.reward_mean}
 

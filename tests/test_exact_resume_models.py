@@ -39,7 +39,7 @@ from thesis_rl.rl import nonstationary as ns
 
 STEPS = {"vae": 12, "vaegan": 8, "carracing": 8}
 """parameter updates of each generative run (batch 4, one history row per step)"""
-MAZE_CFG = ns.NonstationaryConfig(n_steps=200, change_at=100, runs=5)
+MAZE_CFG = ns.NonstationaryConfig(total_steps=200, change_at=100, runs=5)
 MAZE_AGENTS = ("dyna_q", "dyna_q_plus", "entropy_dyna_q")
 SLOW = 0.02
 """seconds the killed runs sleep before each step, so that a fast machine does not finish before

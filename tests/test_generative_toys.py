@@ -46,7 +46,13 @@ def test_mode_coverage_on_known_samples():
 
 def test_gan_samples_reach_both_modes_of_a_two_mode_mixture():
     cfg = toys.MixtureGANConfig(
-        modes=2, radius=1.0, std=0.2, steps=300, batch_size=128, hidden=64, snapshots=(0, 300)
+        modes=2,
+        radius=1.0,
+        std=0.2,
+        total_steps=300,
+        minibatch_size=128,
+        hidden_size=64,
+        snapshots=(0, 300),
     )
     _, hist, snaps = toys.train_mixture_gan(cfg, seed=0)
     start = toys.mode_coverage(snaps[0], toys.mixture_means(2, 1.0), cfg.std)
@@ -58,7 +64,9 @@ def test_gan_samples_reach_both_modes_of_a_two_mode_mixture():
 
 
 def test_squared_error_predicts_the_mean_and_the_adversarial_loss_a_branch():
-    nets = toys.train_bimodal_predictors(toys.BimodalConfig(steps=600, batch_size=128), seed=0)
+    nets = toys.train_bimodal_predictors(
+        toys.BimodalConfig(total_steps=600, minibatch_size=128), seed=0
+    )
     x = np.linspace(-1, 1, 200, dtype=np.float32)[:, None]
     d_mse, d_adv = (
         toys.branch_distance(nets[k], x).mean() for k in ("squared error", "adversarial")
@@ -85,7 +93,7 @@ def test_bimodal_data_and_branch_distance():
         (toys.DigitsVAEConfig, dict(latent_dim=0), "latent_dim"),
         (toys.DigitsVAEConfig, dict(test_fraction=1.0), "test_fraction"),
         (toys.MixtureGANConfig, dict(std=0.0), "std"),
-        (toys.BimodalConfig, dict(steps=0), "steps"),
+        (toys.BimodalConfig, dict(total_steps=0), "total_steps"),
     ],
 )
 def test_bad_configs_raise_valueerror(cfg_type, kwargs, match):
@@ -95,4 +103,4 @@ def test_bad_configs_raise_valueerror(cfg_type, kwargs, match):
 
 def test_configs_are_frozen():
     with pytest.raises(dataclasses.FrozenInstanceError):
-        toys.MixtureGANConfig().steps = 1  # type: ignore[misc]
+        toys.MixtureGANConfig().total_steps = 1  # type: ignore[misc]

@@ -183,7 +183,7 @@ def test_forward_model_beats_copy_last_on_a_linear_latent_system():
     codes, actions = _linear_system(40, 30, seed=0)
     test_codes, test_actions = _linear_system(8, 30, seed=1)
     cfg = F.ForwardModelConfig(
-        hidden_size=32, seq_len=10, batch_size=16, steps=300, learning_rate=3e-3
+        hidden_size=32, seq_len=10, minibatch_size=16, total_steps=300, learning_rate=3e-3
     )
     model, hist = F.train_forward_model(codes, actions, cfg, seed=0)
     assert hist["loss"][-1] < 0.3 * hist["loss"][0]

@@ -30,7 +30,7 @@ def test_blocking_maze_changes_its_wall_at_the_configured_step():
     ]  # gap moves from the right end to the left end
     assert (m.before.shortest_path_length(), m.after.shortest_path_length()) == (10, 16)
     # the configured change step is the one the agent sees
-    cfg = dataclasses.replace(BLOCKING, change_at=7, n_steps=20)
+    cfg = dataclasses.replace(BLOCKING, change_at=7, total_steps=20)
     assert cfg.maze.maze_at(6) is m.before and cfg.maze.maze_at(7) is m.after
 
 
@@ -47,7 +47,7 @@ def test_blocked_cell_blocks_from_the_change_on():
 
 def test_shortcut_maze_opens_a_shorter_path():
     m = SHORTCUT_MAZE
-    assert m.change_at == 3000 and SHORTCUT.n_steps == 6000
+    assert m.change_at == 3000 and SHORTCUT.total_steps == 6000
     assert (m.before.shortest_path_length(), m.after.shortest_path_length()) == (16, 10)
 
 
@@ -84,7 +84,7 @@ def test_adaptive_step_size_is_eq_5_1():
 
 @pytest.mark.parametrize("agent", ns.AGENTS)
 def test_every_agent_runs_and_its_cumulative_reward_is_a_count_of_goals(agent):
-    cfg = dataclasses.replace(BLOCKING, n_steps=400, change_at=200, runs=1)
+    cfg = dataclasses.replace(BLOCKING, total_steps=400, change_at=200, runs=1)
     out = ns.run(cfg, agent, seed=0)
     steps = np.diff(np.concatenate([[0.0], out.cum_reward]))
     assert set(np.unique(steps)) <= {0.0, 1.0}
@@ -93,7 +93,7 @@ def test_every_agent_runs_and_its_cumulative_reward_is_a_count_of_goals(agent):
 
 
 def test_seeded_runs_are_identical_twice_and_differ_across_seeds():
-    cfg = dataclasses.replace(BLOCKING, n_steps=600, change_at=300, runs=2)
+    cfg = dataclasses.replace(BLOCKING, total_steps=600, change_at=300, runs=2)
     a = ns.train(cfg, ("dyna_q_plus", "entropy_dyna_q"), progress=False)
     b = ns.train(cfg, ("dyna_q_plus", "entropy_dyna_q"), progress=False)
     for k in a.cum_reward:
@@ -106,7 +106,7 @@ def test_seeded_runs_are_identical_twice_and_differ_across_seeds():
 
 
 def test_checkpoint_resumes_and_refuses_another_config(tmp_path):
-    cfg = dataclasses.replace(BLOCKING, n_steps=300, change_at=100, runs=2)
+    cfg = dataclasses.replace(BLOCKING, total_steps=300, change_at=100, runs=2)
     path = tmp_path / "ck.pt"
     first = ns.train(
         dataclasses.replace(cfg, runs=1),
@@ -123,7 +123,7 @@ def test_checkpoint_resumes_and_refuses_another_config(tmp_path):
 
 
 def test_resume_is_exact_keeps_other_agents_runs_and_is_recorded(tmp_path):
-    cfg = dataclasses.replace(BLOCKING, n_steps=200, change_at=100, runs=3)
+    cfg = dataclasses.replace(BLOCKING, total_steps=200, change_at=100, runs=3)
     agents = ("dyna_q", "entropy_dyna_q")
     full = ns.train(cfg, agents, progress=False)
     assert full.resumed_at == []
@@ -198,7 +198,7 @@ def test_dyna_q_agent_matches_mdp_dyna_q_on_a_maze_that_never_changes(monkeypatc
     ref = mdp.dyna_q(mdp.DYNA_MAZE, mdp.DynaQConfig(planning_steps=5, episodes=8), seed=3)
     goal_steps = np.cumsum(ref.steps)  # the time step (1-based) at which each episode reached G
     cfg = NonstationaryConfig(
-        task="dyna", n_steps=int(goal_steps[-1]), change_at=1, planning_steps=5, runs=1
+        task="dyna", total_steps=int(goal_steps[-1]), change_at=1, planning_steps=5, runs=1
     )
     out = ns.run(cfg, "dyna_q", seed=3)
     np.testing.assert_array_equal(

@@ -53,20 +53,22 @@ class DigitsVAEConfig:
 
     latent_dim: int = 2
     """latent size (2, as Fig. 2.7, so the code can be drawn as a map)"""
-    hidden: int = 128
+    hidden_size: int = 128
     """units of the one hidden layer of encoder and decoder (not given in the thesis)"""
     epochs: int = 60
     """passes over the training images"""
-    batch_size: int = 64
+    minibatch_size: int = 64
     """minibatch size"""
-    lr: float = 2e-3
+    learning_rate: float = 2e-3
     """Adam learning rate"""
     test_fraction: float = 0.25
     """held-out share of the 1,797 images, for the held-out ELBO"""
 
     def __post_init__(self) -> None:
         check_field_types(self)  # a wrong type is a ValueError naming the field
-        _check_positive(self, ("latent_dim", "hidden", "epochs", "batch_size", "lr"))
+        _check_positive(
+            self, ("latent_dim", "hidden_size", "epochs", "minibatch_size", "learning_rate")
+        )
         if not 0 < self.test_fraction < 1:
             raise ValueError(f"test_fraction must be in (0, 1), got {self.test_fraction}")
 
@@ -120,8 +122,8 @@ def train_digits_vae(
     }
     torch.manual_seed(seed)
     g = torch.Generator().manual_seed(seed)
-    model = DigitsVAE(cfg.latent_dim, cfg.hidden)
-    opt = torch.optim.Adam(model.parameters(), lr=cfg.lr)
+    model = DigitsVAE(cfg.latent_dim, cfg.hidden_size)
+    opt = torch.optim.Adam(model.parameters(), lr=cfg.learning_rate)
     xt, xe = torch.from_numpy(split["x_train"]), torch.from_numpy(split["x_test"])
     hist: dict[str, list[float]] = {"epoch": [], "elbo_train": [], "elbo_test": [], "kl_test": []}
 
@@ -134,8 +136,8 @@ def train_digits_vae(
     record(0)
     for epoch in range(1, cfg.epochs + 1):
         order = torch.randperm(len(xt), generator=g)
-        for i in range(0, len(xt), cfg.batch_size):
-            loss = -model.elbo(xt[order[i : i + cfg.batch_size]])[0].mean()  # maximise the ELBO
+        for i in range(0, len(xt), cfg.minibatch_size):
+            loss = -model.elbo(xt[order[i : i + cfg.minibatch_size]])[0].mean()  # maximise the ELBO
             opt.zero_grad()
             loss.backward()
             opt.step()
@@ -173,13 +175,13 @@ class MixtureGANConfig:
     """standard deviation of each component"""
     noise_dim: int = 2
     """dimension of the generator's input z ~ N(0, I)"""
-    hidden: int = 128
+    hidden_size: int = 128
     """units of the two hidden layers of generator and discriminator"""
-    steps: int = 3000
+    total_steps: int = 3000
     """alternating updates (one discriminator step, one generator step each)"""
-    batch_size: int = 256
+    minibatch_size: int = 256
     """real and generated points per step"""
-    lr: float = 1e-3
+    learning_rate: float = 1e-3
     """Adam learning rate of both networks (Adam betas 0.5, 0.999 as Radford et al. 2016)"""
     snapshots: tuple[int, ...] = (0, 250, 1000, 3000)
     """steps at which generated samples are kept for the figure"""
@@ -187,7 +189,17 @@ class MixtureGANConfig:
     def __post_init__(self) -> None:
         check_field_types(self)  # a wrong type is a ValueError naming the field
         _check_positive(
-            self, ("modes", "radius", "std", "noise_dim", "hidden", "steps", "batch_size", "lr")
+            self,
+            (
+                "modes",
+                "radius",
+                "std",
+                "noise_dim",
+                "hidden_size",
+                "total_steps",
+                "minibatch_size",
+                "learning_rate",
+            ),
         )
 
 
@@ -231,28 +243,29 @@ def train_mixture_gan(
     (Goodfellow et al. 2014, Sec. 3), which has the same fixed point and usable gradients early on.
 
     Returns the generator, a history (step, discriminator loss, generator loss, modes reached every
-    ``max(steps // 30, 1)`` steps) and {step: generated samples (1000, 2)} at ``cfg.snapshots``."""
+    ``max(total_steps // 30, 1)`` steps) and {step: generated samples (1000, 2)} at
+    ``cfg.snapshots``."""
     rng = np.random.default_rng(seed)
     torch.manual_seed(seed)
-    gen = _mlp((cfg.noise_dim, cfg.hidden, cfg.hidden, 2))
-    dis = _mlp((2, cfg.hidden, cfg.hidden, 1))
-    opt_g = torch.optim.Adam(gen.parameters(), lr=cfg.lr, betas=(0.5, 0.999))
-    opt_d = torch.optim.Adam(dis.parameters(), lr=cfg.lr, betas=(0.5, 0.999))
+    gen = _mlp((cfg.noise_dim, cfg.hidden_size, cfg.hidden_size, 2))
+    dis = _mlp((2, cfg.hidden_size, cfg.hidden_size, 1))
+    opt_g = torch.optim.Adam(gen.parameters(), lr=cfg.learning_rate, betas=(0.5, 0.999))
+    opt_d = torch.optim.Adam(dis.parameters(), lr=cfg.learning_rate, betas=(0.5, 0.999))
     means = mixture_means(cfg.modes, cfg.radius)
     z_fixed = torch.randn(1000, cfg.noise_dim)
     hist: dict[str, list[float]] = {"step": [], "d_loss": [], "g_loss": [], "modes_reached": []}
     snaps: dict[int, np.ndarray] = {}
-    every = max(cfg.steps // 30, 1)
-    for step in range(cfg.steps + 1):
+    every = max(cfg.total_steps // 30, 1)
+    for step in range(cfg.total_steps + 1):
         if step in cfg.snapshots or step % every == 0:
             with torch.no_grad():
                 s = gen(z_fixed).numpy()
             if step in cfg.snapshots:
                 snaps[step] = s
-        if step == cfg.steps:
+        if step == cfg.total_steps:
             break
-        real = torch.from_numpy(sample_mixture(cfg.batch_size, cfg, rng))
-        fake = gen(torch.randn(cfg.batch_size, cfg.noise_dim))
+        real = torch.from_numpy(sample_mixture(cfg.minibatch_size, cfg, rng))
+        fake = gen(torch.randn(cfg.minibatch_size, cfg.noise_dim))
         lr_, lf = dis(real).squeeze(1), dis(fake.detach()).squeeze(1)
         d_loss = (
             F.binary_cross_entropy_with_logits(
@@ -282,18 +295,18 @@ def train_mixture_gan(
 class BimodalConfig:
     """y = s * g(x) with a fair random sign s: two equally likely branches for every input x."""
 
-    steps: int = 2000
+    total_steps: int = 2000
     """updates of each predictor"""
-    batch_size: int = 256
+    minibatch_size: int = 256
     """points per update"""
-    hidden: int = 64
+    hidden_size: int = 64
     """units of the two hidden layers of predictor and discriminator"""
-    lr: float = 1e-3
+    learning_rate: float = 1e-3
     """Adam learning rate (Adam betas 0.5, 0.999 for the adversarial pair)"""
 
     def __post_init__(self) -> None:
         check_field_types(self)  # a wrong type is a ValueError naming the field
-        _check_positive(self, ("steps", "batch_size", "hidden", "lr"))
+        _check_positive(self, ("total_steps", "minibatch_size", "hidden_size", "learning_rate"))
 
 
 def bimodal_branch(x: np.ndarray | torch.Tensor):
@@ -314,13 +327,16 @@ def train_bimodal_predictors(cfg: BimodalConfig, seed: int = 0) -> dict[str, nn.
     (non-saturating GAN loss)."""
     rng = np.random.default_rng(seed)
     torch.manual_seed(seed)
-    mse_net, adv_net = _mlp((1, cfg.hidden, cfg.hidden, 1)), _mlp((1, cfg.hidden, cfg.hidden, 1))
-    dis = _mlp((2, cfg.hidden, cfg.hidden, 1))
-    opt_m = torch.optim.Adam(mse_net.parameters(), lr=cfg.lr)
-    opt_a = torch.optim.Adam(adv_net.parameters(), lr=cfg.lr, betas=(0.5, 0.999))
-    opt_d = torch.optim.Adam(dis.parameters(), lr=cfg.lr, betas=(0.5, 0.999))
-    for _ in range(cfg.steps):
-        x, y = map(torch.from_numpy, sample_bimodal(cfg.batch_size, rng))
+    mse_net, adv_net = (
+        _mlp((1, cfg.hidden_size, cfg.hidden_size, 1)),
+        _mlp((1, cfg.hidden_size, cfg.hidden_size, 1)),
+    )
+    dis = _mlp((2, cfg.hidden_size, cfg.hidden_size, 1))
+    opt_m = torch.optim.Adam(mse_net.parameters(), lr=cfg.learning_rate)
+    opt_a = torch.optim.Adam(adv_net.parameters(), lr=cfg.learning_rate, betas=(0.5, 0.999))
+    opt_d = torch.optim.Adam(dis.parameters(), lr=cfg.learning_rate, betas=(0.5, 0.999))
+    for _ in range(cfg.total_steps):
+        x, y = map(torch.from_numpy, sample_bimodal(cfg.minibatch_size, rng))
         loss = (mse_net(x) - y).pow(2).mean()
         opt_m.zero_grad()
         loss.backward()

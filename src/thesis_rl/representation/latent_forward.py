@@ -35,18 +35,18 @@ class ForwardModelConfig:
     """GRU hidden units (ours)"""
     seq_len: int = 16
     """transitions per training window (ours)"""
-    batch_size: int = 32
+    minibatch_size: int = 32
     """windows per update (ours)"""
     learning_rate: float = 1e-3
     """Adam learning rate (ours)"""
-    steps: int = 2000
+    total_steps: int = 2000
     """parameter updates (ours)"""
     use_actions: bool = True
     """feed a_t with z_t (ours; §5.2's model reads only the codes)"""
 
     def __post_init__(self) -> None:
         check_field_types(self)
-        for name in ("hidden_size", "seq_len", "batch_size", "steps"):
+        for name in ("hidden_size", "seq_len", "minibatch_size", "total_steps"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
         if not self.learning_rate > 0:
@@ -131,14 +131,14 @@ def train_forward_model(
     opt = torch.optim.Adam(model.parameters(), lr=cfg.learning_rate)
     history: dict[str, list[float]] = {"step": [], "loss": []}
     model.train()
-    for step in range(cfg.steps):
-        i = torch.randint(0, len(z), (cfg.batch_size,), generator=g)
+    for step in range(cfg.total_steps):
+        i = torch.randint(0, len(z), (cfg.minibatch_size,), generator=g)
         pred, _ = model(z[i], a[i])
         loss = (pred - y[i]).square().mean()
         opt.zero_grad(set_to_none=True)
         loss.backward()
         opt.step()
-        if step % 50 == 0 or step == cfg.steps - 1:
+        if step % 50 == 0 or step == cfg.total_steps - 1:
             history["step"].append(float(step))
             history["loss"].append(loss.item())
     return model.eval(), history

@@ -7,7 +7,7 @@ Here the claims become numbers, against ground truth stored with every frame
 (:func:`thesis_rl.representation.carracing.car_state`):
 
 - :func:`frame_labels` -- per frame: curve ahead vs straight (``|curvature_ahead| >``
-  :data:`thesis_rl.representation.carracing.CURVE_THRESHOLD`), on / off the road, speed, heading
+  ``carracing.CURVE_THRESHOLD``), on / off the road, speed, heading
   error.
 - :func:`probe` / :func:`probe_all` -- how well each label can be read from the codes
   Z (N, d): k-nearest-neighbour and linear probes (logistic regression for the binary labels,

@@ -51,7 +51,9 @@ def claims_dir() -> Path:
 
 
 def export_dir() -> Path:
-    """Where :func:`export` writes: ``$THESIS_RL_CLAIMS_EXPORT_DIR``, else ``claims_dir()/export``.
+    """Where :func:`thesis_rl.repro.scorecard.export` writes.
+
+    ``$THESIS_RL_CLAIMS_EXPORT_DIR``, else ``claims_dir()/export``.
 
     The book build sets the variable.
     """

@@ -24,8 +24,6 @@ from thesis_rl.repro.settings import (
 )
 from thesis_rl.rl.dyna_ppo import make_config, train
 
-__all__ = ["ARMS", "GRID_SEEDS", "GRID_STEPS", "HOPPER_EXTRA_ARMS", "TABLE31_ARMS", "TABLE31_ENVS"]
-
 STORE = Path("data") / "dyna_ppo"
 
 
@@ -153,3 +151,25 @@ def on_episode_grid(runs: list, n_points: int = 60) -> tuple[np.ndarray, np.ndar
         ok = np.isfinite(ret)
         ys.append(np.interp(grid, ep[ok], ret[ok]))
     return grid, np.asarray(ys)
+
+
+# the grid's settings (from the registry) are part of this module's interface for the chapter
+__all__ = [
+    "ARMS",
+    "GRID_SEEDS",
+    "GRID_STEPS",
+    "HOPPER_EXTRA_ARMS",
+    "R_READINGS",
+    "STORE",
+    "TABLE31_ARMS",
+    "TABLE31_ENVS",
+    "acceptance",
+    "grid_tasks",
+    "improvement_ratio",
+    "load_grid",
+    "on_episode_grid",
+    "paired_improvements",
+    "run_experiment",
+    "run_file",
+    "seeds_of",
+]

@@ -4,7 +4,7 @@ Every experiment's configuration and budgets are :data:`thesis_rl.repro.settings
 :data:`REGISTRY` names what ``thesis-rl run NAME`` runs: a *run function* ``fn(params, seed,
 out)`` (``"module:function"``, so a worker process or a Ray node can import it, all in
 :mod:`thesis_rl.repro.runners`) that runs one seed of one variant and writes the run file
-``out``, and a *variants* function ``scale -> {variant: params}`` built from :data:`SETTINGS`.
+``out``, and a *variants* function ``scale -> {variant: params}`` built from the settings.
 :func:`tasks` turns an experiment, a scale and seeds into :class:`~thesis_rl.repro.sweep.Task`
 objects for :func:`thesis_rl.repro.sweep.run_sweep`, which skips runs already finished.
 
@@ -14,7 +14,8 @@ Every run file, whether written by ``thesis-rl run`` or stored under ``data/``, 
 Long runs checkpoint next to their run file (``<run file>.ckpt``) and resume from it exactly;
 the checkpoint is removed once the run file is written.
 
-To add an experiment, add its settings to :data:`SETTINGS`, a run function to
+To add an experiment, add its settings to :data:`~thesis_rl.repro.settings.SETTINGS`, a run
+function to
 :mod:`thesis_rl.repro.runners` and one entry to :data:`REGISTRY`.
 """
 
@@ -83,7 +84,8 @@ def dsprites_variants(scale: str) -> dict[str, dict[str, Any]]:
 def dyna_ppo_variants(scale: str) -> dict[str, dict[str, Any]]:
     """The grid's runs as ``<arm>__<env>`` variants of the ``dyna_ppo`` experiment: Table 3.1's
     three arms on three environments, then Hopper's gate readings, Δs model and model-step sweep.
-    At ``paper`` scale the stored grid's budgets (:data:`GRID_STEPS`), at ``book`` and ``smoke``
+    At ``paper`` scale the stored grid's budgets (:data:`~thesis_rl.repro.settings.GRID_STEPS`),
+    at ``book`` and ``smoke``
     those of the chapter's live run (:data:`thesis_rl.repro.settings.SETTINGS`
     ``"dyna_ppo/live"``)."""
     live = setting("dyna_ppo/live", scale)

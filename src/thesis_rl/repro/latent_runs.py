@@ -51,7 +51,8 @@ def run_arm(
     """Train PPO on the codes of ``arm`` with ``seed``; store and return the run (a
     ``results.Run``).
 
-    ``cfg`` defaults to :class:`LatentRLConfig` scaled to the active profile. The run file
+    ``cfg`` defaults to :class:`~thesis_rl.representation.latent.LatentRLConfig` scaled to the
+    active profile. The run file
     ``<out>/<arm>_<scale>_s<seed>.json`` (:func:`thesis_rl.core.results.save_run`) has one row per
     finished episode (``end_step`` in decisions, ``return``, ``length`` in decisions) and the
     per-update curve under ``meta["curve"]``. A finished run with the same configuration is

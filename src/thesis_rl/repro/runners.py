@@ -220,7 +220,8 @@ def run_carracing_model(params: Mapping[str, Any], seed: int, out: Path) -> None
 
 def run_carracing_ppo(params: Mapping[str, Any], seed: int, out: Path) -> None:
     """PPO on one arm's frozen codes (Fig. 4.9); the stored models (``data/carracing/``) unless
-    ``params["stems"]`` names others. The run file is :func:`latent_runs.run_path` in ``out``'s
+    ``params["stems"]`` names others. The run file is
+    :func:`~thesis_rl.repro.latent_runs.run_path` in ``out``'s
     folder, which is ``out`` itself."""
     from thesis_rl.core.results import project_root
     from thesis_rl.representation.latent import MODEL_STEMS
@@ -245,7 +246,7 @@ def run_carracing_ppo(params: Mapping[str, Any], seed: int, out: Path) -> None:
 
 # ----------------------------------------------------------------------------- §5.1
 def run_bandit(params: Mapping[str, Any], seed: int, out: Path) -> None:
-    """Figs 5.2-5.3: every static rate and Eq. 5.1's dynamic rate, ``n_runs`` runs (common random
+    """Figs 5.2-5.3: every static rate and Eq. 5.1's dynamic rate, ``runs`` runs (common random
     numbers from ``seed``); one row per (scheme, run) with the metrics (a)-(c) of §5.1's chapter."""
     from thesis_rl.core.results import save_run
     from thesis_rl.rl import bandit
@@ -256,7 +257,7 @@ def run_bandit(params: Mapping[str, Any], seed: int, out: Path) -> None:
     m = bandit.metrics(res)
     table: dict[str, list] = {"scheme": [], "run": [], **{k: [] for k in bandit.METRICS}}
     for k, scheme in enumerate(res.schemes):
-        for r in range(cfg.n_runs):
+        for r in range(cfg.runs):
             table["scheme"].append(scheme.name)
             table["run"].append(r)
             for name in bandit.METRICS:

@@ -73,7 +73,8 @@ def export(
     """Write every record to ``out_dir`` as ``claims.json`` and ``claims.csv``.
 
     ``claims.json`` holds the full records, ``claims.csv`` one row per claim. Both files are
-    written atomically; returns their paths. ``out_dir`` defaults to :func:`export_dir`.
+    written atomically; returns their paths. ``out_dir`` defaults to
+    :func:`~thesis_rl.repro.claims.export_dir`.
     """
     out = Path(out_dir) if out_dir is not None else export_dir()
     recs = load_all(directory)

@@ -143,14 +143,14 @@ SETTINGS: dict[str, Setting] = {
     "mixture_gan": Setting(
         _lazy("thesis_rl.representation.generative_toys", "MixtureGANConfig"),
         Budgets(
-            smoke=dict(steps=60, snapshots=(0, 20, 60)),
-            book=dict(steps=1500, snapshots=(0, 100, 400, 1500)),
+            smoke=dict(total_steps=60, snapshots=(0, 20, 60)),
+            book=dict(total_steps=1500, snapshots=(0, 100, 400, 1500)),
         ),
         "§2.3 (Goodfellow et al.)",
     ),
     "bimodal": Setting(
         _lazy("thesis_rl.representation.generative_toys", "BimodalConfig"),
-        Budgets(smoke=dict(steps=60), book=dict(steps=800, batch_size=128)),
+        Budgets(smoke=dict(total_steps=60), book=dict(total_steps=800, minibatch_size=128)),
         "§2.3 (Fig. 2.11)",
         seeds={"smoke": (0, 1), "book": (0, 1, 2), "paper": (0, 1, 2, 3, 4)},
     ),
@@ -281,13 +281,13 @@ SETTINGS: dict[str, Setting] = {
     ),
     "carracing/forward": Setting(
         _lazy("thesis_rl.representation.latent_forward", "ForwardModelConfig"),
-        Budgets(smoke=dict(steps=5, seq_len=4, batch_size=4), book=dict(steps=800)),
+        Budgets(smoke=dict(total_steps=5, seq_len=4, minibatch_size=4), book=dict(total_steps=800)),
         "§5.2 (Figs 5.4-5.5)",
     ),
     # ---------------------------------------------------------------- Chapter 5
     "bandit": Setting(
         _lazy("thesis_rl.rl.bandit", "BanditConfig"),
-        Budgets(smoke=dict(n_runs=5), book=dict(n_runs=300), paper={}),
+        Budgets(smoke=dict(runs=5), book=dict(runs=300), paper={}),
         "§5.1 (Figs 5.2-5.3)",
     ),
     **{

@@ -59,7 +59,7 @@ class BanditConfig:
     """Iteration at which the probabilities flip (§5.1: "after ... 1,500 iterations")."""
     n_iterations: int = 3000
     """Horizon; the thesis flips at the middle ("the last half"), so 2 x 1,500 (Fig. 5.2)."""
-    n_runs: int = 1000
+    runs: int = 1000
     """Independent runs averaged (not given in the thesis; 1,000 as in the issue's paper scale)."""
     temperature: float = 0.2
     """Softmax temperature (not given; at Q = (0.8, 0.2) the better arm is then picked 95 % of the
@@ -99,8 +99,8 @@ class BanditConfig:
                 f"[1, n_iterations={self.n_iterations}); "
                 "a flip at or beyond the horizon never happens"
             )
-        if self.n_runs < 1:
-            raise ValueError(f"n_runs must be >= 1, got {self.n_runs}")
+        if self.runs < 1:
+            raise ValueError(f"runs must be >= 1, got {self.runs}")
         if not self.temperature > 0:
             raise ValueError(f"temperature must be > 0, got {self.temperature}")
         for lr in self.static_lrs:
@@ -228,9 +228,9 @@ class BanditResult:
 
 
 def train(
-    cfg: BanditConfig, schemes: Sequence[Scheme] | None = None, *, n_runs: int | None = None
+    cfg: BanditConfig, schemes: Sequence[Scheme] | None = None, *, runs: int | None = None
 ) -> BanditResult:
-    """Simulate Q-learning with softmax action selection for every scheme, ``cfg.n_runs`` runs each.
+    """Simulate Q-learning with softmax action selection for every scheme, ``cfg.runs`` runs each.
 
     Per iteration and run: pi = softmax(Q / T); lr = Eq. 5.1 at H(pi) (constant if static);
     a ~ pi; r ~ Bernoulli(p_t(a)); Q(a) <- Q(a) + lr (r - Q(a)).
@@ -238,9 +238,9 @@ def train(
     schemes = tuple(default_schemes(cfg) if schemes is None else schemes)
     if not schemes:
         raise ValueError("need at least one scheme")
-    R = cfg.n_runs if n_runs is None else n_runs
+    R = cfg.runs if runs is None else runs
     if R < 1:
-        raise ValueError(f"n_runs must be >= 1, got {R}")
+        raise ValueError(f"runs must be >= 1, got {R}")
     K, T = len(schemes), cfg.n_iterations
     rng = seed_everything(cfg.seed)
     base = np.array([s.base_lr for s in schemes])[:, None]  # (K, 1)
@@ -360,7 +360,7 @@ def sensitivity(
     weights: Sequence[float],
     consts: Sequence[float],
     quantity: str = "q_a",
-    n_runs: int | None = None,
+    runs: int | None = None,
 ) -> dict[str, np.ndarray]:
     """Dynamic schemes on a grid of (const, uncertainty_weight) against the static rates of ``cfg``.
 
@@ -370,7 +370,7 @@ def sensitivity(
     ``lr_at_uniform`` / ``lr_at_peaky`` (the rate Eq. 5.1 gives at H = ln 2 and H = 0).
     """
     statics = [static(lr) for lr in cfg.static_lrs]
-    base = train(cfg, statics, n_runs=n_runs)
+    base = train(cfg, statics, runs=runs)
     m_static = metrics(base, quantity)
     best = {k: int(np.argmin(m_static[k].mean(axis=1))) for k in METRICS}
     shape = (len(consts), len(weights))
@@ -380,7 +380,7 @@ def sensitivity(
         consts
     ):  # one batched simulation per row keeps memory at K = len(weights)
         row = [Scheme(f"c={c:.3g} w={w:.3g}", cfg.base_lr, c, w) for w in weights]
-        m = metrics(train(cfg, row, n_runs=n_runs), quantity)
+        m = metrics(train(cfg, row, runs=runs), quantity)
         for j, w in enumerate(weights):
             for k in METRICS:
                 diff = bootstrap_diff(m_static[k][best[k]], m[k][j], paired=True)

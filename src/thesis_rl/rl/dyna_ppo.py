@@ -196,9 +196,10 @@ class DynaHook:
     transitions, simulates ``cfg.model_steps`` gated model steps and returns them as a
     simulated :class:`thesis_rl.rl.ppo.Batch` (or ``None``: no model, or skipped).
 
-    ``log``: one list per column of :data:`EPOCH_COLUMNS`, one entry per epoch (``t_fit_s`` and
+    ``log``: one list per column of ``EPOCH_COLUMNS``, one entry per epoch (``t_fit_s`` and
     ``t_sim_s`` are wall-clock times); ``diag``: every ``cfg.diagnostics_every`` epochs,
-    calibration pairs and k-step errors; ``model``: the :class:`EnvModel` (``None`` when
+    calibration pairs and k-step errors; ``model``: the
+    :class:`~thesis_rl.rl.dynamics.EnvModel` (``None`` when
     ``model_steps`` is 0); ``epoch``: epochs so far. :meth:`state_dict` and
     :meth:`load_state_dict` carry all of it (the models' networks, optimiser, normalisers and
     RNGs included) through a checkpoint of :func:`thesis_rl.rl.ppo.train`.
@@ -349,7 +350,8 @@ class DynaHook:
 
 
 def model_state(model: EnvModel) -> dict[str, Any]:
-    """Everything of an :class:`EnvModel` that its next fit or prediction depends on: the
+    """Everything of an :class:`~thesis_rl.rl.dynamics.EnvModel` that its next fit or prediction
+    depends on: the
     networks, the flat Adam state, the three normalisers, both RNGs and whether it is fitted."""
     norms = ("obs_norm", "target_norm", "reward_norm")
     return {
@@ -372,7 +374,8 @@ def model_state(model: EnvModel) -> dict[str, Any]:
 
 
 def load_model_state(model: EnvModel, state: dict[str, Any]) -> None:
-    """Restore :func:`model_state` into ``model``, an :class:`EnvModel` of the same shapes."""
+    """Restore :func:`model_state` into ``model``, an
+    :class:`~thesis_rl.rl.dynamics.EnvModel` of the same shapes."""
     if len(state["transitions"]) != len(model.transitions):
         raise ValueError(
             f"checkpoint has {len(state['transitions'])} transition models, this model "

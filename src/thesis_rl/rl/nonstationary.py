@@ -10,7 +10,7 @@ module runs the thesis's proposed direction:
   Example 8.2 / Fig. 8.4 (the short path on the right is blocked after 1000 steps,
   a longer one opens on the left); :data:`SHORTCUT_MAZE` is Example 8.3 / Fig. 8.5
   (a shorter path opens on the right after 3000 steps).
-- :func:`run` -- one agent on one task for ``n_steps`` time steps, returning the
+- :func:`run` -- one agent on one task for ``total_steps`` time steps, returning the
   cumulative reward (goals reached) after every step, the quantity of Figs 8.4/8.5.
   Agents: ``"dyna_q"`` (S&B §8.2), ``"dyna_q_plus"`` (S&B §8.3: planning reward
   r + kappa sqrt(tau), untried actions modelled as "stay, reward 0"),
@@ -124,7 +124,7 @@ class NonstationaryConfig:
 
     task: str = "blocking"
     """'blocking' (S&B Example 8.2) or 'shortcut' (Example 8.3)."""
-    n_steps: int = 3000
+    total_steps: int = 3000
     """Time steps per run (S&B Fig. 8.4: 3000 for blocking; Fig. 8.5: 6000 for shortcut)."""
     change_at: int = 1000
     """Time step of the wall change (S&B: 1000 for blocking, 3000 for shortcut)."""
@@ -155,12 +155,12 @@ class NonstationaryConfig:
         check_field_types(self)  # first: a wrong type is a ValueError naming the field
         if self.task not in TASKS:
             raise ValueError(f"unknown task {self.task!r}; choose one of {sorted(TASKS)}")
-        if self.n_steps < 2:
-            raise ValueError(f"n_steps must be >= 2, got {self.n_steps}")
-        if not 1 <= self.change_at < self.n_steps:
+        if self.total_steps < 2:
+            raise ValueError(f"total_steps must be >= 2, got {self.total_steps}")
+        if not 1 <= self.change_at < self.total_steps:
             raise ValueError(
                 f"change_at={self.change_at} must lie inside the horizon "
-                f"[1, n_steps={self.n_steps}); "
+                f"[1, total_steps={self.total_steps}); "
                 "a change at or beyond the horizon never happens"
             )
         if self.runs < 1:
@@ -188,7 +188,7 @@ class NonstationaryConfig:
 
 BLOCKING = NonstationaryConfig()
 """S&B Fig. 8.4 settings: change after 1000 of 3000 steps."""
-SHORTCUT = NonstationaryConfig(task="shortcut", n_steps=6000, change_at=3000, kappa=1e-3)
+SHORTCUT = NonstationaryConfig(task="shortcut", total_steps=6000, change_at=3000, kappa=1e-3)
 """S&B Fig. 8.5 settings: change after 3000 of 6000 steps."""
 
 
@@ -224,12 +224,13 @@ def adaptive_step_size(q_row: list[float], cfg: NonstationaryConfig) -> float:
 class MazeRun:
     """One agent, one seed: cumulative reward and the step size of the real update, per step."""
 
-    cum_reward: np.ndarray  # (n_steps,)
-    step_size: np.ndarray  # (n_steps,)
+    cum_reward: np.ndarray  # (total_steps,)
+    step_size: np.ndarray  # (total_steps,)
 
 
 def run(cfg: NonstationaryConfig, agent: str, seed: int) -> MazeRun:
-    """Run ``agent`` on ``cfg.task`` for ``cfg.n_steps`` time steps (reaching G restarts at S)."""
+    """Run ``agent`` on ``cfg.task`` for ``cfg.total_steps`` time steps (reaching G restarts at
+    S)."""
     if agent not in AGENTS:
         raise ValueError(f"unknown agent {agent!r}; choose one of {AGENTS}")
     task, rng = cfg.maze, random.Random(seed)
@@ -240,9 +241,9 @@ def run(cfg: NonstationaryConfig, agent: str, seed: int) -> MazeRun:
     model: dict[int, dict[int, tuple[float, int, bool]]] = {}
     seen: list[int] = []
     last_tried = [[0] * A for _ in range(S)]
-    cum, step_sizes = np.empty(cfg.n_steps), np.empty(cfg.n_steps)
+    cum, step_sizes = np.empty(cfg.total_steps), np.empty(cfg.total_steps)
     total, s = 0.0, task.before.start
-    for t in range(cfg.n_steps):
+    for t in range(cfg.total_steps):
         a = epsilon_greedy(Q[s], cfg.epsilon, rng)
         s2, r, done = task.maze_at(t).step(s, a)
         lr = adaptive_step_size(Q[s], cfg) if adaptive else alpha
@@ -271,8 +272,8 @@ def run(cfg: NonstationaryConfig, agent: str, seed: int) -> MazeRun:
 # ============================================================================ all agents, all runs
 @dataclass
 class MazeResult:
-    """``cum_reward[agent]`` and ``step_size[agent]``: arrays (runs, n_steps). ``resumed_at``: the
-    number of finished (agent, run) pairs each time :func:`train` resumed from its checkpoint
+    """``cum_reward[agent]`` and ``step_size[agent]``: arrays (runs, total_steps). ``resumed_at``:
+    the number of finished (agent, run) pairs each time :func:`train` resumed from its checkpoint
     ([] if it never did)."""
 
     config: NonstationaryConfig
@@ -344,7 +345,7 @@ def change_table(result: MazeResult) -> dict[str, list]:
     reward at step ``change_at - 1``) and after it (:meth:`MazeResult.reward_after_change`).
 
     Columns ``agent``, ``run``, ``reward_before_change``, ``reward_after_change``: the table that
-    :func:`main` and the ``changing_maze`` experiment store with
+    the ``changing_maze`` experiment (:mod:`thesis_rl.repro.runners`) stores with
     :func:`thesis_rl.core.results.save_run`.
     """
     table: dict[str, list] = {

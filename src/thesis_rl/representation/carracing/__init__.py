@@ -56,10 +56,12 @@ from thesis_rl.representation.carracing.env import (
     RenderSkipCarRacing,
     car_state,
     check_action,
-    gym,
     make_env,
     preprocess,
     to_model_input,
+)
+from thesis_rl.representation.carracing.env import (
+    gym as gym,  # gymnasium, imported once with its Box2D check
 )
 from thesis_rl.representation.carracing.rollouts import (
     RandomPolicy,
@@ -92,7 +94,6 @@ __all__ = [
     "car_state",
     "check_action",
     "collect",
-    "gym",
     "load_rollouts",
     "load_shard",
     "make_env",

@@ -270,7 +270,7 @@ def car_state(env: gym.Env) -> dict[str, float]:
       tile, wrapped to [-pi, pi) (both angles in gymnasium's convention: forward is
       (-sin a, cos a));
     - ``curvature_ahead``: the road's signed turn (rad) from the nearest tile to
-      :data:`CURVE_LOOKAHEAD_TILES` tiles further; ``|curvature_ahead| >`` :data:`CURVE_THRESHOLD`
+      ``CURVE_LOOKAHEAD_TILES`` tiles further; ``|curvature_ahead| >`` ``CURVE_THRESHOLD``
       is "the road ahead curves";
     - ``wheels_on_road``: wheels touching a road tile (0..4; 0 = off the track);
     - ``x``, ``y``: the hull position.

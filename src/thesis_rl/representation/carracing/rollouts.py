@@ -95,7 +95,8 @@ def rollout(
     Returns ``frames`` (T+1, S, S, 3) uint8 (the reset frame, then one per decision),
     ``actions`` (T, 3) float32, ``rewards`` (T,) float32 (summed over the repeat),
     ``terminated`` / ``truncated`` () bool (of the last decision), and one (T+1,)
-    float32 array per :data:`STATE_NAMES`. ``max_decisions`` stops the episode early
+    float32 array per ``STATE_NAMES``.
+    ``max_decisions`` stops the episode early
     (``truncated`` stays as the env said). Gymnasium zooms the camera in during the first
     second (50 frames), so the first 7 frames of a rollout (the reset frame and 6
     decisions) show the track from farther away than the rest.

@@ -49,7 +49,8 @@ def data_fingerprint(data) -> dict:
 
     An array: its shape, dtype and SHA-256. A dataset with a ``fingerprint()`` method (such as
     :class:`thesis_rl.representation.latent.FrameDataset`): what that returns. Any other dataset
-    (such as the generated :class:`~thesis_rl.representation.data.DSprites`): its type, and its
+    (such as the generated :class:`~thesis_rl.representation.data.dsprites.DSprites`): its
+    type, and its
     fields if it is a dataclass. The result is plain JSON (lists, not tuples)."""
     import hashlib
     import json
@@ -87,7 +88,7 @@ def _rng_states(rng: np.random.Generator) -> dict:
 
 
 def _set_rng_states(rng: np.random.Generator, state: dict) -> None:
-    """Restore what :func:`_rng_states` saved (a checkpoint older than the last two keys lacks
+    """Restore what ``_rng_states`` saved (a checkpoint older than the last two keys lacks
     them)."""
     import random
 
@@ -117,11 +118,12 @@ def train(
 
     Resuming is exact: a run killed at any point and resumed gives, on the CPU, the same loss
     history and weights bit for bit as one never interrupted. The checkpoint holds the networks
-    (with their batch-norm statistics), the optimisers, every RNG (:func:`_rng_states`), the
+    (with their batch-norm statistics), the optimisers, every RNG (``_rng_states``), the
     history, the data's :func:`data_fingerprint` and torch's thread count, which changes the
     order of the sums in the convolutions: a resumed run goes on with the thread count it was
     started with (with a warning if the caller's differs) and restores the caller's at the end.
-    The VAE/GAN's balance rule keeps no state between steps (:func:`balance` sees only the
+    The VAE/GAN's balance rule keeps no state between steps
+    (:func:`~thesis_rl.representation.generative.balance` sees only the
     current batch), so there is nothing else to save.
 
     A checkpoint may be resumed with a larger or smaller ``steps`` (to extend or cut short a

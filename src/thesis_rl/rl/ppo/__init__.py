@@ -39,7 +39,7 @@ Exact resume. A checkpoint (:meth:`Runner.state_dict`) holds everything the next
 depends on, so a run killed and resumed gives the numbers of the uninterrupted run, bit for
 bit on CPU (all but wall-clock times). Where each part comes from:
 
-- the actor-critic's weights and the :class:`FlatAdam` moments and step count;
+- the actor-critic's weights and the :class:`~thesis_rl.core.optim.FlatAdam` moments and step count;
 - every RNG: the torch ``Generator`` of the policy noise and minibatch order, the NumPy
   ``Generator`` passed to the hook, and the global torch, NumPy and Python RNGs;
 - the curve and episodes so far, the update and step counters, and the hook's own state
@@ -63,7 +63,7 @@ operations, not arithmetic. We keep that count low: one gather per epoch (then
 minibatches are views), the Gaussian log-density written out instead of a
 ``torch.distributions`` object, all parameters and gradients in one flat buffer
 so that zeroing, gradient clipping and Adam are a handful of operations rather
-than a loop over 13 tensors (:class:`FlatAdam`), rollout values and
+than a loop over 13 tensors (:class:`~thesis_rl.core.optim.FlatAdam`), rollout values and
 log-probabilities computed in one batched pass after the rollout, and no
 per-minibatch ``.item()`` logging.
 
@@ -71,7 +71,7 @@ References: Schulman et al. 2015 (TRPO), 2016 (GAE), 2017 (PPO);
 Raffin et al. 2021 (Stable-Baselines3); Huang et al. 2022 (the 37 PPO details).
 """
 
-from thesis_rl.core.optim import FlatAdam  # PPO's optimiser
+from thesis_rl.core.optim import FlatAdam as FlatAdam  # PPO's optimiser, documented in core
 from thesis_rl.rl.ppo.core import (
     ActorCritic,
     Batch,
@@ -113,7 +113,6 @@ __all__ = [
     "CHECKPOINT_FORMAT",
     "CURVE_COLUMNS",
     "ExtraTransitions",
-    "FlatAdam",
     "PPOConfig",
     "PPOResult",
     "Rollout",

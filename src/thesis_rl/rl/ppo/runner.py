@@ -71,7 +71,8 @@ class Runner:
     """One PPO run, one update at a time: :meth:`collect` a horizon, then :meth:`update` on it.
 
     Builds the environment (``gymnasium.make(cfg.env_id)``, or ``env_fn()``), seeds every RNG
-    from ``seed``, and creates the agent and its :class:`FlatAdam`; :func:`train` is a loop of
+    from ``seed``, and creates the agent and its :class:`~thesis_rl.core.optim.FlatAdam`;
+    :func:`train` is a loop of
     ``runner.update(runner.collect())`` with a progress bar, checkpoints and the run file. The
     state between two updates is :meth:`state_dict` (a checkpoint) and :meth:`load_state_dict`
     continues from one exactly (module docstring, "Exact resume").
