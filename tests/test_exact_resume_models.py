@@ -107,7 +107,7 @@ def train_one(kind: str, out: Path, rollouts: Path | None, checkpoints: bool = T
     out.mkdir(parents=True, exist_ok=True)
     ckpt = checkpoint_path(kind, out) if checkpoints else None
     if kind == "maze":
-        res = ns.train(MAZE_CFG, MAZE_AGENTS, checkpoint=ckpt, progress=False)
+        res = ns.train(MAZE_CFG, MAZE_AGENTS, checkpoint_path=ckpt, progress=False)
         return {
             "cum_reward": res.cum_reward,
             "step_size": res.step_size,
@@ -136,7 +136,7 @@ def train_one(kind: str, out: Path, rollouts: Path | None, checkpoints: bool = T
         from thesis_rl.representation.data import DSprites
 
         cfg = gen.GenerativeConfig(model=kind, steps=STEPS[kind], batch_size=4, log_every=1)
-        res = gen.train(cfg, DSprites(), seed=0, checkpoint=ckpt, checkpoint_every=1)
+        res = gen.train(cfg, DSprites(), seed=0, checkpoint_path=ckpt, checkpoint_every=1)
         gen.save_trained(res, out / "model_s0", seed=0, scale="smoke", command="test")
         return _generative_outcome(res)
     finally:

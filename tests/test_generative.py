@@ -89,13 +89,19 @@ def test_resume_from_checkpoint_gives_the_same_model(tmp_path):
     cfg = GenerativeConfig(model="vaegan", steps=4, **TINY)
     full = train(cfg, DSprites(), seed=1)
     ck = tmp_path / "run.ckpt"
-    train(dataclasses.replace(cfg, steps=2), DSprites(), seed=1, checkpoint=ck, checkpoint_every=1)
-    resumed = train(cfg, DSprites(), seed=1, checkpoint=ck, checkpoint_every=1)
+    train(
+        dataclasses.replace(cfg, steps=2),
+        DSprites(),
+        seed=1,
+        checkpoint_path=ck,
+        checkpoint_every=1,
+    )
+    resumed = train(cfg, DSprites(), seed=1, checkpoint_path=ck, checkpoint_every=1)
     assert resumed.history == full.history
     for pa, pb in zip(full.model.decoder.parameters(), resumed.model.decoder.parameters()):
         assert torch.equal(pa, pb)
     with pytest.raises(ValueError, match="another config"):
-        train(dataclasses.replace(cfg, beta=2.0), DSprites(), seed=1, checkpoint=ck)
+        train(dataclasses.replace(cfg, beta=2.0), DSprites(), seed=1, checkpoint_path=ck)
 
 
 def _same_weights(a, b) -> bool:
@@ -114,8 +120,8 @@ def test_each_resume_is_recorded_in_the_result_and_the_run_file(tmp_path):
     assert full.resumed_at == []
     ck = tmp_path / "run.ckpt"
     for steps in (2, 3):
-        train(dataclasses.replace(cfg, steps=steps), DSprites(), seed=3, checkpoint=ck)
-    resumed = train(cfg, DSprites(), seed=3, checkpoint=ck)
+        train(dataclasses.replace(cfg, steps=steps), DSprites(), seed=3, checkpoint_path=ck)
+    resumed = train(cfg, DSprites(), seed=3, checkpoint_path=ck)
     assert resumed.resumed_at == [2, 3] and resumed.exact_resume
     assert resumed.history == full.history and _same_weights(full.model, resumed.model)
     save_trained(resumed, tmp_path / "m", seed=3, scale="smoke", command="test")
@@ -128,10 +134,10 @@ def test_a_checkpoint_of_the_old_layout_resumes_and_says_it_may_not_be_exact(tmp
 
     cfg = GenerativeConfig(steps=3, **TINY)
     ck = tmp_path / "run.ckpt"
-    train(dataclasses.replace(cfg, steps=2), DSprites(), seed=0, checkpoint=ck)
+    train(dataclasses.replace(cfg, steps=2), DSprites(), seed=0, checkpoint_path=ck)
     new = ("data", "threads", "python_rng", "numpy_global_rng", "resumed_at", "exact_resume")
     save_checkpoint(ck, {k: v for k, v in load_checkpoint(ck).items() if k not in new})
-    res = train(cfg, DSprites(), seed=0, checkpoint=ck)
+    res = train(cfg, DSprites(), seed=0, checkpoint_path=ck)
     assert res.resumed_at == [2] and res.exact_resume is False
     assert load_checkpoint(ck)["exact_resume"] is False  # and so for every later resume
     assert res.history == train(cfg, DSprites(), seed=0).history  # same threads: exact anyway
@@ -144,12 +150,12 @@ def test_a_resumed_run_keeps_the_thread_count_it_started_with(tmp_path):
     cfg = GenerativeConfig(model="vae", steps=4, **TINY)
     full = train(cfg, DSprites(), seed=2)  # on 1 thread (set at the top of this file)
     ck = tmp_path / "run.ckpt"
-    train(dataclasses.replace(cfg, steps=2), DSprites(), seed=2, checkpoint=ck)
+    train(dataclasses.replace(cfg, steps=2), DSprites(), seed=2, checkpoint_path=ck)
     torch.set_num_threads(2)
     try:
         two = train(cfg, DSprites(), seed=2)
         with pytest.warns(RuntimeWarning, match="on 1 torch threads"):
-            resumed = train(cfg, DSprites(), seed=2, checkpoint=ck)
+            resumed = train(cfg, DSprites(), seed=2, checkpoint_path=ck)
         assert torch.get_num_threads() == 2  # the caller's thread count is given back
     finally:
         torch.set_num_threads(1)
@@ -162,9 +168,9 @@ def test_an_extended_run_has_the_history_of_one_trained_that_long(tmp_path):
     full = train(cfg, DSprites(), seed=4)
     assert full.history["step"] == [0.0, 3.0, 6.0, 7.0]
     ck = tmp_path / "run.ckpt"
-    short = train(dataclasses.replace(cfg, steps=5), DSprites(), seed=4, checkpoint=ck)
+    short = train(dataclasses.replace(cfg, steps=5), DSprites(), seed=4, checkpoint_path=ck)
     assert short.history["step"] == [0.0, 3.0, 4.0]  # the last step of a run is always logged
-    longer = train(cfg, DSprites(), seed=4, checkpoint=ck)
+    longer = train(cfg, DSprites(), seed=4, checkpoint_path=ck)
     assert longer.history == full.history and _same_weights(full.model, longer.model)
 
 
@@ -181,20 +187,20 @@ def test_resume_restores_the_global_rngs_a_dataset_may_use(tmp_path):
     cfg = GenerativeConfig(steps=4, **TINY)
     full = train(cfg, NoisyImages(), seed=6)
     ck = tmp_path / "run.ckpt"
-    train(dataclasses.replace(cfg, steps=2), NoisyImages(), seed=6, checkpoint=ck)
-    resumed = train(cfg, NoisyImages(), seed=6, checkpoint=ck)
+    train(dataclasses.replace(cfg, steps=2), NoisyImages(), seed=6, checkpoint_path=ck)
+    resumed = train(cfg, NoisyImages(), seed=6, checkpoint_path=ck)
     assert resumed.history == full.history and _same_weights(full.model, resumed.model)
 
 
 def test_a_checkpoint_is_not_resumed_on_other_data(tmp_path, images):
     cfg = GenerativeConfig(steps=2, **TINY)
     ck = tmp_path / "run.ckpt"
-    train(dataclasses.replace(cfg, steps=1), images, seed=0, checkpoint=ck)
+    train(dataclasses.replace(cfg, steps=1), images, seed=0, checkpoint_path=ck)
     with pytest.raises(ValueError, match="other data"):
-        train(cfg, images[::-1], seed=0, checkpoint=ck)
+        train(cfg, images[::-1], seed=0, checkpoint_path=ck)
     with pytest.raises(ValueError, match="other data"):
-        train(cfg, DSprites(), seed=0, checkpoint=ck)
-    assert train(cfg, images.copy(), seed=0, checkpoint=ck).resumed_at == [1]  # equal data
+        train(cfg, DSprites(), seed=0, checkpoint_path=ck)
+    assert train(cfg, images.copy(), seed=0, checkpoint_path=ck).resumed_at == [1]  # equal data
 
 
 def test_store_and_reload_a_trained_model(tmp_path, images):

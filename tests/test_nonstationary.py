@@ -111,15 +111,19 @@ def test_checkpoint_resumes_and_refuses_another_config(tmp_path):
     first = ns.train(
         dataclasses.replace(cfg, runs=1),
         ("dyna_q",),
-        checkpoint=tmp_path / "one.pt",
+        checkpoint_path=tmp_path / "one.pt",
         progress=False,
     )
-    full = ns.train(cfg, ("dyna_q",), checkpoint=path, progress=False)
-    resumed = ns.train(cfg, ("dyna_q",), checkpoint=path, progress=False)  # everything already done
+    full = ns.train(cfg, ("dyna_q",), checkpoint_path=path, progress=False)
+    resumed = ns.train(
+        cfg, ("dyna_q",), checkpoint_path=path, progress=False
+    )  # everything already done
     np.testing.assert_array_equal(full.cum_reward["dyna_q"], resumed.cum_reward["dyna_q"])
     np.testing.assert_array_equal(first.cum_reward["dyna_q"][0], full.cum_reward["dyna_q"][0])
     with pytest.raises(ValueError, match="another config"):
-        ns.train(dataclasses.replace(cfg, seed=5), ("dyna_q",), checkpoint=path, progress=False)
+        ns.train(
+            dataclasses.replace(cfg, seed=5), ("dyna_q",), checkpoint_path=path, progress=False
+        )
 
 
 def test_resume_is_exact_keeps_other_agents_runs_and_is_recorded(tmp_path):
@@ -130,16 +134,16 @@ def test_resume_is_exact_keeps_other_agents_runs_and_is_recorded(tmp_path):
     path = tmp_path / "ck.pt"
     # a first process finishes dyna_q and the first entropy run, then is cut off (written here
     # into its checkpoint); a second works on dyna_q_plus only; a third finishes the rest
-    part = ns.train(cfg, ("dyna_q",), checkpoint=path, progress=False)
+    part = ns.train(cfg, ("dyna_q",), checkpoint_path=path, progress=False)
     state = load_checkpoint(path)
     state["runs"]["entropy_dyna_q"] = [
         (full.cum_reward["entropy_dyna_q"][0], full.step_size["entropy_dyna_q"][0])
     ]
     save_checkpoint(path, state)
-    plus = ns.train(cfg, ("dyna_q_plus",), checkpoint=path, progress=False)
+    plus = ns.train(cfg, ("dyna_q_plus",), checkpoint_path=path, progress=False)
     assert part.resumed_at == [] and plus.resumed_at == [0]
     assert set(load_checkpoint(path)["runs"]) == {"dyna_q", "entropy_dyna_q", "dyna_q_plus"}
-    resumed = ns.train(cfg, agents, checkpoint=path, progress=False)
+    resumed = ns.train(cfg, agents, checkpoint_path=path, progress=False)
     assert resumed.resumed_at == [0, 3 + 1]  # finished (agent, run) pairs of the agents trained
     for a in agents:
         np.testing.assert_array_equal(resumed.cum_reward[a], full.cum_reward[a], strict=True)

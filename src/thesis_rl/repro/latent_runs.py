@@ -259,13 +259,14 @@ def train_model(
     data = FrameDataset(rollouts, holdout=holdout, train=True, max_rollouts=max_rollouts)
     cfg = carracing_model_config(model, steps, **overrides)
     Path(out).parent.mkdir(parents=True, exist_ok=True)
-    res = gen.train(
+    return gen.train(
         cfg,
         data,
         seed=seed,
-        checkpoint=f"{out}.ckpt",
+        run_path=f"{out}.json",
+        checkpoint_path=f"{out}.ckpt",
         checkpoint_every=checkpoint_every,
         progress=progress,
+        scale=scale,
+        command=command or " ".join(sys.argv),
     )
-    gen.save_trained(res, out, seed=seed, scale=scale, command=command or " ".join(sys.argv))
-    return res

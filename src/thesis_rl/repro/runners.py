@@ -100,13 +100,13 @@ def run_dsprites(params: Mapping[str, Any], seed: int, out: Path) -> None:
     cfg = dataclasses.replace(cfg, **_overrides(cfg, params))
     torch.set_num_threads(1)
     every = int(params.get("checkpoint_every", 100))
-    res = gen.train(
-        cfg, DSprites(), seed=seed, checkpoint=f"{out}.ckpt", checkpoint_every=every, progress=None
-    )
-    gen.save_trained(
-        res,
-        _stem(out),
+    gen.train(
+        cfg,
+        DSprites(),
         seed=seed,
+        run_path=out,
+        checkpoint_path=f"{out}.ckpt",
+        checkpoint_every=every,
         scale=params["scale"],
         command=_command("dsprites", params, seed),
     )
@@ -215,7 +215,7 @@ def run_carracing_model(params: Mapping[str, Any], seed: int, out: Path) -> None
         **data_kw,
         **changed,
     )
-    _finish_checkpoint(out)
+    Path(f"{_stem(out)}.ckpt").unlink(missing_ok=True)  # the model's checkpoint (train_model)
 
 
 def run_carracing_ppo(params: Mapping[str, Any], seed: int, out: Path) -> None:
@@ -276,21 +276,15 @@ def run_bandit(params: Mapping[str, Any], seed: int, out: Path) -> None:
 def run_changing_maze(params: Mapping[str, Any], seed: int, out: Path) -> None:
     """S&B Figs 8.4/8.5 with Dyna-Q, Dyna-Q+ and the entropy-adaptive step size (§5.1); runs i use
     seed + i. Checkpoints after every (agent, run) to ``<out>.ckpt``."""
-    from thesis_rl.core.results import save_run
     from thesis_rl.rl import nonstationary as ns
 
-    t0 = time.perf_counter()
     cfg = dataclasses.replace(setting(f"maze/{params['task']}", params["scale"]), seed=seed)
-    res = ns.train(cfg, checkpoint=f"{out}.ckpt", progress=False)
-    table = ns.change_table(res)
-    save_run(
-        out,
-        table,
-        config=cfg,
-        seed=seed,
+    ns.train(
+        cfg,
+        run_path=out,
+        checkpoint_path=f"{out}.ckpt",
+        progress=False,
         scale=params["scale"],
-        wall_time_s=time.perf_counter() - t0,
         command=_command("changing_maze", params, seed),
-        extra={"resumed_at": res.resumed_at},
     )
     _finish_checkpoint(out)

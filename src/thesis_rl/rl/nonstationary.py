@@ -291,8 +291,11 @@ def train(
     cfg: NonstationaryConfig,
     agents: tuple[str, ...] = AGENTS,
     *,
-    checkpoint: str | os.PathLike | None = None,
+    run_path: str | os.PathLike | None = None,
+    checkpoint_path: str | os.PathLike | None = None,
     progress: bool | None = None,
+    scale: str | None = None,
+    command: str | None = None,
 ) -> MazeResult:
     """Every agent for ``cfg.runs`` seeds; finished (agent, run) pairs are checkpointed and resumed.
 
@@ -302,21 +305,25 @@ def train(
     run again from its start. A checkpoint written for a different config is refused
     (``ValueError``) rather than mixed in; the finished runs of agents not in ``agents`` are
     kept in it. The result's ``resumed_at`` counts the finished pairs at each resume.
+    ``run_path`` writes :func:`change_table` as a run file (with ``scale`` and ``command``).
     """
+    import time
+
     from tqdm import tqdm
 
     from thesis_rl.core.results import load_checkpoint, save_checkpoint
 
+    t0 = time.perf_counter()
     unknown = [a for a in agents if a not in AGENTS]
     if unknown:
         raise ValueError(f"unknown agent(s) {unknown}; choose from {AGENTS}")
     done: dict[str, list] = {a: [] for a in agents}
     resumed_at: list[int] = []
-    if checkpoint is not None and (state := load_checkpoint(checkpoint)) is not None:
+    if checkpoint_path is not None and (state := load_checkpoint(checkpoint_path)) is not None:
         if state.get("config") != asdict(cfg):
             raise ValueError(
-                f"{checkpoint}: checkpoint was written for another config; delete it or pass "
-                "another path"
+                f"{checkpoint_path}: checkpoint was written for another config; delete it or "
+                "pass another path"
             )
         done = {**{a: list(r) for a, r in state["runs"].items()}, **done}
         for a in agents:
@@ -328,16 +335,31 @@ def train(
     for a, i in tqdm(todo, desc=f"{cfg.task} maze", disable=not progress):
         out = run(cfg, a, cfg.seed + i)
         done[a].append((out.cum_reward, out.step_size))
-        if checkpoint is not None:
+        if checkpoint_path is not None:
             save_checkpoint(
-                checkpoint, {"config": asdict(cfg), "runs": done, "resumed_at": resumed_at}
+                checkpoint_path, {"config": asdict(cfg), "runs": done, "resumed_at": resumed_at}
             )
-    return MazeResult(
+    result = MazeResult(
         cfg,
         {a: np.stack([c for c, _ in done[a]]) for a in agents},
         {a: np.stack([z for _, z in done[a]]) for a in agents},
         resumed_at,
     )
+    if run_path is not None:  # the run file: change_table, with its provenance
+        from thesis_rl.core.results import save_run
+        from thesis_rl.core.scale import get_scale
+
+        save_run(
+            run_path,
+            change_table(result),
+            config=cfg,
+            seed=cfg.seed,
+            scale=get_scale(scale),
+            wall_time_s=time.perf_counter() - t0,
+            command=command,
+            extra={"resumed_at": resumed_at},
+        )
+    return result
 
 
 def change_table(result: MazeResult) -> dict[str, list]:

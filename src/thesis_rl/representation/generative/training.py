@@ -108,12 +108,15 @@ def train(
     data,
     *,
     seed: int = 0,
-    checkpoint: str | os.PathLike | None = None,
+    run_path: str | os.PathLike | None = None,
+    checkpoint_path: str | os.PathLike | None = None,
     checkpoint_every: int = 1000,
     progress: bool | None = None,
+    scale: str | None = None,
+    command: str | None = None,
 ) -> TrainResult:
     """Train ``cfg.model`` for ``cfg.steps`` updates on ``data`` (an array (N, C, 64, 64) or a
-    dataset with ``sample(n, rng)``); resumes from ``checkpoint`` if it exists and saves to it
+    dataset with ``sample(n, rng)``); resumes from ``checkpoint_path`` if it exists and saves to it
     every ``checkpoint_every`` steps and at the end.
 
     Resuming is exact: a run killed at any point and resumed gives, on the CPU, the same loss
@@ -130,7 +133,12 @@ def train(
     run; an extended run's history is then the same as one trained that long in one go); every
     other field, the seed and the data must match. The steps at which the run resumed are in
     the result's ``resumed_at``; ``exact_resume`` is false if one of them resumed a checkpoint
-    written before this layout (which is resumed all the same)."""
+    written before this layout (which is resumed all the same).
+
+    ``run_path`` (``<stem>.json``) stores the trained model with :func:`save_trained` (the
+    weights at ``<stem>.pt``), labelled with ``scale`` and ``command``; the keywords
+    ``run_path``, ``checkpoint_path``, ``progress`` and ``scale`` are those of every ``train``
+    of the library (:func:`thesis_rl.rl.ppo.train`)."""
     import warnings
 
     from tqdm import tqdm
@@ -144,25 +152,26 @@ def train(
     exact = True
     start, t0 = 0, time.perf_counter()
     caller_threads = threads = torch.get_num_threads()
-    state = load_checkpoint(checkpoint) if checkpoint else None
-    fingerprint = data_fingerprint(data) if checkpoint else None
+    state = load_checkpoint(checkpoint_path) if checkpoint_path else None
+    fingerprint = data_fingerprint(data) if checkpoint_path else None
     if state is not None:
         same = {k: v for k, v in state["cfg"].items() if k != "steps"} == {
             k: v for k, v in dataclasses.asdict(cfg).items() if k != "steps"
         }
         if not same or state["seed"] != seed:
             raise ValueError(
-                f"{checkpoint}: checkpoint is for another config or seed; delete it or pass "
+                f"{checkpoint_path}: checkpoint is for another config or seed; delete it or pass "
                 "another path"
             )
         if state.get("data", fingerprint) != fingerprint:
             raise ValueError(
-                f"{checkpoint}: checkpoint was trained on other data ({state['data']}, now "
+                f"{checkpoint_path}: checkpoint was trained on other data ({state['data']}, now "
                 f"{fingerprint}); delete it or pass another path"
             )
         if state["step"] > cfg.steps:
             raise ValueError(
-                f"{checkpoint}: checkpoint is at step {state['step']}, beyond steps={cfg.steps}"
+                f"{checkpoint_path}: checkpoint is at step {state['step']}, "
+                f"beyond steps={cfg.steps}"
             )
         for k, net in m.networks().items():
             net.load_state_dict(state["nets"][k])
@@ -179,7 +188,7 @@ def train(
         threads = state.get("threads", threads)
         if threads != caller_threads:
             warnings.warn(
-                f"{checkpoint}: resuming on {threads} torch threads, as the run was started "
+                f"{checkpoint_path}: resuming on {threads} torch threads, as the run was started "
                 f"(not {caller_threads}), so that it gives the same numbers",
                 RuntimeWarning,
                 stacklevel=2,
@@ -204,9 +213,9 @@ def train(
             if step % cfg.log_every == 0 or step == cfg.steps - 1:
                 for k, v in {"step": float(step), **logs}.items():
                     history.setdefault(k, []).append(v)
-            if checkpoint and ((step + 1) % checkpoint_every == 0 or step == cfg.steps - 1):
+            if checkpoint_path and ((step + 1) % checkpoint_every == 0 or step == cfg.steps - 1):
                 save_checkpoint(
-                    checkpoint,
+                    checkpoint_path,
                     {
                         "cfg": dataclasses.asdict(cfg),
                         "seed": seed,
@@ -226,7 +235,21 @@ def train(
         torch.set_num_threads(caller_threads)
     for net in m.networks().values():
         net.eval()
-    return TrainResult(m, history, time.perf_counter() - t0, resumed_at, exact)
+    result = TrainResult(m, history, time.perf_counter() - t0, resumed_at, exact)
+    if run_path is not None:
+        import sys
+
+        from thesis_rl.core.scale import get_scale
+
+        stem = str(run_path)[: -len(".json")] if str(run_path).endswith(".json") else str(run_path)
+        save_trained(
+            result,
+            stem,
+            seed=seed,
+            scale=get_scale(scale),
+            command=command if command is not None else " ".join(sys.argv),
+        )
+    return result
 
 
 def save_trained(
