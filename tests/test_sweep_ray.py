@@ -64,7 +64,7 @@ def test_ray_gives_the_same_results_as_local_processes(tmp_path):
 def test_ray_reports_a_failing_run_and_finishes_the_others(tmp_path):
     good = experiments.tasks("dyna_maze", "smoke", (0,), tmp_path, ["n0"])
     bad = Task(
-        "thesis_rl.repro.experiments:run_ppo",
+        "thesis_rl.repro.runners:run_ppo",
         0,
         {"env_id": "NoSuchEnv-v0", "scale": "smoke"},
         tmp_path / "bad.json",
