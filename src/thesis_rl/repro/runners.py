@@ -38,10 +38,34 @@ def _stem(out: Path) -> str:
     return str(out)[: -len(".json")] if str(out).endswith(".json") else str(out)
 
 
+def _save(
+    name: str,
+    out: Path,
+    table,
+    cfg: Any,
+    params: Mapping[str, Any],
+    seed: int,
+    t0: float,
+    extra: Mapping[str, Any] | None = None,
+) -> None:
+    """The run file of one run of experiment ``name``, with its command and wall time."""
+    from thesis_rl.core.results import save_run
+
+    save_run(
+        out,
+        table,
+        config=cfg,
+        seed=seed,
+        scale=params["scale"],
+        wall_time_s=time.perf_counter() - t0,
+        command=_command(name, params, seed),
+        extra=extra,
+    )
+
+
 # ----------------------------------------------------------------------------- Chapter 2
 def run_dyna_maze(params: Mapping[str, Any], seed: int, out: Path) -> None:
     """One tabular Dyna-Q run with ``planning_steps`` n on the Dyna maze (S&B Fig. 8.2, §2.2.1)."""
-    from thesis_rl.core.results import save_run
     from thesis_rl.rl import mdp
 
     t0 = time.perf_counter()
@@ -52,15 +76,7 @@ def run_dyna_maze(params: Mapping[str, Any], seed: int, out: Path) -> None:
         "steps": res.steps,
         "return": res.returns,
     }
-    save_run(
-        out,
-        table,
-        config=cfg,
-        seed=seed,
-        scale=params["scale"],
-        wall_time_s=time.perf_counter() - t0,
-        command=_command("dyna_maze", params, seed),
-    )
+    _save("dyna_maze", out, table, cfg, params, seed, t0)
 
 
 def run_ppo(params: Mapping[str, Any], seed: int, out: Path) -> None:
@@ -119,7 +135,7 @@ def run_dsprites_metrics(params: Mapping[str, Any], seed: int, out: Path) -> Non
     to the run file's meta. ``params["models"]`` may name other model stems."""
     import torch
 
-    from thesis_rl.core.results import project_root, save_run
+    from thesis_rl.core.results import project_root
     from thesis_rl.representation import disentanglement as dis
     from thesis_rl.representation.data import DSprites
     from thesis_rl.representation.generative import load_trained
@@ -136,14 +152,14 @@ def run_dsprites_metrics(params: Mapping[str, Any], seed: int, out: Path) -> Non
     scores, curves = dis.evaluate_seeds(
         reps, cfg, data.factor_sizes, data, image_reps, seeds=range(seed, seed + 1)
     )
-    save_run(
+    _save(
+        "dsprites_metrics",
         out,
         scores,
-        config=cfg,
-        seed=seed,
-        scale=params["scale"],
-        wall_time_s=time.perf_counter() - t0,
-        command=_command("dsprites_metrics", params, seed),
+        cfg,
+        params,
+        seed,
+        t0,
         extra={"models": list(stems), "curves": curves},
     )
 
@@ -153,21 +169,20 @@ def run_carracing_rollouts(params: Mapping[str, Any], seed: int, out: Path) -> N
     resumable); the run file holds the collection's statistics."""
     import json
 
-    from thesis_rl.core.results import save_run
     from thesis_rl.representation import carracing as cr
 
     sizes = setting("carracing/rollouts", params["scale"])
     t0 = time.perf_counter()
     summary = cr.collect(int(sizes["rollouts"]), _stem(out), seed=seed, workers=1, progress=False)
     stats = {k: v for k, v in summary.items() if isinstance(v, int | float)}
-    save_run(
+    _save(
+        "carracing_rollouts",
         out,
         {k: [v] for k, v in stats.items()},
-        config=sizes,
-        seed=seed,
-        scale=params["scale"],
-        wall_time_s=time.perf_counter() - t0,
-        command=_command("carracing_rollouts", params, seed),
+        sizes,
+        params,
+        seed,
+        t0,
         extra={"shards": Path(_stem(out)).name, "summary": json.loads(json.dumps(summary))},
     )
 
@@ -248,7 +263,6 @@ def run_carracing_ppo(params: Mapping[str, Any], seed: int, out: Path) -> None:
 def run_bandit(params: Mapping[str, Any], seed: int, out: Path) -> None:
     """Figs 5.2-5.3: every static rate and Eq. 5.1's dynamic rate, ``runs`` runs (common random
     numbers from ``seed``); one row per (scheme, run) with the metrics (a)-(c) of §5.1's chapter."""
-    from thesis_rl.core.results import save_run
     from thesis_rl.rl import bandit
 
     t0 = time.perf_counter()
@@ -262,15 +276,7 @@ def run_bandit(params: Mapping[str, Any], seed: int, out: Path) -> None:
             table["run"].append(r)
             for name in bandit.METRICS:
                 table[name].append(float(m[name][k, r]))
-    save_run(
-        out,
-        table,
-        config=cfg,
-        seed=seed,
-        scale=params["scale"],
-        wall_time_s=time.perf_counter() - t0,
-        command=_command("bandit", params, seed),
-    )
+    _save("bandit", out, table, cfg, params, seed, t0)
 
 
 def run_changing_maze(params: Mapping[str, Any], seed: int, out: Path) -> None:
