@@ -42,15 +42,21 @@ class FlatAdam:
 
     @torch.no_grad()
     def step(self) -> None:
-        g = self.grad
-        if self.max_grad_norm > 0:  # clip_grad_norm_: scale by max_norm / (norm + 1e-6) if larger
-            g.mul_(torch.clamp(self.max_grad_norm / (torch.linalg.vector_norm(g) + 1e-6), max=1.0))
-        b1, b2 = self.betas
         self.t += 1
-        self.m.lerp_(g, 1 - b1)
-        self.v.mul_(b2).addcmul_(g, g, value=1 - b2)
-        denom = (self.v.sqrt() / math.sqrt(1 - b2**self.t)).add_(self.eps)
-        self.flat.addcdiv_(self.m, denom, value=-self.lr / (1 - b1**self.t))
+        adam_step(self.flat, self.grad, self.m, self.v, self.t, self)
+
+    def repoint(self, flat: torch.Tensor, grad: torch.Tensor, m: torch.Tensor, v: torch.Tensor):
+        """Move the buffers to ``flat``, ``grad``, ``m``, ``v`` (rows of a stack, for example),
+        copying their values there and re-pointing every parameter's ``.data`` and ``.grad``."""
+        for new, old in ((flat, self.flat), (grad, self.grad), (m, self.m), (v, self.v)):
+            new.copy_(old)
+        self.flat, self.grad, self.m, self.v = flat, grad, m, v
+        offset = 0
+        for p in self.params:
+            n = p.numel()
+            p.data = flat[offset : offset + n].view_as(p)
+            p.grad = grad[offset : offset + n].view_as(p)
+            offset += n
 
     def state_dict(self) -> dict:
         return {"m": self.m.clone(), "v": self.v.clone(), "t": self.t}
@@ -58,3 +64,78 @@ class FlatAdam:
     def load_state_dict(self, state: dict) -> None:
         self.m.copy_(state["m"]), self.v.copy_(state["v"])
         self.t = int(state["t"])
+
+
+@torch.no_grad()
+def adam_step(flat, grad, m, v, t: int, hp: FlatAdam) -> None:
+    """One Adam step at step count ``t`` with ``hp``'s hyperparameters, in place.
+
+    The buffers are one run's (shape (P,)) or rows of several runs (shape (K, P)); each row's
+    gradient is clipped by its own norm. The arithmetic is the same either way, element by
+    element, so a row of a stack takes exactly the step its own :class:`FlatAdam` would.
+    """
+    g = grad
+    if hp.max_grad_norm > 0:  # clip_grad_norm_: scale by max_norm / (norm + 1e-6) if larger
+        norm = torch.linalg.vector_norm(g, dim=-1, keepdim=True) if g.ndim > 1 else None
+        norm = torch.linalg.vector_norm(g) if norm is None else norm  # a row's norm is the same
+        g.mul_(torch.clamp(hp.max_grad_norm / (norm + 1e-6), max=1.0))
+    b1, b2 = hp.betas
+    m.lerp_(g, 1 - b1)
+    v.mul_(b2).addcmul_(g, g, value=1 - b2)
+    denom = (v.sqrt() / math.sqrt(1 - b2**t)).add_(hp.eps)
+    flat.addcdiv_(m, denom, value=-hp.lr / (1 - b1**t))
+
+
+class StackedAdam:
+    """K :class:`FlatAdam` s of the same shape whose buffers are the rows of one (K, P) stack.
+
+    Each optimiser (and the parameters it owns) keeps working on its own, through views of its
+    row; :meth:`step` steps any subset of rows at once. Rows with the same step count take one
+    whole-stack step (:func:`adam_step`); a row left out keeps its parameters, moments and step
+    count, as a run that takes no step would.
+    """
+
+    def __init__(self, opts):
+        self.opts = list(opts)
+        first = self.opts[0]
+        for o in self.opts[1:]:
+            if o.flat.shape != first.flat.shape or (o.lr, o.eps, o.betas, o.max_grad_norm) != (
+                first.lr,
+                first.eps,
+                first.betas,
+                first.max_grad_norm,
+            ):
+                raise ValueError("StackedAdam needs optimisers of one shape and one setting")
+        k, p = len(self.opts), first.flat.numel()
+        self.flat, self.grad = torch.empty(k, p), torch.zeros(k, p)
+        self.m, self.v = torch.zeros(k, p), torch.zeros(k, p)
+        for i, o in enumerate(self.opts):
+            o.repoint(self.flat[i], self.grad[i], self.m[i], self.v[i])
+
+    def __len__(self) -> int:
+        return len(self.opts)
+
+    @torch.no_grad()
+    def step(self, rows=None, flat=None, grad=None) -> None:
+        """An Adam step for ``rows`` (default: all). ``flat`` and ``grad``, if given, are the
+        gathered rows' parameters and gradients (shape (len(rows), P)); the new parameters are
+        written back to the stack and to ``flat``."""
+        rows = list(range(len(self.opts))) if rows is None else list(rows)
+        every = rows == list(range(len(self.opts))) and flat is None
+        src_flat, src_grad = (self.flat, self.grad) if flat is None else (flat, grad)
+        by_t: dict[int, list[int]] = {}
+        for j, r in enumerate(rows):
+            by_t.setdefault(self.opts[r].t, []).append(j)
+        for t, js in by_t.items():
+            if every and len(js) == len(rows):
+                adam_step(self.flat, self.grad, self.m, self.v, t + 1, self.opts[0])
+            else:
+                ix = torch.tensor([rows[j] for j in js])
+                px = ix if flat is None else torch.tensor(js)
+                f, g, m, v = src_flat[px], src_grad[px], self.m[ix], self.v[ix]
+                adam_step(f, g, m, v, t + 1, self.opts[0])
+                self.flat[ix], self.m[ix], self.v[ix] = f, m, v
+                if flat is not None:
+                    flat[px] = f
+            for j in js:
+                self.opts[rows[j]].t = t + 1

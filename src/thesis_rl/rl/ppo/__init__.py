@@ -57,6 +57,11 @@ bit on CPU (all but wall-clock times). Where each part comes from:
 A checkpoint is written between updates; :func:`train` records the updates at which a run
 was resumed in its run file (``resumed_at``, with ``exact_resume``).
 
+K seeds in one process. :class:`Population` steps K runners together with their networks
+stacked (one batched policy forward per environment step, one batched minibatch step);
+:func:`train_population` is its :func:`train`. Each run gives its separate run's numbers bit
+for bit on this CPU build (:mod:`thesis_rl.rl.ppo.population`).
+
 Per-step overhead. With minibatch 16 (Table 3.2), one horizon of 2048 steps and
 10 epochs is 1280 tiny gradient steps; their cost is the number of tensor
 operations, not arithmetic. We keep that count low: one gather per epoch (then
@@ -91,6 +96,7 @@ from thesis_rl.rl.ppo.core import (
     ppo_step,
     ppo_update,
 )
+from thesis_rl.rl.ppo.population import Population, train_population
 from thesis_rl.rl.ppo.rollout import (
     Rollout,
     collect,
@@ -115,6 +121,7 @@ __all__ = [
     "ExtraTransitions",
     "PPOConfig",
     "PPOResult",
+    "Population",
     "Rollout",
     "Runner",
     "check_env",
@@ -136,4 +143,5 @@ __all__ = [
     "random_policy_returns",
     "returns_per_window",
     "train",
+    "train_population",
 ]

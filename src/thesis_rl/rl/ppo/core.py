@@ -410,11 +410,8 @@ def ppo_update(
 ) -> dict[str, float]:
     """``cfg.update_epochs`` passes of minibatch Adam steps on ``batch``; returns post-update
     diagnostics."""
-    adv, ret = batch.advantages(cfg.gamma, cfg.gae_lambda)  # (N,), (N,)
+    data, ret = update_rows(batch, cfg)
     d_s, d_a = batch.obs.shape[1], batch.actions.shape[1]
-    data = torch.cat(
-        [batch.obs, batch.actions, batch.log_probs[:, None], adv[:, None], ret[:, None]], 1
-    )
     n, mb = len(batch), cfg.minibatch_size
     for _ in range(cfg.update_epochs):
         shuffled = data[
@@ -432,15 +429,31 @@ def ppo_update(
                 rows[:, -1],
                 cfg,
             )
-    with torch.no_grad():  # diagnostics on the whole batch, once
-        log_ratio = (
-            gaussian_log_prob(batch.actions, agent.actor(batch.obs), agent.log_std)
-            - batch.log_probs
-        )
-        ratio = log_ratio.exp()
-        return {
-            "approx_kl": float(((ratio - 1) - log_ratio).mean()),  # k3 estimator of KL(old || new)
-            "clip_fraction": float(((ratio - 1).abs() > cfg.clip_eps).float().mean()),
-            "value_loss": float((ret - agent.value(batch.obs)).square().mean()),
-            "policy_std": float(agent.log_std.exp().mean()),
-        }
+    return update_diagnostics(agent, batch, ret, cfg)
+
+
+def update_rows(batch: Batch, cfg: PPOConfig) -> tuple[torch.Tensor, torch.Tensor]:
+    """The rows an update shuffles, (N, d_s + d_a + 3): s, a, log π_old, Â, V-target; and the
+    V-targets (N,)."""
+    adv, ret = batch.advantages(cfg.gamma, cfg.gae_lambda)  # (N,), (N,)
+    data = torch.cat(
+        [batch.obs, batch.actions, batch.log_probs[:, None], adv[:, None], ret[:, None]], 1
+    )
+    return data, ret
+
+
+@torch.no_grad()
+def update_diagnostics(
+    agent: ActorCritic, batch: Batch, ret: torch.Tensor, cfg: PPOConfig
+) -> dict[str, float]:
+    """After an update, on its whole batch: approximate KL, clip fraction, value loss, mean σ."""
+    log_ratio = (
+        gaussian_log_prob(batch.actions, agent.actor(batch.obs), agent.log_std) - batch.log_probs
+    )
+    ratio = log_ratio.exp()
+    return {
+        "approx_kl": float(((ratio - 1) - log_ratio).mean()),  # k3 estimator of KL(old || new)
+        "clip_fraction": float(((ratio - 1).abs() > cfg.clip_eps).float().mean()),
+        "value_loss": float((ret - agent.value(batch.obs)).square().mean()),
+        "policy_std": float(agent.log_std.exp().mean()),
+    }

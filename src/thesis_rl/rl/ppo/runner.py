@@ -139,9 +139,7 @@ class Runner:
 
     def collect(self) -> Batch:
         """One horizon of real experience from the current policy (Algorithm 1 l. 6-10)."""
-        if self._episodes_before is not None:
-            raise RuntimeError("collect() was called twice; update() on the first batch first")
-        self._episodes_before = len(self.episodes["return"])
+        self.begin_collect()
         batch = collect(
             self.rollout, self.agent, self.cfg.horizon, self.gen, self.episodes, self.steps
         )
@@ -154,13 +152,29 @@ class Runner:
         Appends the update's row to ``curve`` and returns it. ``simulated_steps`` counts the
         rows of the update's batch flagged ``simulated``.
         """
+        batch = self.with_extra(batch)
+        return self.record(batch, ppo_update(self.agent, self.opt, batch, self.cfg, self.gen))
+
+    # The three steps of collect() and update() that a population of runs
+    # (:class:`thesis_rl.rl.ppo.population.Population`) takes for each of its runs.
+    def begin_collect(self) -> None:
+        """Mark the start of a horizon (collect and update must alternate)."""
+        if self._episodes_before is not None:
+            raise RuntimeError("collect() was called twice; update() on the first batch first")
+        self._episodes_before = len(self.episodes["return"])
+
+    def with_extra(self, batch: Batch) -> Batch:
+        """``batch`` joined by the hook's transitions, if any."""
         if self._episodes_before is None:
             raise RuntimeError("update() needs the batch of a collect() first")
         if self.extra_transitions is not None:
             extra = self.extra_transitions(self.agent, batch, self.rng)
             if extra is not None and len(extra):
                 batch = concat_batches(batch, extra)
-        stats = ppo_update(self.agent, self.opt, batch, self.cfg, self.gen)
+        return batch
+
+    def record(self, batch: Batch, stats: dict[str, float]) -> dict[str, Any]:
+        """Close the update on ``batch`` with diagnostics ``stats``: append its curve row."""
         new = self.episodes["return"][self._episodes_before :]
         self._episodes_before = None
         self.updates += 1
@@ -306,7 +320,7 @@ def train(
     """
     from tqdm import tqdm
 
-    from thesis_rl.core.results import load_checkpoint, save_checkpoint, save_run
+    from thesis_rl.core.results import load_checkpoint, save_checkpoint
     from thesis_rl.core.scale import get_scale
 
     scale = get_scale(scale)
@@ -334,20 +348,32 @@ def train(
     runner.close()
     result = runner.result()
     if run_path is not None:
-        save_run(
-            run_path,
-            result.curve,
-            config=cfg,
-            seed=seed,
-            scale=scale,
-            wall_time_s=result.wall_time_s,
-            extra={
-                "episodes": result.episodes,
-                "resumed_at": result.resumed_at,
-                "exact_resume": result.exact_resume,
-            },
-        )
+        save_result(run_path, result, scale, runner={"mode": "single", "size": 1})
     return result
+
+
+def save_result(
+    run_path: str | Path, result: PPOResult, scale: str, *, runner: dict[str, Any]
+) -> None:
+    """The run file of a PPO run (:func:`thesis_rl.core.results.save_run`): the curve, and in
+    its meta the episodes, ``resumed_at``, ``exact_resume`` and which ``runner`` produced it
+    (``{"mode": "single"}`` or ``{"mode": "population", "size": K}``)."""
+    from thesis_rl.core.results import save_run
+
+    save_run(
+        run_path,
+        result.curve,
+        config=result.config,
+        seed=result.seed,
+        scale=scale,
+        wall_time_s=result.wall_time_s,
+        extra={
+            "episodes": result.episodes,
+            "resumed_at": result.resumed_at,
+            "exact_resume": result.exact_resume,
+            "runner": runner,
+        },
+    )
 
 
 def final_return(episodes: dict[str, np.ndarray], last: int = 10) -> float:
