@@ -294,3 +294,37 @@ def test_the_console_script_is_installed():
         )
     r = subprocess.run([str(exe), "list"], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0 and "dyna_maze" in r.stdout
+
+
+def test_population_runs_write_the_separate_runs_files(tmp_path, capsys):
+    import numpy as np
+
+    base = ["run", "ppo", "--scale", "smoke", "--variant", "pendulum", "--quiet"]
+    pop, alone = tmp_path / "pop", tmp_path / "alone"
+    assert cli.main([*base, "--seeds", "0-2", "--population", "3", "--out-dir", str(pop)]) == 0
+    assert "as 1 processes" in capsys.readouterr().err
+    assert cli.main([*base, "--seeds", "2", "--out-dir", str(alone)]) == 0
+    a = load_run(pop / "ppo" / "pendulum_smoke_s2.json")
+    b = load_run(alone / "ppo" / "pendulum_smoke_s2.json")
+    assert a.meta["runner"] == {"mode": "population", "size": 3}
+    assert b.meta["runner"] == {"mode": "single", "size": 1}
+    for k in a.table:
+        if k != "wall_time_s":
+            assert np.array_equal(np.asarray(a.table[k], float), np.asarray(b.table[k], float))
+    assert sorted(p.name for p in (pop / "ppo").iterdir()) == [
+        f"pendulum_smoke_s{s}.json" for s in range(3)
+    ]  # no checkpoint left behind
+
+
+def test_populations_group_seeds_by_variant_and_leave_other_experiments_alone(tmp_path):
+    todo = experiments.tasks("ppo", "smoke", [0, 1, 2], tmp_path) + experiments.tasks(
+        "dyna_maze", "smoke", [0], tmp_path, ["n0"]
+    )
+    groups = experiments.populations(todo, 2)
+    pop = [t for t in groups if t.experiment == experiments.POPULATION_TASK]
+    assert sorted(len(t.params["seeds"]) for t in pop) == [1, 1, 1, 2, 2, 2]  # 3 envs x (2 + 1)
+    assert {t.params["params"]["variant"] for t in pop} == {"pendulum", "hopper", "swimmer"}
+    assert [t.experiment for t in groups if t not in pop] == [experiments.get("dyna_maze").fn]
+    assert experiments.populations(todo, 1) == todo
+    with pytest.raises(ValueError, match="positive integer"):
+        experiments.populations(todo, 0)

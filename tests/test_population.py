@@ -169,3 +169,35 @@ def test_concat_of_unequal_batches_is_what_the_hook_returns():
     real = runner.collect()
     extra = CopyHook(5)(runner.agent, real, None)
     assert len(concat_batches(real, extra)) == CFG.horizon + 5
+
+
+def test_dyna_ppo_population_equals_separate_runs_with_the_gate(tmp_path):
+    """Seeds accept different numbers of simulated transitions, so their batches differ."""
+    from thesis_rl.core.results import load_run
+    from thesis_rl.rl import dyna_ppo
+
+    cfg = dyna_ppo.make_config(
+        env_id="Pendulum-v1",
+        total_steps=384,
+        horizon=128,
+        minibatch_size=16,
+        update_epochs=2,
+        model_steps=64,
+        gate="centred",
+        model_fit_passes=1,
+        model_mc_iterations=4,
+    )
+    seeds = [0, 1, 2]
+    pop = dyna_ppo.train_population(
+        cfg, seeds, run_paths=[tmp_path / f"{s}.json" for s in seeds], scale="smoke"
+    )
+    alone = [dyna_ppo.train(cfg, s, scale="smoke") for s in seeds]
+    sims = set()
+    for a, b in zip(pop, alone):
+        for k in a.curve:
+            if k not in ("wall_time_s", "t_fit_s", "t_sim_s"):
+                assert np.array_equal(a.curve[k], b.curve[k], equal_nan=True), k
+        assert torch.equal(flat_params(a.agent), flat_params(b.agent))
+        sims.add(tuple(a.curve["simulated_steps"]))
+    assert len(sims) > 1, "the seeds should accept different numbers of transitions"
+    assert load_run(tmp_path / "1.json").meta["runner"]["size"] == 3

@@ -92,6 +92,15 @@ def _grid_arguments(p: argparse.ArgumentParser) -> None:
         "--workers", type=positive_int, default=None, help="parallel runs (default: all cores)"
     )
     p.add_argument(
+        "--population",
+        type=positive_int,
+        default=1,
+        metavar="K",
+        help="run up to K seeds of a variant in one process with batched networks, where the "
+        "experiment supports it (ppo, dyna_ppo); each run equals its separate run bit for bit "
+        "(default: 1, one process per run)",
+    )
+    p.add_argument(
         "--dry-run",
         action="store_true",
         help="print the runs and whether each is done; run nothing",
@@ -193,6 +202,19 @@ def _run_grid(tasks, args, backend: str = "local", address: str | None = None) -
         f"[backend: {backend}]",
         file=sys.stderr,
     )
+    if args.population > 1:
+        from thesis_rl.repro.experiments import populations
+        from thesis_rl.repro.sweep import set_aside_corrupt
+
+        todo = [t for t in tasks if not is_done(t)]
+        for t in todo:  # a group task checks only its first run file; set every corrupt one aside
+            aside = set_aside_corrupt(t)
+            if aside is not None:
+                print(f"{t.out}: corrupt run file moved to {aside.name}", file=sys.stderr)
+        tasks = populations(todo, args.population)
+        print(
+            f"as {len(tasks)} processes (populations of up to {args.population})", file=sys.stderr
+        )
     report = run_sweep(
         tasks, workers=args.workers, progress=not args.quiet, backend=backend, address=address
     )

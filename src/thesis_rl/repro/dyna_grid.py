@@ -22,7 +22,7 @@ from thesis_rl.repro.settings import (
     TABLE31_ARMS,
     TABLE31_ENVS,
 )
-from thesis_rl.rl.dyna_ppo import make_config, train
+from thesis_rl.rl.dyna_ppo import make_config, train, train_population
 
 STORE = Path("data") / "dyna_ppo"
 
@@ -39,17 +39,40 @@ def run_experiment(params: dict[str, Any], seed: int, out: str | Path) -> None:
     """One run of the grid (the :mod:`thesis_rl.repro.sweep` experiment signature): ``params`` are
     :func:`thesis_rl.rl.dyna_ppo.make_config` keywords plus ``variant`` and ``scale``; the run file
     goes to ``out``, its checkpoint to ``<out>.ckpt``."""
-    params = dict(params)
-    scale = params.pop("scale", "paper")
-    variant = params.pop("variant", None)
-    cfg = make_config(**params)
-    cmd = (
-        f"thesis-rl run dyna_ppo --variant {variant} --scale {scale} --seeds {seed} "
-        f"--out-dir {Path(out).parent.parent}"
-    )
+    cfg, scale, cmd = _config(params, [seed], out)
     ckpt = Path(f"{out}.ckpt")
     train(cfg, seed, run_path=out, checkpoint_path=ckpt, progress=False, scale=scale, command=cmd)
     ckpt.unlink(missing_ok=True)  # the run file now holds everything
+
+
+def run_population(params: dict[str, Any], seeds: list[int], outs: list[str | Path]) -> None:
+    """:func:`run_experiment` for several seeds of one arm in one process
+    (:func:`thesis_rl.rl.dyna_ppo.train_population`); the same run files and checkpoints."""
+    cfg, scale, _ = _config(params, seeds, outs[0])
+    ckpts = [Path(f"{o}.ckpt") for o in outs]
+    cmds = [_config(params, [s], o)[2] for s, o in zip(seeds, outs)]
+    train_population(
+        cfg,
+        seeds,
+        run_paths=outs,
+        checkpoint_paths=ckpts,
+        progress=False,
+        scale=scale,
+        commands=cmds,
+    )
+    for ckpt in ckpts:
+        ckpt.unlink(missing_ok=True)
+
+
+def _config(params: dict[str, Any], seeds: list[int], out: str | Path):
+    params = dict(params)
+    scale = params.pop("scale", "paper")
+    variant = params.pop("variant", None)
+    cmd = (
+        f"thesis-rl run dyna_ppo --variant {variant} --scale {scale} "
+        f"--seeds {','.join(map(str, seeds))} --out-dir {Path(out).parent.parent}"
+    )
+    return make_config(**params), scale, cmd
 
 
 def grid_tasks(store: str | Path | None = None, *, scale: str = "paper"):

@@ -62,6 +62,9 @@ class Experiment:
     """default seeds per scale (``--seeds`` overrides)"""
     variant_seeds: Callable[[str, str], tuple[int, ...]] | None = None
     """``(scale, variant) -> seeds`` where variants differ (overrides ``seeds``)"""
+    population: str | None = None
+    """``"module:function"`` run as ``fn(params, seeds, outs)``: several seeds of one variant in
+    one process (``thesis-rl run --population K``), each run equal to its separate run"""
 
     def default_seeds(self, scale: str, variant: str) -> tuple[int, ...]:
         if self.variant_seeds is not None:
@@ -123,6 +126,7 @@ REGISTRY: dict[str, Experiment] = {
         "PPO on Pendulum-v1, Hopper-v5, Swimmer-v5",
         ppo_variants,
         {"smoke": (0, 1), "book": (0, 1, 2), "paper": (0, 1, 2, 3, 4)},
+        population="thesis_rl.repro.runners:run_ppo_population",
     ),
     "dyna_ppo": Experiment(
         "thesis_rl.repro.runners:run_dyna_ppo",
@@ -131,6 +135,7 @@ REGISTRY: dict[str, Experiment] = {
         dyna_ppo_variants,
         {"smoke": (0,), "book": (0, 1), "paper": (0, 1, 2, 3, 4)},
         variant_seeds=dyna_ppo_seeds,
+        population="thesis_rl.repro.runners:run_dyna_ppo_population",
     ),
     "dsprites": Experiment(
         "thesis_rl.repro.runners:run_dsprites",
@@ -246,3 +251,38 @@ def tasks(
         for v in chosen
         for s in (given if given is not None else exp.default_seeds(scale, v))
     ]
+
+
+POPULATION_TASK = "thesis_rl.repro.runners:run_population"
+"""The run function of a group task made by :func:`populations`."""
+
+
+def populations(todo: Sequence[Task], size: int) -> list[Task]:
+    """``todo`` with the seeds of each variant grouped into population tasks of up to ``size``
+    seeds (one process each) where the experiment has a population runner; other tasks stay.
+
+    A group task runs :data:`POPULATION_TASK`; its ``out`` is its first seed's run file and its
+    params name the population function, the variant's params, the seeds and every run file.
+    """
+    if not isinstance(size, int) or isinstance(size, bool) or size < 1:
+        raise ValueError(f"a population size must be a positive integer, got {size!r}")
+    by_fn = {e.fn: e.population for e in REGISTRY.values() if e.population}
+    groups: dict[tuple, list[Task]] = {}
+    out: list[Task] = []
+    for t in todo:
+        if t.experiment in by_fn and size > 1:
+            key = (t.experiment, repr(sorted(t.params.items())), str(Path(t.out).parent))
+            groups.setdefault(key, []).append(t)
+        else:
+            out.append(t)
+    for (fn, _, _), members in groups.items():
+        for i in range(0, len(members), size):
+            chunk = members[i : i + size]
+            params = {
+                "fn": by_fn[fn],
+                "params": dict(chunk[0].params),
+                "seeds": [t.seed for t in chunk],
+                "outs": [str(t.out) for t in chunk],
+            }
+            out.append(Task(POPULATION_TASK, chunk[0].seed, params, chunk[0].out))
+    return out

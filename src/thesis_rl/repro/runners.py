@@ -82,16 +82,51 @@ def run_dyna_maze(params: Mapping[str, Any], seed: int, out: Path) -> None:
 def run_ppo(params: Mapping[str, Any], seed: int, out: Path) -> None:
     """PPO with Table 3.2's hyperparameters on ``env_id`` (other ``PPOConfig`` fields in ``params``
     override the scale's budget); checkpoints to ``<out>.ckpt`` and resumes from it exactly."""
-    from thesis_rl.repro.settings import PPO_ENVS
     from thesis_rl.rl import ppo
+
+    cfg = _ppo_config(params)
+    ppo.train(cfg, seed, run_path=out, checkpoint_path=f"{out}.ckpt", scale=params["scale"])
+    _finish_checkpoint(out)
+
+
+def _ppo_config(params: Mapping[str, Any]):
+    from thesis_rl.repro.settings import PPO_ENVS
 
     env = params["env_id"]
     # an environment beyond §3.3.2's three gets Hopper's budgets
     cfg = setting(f"ppo/{env if env in PPO_ENVS else 'Hopper-v5'}", params["scale"])
     cfg = dataclasses.replace(cfg, env_id=env)
-    cfg = dataclasses.replace(cfg, **_overrides(cfg, params))
-    ppo.train(cfg, seed, run_path=out, checkpoint_path=f"{out}.ckpt", scale=params["scale"])
-    _finish_checkpoint(out)
+    return dataclasses.replace(cfg, **_overrides(cfg, params))
+
+
+def run_ppo_population(params: Mapping[str, Any], seeds: list[int], outs: list[Path]) -> None:
+    """:func:`run_ppo` for several seeds in one process
+    (:func:`thesis_rl.rl.ppo.train_population`); the same run files and checkpoints."""
+    from thesis_rl.rl import ppo
+
+    cfg = _ppo_config(params)
+    ppo.train_population(
+        cfg,
+        seeds,
+        run_paths=outs,
+        checkpoint_paths=[f"{o}.ckpt" for o in outs],
+        scale=params["scale"],
+        progress=False,
+    )
+    for out in outs:
+        _finish_checkpoint(out)
+
+
+def run_population(params: Mapping[str, Any], seed: int, out: Path) -> None:
+    """A group task of :func:`thesis_rl.repro.experiments.populations`: its population function
+    on its seeds; fails unless every run file was written."""
+    from thesis_rl.repro.sweep import resolve
+
+    outs = [Path(o) for o in params["outs"]]
+    resolve(params["fn"])(params["params"], list(params["seeds"]), outs)
+    missing = [str(o) for o in outs if not o.exists()]
+    if missing:
+        raise RuntimeError(f"{params['fn']} did not write {missing}")
 
 
 # ----------------------------------------------------------------------------- Chapter 3
@@ -100,6 +135,14 @@ def run_dyna_ppo(params: Mapping[str, Any], seed: int, out: Path) -> None:
     from thesis_rl.repro import dyna_grid
 
     dyna_grid.run_experiment(params, seed, out)
+
+
+def run_dyna_ppo_population(params: Mapping[str, Any], seeds: list[int], outs: list[Path]) -> None:
+    """:func:`run_dyna_ppo` for several seeds in one process
+    (:func:`thesis_rl.repro.dyna_grid.run_population`)."""
+    from thesis_rl.repro import dyna_grid
+
+    dyna_grid.run_population(params, seeds, outs)
 
 
 # ----------------------------------------------------------------------------- Chapter 4

@@ -45,6 +45,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -415,15 +416,10 @@ def train(
     wall-clock columns ``wall_time_s``, ``t_fit_s``, ``t_sim_s``). A grid skips finished run
     files (:mod:`thesis_rl.repro.sweep`).
     """
-    from thesis_rl.core.results import save_run
     from thesis_rl.core.scale import get_scale
 
     scale = get_scale(scale)
-    env = ppo.make_env(cfg.ppo.env_id)
-    obs_dim, act_dim = env.observation_space.shape[0], env.action_space.shape[0]
-    low, high = env.action_space.low.astype(np.float64), env.action_space.high.astype(np.float64)
-    env.close()
-    hook = DynaHook(cfg, obs_dim, act_dim, low, high, seed)
+    hook = make_hook(cfg, seed)
     res = ppo.train(
         cfg.ppo,
         seed,
@@ -432,11 +428,62 @@ def train(
         progress=progress,
         scale=scale,
     )
+    return _finish(cfg, res, hook, run_path, scale, command, {"mode": "single", "size": 1})
+
+
+def train_population(
+    cfg: DynaPPOConfig,
+    seeds: Sequence[int],
+    *,
+    run_paths: Sequence[str | Path] | None = None,
+    checkpoint_paths: Sequence[str | Path] | None = None,
+    progress: bool | None = None,
+    scale: str | None = None,
+    commands: Sequence[str | None] | None = None,
+) -> list[DynaPPOResult]:
+    """:func:`train` for K seeds in one process (:func:`thesis_rl.rl.ppo.train_population`):
+    each seed has its own :class:`DynaHook` (models, generators, gate), the PPO updates are
+    batched, and each run equals its separate run bit for bit. One run file and one checkpoint
+    per seed, in :func:`train`'s formats."""
+    from thesis_rl.core.scale import get_scale
+
+    scale = get_scale(scale)
+    hooks = [make_hook(cfg, s) for s in seeds]
+    results = ppo.train_population(
+        cfg.ppo,
+        seeds,
+        hooks=hooks,
+        checkpoint_paths=checkpoint_paths,
+        progress=progress,
+        scale=scale,
+    )
+    runner = {"mode": "population", "size": len(seeds)}
+    paths = run_paths or [None] * len(seeds)
+    cmds = commands or [None] * len(seeds)
+    return [
+        _finish(cfg, res, hook, path, scale, cmd, runner)
+        for res, hook, path, cmd in zip(results, hooks, paths, cmds)
+    ]
+
+
+def make_hook(cfg: DynaPPOConfig, seed: int) -> DynaHook:
+    """The :class:`DynaHook` of one run on ``cfg.ppo.env_id`` (its shapes and action bounds)."""
+    env = ppo.make_env(cfg.ppo.env_id)
+    obs_dim, act_dim = env.observation_space.shape[0], env.action_space.shape[0]
+    low, high = env.action_space.low.astype(np.float64), env.action_space.high.astype(np.float64)
+    env.close()
+    return DynaHook(cfg, obs_dim, act_dim, low, high, seed)
+
+
+def _finish(cfg, res, hook, run_path, scale, command, runner) -> DynaPPOResult:
+    """A run's result (PPO's curve merged with the model's columns), and its run file."""
+    from thesis_rl.core.results import save_run
+
     curve = {**res.curve, **{k: np.asarray(v, dtype=float) for k, v in hook.log.items()}}
     diag = hook.diag  # arrays; save_run writes them as JSON lists
     out = DynaPPOResult(
         cfg,
-        seed,
+        res.seed,
         curve,
         res.episodes,
         diag,
@@ -450,7 +497,7 @@ def train(
             run_path,
             curve,
             config=cfg,
-            seed=seed,
+            seed=res.seed,
             scale=scale,
             wall_time_s=res.wall_time_s,
             command=command,
@@ -459,6 +506,7 @@ def train(
                 "diagnostics": diag,
                 "resumed_at": res.resumed_at,
                 "exact_resume": res.exact_resume,
+                "runner": runner,
             },
         )
     return out

@@ -60,46 +60,50 @@ def _views(flat: torch.Tensor, shapes: dict[str, torch.Size]) -> dict[str, torch
     return out
 
 
-_SAME: dict[tuple, bool] = {}
-"""For each batched operation and operand layout: whether it gives the looped single-run
-operation's bits (:func:`_exact`)."""
+_CHOICE: dict[tuple, int] = {}
+"""For each batched operation and operand layout: which batched form gives the looped single-run
+operation's bits (its index), or -1 for none (:func:`_exact`)."""
 
 _TRIALS = 16
 
 
-def _exact(name: str, batched: Callable, looped: Callable, *operands: torch.Tensor):
-    """``batched(*operands)`` where it equals ``looped(*operands)`` (K single-run calls,
-    stacked) bit for bit.
+def _exact(name: str, forms: tuple[Callable, ...], looped: Callable, *operands: torch.Tensor):
+    """The first of the batched ``forms`` that equals ``looped(*operands)`` (K single-run calls,
+    stacked) bit for bit, applied to ``operands``; ``looped`` itself where none does.
 
     PyTorch picks a matrix kernel by shape (a BLAS GEMM, a GEMV for one row or column, its own
     loop for tiny products), and two kernels may sum in different orders. So for each operand
-    layout (shapes and strides) both forms are first compared on ``_TRIALS`` random operands of
-    that layout; the batched form runs only where they agreed every time, and the single run's
-    own calls run otherwise. A kernel is a fixed function of the layout; two kernels that sum in
-    different orders disagree on most random inputs, so sixteen agreements leave a chance of
-    about 2^-16 or less that a mismatch goes unseen (and the tests compare whole runs).
+    layout (shapes and strides) each form is first compared with the loop on ``_TRIALS``
+    random operands of that layout, and the choice is kept. A kernel is a fixed function of the
+    layout; two kernels that sum in different orders disagree on most random inputs, so sixteen
+    agreements leave a chance of about 2^-16 or less that a mismatch goes unseen (and the tests
+    compare whole runs).
     """
     key = (name, *(t.shape for t in operands), *(t.stride() for t in operands))
-    same = _SAME.get(key)
-    if same is None:
-        gen = torch.Generator().manual_seed(len(_SAME))
-        same = True
+    choice = _CHOICE.get(key)
+    if choice is None:
+        gen = torch.Generator().manual_seed(len(_CHOICE))
+        trials = []
         for _ in range(_TRIALS):
             trial = []
             for t in operands:
                 r = torch.empty_strided(t.shape, t.stride())
                 r.copy_(torch.randn(t.shape, generator=gen))
                 trial.append(r)
-            same = same and torch.equal(batched(*trial), looped(*trial))
-        _SAME[key] = same
-    return batched(*operands) if same else looped(*operands)
+            trials.append((trial, looped(*trial)))
+        ok = [i for i, f in enumerate(forms) if all(torch.equal(f(*x), y) for x, y in trials)]
+        choice = _CHOICE[key] = ok[0] if ok else -1
+    return looped(*operands) if choice < 0 else forms[choice](*operands)
 
 
 def _linear(x, w, b):
     """``addmm(b, x, wᵀ)`` of each run: x (K, B, in), w (K, out, in), b (K, out)."""
     return _exact(
         "linear",
-        lambda x, w, b: torch.baddbmm(b.unsqueeze(1), x, w.transpose(1, 2)),
+        (
+            lambda x, w, b: torch.baddbmm(b.unsqueeze(1), x, w.transpose(1, 2)),
+            lambda x, w, b: torch.baddbmm(b.unsqueeze(2), w, x.transpose(1, 2)).transpose(1, 2),
+        ),
         lambda x, w, b: torch.stack([torch.addmm(b[k], x[k], w[k].t()) for k in range(len(x))]),
         x,
         w,
@@ -112,14 +116,17 @@ def _matmul(a, b, transpose_a: bool = False):
     if transpose_a:
         return _exact(
             "matmul_tn",
-            lambda a, b: torch.bmm(a.transpose(1, 2), b),
+            (
+                lambda a, b: torch.bmm(a.transpose(1, 2), b),
+                lambda a, b: torch.einsum("kbo,kbi->koi", a, b),
+            ),
             lambda a, b: torch.stack([torch.mm(a[k].t(), b[k]) for k in range(len(a))]),
             a,
             b,
         )
     return _exact(
         "matmul",
-        torch.bmm,
+        (torch.bmm,),
         lambda a, b: torch.stack([torch.mm(a[k], b[k]) for k in range(len(a))]),
         a,
         b,
@@ -130,7 +137,7 @@ def _sum(x, dim: int):
     """``x[k].sum(dim)`` of each run (``dim`` of the single run's tensor)."""
     return _exact(
         f"sum{dim}",
-        lambda x: torch.sum(x, dim + 1 if dim >= 0 else dim),
+        (lambda x: torch.sum(x, dim + 1 if dim >= 0 else dim),),
         lambda x: torch.stack([torch.sum(x[k], dim) for k in range(len(x))]),
         x,
     )
@@ -140,7 +147,7 @@ def _standardise(a):
     """Each run's ``(a - a.mean()) / (a.std() + 1e-8)``: a (K, B)."""
     return _exact(
         "standardise",
-        lambda a: (a - a.mean(1, keepdim=True)) / (a.std(1, keepdim=True) + 1e-8),
+        (lambda a: (a - a.mean(1, keepdim=True)) / (a.std(1, keepdim=True) + 1e-8),),
         lambda a: torch.stack([(r - r.mean()) / (r.std() + 1e-8) for r in a]),
         a,
     )
@@ -239,6 +246,9 @@ class Population:
     def step(self) -> list[dict[str, Any]]:
         """One horizon and one update for every active run; returns their curve rows."""
         rows = self.active()
+        if len(rows) == 1:  # one run left: its own runner's steps
+            r = self.runners[rows[0]]
+            return [r.update(r.collect())]
         batches = self.collect(rows)
         batches = [self.runners[i].with_extra(b) for i, b in zip(rows, batches)]
         stats = self.update(rows, batches)

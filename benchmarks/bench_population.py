@@ -1,0 +1,162 @@
+"""K seeds in one process (``thesis_rl.rl.ppo.Population``) against K separate runs, same script.
+
+For K = 1, 4 and 10: aggregate environment steps per CPU-second of PPO (Table 3.2's settings,
+horizon 2048, minibatch 16) on Hopper-v5 and Pendulum-v1, and of Dyna-PPO with the centred ±1σ
+gate on Hopper-v5, each as a population and as K separate single-seed runs, measured in turn
+(so that machine load hits both alike). Both give the same numbers bit for bit (tests/
+test_population.py); this measures only their cost. Also timed here:
+
+- the environment-step limit: ``env.step`` alone on a fixed action sequence;
+- the rollout-bound limit of one run: ``env.step`` plus one policy forward per step;
+- single-seed PPO as a fraction of that limit.
+
+    python benchmarks/bench_population.py [--quick]
+
+Writes ``benchmarks/results/population.json`` (``population_quick.json`` with ``--quick``) and
+prints a table.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "src"))
+
+from thesis_rl.core.results import atomic_write_text, package_versions  # noqa: E402
+from thesis_rl.rl import dyna_ppo, ppo  # noqa: E402
+
+QUICK = "--quick" in sys.argv
+SIZES = (1, 4) if QUICK else (1, 4, 10)
+UPDATES = 1 if QUICK else 2
+
+
+def cpu() -> float:
+    return time.process_time()
+
+
+def env_limit(env_id: str, steps: int = 20_000, policy: bool = False) -> float:
+    """Environment steps per CPU-second of ``env.step`` alone on a fixed action sequence (or with
+    one policy forward per step, ``policy=True``: the rollout-bound limit)."""
+    env = ppo.make_env(env_id)
+    rng = np.random.default_rng(0)
+    low, high = env.action_space.low, env.action_space.high
+    actions = rng.uniform(low, high, (steps, low.shape[0])).astype(np.float32)
+    agent = ppo.ActorCritic(env.observation_space.shape[0], low.shape[0], 100)
+    obs, _ = env.reset(seed=0)
+    t0 = cpu()
+    for a in actions:
+        if policy:
+            with torch.no_grad():
+                x = torch.from_numpy(np.asarray(obs, np.float32)[None])
+                ppo.mlp_forward(agent.actor, x)
+        obs, _, term, trunc, _ = env.step(a)
+        if term or trunc:
+            obs, _ = env.reset()
+    spent = cpu() - t0
+    env.close()
+    return steps / spent
+
+
+def ppo_pair(cfg: ppo.PPOConfig, k: int) -> dict[str, float]:
+    """Steps per CPU-second of a population of k and of k separate runs (UPDATES updates each)."""
+    steps = UPDATES * cfg.horizon * k
+    t0 = cpu()
+    pop = ppo.Population(cfg, range(k))
+    for _ in range(UPDATES):
+        pop.step()
+    pop.close()
+    t_pop = cpu() - t0
+    t0 = cpu()
+    for seed in range(k):
+        runner = ppo.Runner(cfg, seed)
+        for _ in range(UPDATES):
+            runner.update(runner.collect())
+        runner.close()
+    t_sep = cpu() - t0
+    return {"population": steps / t_pop, "separate": steps / t_sep, "ratio": t_sep / t_pop}
+
+
+def dyna_pair(cfg: dyna_ppo.DynaPPOConfig, k: int) -> dict[str, float]:
+    steps = UPDATES * cfg.ppo.horizon * k
+    t0 = cpu()
+    hooks = [dyna_ppo.make_hook(cfg, s) for s in range(k)]
+    pop = ppo.Population(cfg.ppo, range(k), hooks=hooks)
+    for _ in range(UPDATES):
+        pop.step()
+    pop.close()
+    t_pop = cpu() - t0
+    t0 = cpu()
+    for seed in range(k):
+        runner = ppo.Runner(cfg.ppo, seed, extra_transitions=dyna_ppo.make_hook(cfg, seed))
+        for _ in range(UPDATES):
+            runner.update(runner.collect())
+        runner.close()
+    t_sep = cpu() - t0
+    return {"population": steps / t_pop, "separate": steps / t_sep, "ratio": t_sep / t_pop}
+
+
+def main() -> None:
+    torch.set_num_threads(1)
+    out = {
+        "format": "thesis-rl-bench-population",
+        "mode": "quick" if QUICK else "full",
+        "versions": package_versions(),
+        "cpu_count": os.cpu_count(),
+        "load_avg_at_start": list(os.getloadavg()),
+        "updates_per_run": UPDATES,
+        "unit": "aggregate environment steps per CPU-second",
+    }
+    limits = {}
+    for env_id in ("Hopper-v5", "Pendulum-v1"):
+        limits[env_id] = {
+            "env_step": env_limit(env_id),
+            "env_step_and_policy": env_limit(env_id, policy=True),
+        }
+    out["limits"] = limits
+    base = ppo.PPOConfig(total_steps=10**6)
+    runs = {}
+    for env_id in ("Hopper-v5", "Pendulum-v1"):
+        cfg = dataclasses.replace(base, env_id=env_id)
+        runs[f"ppo {env_id}"] = {k: ppo_pair(cfg, k) for k in SIZES}
+    dyna = dyna_ppo.make_config(env_id="Hopper-v5", gate="centred")
+    runs["dyna_ppo+gate Hopper-v5"] = {k: dyna_pair(dyna, k) for k in SIZES}
+    out["runs"] = runs
+    single = runs["ppo Hopper-v5"][1]["separate"]
+    out["single_ppo_fraction_of_rollout_limit"] = (
+        single / limits["Hopper-v5"]["env_step_and_policy"]
+    )
+    out["load_avg_at_end"] = list(os.getloadavg())
+    name = "population_quick.json" if QUICK else "population.json"
+    atomic_write_text(ROOT / "benchmarks" / "results" / name, json.dumps(out, indent=1))
+
+    print(f"{'':26s} {'K':>3s} {'population':>11s} {'separate':>9s} {'ratio':>6s}  (steps/CPU-s)")
+    for name, by_k in runs.items():
+        for k, r in by_k.items():
+            print(
+                f"{name:26s} {k:3d} {r['population']:11.0f} {r['separate']:9.0f} {r['ratio']:6.2f}"
+            )
+    for env_id, lim in limits.items():
+        print(
+            f"{env_id}: env.step limit {lim['env_step']:.0f}/s, with the policy forward "
+            f"{lim['env_step_and_policy']:.0f}/s"
+        )
+    hop = limits["Hopper-v5"]["env_step"]
+    big = max(SIZES)
+    print(
+        f"PPO Hopper K={big}: {runs['ppo Hopper-v5'][big]['population'] / hop:.0%} of the env-step "
+        f"limit; single-seed PPO: {out['single_ppo_fraction_of_rollout_limit']:.0%} of the "
+        "rollout-bound limit"
+    )
+
+
+if __name__ == "__main__":
+    main()
