@@ -202,7 +202,7 @@ def _run_grid(tasks, args, backend: str = "local", address: str | None = None) -
         f"[backend: {backend}]",
         file=sys.stderr,
     )
-    if args.population > 1:
+    if getattr(args, "population", 1) > 1:
         from thesis_rl.repro.experiments import populations
         from thesis_rl.repro.sweep import set_aside_corrupt
 
