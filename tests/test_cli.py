@@ -272,7 +272,7 @@ def test_claims_prints_the_scorecard(tmp_path, capsys, monkeypatch):
     out = capsys.readouterr().out
     assert "2 claims" in out and "== ch2" in out and "== ch5" in out
     assert "ch2.demo_effect  [REPRODUCED]" in out and "planning helps a lot" in out
-    assert "ch5.demo_size  [PARTLY REPRODUCED]" in out and "thesis 0.3" in out
+    assert "ch5.demo_size  [SMALLER THAN CLAIMED]" in out and "thesis 0.3" in out
     assert cli.main(["claims", "--dir", str(tmp_path), "--format", "csv"]) == 0
     csv = capsys.readouterr().out.splitlines()
     assert csv[0].startswith("claim,source") and len(csv) == 3

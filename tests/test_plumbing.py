@@ -215,7 +215,7 @@ def make_claim(value, low, high, kind="ordering", thesis_value=None, direction=1
     "args, expected",
     [
         ((2.0, 1.0, 3.0), claims.REPRODUCED),
-        ((2.0, -1.0, 3.0), claims.PARTLY),
+        ((2.0, -1.0, 3.0), claims.INCONCLUSIVE),
         ((-2.0, -3.0, -1.0), claims.NOT_REPRODUCED),
         ((-0.5, -3.0, 1.0), claims.INCONCLUSIVE),
         ((0.0, 0.0, 0.0), claims.INCONCLUSIVE),
@@ -230,12 +230,55 @@ def test_direction_minus_one_flips_the_sign():
 
 
 def test_magnitude_verdicts():
-    # thesis +31.84 %: inside our CI -> reproduced; our CI above it -> reproduced; below -> partly
+    # thesis +31.84 %: inside our CI or below it -> reproduced
     assert make_claim(30, 20, 40, "magnitude", 31.84).verdict == claims.REPRODUCED
     assert make_claim(50, 40, 60, "magnitude", 31.84).verdict == claims.REPRODUCED
-    assert make_claim(10, 5, 15, "magnitude", 31.84).verdict == claims.PARTLY
+    # a real effect whose CI lies below the thesis's number -> smaller than claimed
+    assert make_claim(10, 5, 15, "magnitude", 31.84).verdict == claims.SMALLER
+    # CI includes 0 but not the thesis's number -> not reproduced (the thesis's size is ruled out)
+    assert make_claim(5, -1, 15, "magnitude", 31.84).verdict == claims.NOT_REPRODUCED
+    # CI includes 0 and the thesis's number -> inconclusive
+    assert make_claim(5, -1, 40, "magnitude", 31.84).verdict == claims.INCONCLUSIVE
+    # the opposite effect -> not reproduced
+    assert make_claim(-5, -9, -1, "magnitude", 31.84).verdict == claims.NOT_REPRODUCED
     with pytest.raises(ValueError, match="thesis_value"):
         make_claim(1, 0, 2, "magnitude", None)
+
+
+def test_table_3_1_hopper_is_not_reproduced_under_the_magnitude_rule():
+    # Table 3.1, Hopper: ours -1.72 [-6.55, +3.48] against the thesis's +17.54 %: the thesis's
+    # size is ruled out even though no effect is not
+    c = make_claim(-1.72, -6.55, 3.48, "magnitude", 17.54)
+    assert c.verdict == claims.NOT_REPRODUCED
+    assert claims.runs_needed(c) is None  # the numbers decide it already
+
+
+def test_a_failed_or_missing_check_withholds_the_verdict(tmp_path):
+    check = dataclasses.replace(
+        make_claim(-1.0, -2.0, -0.5), id="ch3.check.model_beats_copy", kind="check"
+    )
+    c = dataclasses.replace(make_claim(2.0, 1.0, 3.0), checks=(check.id,))
+    assert c.verdict == claims.REPRODUCED  # the numbers' verdict
+    assert claims.verdict(c, {}) == claims.CHECK_FAILED  # not recorded
+    assert claims.verdict(c, {check.id: check}) == claims.CHECK_FAILED  # recorded, failing
+    passing = dataclasses.replace(check, ours=Estimate(1.0, 0.5, 2.0, 10))
+    assert claims.verdict(c, {check.id: passing}) == claims.REPRODUCED
+    claims.record(check, tmp_path)
+    path = claims.record(c, tmp_path)
+    assert json.loads(path.read_text())["verdict"] == claims.CHECK_FAILED
+    verdicts = dict(zip(*(scorecard.table(tmp_path)[k] for k in ("claim", "verdict"))))
+    assert verdicts == {check.id: claims.NOT_REPRODUCED, c.id: claims.CHECK_FAILED}
+    assert "rests on ch3.check.model_beats_copy" in scorecard.html(tmp_path)
+    with pytest.raises(ValueError, match="does not rest on other checks"):
+        dataclasses.replace(check, checks=("x",))
+
+
+def test_depends_on_the_reading_when_another_reading_changes_the_verdict():
+    other = claims.Reading("episode return", Estimate(0.5, -1.0, 2.0, 10))
+    c = dataclasses.replace(make_claim(2.0, 1.0, 3.0), other_readings=(other,))
+    assert c.depends_on_reading
+    same = claims.Reading("episode return", Estimate(1.5, 0.5, 2.0, 10))
+    assert not dataclasses.replace(c, other_readings=(same,)).depends_on_reading
 
 
 def test_non_paper_scale_is_labelled_provisional(tmp_path):
@@ -314,25 +357,58 @@ def test_scorecard_html_groups_by_chapter_and_escapes(tmp_path):
     assert "sc-bar" in out and "white-space:nowrap" in out
 
 
-def test_seeds_to_settle_scales_with_the_ci_width():
-    from thesis_rl.core.stats import Estimate
-    from thesis_rl.repro import claims
-
-    def claim(value, low, high, n):
+def test_runs_needed_scales_with_the_ci_width_to_the_nearer_of_0_and_the_thesis():
+    def claim(value, low, high, n, kind="ordering", t=None):
         return claims.Claim(
             id="x",
             statement="s",
             source="t",
-            kind="ordering",
+            kind=kind,
             measure="m",
             ours=Estimate(value, low, high, n),
             scale="paper",
+            thesis_value=t,
         )
 
     # effect 1, half-width 2 with 5 runs: the half-width must shrink 2x, so 4x the runs
-    assert claims.seeds_to_settle(claim(1.0, -1.0, 3.0, 5)) == 20
-    assert claims.seeds_to_settle(claim(1.0, 0.5, 1.5, 5)) is None  # already excludes no effect
-    assert claims.seeds_to_settle(claim(0.0, -1.0, 1.0, 5)) is None  # no effect measured
-    assert (
-        claims.seeds_to_settle(claim(-0.5, -1.0, 0.1, 3)) == 4
-    )  # opposite sign: how many to refute
+    assert claims.runs_needed(claim(1.0, -1.0, 3.0, 5)) == 20
+    assert claims.runs_needed(claim(1.0, 0.5, 1.5, 5)) is None  # decided: reproduced
+    assert claims.runs_needed(claim(0.0, -1.0, 1.0, 5)) is None  # on 0: no distance to measure
+    assert claims.runs_needed(claim(-0.5, -1.0, 0.1, 3)) == 4  # opposite sign: 3 * (0.55/0.5)^2
+    # magnitude: the distance to the thesis's number 4 (1) is nearer than to 0 (3)
+    assert claims.runs_needed(claim(3.0, -1.0, 7.0, 5, "magnitude", 4.0)) == 80
+    far = claim(0.1, -10.0, 10.2, 5)
+    assert claims.runs_needed(far) > claims.RUNS_CAP
+    assert claims.runs_needed_text(far) == "more than 1,000 runs"
+    assert claims.runs_needed_text(claim(1.0, -1.0, 3.0, 5)) == "about 20 runs"
+
+
+def test_the_books_interval_is_student_t_below_10_runs_and_bootstrap_from_10():
+    from scipy import stats as sps
+
+    from thesis_rl.core import stats
+
+    x = np.array([1.0, 2.0, 3.0, 4.0, 6.0])
+    e = stats.ci(x)
+    lo, hi = sps.t.interval(0.95, 4, loc=x.mean(), scale=sps.sem(x))
+    assert e.method == "t" and np.isclose(e.low, lo) and np.isclose(e.high, hi)
+    assert e.low < stats.bootstrap_ci(x).low  # the bootstrap over five values is narrower
+    assert stats.ci(np.arange(10.0)).method == "bootstrap"
+    assert stats.ci(x, np.median).method == "bootstrap"  # t is for means only
+    d = stats.ci_diff(x, x[::-1], paired=True)
+    assert d.method == "t" and np.isclose(d.low, stats.t_interval(x - x[::-1]).low)
+    welch = stats.ci_diff(x, x + 1.0)
+    assert welch.method == "t" and np.isclose(welch.value, -1.0) and welch.low < -1 < welch.high
+    assert stats.ci_diff(np.arange(12.0), np.arange(12.0) + 1, paired=True).method == "bootstrap"
+
+
+def test_detectable_effect_matches_the_paired_t_test_power_tables():
+    from thesis_rl.core import stats
+
+    # G*Power, paired t-test, two-sided alpha = 0.05, power 0.8: d = 1.68 (n = 5), 0.996 (n = 10)
+    assert abs(stats.detectable_effect(1.0, 5) - 1.68) < 0.01
+    assert abs(stats.detectable_effect(1.0, 10) - 0.996) < 0.005
+    assert np.isclose(stats.detectable_effect(2.0, 10), 2 * stats.detectable_effect(1.0, 10))
+    assert stats.detectable_effect(1.0, 30) < stats.detectable_effect(1.0, 10)
+    with pytest.raises(ValueError, match="at least 2 runs"):
+        stats.detectable_effect(1.0, 1)

@@ -1,13 +1,15 @@
-"""Statistics for claims: bootstrap confidence intervals and the interquartile mean.
+"""Statistics for claims: confidence intervals, the interquartile mean and detectable effects.
 
-Following ``REPRODUCTION.md``: every "our number" comes with a 95 % CI across
-independent runs/seeds (percentile bootstrap), and with few seeds the IQM
-(Agarwal et al. 2021) is reported beside the mean. :func:`t_interval` is the check beside a
-bootstrap over very few runs, whose interval is then too narrow.
+Following ``REPRODUCTION.md``: every "our number" comes with a 95 % CI across independent
+runs/seeds, :func:`ci` and :func:`ci_diff`: the Student-t interval below 10 runs (a percentile
+bootstrap over 3-5 values is far too narrow), the percentile bootstrap from 10. With few seeds
+the IQM (Agarwal et al. 2021) is reported beside the mean. :func:`detectable_effect` is the
+smallest effect a comparison of n paired runs can detect (80 % power, α = 0.05).
 """
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -33,6 +35,8 @@ class Estimate:
     low: float
     high: float
     n: int
+    method: str = ""
+    """how the interval was computed ("t", "bootstrap"; "" where not recorded)"""
 
     def __str__(self) -> str:
         return f"{self.value:.4g} [{self.low:.4g}, {self.high:.4g}] (n={self.n})"
@@ -114,3 +118,93 @@ def t_interval(samples: np.ndarray, *, confidence: float = 0.95) -> Estimate:
     half = float(t.ppf((1 + confidence) / 2, x.size - 1) * x.std(ddof=1) / np.sqrt(x.size))
     m = float(x.mean())
     return Estimate(m, m - half, m + half, int(x.size))
+
+
+T_BELOW = 10
+"""Below this many runs the book's intervals are Student-t intervals (``REPRODUCTION.md``)."""
+
+
+def ci(
+    samples: np.ndarray,
+    statistic: Callable[[np.ndarray], float] = np.mean,
+    *,
+    n_boot: int = 10_000,
+    confidence: float = 0.95,
+    seed: int = 0,
+) -> Estimate:
+    """The book's confidence interval of ``statistic`` over runs (the first axis of ``samples``).
+
+    For the mean of fewer than :data:`T_BELOW` runs, the Student-t interval (a percentile
+    bootstrap over 3-5 values is far too narrow: with 3 runs it spans only the observed
+    extremes); otherwise, and for any other statistic, the percentile bootstrap of
+    :func:`bootstrap_ci`. ``Estimate.method`` says which.
+    """
+    x = np.asarray(samples, dtype=float)
+    if statistic is np.mean and x.ndim == 1 and 2 <= x.shape[0] < T_BELOW:
+        e = t_interval(x, confidence=confidence)
+        return dataclasses.replace(e, method="t")
+    e = bootstrap_ci(x, statistic, n_boot=n_boot, confidence=confidence, seed=seed)
+    return dataclasses.replace(e, method="bootstrap")
+
+
+def ci_diff(
+    a: np.ndarray,
+    b: np.ndarray,
+    statistic: Callable[[np.ndarray], float] = np.mean,
+    *,
+    paired: bool = False,
+    n_boot: int = 10_000,
+    confidence: float = 0.95,
+    seed: int = 0,
+) -> Estimate:
+    """The book's interval of ``statistic(a) - statistic(b)``: for means of fewer than
+    :data:`T_BELOW` runs the Student-t interval of the paired differences (``paired``) or
+    Welch's interval (unpaired); otherwise :func:`bootstrap_diff`."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    if statistic is np.mean and a.ndim == 1 and b.ndim == 1 and min(len(a), len(b)) < T_BELOW:
+        if paired:
+            if a.shape != b.shape:
+                raise ValueError(f"paired samples need equal shapes, got {a.shape} and {b.shape}")
+            if len(a) >= 2:
+                return dataclasses.replace(t_interval(a - b, confidence=confidence), method="t")
+        elif min(len(a), len(b)) >= 2:
+            from scipy.stats import ttest_ind
+
+            res = ttest_ind(a, b, equal_var=False).confidence_interval(confidence)
+            m = float(a.mean() - b.mean())
+            return Estimate(m, float(res.low), float(res.high), min(len(a), len(b)), "t")
+    e = bootstrap_diff(
+        a, b, statistic, paired=paired, n_boot=n_boot, confidence=confidence, seed=seed
+    )
+    return dataclasses.replace(e, method="bootstrap")
+
+
+def detectable_effect(sd: float, n: int, *, alpha: float = 0.05, power: float = 0.8) -> float:
+    """The smallest mean difference that a two-sided one-sample (paired) t-test on ``n`` runs
+    with standard deviation ``sd`` detects with probability ``power`` at level ``alpha``.
+
+    Solved on the noncentral t distribution (``scipy.stats.nct``), not a normal
+    approximation, so it is right for few runs: with 5 runs it is about 1.8 sd, with 10 about
+    1.0 sd.
+    """
+    from scipy.optimize import brentq
+    from scipy.stats import nct
+    from scipy.stats import t as student
+
+    if n < 2:
+        raise ValueError(f"a detectable effect needs at least 2 runs, got {n}")
+    if not (0 < alpha < 1 and 0 < power < 1):
+        raise ValueError(f"alpha and power must lie in (0, 1), got {alpha}, {power}")
+    df = n - 1
+    crit = student.ppf(1 - alpha / 2, df)
+
+    def shortfall(d: float) -> float:
+        nc = d * np.sqrt(n)
+        upper, lower = nct.sf(crit, df, nc), nct.cdf(-crit, df, nc)
+        upper = (1.0 if nc > crit else 0.0) if np.isnan(upper) else upper  # far tails of nct
+        return upper + (0.0 if np.isnan(lower) else lower) - power
+
+    hi = 1.0
+    while shortfall(hi) < 0:  # widen the bracket until the power is reached
+        hi *= 2
+    return float(brentq(shortfall, 1e-9, hi) * sd)

@@ -38,9 +38,11 @@ from thesis_rl.core.stats import Estimate
 
 Kind = Literal["magnitude", "ordering", "shape", "check"]
 KINDS = ("magnitude", "ordering", "shape", "check")
-REPRODUCED, PARTLY, NOT_REPRODUCED = "reproduced", "partly reproduced", "not reproduced"
-INCONCLUSIVE = "inconclusive"
-VERDICTS = (REPRODUCED, PARTLY, INCONCLUSIVE, NOT_REPRODUCED)
+REPRODUCED, SMALLER, NOT_REPRODUCED = "reproduced", "smaller than claimed", "not reproduced"
+INCONCLUSIVE, CHECK_FAILED = "inconclusive", "model check failed"
+VERDICTS = (REPRODUCED, SMALLER, INCONCLUSIVE, NOT_REPRODUCED, CHECK_FAILED)
+RUNS_CAP = 1000
+"""Above this many runs, "runs needed to decide" is said in words ("more than 1,000 runs")."""
 ENV_VAR = "THESIS_RL_CLAIMS_DIR"
 EXPORT_ENV_VAR = "THESIS_RL_CLAIMS_EXPORT_DIR"
 
@@ -97,6 +99,7 @@ class Claim:
     note: str = ""
     reading: str = ""  # the reading the verdict uses, where the thesis allows several
     other_readings: tuple[Reading, ...] = ()
+    checks: tuple[str, ...] = ()  # ids of the validity checks (kind "check") the verdict rests on
 
     def __post_init__(self) -> None:
         if not self.id or any(c.isspace() for c in self.id):
@@ -113,12 +116,15 @@ class Claim:
             raise ValueError(f"{self.id}: estimate {self.ours} is not inside its own interval")
         check_scale(self.scale)
         object.__setattr__(self, "other_readings", tuple(self.other_readings))
+        object.__setattr__(self, "checks", tuple(self.checks))
+        if self.kind == "check" and self.checks:
+            raise ValueError(f"{self.id}: a check does not rest on other checks")
         if not all(isinstance(r, Reading) for r in self.other_readings):
             raise ValueError(f"{self.id}: other_readings must be claims.Reading records")
 
     def reading_verdict(self, reading: Reading) -> str:
         """The verdict the same rule gives under another reading of the claim."""
-        return verdict(dataclasses.replace(self, ours=reading.ours, other_readings=()))
+        return verdict(dataclasses.replace(self, ours=reading.ours, other_readings=(), checks=()))
 
     @property
     def verdict(self) -> str:
@@ -128,60 +134,113 @@ class Claim:
     def provisional(self) -> bool:
         return self.scale != "paper"
 
+    @property
+    def depends_on_reading(self) -> bool:
+        """Whether another reading's verdict differs from the primary reading's (the numbers'
+        verdict, before any failed check)."""
+        primary = verdict(dataclasses.replace(self, checks=()))
+        return any(self.reading_verdict(r) != primary for r in self.other_readings)
 
-def verdict(claim: Claim) -> str:
-    """The verdict of the preface's rules, computed from the numbers (scale is reported apart).
 
-    - *reproduced*: the effect has the thesis's sign and the CI excludes ``null``;
-      for a magnitude, additionally the thesis's number lies inside our CI or
-      short of it (we measured at least as large an effect as the thesis).
-    - *partly reproduced*: the sign matches but the CI includes ``null``, or the
-      magnitude is clearly smaller (our whole CI lies short of the thesis's number).
-    - *inconclusive*: the point estimate has the opposite sign (or shows no effect
-      at all) but the CI includes ``null``: the runs neither confirm nor refute the claim.
-    - *not reproduced*: the opposite sign, and the CI excludes ``null``.
-    """
+def _effect(claim: Claim, est: Estimate) -> tuple[float, float, float]:
+    """(effect, lo, hi) in the thesis's direction, relative to ``null``."""
     d = claim.direction
-    effect = d * (claim.ours.value - claim.null)
-    lo, hi = sorted((d * (claim.ours.low - claim.null), d * (claim.ours.high - claim.null)))
-    if effect <= 0:
-        return INCONCLUSIVE if lo <= 0 <= hi else NOT_REPRODUCED
-    if lo <= 0:
-        return PARTLY
-    if claim.kind == "magnitude":
-        target = d * (claim.thesis_value - claim.null)  # type: ignore[operator]
-        if hi < target:  # whole CI short of the thesis's number
-            return PARTLY
-    return REPRODUCED
+    lo, hi = sorted((d * (est.low - claim.null), d * (est.high - claim.null)))
+    return d * (est.value - claim.null), lo, hi
 
 
-def seeds_to_settle(claim: Claim) -> int | None:
-    """For a claim whose CI includes "no effect", about how many runs would make the CI exclude it
-    if the effect and the spread stayed as measured, ``n * (half_width / abs(effect))**2``, since
-    the half-width shrinks as 1/√n (the preface's rules ask inconclusive verdicts to say this).
-    ``None`` when the CI already excludes "no effect", or when the measured effect is exactly
-    zero."""
-    effect = claim.ours.value - claim.null
-    if not claim.ours.low <= claim.null <= claim.ours.high or effect == 0 or claim.ours.n < 2:
+def _target(claim: Claim) -> float | None:
+    """The thesis's number in the same units as :func:`_effect`, for a magnitude claim."""
+    if claim.kind != "magnitude":
         return None
-    half = (claim.ours.high - claim.ours.low) / 2
-    return max(claim.ours.n + 1, math.ceil(claim.ours.n * (half / abs(effect)) ** 2))
+    return claim.direction * (claim.thesis_value - claim.null)  # type: ignore[operator]
 
 
-def verdict_label(claim: Claim) -> str:
+def verdict(claim: Claim, checks: dict[str, Claim] | None = None) -> str:
+    """The verdict of the book's rules of evidence (``REPRODUCTION.md``), from the numbers.
+
+    With the effect in the thesis's direction, CI [lo, hi], and t the thesis's number (for a
+    magnitude claim):
+
+    - *reproduced*: lo > 0, and for a magnitude also hi >= t;
+    - *smaller than claimed* (magnitude only): lo > 0 but hi < t, a real effect clearly
+      below the thesis's;
+    - *not reproduced*: hi < 0 (the opposite effect), or for a magnitude hi < t while the CI
+      includes 0 (the thesis's size is ruled out, no effect is not);
+    - *inconclusive*: the CI includes 0 and, for a magnitude, t as well;
+    - *model check failed*: one of the validity checks in ``claim.checks`` fails (its own
+      verdict is not *reproduced*) or has not been recorded. ``checks`` maps ids to recorded
+      checks; without it, the verdict is the numbers' alone.
+    """
+    if claim.checks and checks is not None:
+        for cid in claim.checks:
+            chk = checks.get(cid)
+            if chk is None or verdict(chk) != REPRODUCED:
+                return CHECK_FAILED
+    _, lo, hi = _effect(claim, claim.ours)
+    target = _target(claim)
+    if lo > 0:
+        return SMALLER if target is not None and hi < target else REPRODUCED
+    if hi < 0:
+        return NOT_REPRODUCED
+    if target is not None and hi < target:
+        return NOT_REPRODUCED
+    return INCONCLUSIVE
+
+
+def runs_needed(claim: Claim) -> int | None:
+    """For an inconclusive claim, about how many runs would decide it if the effect and spread
+    stayed as measured: ``n * (half-width / distance)**2``, the distance measured from our
+    estimate to the nearer of 0 and (for a magnitude) the thesis's number, since the
+    half-width shrinks as 1/√n. ``None`` when the numbers already decide, or no distance is
+    left (the estimate sits on 0 or on the thesis's number)."""
+    if verdict(dataclasses.replace(claim, checks=())) != INCONCLUSIVE or claim.ours.n < 2:
+        return None
+    effect, lo, hi = _effect(claim, claim.ours)
+    target = _target(claim)
+    distance = abs(effect) if target is None else min(abs(effect), abs(target - effect))
+    if distance == 0:
+        return None
+    half = (hi - lo) / 2
+    return max(claim.ours.n + 1, math.ceil(claim.ours.n * (half / distance) ** 2))
+
+
+def runs_needed_text(claim: Claim) -> str:
+    """:func:`runs_needed` in words: "about 40 runs", "more than 1,000 runs", or ""."""
+    n = runs_needed(claim)
+    if n is None:
+        return ""
+    return f"more than {RUNS_CAP:,} runs" if n > RUNS_CAP else f"about {n:,} runs"
+
+
+def verdict_label(claim: Claim, checks: dict[str, Claim] | None = None) -> str:
     """The verdict as the scorecard shows it, with the provisional flag of the preface's rules."""
-    v = verdict(claim)
+    v = verdict(claim, checks)
     if claim.provisional:
         return f"not yet measured at paper scale (provisional, {claim.scale} scale: {v})"
     return v
+
+
+def _recorded_checks(claim: Claim, directory: Path) -> dict[str, Claim]:
+    """The checks ``claim`` rests on, read from the records in ``directory`` (absent if not
+    recorded yet)."""
+    out = {}
+    for cid in claim.checks:
+        path = directory / f"{cid}.json"
+        if path.exists():
+            out[cid] = _load(path)
+    return out
 
 
 def record(claim: Claim, directory: str | os.PathLike | None = None) -> Path:
     """Write ``claim`` (with its computed verdict) to the registry; return the file path."""
     directory = Path(directory) if directory is not None else claims_dir()
     doc = dataclasses.asdict(claim)
-    doc["verdict"] = verdict(claim)
-    doc["verdict_label"] = verdict_label(claim)
+    checks = _recorded_checks(claim, directory)
+    doc["verdict"] = verdict(claim, checks)
+    doc["verdict_label"] = verdict_label(claim, checks)
+    doc["runs_needed"] = runs_needed_text(claim)
+    doc["depends_on_reading"] = claim.depends_on_reading
     return atomic_write_text(
         directory / f"{claim.id}.json", json.dumps(doc, indent=1, sort_keys=True)
     )
@@ -190,20 +249,26 @@ def record(claim: Claim, directory: str | os.PathLike | None = None) -> Path:
 def load_all(directory: str | os.PathLike | None = None) -> list[Claim]:
     """Every recorded claim sorted by id; a corrupt record raises ``ValueError`` naming the file."""
     directory = Path(directory) if directory is not None else claims_dir()
-    out = []
-    for path in sorted(directory.glob("*.json")):
-        try:
-            doc: dict[str, Any] = json.loads(path.read_text(encoding="utf-8"))
-            doc.pop("verdict", None)
-            doc.pop("verdict_label", None)
-            doc["ours"] = Estimate(**doc["ours"])
-            doc["other_readings"] = tuple(
-                Reading(**{**r, "ours": Estimate(**r["ours"])})
-                for r in doc.get("other_readings", ())
-            )
-            out.append(Claim(**doc))
-        except (json.JSONDecodeError, KeyError, TypeError, AttributeError) as exc:
-            raise ValueError(
-                f"{path}: not a valid claim record ({exc}); re-run the chapter that writes it"
-            ) from exc
-    return out
+    return [_load(path) for path in sorted(directory.glob("*.json"))]
+
+
+def checks_of(records: list[Claim]) -> dict[str, Claim]:
+    """The checks among ``records`` by id (for :func:`verdict`'s ``checks``)."""
+    return {c.id: c for c in records if c.kind == "check"}
+
+
+def _load(path: Path) -> Claim:
+    try:
+        doc: dict[str, Any] = json.loads(path.read_text(encoding="utf-8"))
+        for derived in ("verdict", "verdict_label", "runs_needed", "depends_on_reading"):
+            doc.pop(derived, None)
+        doc["ours"] = Estimate(**doc["ours"])
+        doc["other_readings"] = tuple(
+            Reading(**{**r, "ours": Estimate(**r["ours"])}) for r in doc.get("other_readings", ())
+        )
+        doc["checks"] = tuple(doc.get("checks", ()))
+        return Claim(**doc)
+    except (json.JSONDecodeError, KeyError, TypeError, AttributeError, ValueError) as exc:
+        raise ValueError(
+            f"{path}: not a valid claim record ({exc}); re-run the chapter that writes it"
+        ) from exc

@@ -295,7 +295,8 @@ def cmd_claims(args) -> int:
         60,
         min(os.get_terminal_size(sys.stdout.fileno()).columns if sys.stdout.isatty() else 100, 140),
     )
-    counts = Counter(claims.verdict(c) for c in recs)
+    checks = claims.checks_of(recs)
+    counts = Counter(claims.verdict(c, checks) for c in recs)
     print(
         f"{len(recs)} claims from {directory}: "
         + ", ".join(f"{n} {v}" for v, n in sorted(counts.items()))
@@ -308,7 +309,7 @@ def cmd_claims(args) -> int:
             print(f"\n== {ch} " + "=" * (width - len(ch) - 4))
         unit = f" {c.unit}" if c.unit else ""
         thesis = f"thesis {c.thesis_value:g}{unit}; " if c.thesis_value is not None else ""
-        print(f"{c.id}  [{claims.verdict(c).upper()}]  ({c.source}, {c.scale} scale)")
+        print(f"{c.id}  [{claims.verdict(c, checks).upper()}]  ({c.source}, {c.scale} scale)")
         print(textwrap.fill(c.statement, width, initial_indent="    ", subsequent_indent="    "))
         print(
             f"    {thesis}ours {c.ours.value:.4g}{unit} "
@@ -316,7 +317,7 @@ def cmd_claims(args) -> int:
         )
         print(
             textwrap.fill(
-                claims.verdict_label(c),
+                claims.verdict_label(c, checks),
                 width,
                 initial_indent="    -> ",
                 subsequent_indent="       ",

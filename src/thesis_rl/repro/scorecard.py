@@ -17,21 +17,23 @@ from typing import Any
 from thesis_rl.core.results import atomic_write_text
 from thesis_rl.core.stats import Estimate
 from thesis_rl.repro.claims import (
+    CHECK_FAILED,
     INCONCLUSIVE,
     NOT_REPRODUCED,
-    PARTLY,
     REPRODUCED,
+    SMALLER,
     VERDICTS,
     Claim,
+    checks_of,
     export_dir,
     load_all,
-    seeds_to_settle,
+    runs_needed_text,
     verdict,
     verdict_label,
 )
 
 
-def _row(c: Claim) -> dict[str, Any]:
+def _row(c: Claim, checks: dict[str, Claim]) -> dict[str, Any]:
     """One claim as a flat record (the columns of :func:`table` and of the CSV export)."""
     unit = f" {c.unit}" if c.unit else ""
     return {
@@ -43,7 +45,9 @@ def _row(c: Claim) -> dict[str, Any]:
         "ours (95 % CI)": f"{c.ours.value:.3g} [{c.ours.low:.3g}, {c.ours.high:.3g}]{unit}",
         "n": c.ours.n,
         "scale": c.scale,
-        "verdict": verdict_label(c),
+        "verdict": verdict_label(c, checks),
+        "depends on the reading": c.depends_on_reading,
+        "runs needed": runs_needed_text(c),
     }
 
 
@@ -51,8 +55,10 @@ def table(directory: str | os.PathLike | None = None):
     """All recorded claims as a ``pandas.DataFrame`` (one row per claim), for the scorecard page."""
     import pandas as pd
 
+    recs = load_all(directory)
+    checks = checks_of(recs)
     return pd.DataFrame(
-        [_row(c) for c in load_all(directory)],
+        [_row(c, checks) for c in recs],
         columns=[
             "claim",
             "source",
@@ -63,6 +69,8 @@ def table(directory: str | os.PathLike | None = None):
             "n",
             "scale",
             "verdict",
+            "depends on the reading",
+            "runs needed",
         ],
     )
 
@@ -78,12 +86,15 @@ def export(
     """
     out = Path(out_dir) if out_dir is not None else export_dir()
     recs = load_all(directory)
+    checks = checks_of(recs)
     docs = []
     for c in recs:
         doc = dataclasses.asdict(c)
-        doc["verdict"] = verdict(c)
-        doc["verdict_label"] = verdict_label(c)
+        doc["verdict"] = verdict(c, checks)
+        doc["verdict_label"] = verdict_label(c, checks)
         doc["provisional"] = c.provisional
+        doc["depends_on_reading"] = c.depends_on_reading
+        doc["runs_needed"] = runs_needed_text(c)
         for r, rd in zip(c.other_readings, doc["other_readings"]):
             rd["verdict"] = c.reading_verdict(r)
         docs.append(doc)
@@ -104,6 +115,9 @@ def export(
         "scale",
         "verdict",
         "provisional",
+        "depends_on_reading",
+        "runs_needed",
+        "checks",
         "reading",
         "measure",
         "other_readings",
@@ -128,8 +142,11 @@ def export(
                 "ci_high": c.ours.high,
                 "n": c.ours.n,
                 "scale": c.scale,
-                "verdict": verdict(c),
+                "verdict": verdict(c, checks),
                 "provisional": c.provisional,
+                "depends_on_reading": c.depends_on_reading,
+                "runs_needed": runs_needed_text(c),
+                "checks": " ".join(c.checks),
                 "reading": c.reading,
                 "measure": c.measure,
                 "other_readings": "; ".join(
@@ -146,9 +163,10 @@ _CHAPTERS = {"ch2": "Chapter 2", "ch3": "Chapter 3", "ch4": "Chapter 4", "ch5": 
 # badge colours (background, text): readable on the light and the dark theme alike
 _COLOURS = {
     REPRODUCED: ("#1a7f37", "#ffffff"),
-    PARTLY: ("#bf8700", "#ffffff"),
+    SMALLER: ("#9a6700", "#ffffff"),
     INCONCLUSIVE: ("#6e7781", "#ffffff"),
     NOT_REPRODUCED: ("#cf222e", "#ffffff"),
+    CHECK_FAILED: ("#8250df", "#ffffff"),
 }
 _CSS = """
 <style>
@@ -194,13 +212,14 @@ def html(directory: str | os.PathLike | None = None) -> str:
     recs = load_all(directory)
     if not recs:
         return ""
+    checks = checks_of(recs)
     esc = html_lib.escape
     by_chapter: dict[str, list[Claim]] = {}
     for c in recs:
         by_chapter.setdefault(c.id.split(".")[0], []).append(c)
 
     def summary_row(label: str, group: list[Claim]) -> str:
-        counts = Counter(verdict(c) for c in group)
+        counts = Counter(verdict(c, checks) for c in group)
         badges = " ".join(f"{_badge(v)}&nbsp;{counts[v]}" for v in VERDICTS if counts[v])
         bar = "".join(
             f"<span title='{v}: {counts[v]}' style='width:{100 * counts[v] / len(group):.1f}%;"
@@ -218,11 +237,11 @@ def html(directory: str | os.PathLike | None = None) -> str:
     rows = []
     for ch, group in by_chapter.items():
         thesis = [c for c in group if c.kind != "check"]
-        checks = [c for c in group if c.kind == "check"]
+        own_checks = [c for c in group if c.kind == "check"]
         if thesis:
             rows.append(summary_row(_CHAPTERS.get(ch, ch), thesis))
-        if checks:
-            rows.append(summary_row(f"{_CHAPTERS.get(ch, ch)}: implementation checks", checks))
+        if own_checks:
+            rows.append(summary_row(f"{_CHAPTERS.get(ch, ch)}: implementation checks", own_checks))
     scales = ", ".join(
         f"{n} at {s} scale" for s, n in sorted(Counter(c.scale for c in recs).items())
     )
@@ -243,11 +262,18 @@ def html(directory: str | os.PathLike | None = None) -> str:
         for c in group:
             unit = f" {c.unit}" if c.unit else ""
             thesis_num = "&mdash;" if c.thesis_value is None else f"{c.thesis_value:g}{esc(unit)}"
-            v = verdict(c)
+            v = verdict(c, checks)
             prov = "<br><span class='sc-prov'>provisional</span>" if c.provisional else ""
-            settle = seeds_to_settle(c)
-            if settle is not None:
-                prov += f"<br><small>about {settle} runs would settle it</small>"
+            if c.depends_on_reading:
+                prov += "<br><span class='sc-prov'>depends on the reading</span>"
+            needed = runs_needed_text(c)
+            if needed:
+                prov += f"<br><small>{needed} would decide it</small>"
+            if v == CHECK_FAILED:
+                failed = [
+                    k for k in c.checks if k not in checks or verdict(checks[k]) != REPRODUCED
+                ]
+                prov += f"<br><small>rests on {esc(', '.join(failed))}</small>"
             reading = (f"<b>{esc(c.reading)}</b><br>" if c.reading else "") + esc(c.measure)
             if c.note:
                 reading += f"<br><small>{esc(c.note)}</small>"

@@ -68,6 +68,11 @@ LATENT_ARMS = ("vae", "vaegan", "random", "state")
 """Fig. 4.9's encoder arms (:data:`thesis_rl.representation.latent.ARMS`)."""
 _TABULAR = Budgets(smoke=dict(runs=2), book=dict(runs=10), paper={})
 _DSPRITES_SMOKE = dict(steps=3, batch_size=8, log_every=1)
+# The thesis gives no dSprites training length. Our "paper" budget is five passes over the
+# 737,280 images (37,000 steps of 100), the least at which the literature's beta-VAE > VAE
+# ordering on MIG is worth testing (Locatello et al. 2019 train 300k steps of 64); the learning
+# rate is the book models' 5e-4, which trains stably at batch 100.
+_DSPRITES_PAPER = dict(steps=37_000, lr=5e-4, log_every=250)
 _GEN = "thesis_rl.representation.generative"
 _CARRACING_MODELS = "thesis_rl.representation.latent"
 
@@ -179,12 +184,12 @@ SETTINGS: dict[str, Setting] = {
     # book: the budgets of the stored models in data/dsprites (their run files name the command)
     "dsprites/vae_beta1": Setting(
         _lazy(_GEN, "GenerativeConfig", model="vae", beta=1.0),
-        Budgets(smoke=_DSPRITES_SMOKE, book=dict(steps=8000, lr=5e-4)),
+        Budgets(smoke=_DSPRITES_SMOKE, book=dict(steps=8000, lr=5e-4), paper=_DSPRITES_PAPER),
         "§4.2 (VAE, Eq. 4.1)",
     ),
     "dsprites/vae_beta4": Setting(
         _lazy(_GEN, "GenerativeConfig", model="vae", beta=4.0),
-        Budgets(smoke=_DSPRITES_SMOKE, book=dict(steps=8000, lr=5e-4)),
+        Budgets(smoke=_DSPRITES_SMOKE, book=dict(steps=8000, lr=5e-4), paper=_DSPRITES_PAPER),
         "§4.2 (β-VAE, Eq. 4.2)",
     ),
     "dsprites/vaegan": Setting(
@@ -322,6 +327,20 @@ def seeds(name: str, scale: str | None = None) -> tuple[int, ...]:
 
 
 # ---------------------------------------------------------------- Chapter 3's grid (§3.3)
+PRIMARY_MODEL: dict[str, Any] = {
+    "target": "delta",
+    "replay_size": 20_480,
+    "early_stopping": True,
+    "fit_passes": 20,
+    "kl_weight": 0.1,
+}
+"""The transition model built to pass the validity check (beats copying the state): the same
+MC-dropout VAE (I = 20, dropout 0.5, Table 3.2), predicting s' as s + f(s, a), with normalised
+inputs and targets, fitted on the last 20,480 real transitions (10 epochs of 2,048; §3.2.4
+speaks of stored data) with early stopping on 10 % held out, and the KL term weighted 0.1: the
+thesis's unweighted KL (1.0) left the model worse than copying the state on Hopper, and 0.1 is
+the largest of the weights we tried (1, 0.1, 0.01) that passes."""
+
 ARMS: dict[str, dict[str, Any]] = {
     # Table 3.1 / Fig. 3.5 (§3.3.2) and the ablation of Fig. 3.6 (§3.3.3)
     "ppo": {"model_steps": 0},
@@ -337,6 +356,9 @@ ARMS: dict[str, dict[str, Any]] = {
     # the Δs reading of the transition model (PETS/MBPO) against the thesis's s'
     "dyna_delta": {"gate": "none", "target": "delta"},
     "dyna_ci_delta": {"gate": "centred", "gate_k": 1.0, "target": "delta"},
+    # the primary model (PRIMARY_MODEL), without and with the ±1σ gate
+    "dyna_res": {"gate": "none", **PRIMARY_MODEL},
+    "dyna_ci_res": {"gate": "centred", "gate_k": 1.0, **PRIMARY_MODEL},
     # the model-step sweep of §3.3.2, with the ±1σ gate (N = 128 is "dyna_ci")
     **{f"ci_n{n}": {"gate": "centred", "gate_k": 1.0, "model_steps": n} for n in (16, 32, 64, 256)},
 }

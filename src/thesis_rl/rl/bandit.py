@@ -41,7 +41,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from thesis_rl.core.seeding import seed_everything
-from thesis_rl.core.stats import Estimate, bootstrap_ci, bootstrap_diff
+from thesis_rl.core.stats import Estimate, ci, ci_diff
 from thesis_rl.core.validation import check_field_types
 
 LN2 = math.log(2.0)
@@ -328,11 +328,9 @@ METRICS = ("pre_flip_gap", "halfway_time", "post_flip_area")
 
 
 def estimates(result: BanditResult, quantity: str = "q_a") -> dict[str, dict[str, Estimate]]:
-    """``{scheme: {metric: mean with 95 % bootstrap CI over runs}}`` for metrics (a)-(c)."""
+    """``{scheme: {metric: mean with its 95 % CI over runs (stats.ci)}}`` for metrics (a)-(c)."""
     m = metrics(result, quantity)
-    return {
-        s.name: {k: bootstrap_ci(m[k][i]) for k in METRICS} for i, s in enumerate(result.schemes)
-    }
+    return {s.name: {k: ci(m[k][i]) for k in METRICS} for i, s in enumerate(result.schemes)}
 
 
 def versus(
@@ -342,7 +340,7 @@ def versus(
     better."""
     m = metrics(result, quantity)
     i, j = result.index(reference), result.index(challenger)
-    return {k: bootstrap_diff(m[k][i], m[k][j], paired=True) for k in METRICS}
+    return {k: ci_diff(m[k][i], m[k][j], paired=True) for k in METRICS}
 
 
 def best_static(result: BanditResult, quantity: str = "q_a") -> dict[str, str]:
@@ -383,7 +381,7 @@ def sensitivity(
         m = metrics(train(cfg, row, runs=runs), quantity)
         for j, w in enumerate(weights):
             for k in METRICS:
-                diff = bootstrap_diff(m_static[k][best[k]], m[k][j], paired=True)
+                diff = ci_diff(m_static[k][best[k]], m[k][j], paired=True)
                 wins[r, j] += diff.low > 0
             ratio[r, j] = (
                 m["post_flip_area"][j].mean()

@@ -56,6 +56,8 @@ from thesis_rl.core.validation import check_field_types
 from thesis_rl.rl import gates, ppo
 from thesis_rl.rl.dynamics import EnvModel, ModelConfig
 from thesis_rl.rl.gates import GATES
+from thesis_rl.rl.model_check import COLUMNS as CHECK_COLUMNS
+from thesis_rl.rl.model_check import ModelCheck
 from thesis_rl.rl.simulation import k_step_errors, scale_actions, simulate, spearman
 
 
@@ -186,6 +188,7 @@ EPOCH_COLUMNS = (
     "model_loss",
     "t_fit_s",
     "t_sim_s",
+    *CHECK_COLUMNS,
 )
 
 
@@ -224,6 +227,7 @@ class DynaHook:
                 )
             else:
                 self.model = EnvModel(obs_dim, act_dim, cfg.model, seed)
+        self.check = ModelCheck(obs_dim, act_dim) if self.model is not None else None
         self.epoch = 0
 
     def __call__(
@@ -280,6 +284,11 @@ class DynaHook:
                     }
                 )
         row["gate_threshold"] = threshold
+        # the validity check, on this epoch's data before anything is fitted on it
+        ends = real.ends.numpy()
+        row.update(self.check.measure(obs, acts, nxt, ends, sigma, model=model, seed=self.epoch))
+        known = ~np.isnan(nxt).any(1)
+        self.check.update(obs[known], acts[known], nxt[known])
         t0 = time.perf_counter()
         fit = model.fit(obs, acts, real.rewards.numpy(), nxt, real.terminated.numpy())
         row["model_loss"] = fit["model_loss"]
@@ -323,6 +332,7 @@ class DynaHook:
             "log": self.log,
             "diag": self.diag,
             "model": None if self.model is None else model_state(self.model),
+            "check": None if self.check is None else self.check.state_dict(),
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -339,6 +349,8 @@ class DynaHook:
         self.epoch, self.log, self.diag = int(state["epoch"]), state["log"], state["diag"]
         if self.model is not None:
             load_model_state(self.model, state["model"])
+        if self.check is not None and state.get("check") is not None:
+            self.check.load_state_dict(state["check"])
 
     def _gate(self, mu, sigma, threshold, p_e, rng):
         """The accept function of the configured gate (:data:`thesis_rl.rl.gates.GATES`), or
@@ -371,6 +383,9 @@ def model_state(model: EnvModel) -> dict[str, Any]:
         "gen": model.gen.get_state(),
         "rng": model.rng.bit_generator.state,
         "fitted": bool(model.fitted),
+        "window": None
+        if model.window is None
+        else {k: torch.from_numpy(np.ascontiguousarray(v)) for k, v in model.window.items()},
     }
 
 
@@ -393,6 +408,8 @@ def load_model_state(model: EnvModel, state: dict[str, Any]) -> None:
     model.gen.set_state(state["gen"])
     model.rng.bit_generator.state = state["rng"]
     model.fitted = bool(state["fitted"])
+    window = state.get("window")
+    model.window = None if window is None else {k: v.numpy().copy() for k, v in window.items()}
 
 
 def train(

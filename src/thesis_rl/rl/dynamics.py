@@ -38,6 +38,7 @@ References: Kingma & Welling 2013 (VAE); Gal & Ghahramani 2016 (MC-dropout); Chu
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 import torch
@@ -81,6 +82,14 @@ class ModelConfig:
     """
     ensemble_size: int = 5
     """Members of the ensemble-disagreement model (beyond the thesis; PETS/MBPO use 5-7)."""
+    replay_size: int = 0
+    """Real transitions the models are fitted on: 0 = the epoch's own (Algorithm 1 l. 13 as we
+    first read it); N = the most recent N collected so far (§3.2.4 speaks of stored data). The
+    fit's cost does not grow with N: it takes ``fit_passes`` passes' worth of minibatch steps
+    over the epoch's amount of data, each minibatch drawn from the whole window."""
+    early_stopping: bool = False
+    """Hold out 10 % of the window and stop fitting after the first pass whose held-out
+    transition loss does not improve (``fit_passes`` is then the most passes; ours)."""
 
     def __post_init__(self) -> None:
         check_field_types(self)  # a wrong type is a ValueError naming the field
@@ -102,6 +111,8 @@ class ModelConfig:
             raise ValueError(f"ModelConfig.learning_rate must be > 0, got {self.learning_rate!r}")
         if not self.kl_weight >= 0:
             raise ValueError(f"ModelConfig.kl_weight must be >= 0, got {self.kl_weight!r}")
+        if self.replay_size < 0:
+            raise ValueError(f"ModelConfig.replay_size must be >= 0, got {self.replay_size!r}")
         for name, allowed in (
             ("target", TARGETS),
             ("z_at_inference", Z_MODES),
@@ -267,6 +278,7 @@ class EnvModel:
             RunningNorm(1),
         )
         self.fitted = False
+        self.window: dict[str, np.ndarray] | None = None  # the replay window (replay_size > 0)
 
     # ---------------------------------------------------------------- inputs
     def _x(self, obs: torch.Tensor, act: torch.Tensor) -> torch.Tensor:
@@ -310,6 +322,21 @@ class EnvModel:
         self.obs_norm.update(obs)
         self.target_norm.update(self._target(obs, next_obs))
         self.reward_norm.update(rewards[:, None])
+        new_rows = len(obs)
+        if self.cfg.replay_size:
+            new = {"obs": obs, "act": act, "rew": rewards, "next": next_obs, "term": terminated}
+            old = self.window or {k: v[:0] for k, v in new.items()}
+            self.window = {
+                k: np.concatenate([old[k], new[k]])[-self.cfg.replay_size :] for k in new
+            }
+            w = self.window
+            obs, act, rewards, next_obs, terminated = (
+                w["obs"],
+                w["act"],
+                w["rew"],
+                w["next"],
+                w["term"],
+            )
         f32 = lambda a: torch.as_tensor(np.asarray(a), dtype=torch.float32)  # noqa: E731
         o, a, no = f32(obs), f32(act), f32(next_obs)
         x, xr = self._x(o, a), self._xr(o, a, no)
@@ -319,6 +346,11 @@ class EnvModel:
         r = (f32(rewards)[:, None] - r_mean) / r_std  # (n, 1)
         done = f32(terminated)[:, None]  # (n, 1)
         n, mb = x.shape[0], self.cfg.minibatch_size
+        rows = torch.arange(n)
+        held = None
+        if self.cfg.early_stopping and n >= 20:
+            order = torch.as_tensor(self.rng.permutation(n))
+            held, rows = order[: n // 10], order[n // 10 :]
         boot = [
             torch.as_tensor(self.rng.integers(0, n, n))
             if len(self.transitions) > 1
@@ -326,10 +358,14 @@ class EnvModel:
             for _ in self.transitions
         ]  # bootstrap resamples for ensemble members
         losses = []
+        steps_per_pass = math.ceil(min(new_rows, len(rows)) / mb)
+        best = math.inf
         for _ in range(self.cfg.fit_passes):
-            perm = torch.randperm(n, generator=self.gen)
-            for start in range(0, n, mb):
+            perm = rows[torch.randperm(len(rows), generator=self.gen)]
+            for start in range(0, steps_per_pass * mb, mb):
                 idx = perm[start : start + mb]
+                if not len(idx):
+                    break
                 loss = sum(
                     m.loss(x[b[idx]], y[b[idx]], self.cfg.kl_weight, self.gen)
                     for m, b in zip(self.transitions, boot)
@@ -342,8 +378,23 @@ class EnvModel:
                 loss.backward()
                 self.opt.step()
                 losses.append(float(loss.detach()))
+            if held is not None:
+                with torch.no_grad():  # common noise, so that passes compare fairly
+                    g = torch.Generator().manual_seed(0)
+                    val = float(
+                        sum(
+                            m.loss(x[held], y[held], self.cfg.kl_weight, g)
+                            for m in self.transitions
+                        )
+                    )
+                if val >= best:
+                    break
+                best = val
         self.fitted = True
-        return {"model_loss": float(np.mean(losses[-max(1, n // mb) :]))}
+        out = {"model_loss": float(np.mean(losses[-max(1, min(new_rows, len(rows)) // mb) :]))}
+        if held is not None:
+            out["held_out_loss"] = best
+        return out
 
     # ---------------------------------------------------------------- prediction
     @torch.no_grad()
