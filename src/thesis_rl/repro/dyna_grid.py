@@ -196,3 +196,34 @@ __all__ = [
     "run_file",
     "seeds_of",
 ]
+
+
+def model_check_table(curve, skip: int = 5) -> Any:
+    """The validity check of one run (:mod:`thesis_rl.rl.model_check`): the mean k-step error
+    (σ units) of the model and of copy, mean and linear over the epochs after the first
+    ``skip`` (fewer if the run is short), one row per k."""
+    import pandas as pd
+
+    from thesis_rl.rl.model_check import BASELINES, STEPS
+
+    n = len(curve["update"])
+    first = min(skip, n // 2)
+    return pd.DataFrame(
+        {
+            name: {
+                f"{k}-step": float(np.nanmean(np.asarray(curve[f"err{k}_{name}"])[first:]))
+                for k in STEPS
+            }
+            for name in ("model", *BASELINES)
+        }
+    )
+
+
+def beats_copy(curve, skip: int = 5) -> np.ndarray:
+    """Per epoch after the first ``skip``: 1 - (model's one-step error / copy-state's); > 0
+    where the model predicts better than "the state does not move"."""
+    n = len(curve["update"])
+    first = min(skip, n // 2)
+    ratio = np.asarray(curve["err1_model"], float) / np.asarray(curve["err1_copy"], float)
+    out = 1 - ratio[first:]
+    return out[np.isfinite(out)]

@@ -175,6 +175,21 @@ SETTINGS: dict[str, Setting] = {
         "§3.3.2 (the chapter's live run)",
         seeds={"smoke": (0,), "book": (0, 1), "paper": (0, 1)},
     ),
+    "dyna_ppo/model_check": Setting(
+        lambda: dict(total_steps=8 * 2048, model_steps=128),
+        Budgets(
+            smoke=dict(
+                total_steps=768,
+                horizon=256,
+                minibatch_size=16,
+                model_fit_passes=1,
+                model_mc_iterations=4,
+            ),
+            book={},
+        ),
+        "§3.2.3 (does the transition model beat copying the state? the chapter's live check)",
+        seeds={"smoke": (0,), "book": (0,), "paper": (0,)},
+    ),
     "dyna_ppo/gate_reference": Setting(
         lambda: dict(steps=2048),
         Budgets(smoke=dict(steps=256), book={}),
