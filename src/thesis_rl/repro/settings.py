@@ -374,6 +374,12 @@ ARMS: dict[str, dict[str, Any]] = {
     # the primary model (PRIMARY_MODEL), without and with the ±1σ gate
     "dyna_res": {"gate": "none", **PRIMARY_MODEL},
     "dyna_ci_res": {"gate": "centred", "gate_k": 1.0, **PRIMARY_MODEL},
+    # the gate's readings on the primary model: Algorithm 1's rule (drop a rejected transition,
+    # N candidates), §3.1's variance reading, a data-calibrated box and the matched random gate
+    "res_ci_drop": {"gate": "centred", "gate_k": 1.0, "rejection": "drop", **PRIMARY_MODEL},
+    "res_variance": {"gate": "variance", "gate_k": 1.0, **PRIMARY_MODEL},
+    "res_calibrated": {"gate": "calibrated", "gate_share": 0.9, **PRIMARY_MODEL},
+    "res_random": {"gate": "random", **PRIMARY_MODEL},
     # the model-step sweep of §3.3.2, with the ±1σ gate (N = 128 is "dyna_ci")
     **{f"ci_n{n}": {"gate": "centred", "gate_k": 1.0, "model_steps": n} for n in (16, 32, 64, 256)},
 }

@@ -58,7 +58,15 @@ from thesis_rl.rl.dynamics import EnvModel, ModelConfig
 from thesis_rl.rl.gates import GATES
 from thesis_rl.rl.model_check import COLUMNS as CHECK_COLUMNS
 from thesis_rl.rl.model_check import ModelCheck
-from thesis_rl.rl.simulation import k_step_errors, scale_actions, simulate, spearman
+from thesis_rl.rl.simulation import (
+    REJECTION_RULES,
+    acceptance_by_action,
+    k_step_errors,
+    scale_actions,
+    selection_kl,
+    simulate,
+    spearman,
+)
 
 
 # ============================================================================ configuration
@@ -88,7 +96,14 @@ class DynaPPOConfig:
     random_gate_pilot: int = 256
     """Real states whose one-step predictions set the matched random gate's rate p_e (ours)."""
     diagnostics_every: int = 10
-    """Every this many epochs, store calibration pairs and k-step errors (ours; 0 disables)."""
+    """Every this many epochs, store calibration pairs and k-step errors and measure the gate's
+    selection bias (ours; 0 disables)."""
+    rejection: str = "resimulate"
+    """What a rejected simulated transition does (:data:`thesis_rl.rl.simulation.REJECTION_RULES`):
+    "resimulate" (§3.3.1's text, re-simulate and skip the epoch after R rejections in a row) or
+    "drop" (Algorithm 1: N candidates, a rejected one is dropped)."""
+    gate_share: float = 0.9
+    """The share of the epoch's real next states the "calibrated" gate lets through (ours)."""
 
     def __post_init__(self) -> None:
         check_field_types(self)  # a wrong type is a ValueError naming the field
@@ -101,6 +116,12 @@ class DynaPPOConfig:
             raise ValueError(
                 f"DynaPPOConfig.model_steps (N) must be an integer >= 0, got {self.model_steps!r}"
             )
+        if self.rejection not in REJECTION_RULES:
+            raise ValueError(
+                f"DynaPPOConfig.rejection must be one of {REJECTION_RULES}, got {self.rejection!r}"
+            )
+        if not 0 < self.gate_share < 1:
+            raise ValueError(f"DynaPPOConfig.gate_share must lie in (0, 1), got {self.gate_share}")
         if self.gate not in GATES:
             raise ValueError(
                 f"DynaPPOConfig.gate must be one of {tuple(GATES)} (thesis_rl.rl.gates), "
@@ -188,6 +209,9 @@ EPOCH_COLUMNS = (
     "model_loss",
     "t_fit_s",
     "t_sim_s",
+    "sim_discarded",
+    "gate_k_calibrated",
+    "selection_kl",
     *CHECK_COLUMNS,
 )
 
@@ -306,17 +330,27 @@ class DynaHook:
         )
         p_e = float(gates.centred_gate(pred.numpy(), mu, sigma, 1.0).mean())
         row["pilot_accept_k1"] = p_e
-        accept_fn = self._gate(mu, sigma, threshold, p_e, rng)
+        k_cal = gates.calibrated_k(nxt, mu, sigma, cfg.gate_share)
+        row["gate_k_calibrated"] = k_cal
+        accept_fn = self._gate(mu, sigma, threshold, p_e, rng, k_cal)
         if (
             accept_fn is None
         ):  # the uncertainty gates need a held-out reference: none before the first fit
             row["sim_skipped"] = True
             row["t_sim_s"] = time.perf_counter() - t1
             return None
+        measure_bias = cfg.gate not in ("none", "random")  # the random gate draws from the run
+        if measure_bias and cfg.diagnostics_every and self.epoch % cfg.diagnostics_every == 0:
+            states = obs[np.random.default_rng(self.epoch).choice(len(obs), min(32, len(obs)))]
+            q = acceptance_by_action(
+                agent, model, states, accept_fn, self.low, self.high, seed=self.epoch
+            )
+            row["selection_kl"] = float(np.nanmean(selection_kl(q)))
         res = simulate(agent, model, obs, cfg, accept_fn, self.low, self.high, rng)
         row.update(
             sim_candidates=res.candidates,
             sim_accepted=res.accepted,
+            sim_discarded=res.discarded,
             sim_skipped=res.skipped,
             sim_kept=0 if res.batch is None else len(res.batch),
             t_sim_s=time.perf_counter() - t1,
@@ -352,13 +386,13 @@ class DynaHook:
         if self.check is not None and state.get("check") is not None:
             self.check.load_state_dict(state["check"])
 
-    def _gate(self, mu, sigma, threshold, p_e, rng):
+    def _gate(self, mu, sigma, threshold, p_e, rng, k_cal=float("nan")):
         """The accept function of the configured gate (:data:`thesis_rl.rl.gates.GATES`), or
         ``None`` where it needs a held-out reference that the model does not have yet."""
         gate = GATES[self.cfg.gate]
         if gate.needs_reference and np.isnan(threshold):
             return None
-        ctx = gates.GateContext(mu, sigma, self.cfg.gate_k, threshold, p_e, rng)
+        ctx = gates.GateContext(mu, sigma, self.cfg.gate_k, threshold, p_e, rng, k_cal)
         return lambda x, s: gate.accept(ctx, x, s)
 
 

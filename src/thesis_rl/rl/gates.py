@@ -44,6 +44,25 @@ def uncertainty_gate(score: np.ndarray, threshold: float) -> np.ndarray:
     return np.asarray(score) <= threshold
 
 
+def variance_gate(
+    next_obs: np.ndarray, spread: np.ndarray, mu: np.ndarray, sigma: np.ndarray, k: float
+) -> np.ndarray:
+    """§3.1's reading: reject "if the prediction variance is beyond the confidence interval".
+    Accept iff in every dimension the prediction's band ŝ ± spread (the MC-dropout standard
+    deviation) lies within μ ± kσ, i.e. |ŝ - μ| + spread <= kσ."""
+    return np.all(np.abs(next_obs - mu) + spread <= k * sigma, axis=-1)
+
+
+def calibrated_k(states: np.ndarray, mu: np.ndarray, sigma: np.ndarray, share: float) -> float:
+    """The k at which ``share`` of ``states`` lie inside the centred box μ ± kσ in every
+    dimension: the ``share`` quantile of max_d |s_d - μ_d| / σ_d (beyond the thesis: an interval
+    that real states pass)."""
+    if not 0 < share < 1:
+        raise ValueError(f"share must lie in (0, 1), got {share}")
+    worst = np.max(np.abs(np.asarray(states) - mu) / sigma, axis=-1)
+    return float(np.quantile(worst, share))
+
+
 # ============================================================================ the gate registry
 @dataclasses.dataclass(frozen=True)
 class GateContext:
@@ -61,6 +80,8 @@ class GateContext:
     """the matched random gate's keep probability (the ±1σ gate's rate on one-step predictions)"""
     rng: np.random.Generator | None = None
     """the run's generator (the random gate draws from it)"""
+    k_calibrated: float = float("nan")
+    """the data-calibrated gate's k (:func:`calibrated_k` on the epoch's real next states)"""
 
 
 GateFn = Callable[[GateContext, np.ndarray, np.ndarray], np.ndarray]
@@ -130,6 +151,20 @@ GATES: dict[str, Gate] = {
             _spread_gate,
             needs_reference=True,
             ensemble=True,
+        ),
+        Gate(
+            "variance",
+            "ŝ ± spread in ±kσ",
+            "§3.1's reading: the prediction's MC-dropout band ŝ ± spread lies within μ ± kσ in "
+            "every dimension (the spread, not only the mean, is judged)",
+            lambda ctx, x, s: variance_gate(x, s, ctx.mu, ctx.sigma, ctx.k),
+        ),
+        Gate(
+            "calibrated",
+            "data-calibrated box",
+            "beyond the thesis: the centred box with the k at which a fixed share "
+            "(DynaPPOConfig.gate_share) of the epoch's real next states pass",
+            lambda ctx, x, s: centred_gate(x, ctx.mu, ctx.sigma, ctx.k_calibrated),
         ),
         Gate(
             "random",

@@ -41,7 +41,17 @@ class SimResult:
     batch: ppo.Batch | None
     candidates: int
     accepted: int
+    """candidates the gate accepted"""
     skipped: bool
+    discarded: int = 0
+    """accepted candidates that did not reach the batch (the epoch was skipped, or N was full)"""
+
+
+REJECTION_RULES = ("resimulate", "drop")
+"""What a rejection does (``DynaPPOConfig.rejection``): "resimulate" (§3.3.1's text: simulate
+the transition again from the same state, skip the epoch after R rejections in a row, until N
+transitions are kept) or "drop" (Algorithm 1 l. 15-26: N candidates per epoch, a rejected one is
+dropped and the rollout goes on from its state; never skips)."""
 
 
 # ============================================================================ simulation
@@ -63,6 +73,7 @@ def simulate(
     that bootstraps from V(ŝ'), exactly as a horizon cut of a real rollout.
     """
     n_target, n_par = cfg.model_steps, cfg.parallel_rollouts
+    drop = getattr(cfg, "rejection", "resimulate") == "drop"
     gen = model.gen
     state = torch.as_tensor(
         starts[rng.integers(0, len(starts), n_par)], dtype=torch.float32
@@ -72,7 +83,7 @@ def simulate(
     fails = np.zeros(n_par, dtype=np.int64)
     kept = candidates = accepted_total = 0
     std = agent.log_std.detach().exp()
-    while kept < n_target:
+    while (candidates if drop else kept) < n_target:
         with torch.no_grad():
             mean = ppo.mlp_forward(agent.actor, state)[0]
             act = mean + std * torch.randn(
@@ -81,13 +92,19 @@ def simulate(
         a_model = torch.as_tensor(scale_actions(act.numpy(), low, high), dtype=torch.float32)
         next_obs, spread, reward, p_term = model.predict(state, a_model)
         accept = np.asarray(accept_fn(next_obs.numpy(), spread.numpy()), dtype=bool)  # (P,)
-        candidates += n_par
+        if drop:  # N candidates in all: the last round may use only some of the slots
+            accept[min(n_par, n_target - candidates) :] = False
+            candidates += min(n_par, n_target - candidates)
+        else:
+            candidates += n_par
         idx = np.flatnonzero(accept)[: n_target - kept]  # never keep more than N
         accepted_total += int(accept.sum())
         fails[accept] = 0
         fails[~accept] += 1
-        if (fails >= cfg.max_rejections).any():
-            return SimResult(None, candidates, accepted_total, skipped=True)
+        if not drop and (fails >= cfg.max_rejections).any():
+            return SimResult(
+                None, candidates, accepted_total, skipped=True, discarded=accepted_total
+            )
         term = (p_term > 0.5).numpy()
         for i in idx:
             open_rows[i].append(
@@ -112,6 +129,8 @@ def simulate(
                     starts[rng.integers(0, len(starts))], dtype=torch.float32
                 )
     segments.extend(rows for rows in open_rows if rows)
+    if not segments:  # Algorithm 1's rule: every candidate may be rejected
+        return SimResult(None, candidates, accepted_total, skipped=False)
     obs, acts, rews, nxt, terms, ends = [], [], [], [], [], []
     for rows in segments:
         for j, (s, a, r, s2, t) in enumerate(rows):
@@ -127,7 +146,66 @@ def simulate(
         np.asarray(ends),
         simulated=True,
     )
-    return SimResult(batch, candidates, accepted_total, skipped=False)
+    return SimResult(
+        batch, candidates, accepted_total, skipped=False, discarded=accepted_total - kept
+    )
+
+
+# ============================================================================ selection bias
+def selection_kl(q: np.ndarray) -> np.ndarray:
+    """KL(accepted actions ‖ π_old) per state, from ``q`` (S, M): for M actions drawn from π_old
+    at each of S states, each action's probability of being accepted.
+
+    Re-drawing after a rejection makes the kept actions a sample of π_old conditioned on
+    acceptance, p(a) = π(a) q(a) / p̄ with p̄ = E_π[q]; so KL(p ‖ π) = E_p[log q(a) / p̄], which is
+    0 when the gate does not depend on the action and grows as it prefers some actions. States
+    where nothing is accepted have no kept action (NaN).
+    """
+    q = np.asarray(q, dtype=float)
+    p_bar = q.mean(axis=1, keepdims=True)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        w = q / q.sum(axis=1, keepdims=True)  # the kept actions' weights
+        terms = np.where(q > 0, w * np.log(q / p_bar), 0.0)
+    out = terms.sum(axis=1)
+    out[p_bar[:, 0] == 0] = np.nan
+    return out
+
+
+@torch.no_grad()
+def acceptance_by_action(
+    agent: ppo.ActorCritic,
+    model: EnvModel,
+    states: np.ndarray,
+    accept_fn,
+    low,
+    high,
+    *,
+    actions: int = 16,
+    repeats: int = 8,
+    seed: int = 0,
+) -> np.ndarray:
+    """(S, M) acceptance probability of M policy actions at each state, estimated over
+    ``repeats`` stochastic predictions each, for :func:`selection_kl`. Uses its own generator
+    and restores the model's, so measuring does not change the run."""
+    saved = model.gen.get_state()
+    try:
+        gen = torch.Generator().manual_seed(seed)
+        s = torch.as_tensor(states, dtype=torch.float32)
+        n, d_a = len(s), agent.log_std.shape[0]
+        mean = ppo.mlp_forward(agent.actor, s)[0]  # (S, d_a)
+        act = mean[:, None] + agent.log_std.exp() * torch.randn((n, actions, d_a), generator=gen)
+        flat_s = s[:, None].expand(n, actions, s.shape[1]).reshape(-1, s.shape[1])
+        a_model = torch.as_tensor(
+            scale_actions(act.reshape(-1, d_a).numpy(), low, high), dtype=torch.float32
+        )
+        hits = np.zeros(n * actions)
+        model.gen.manual_seed(seed + 1)
+        for _ in range(repeats):
+            nxt, spread, _, _ = model.predict(flat_s, a_model)
+            hits += np.asarray(accept_fn(nxt.numpy(), spread.numpy()), dtype=float)
+        return (hits / repeats).reshape(n, actions)
+    finally:
+        model.gen.set_state(saved)
 
 
 def k_step_errors(
