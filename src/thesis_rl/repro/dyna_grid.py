@@ -187,13 +187,16 @@ __all__ = [
     "TABLE31_ARMS",
     "TABLE31_ENVS",
     "acceptance",
+    "beats_copy",
     "grid_tasks",
     "improvement_ratio",
     "load_grid",
+    "model_check_table",
     "on_episode_grid",
     "paired_improvements",
     "run_experiment",
     "run_file",
+    "run_population",
     "seeds_of",
 ]
 

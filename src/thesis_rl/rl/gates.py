@@ -55,8 +55,8 @@ def variance_gate(
 
 def calibrated_k(states: np.ndarray, mu: np.ndarray, sigma: np.ndarray, share: float) -> float:
     """The k at which ``share`` of ``states`` lie inside the centred box μ ± kσ in every
-    dimension: the ``share`` quantile of max_d |s_d - μ_d| / σ_d (beyond the thesis: an interval
-    that real states pass)."""
+    dimension: the ``share`` quantile of ``max_d abs(s_d - μ_d) / σ_d`` (beyond the thesis: an
+    interval that real states pass)."""
     if not 0 < share < 1:
         raise ValueError(f"share must lie in (0, 1), got {share}")
     worst = np.max(np.abs(np.asarray(states) - mu) / sigma, axis=-1)

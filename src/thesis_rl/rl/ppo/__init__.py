@@ -60,7 +60,7 @@ was resumed in its run file (``resumed_at``, with ``exact_resume``).
 K seeds in one process. :class:`Population` steps K runners together with their networks
 stacked (one batched policy forward per environment step, one batched minibatch step);
 :func:`train_population` is its :func:`train`. Each run gives its separate run's numbers bit
-for bit on this CPU build (:mod:`thesis_rl.rl.ppo.population`).
+for bit on this CPU build (module ``thesis_rl.rl.ppo.population``).
 
 Per-step overhead. With minibatch 16 (Table 3.2), one horizon of 2048 steps and
 10 epochs is 1280 tiny gradient steps; their cost is the number of tensor

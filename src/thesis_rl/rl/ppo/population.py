@@ -1,6 +1,6 @@
 """K PPO runs in one process (:class:`Population`): their parameters stacked, one batched policy
 forward per environment step and one batched minibatch step, each run equal to its own
-:class:`~thesis_rl.rl.ppo.runner.Runner`.
+:class:`~thesis_rl.rl.ppo.Runner`.
 
 With the thesis's minibatch of 16 (Table 3.2) a PPO update is thousands of tiny steps whose cost
 is per-call overhead, not arithmetic; stacking K runs' networks along a leading dimension
@@ -154,7 +154,7 @@ def _standardise(a):
 
 
 def _mlp_forward(p: dict, net: str, x: torch.Tensor):
-    """:func:`~thesis_rl.rl.ppo.core.mlp_forward` for K stacked nets: x (K, B, in)."""
+    """:func:`~thesis_rl.rl.ppo.mlp_forward` for K stacked nets: x (K, B, in)."""
     w = [p[f"{net}.{i}.weight"] for i in _LAYERS]
     b = [p[f"{net}.{i}.bias"] for i in _LAYERS]
     h1 = torch.tanh(_linear(x, w[0], b[0]))  # (K, B, H)
@@ -163,7 +163,7 @@ def _mlp_forward(p: dict, net: str, x: torch.Tensor):
 
 
 def _mlp_backward(p: dict, g: dict, net: str, x, hidden, d_out) -> None:
-    """:func:`~thesis_rl.rl.ppo.core.mlp_backward` for K stacked nets; writes their gradients."""
+    """:func:`~thesis_rl.rl.ppo.mlp_backward` for K stacked nets; writes their gradients."""
     w = [p[f"{net}.{i}.weight"] for i in _LAYERS]
     h1, h2 = hidden
     d2 = _matmul(d_out, w[2]).mul_(1 - h2.square())
@@ -175,7 +175,7 @@ def _mlp_backward(p: dict, g: dict, net: str, x, hidden, d_out) -> None:
 
 @torch.no_grad()
 def stacked_step(p: dict, g: dict, obs, actions, old_log_probs, advantages, returns, cfg) -> None:
-    """The gradient of :func:`~thesis_rl.rl.ppo.core.ppo_step` for K stacked runs, written to
+    """The gradient of :func:`~thesis_rl.rl.ppo.ppo_step` for K stacked runs, written to
     ``g``; the tensors are (K, B, ...) with one minibatch per run (the caller takes the step)."""
     adv = advantages
     if cfg.normalize_advantages and adv.shape[1] > 1:
@@ -257,7 +257,7 @@ class Population:
     # ---------------------------------------------------------------- collect
     @torch.no_grad()
     def collect(self, rows: list[int]) -> list[Batch]:
-        """:func:`~thesis_rl.rl.ppo.rollout.collect` for the runs ``rows`` in lockstep: each
+        """:func:`~thesis_rl.rl.ppo.collect` for the runs ``rows`` in lockstep: each
         run's noise comes from its own generator, one batched forward gives every run's mean."""
         runners = [self.runners[i] for i in rows]
         horizon = self.cfg.horizon
@@ -309,7 +309,7 @@ class Population:
 
     # ---------------------------------------------------------------- update
     def update(self, rows: list[int], batches: list[Batch]) -> list[dict[str, float]]:
-        """:func:`~thesis_rl.rl.ppo.core.ppo_update` for the runs ``rows`` on their batches."""
+        """:func:`~thesis_rl.rl.ppo.ppo_update` for the runs ``rows`` on their batches."""
         cfg, mb = self.cfg, self.cfg.minibatch_size
         runners = [self.runners[i] for i in rows]
         prepared = [update_rows(b, cfg) for b in batches]
@@ -368,7 +368,7 @@ def train_population(
     scale: str | None = None,
     env_fn: Callable[[], object] | None = None,
 ) -> list[PPOResult]:
-    """:func:`~thesis_rl.rl.ppo.runner.train` for K seeds in one :class:`Population`.
+    """:func:`~thesis_rl.rl.ppo.train` for K seeds in one :class:`Population`.
 
     One run file and one checkpoint per seed, in the formats :func:`train` writes (a run's
     checkpoint resumes it here or in a separate process, exactly). Every seed checkpoints
