@@ -330,3 +330,24 @@ def test_channels_last_and_bf16_give_the_same_losses_up_to_rounding(images):
         np.testing.assert_allclose(
             a[k], c[k], rtol=5e-2
         )  # bfloat16 keeps about 3 significant digits
+
+
+@pytest.mark.parametrize(
+    "equilibrium, margin, dis, dec",
+    [(5.0, 0.1, 0.0, 1.0), (0.68, 0.0, 1.0, 1.0)],
+    ids=["the rule pauses the discriminator", "no rule"],
+)
+def test_the_update_activity_log_counts_every_step(images, equilibrium, margin, dis, dec):
+    from thesis_rl.representation.generative import update_shares
+
+    # cross-entropies near 0.7 lie below 5 - 0.1: the discriminator "wins" and must pause
+    cfg = GenerativeConfig(
+        model="vaegan", steps=5, equilibrium=equilibrium, margin=margin, batch_size=8, log_every=2
+    )
+    h = train(cfg, images, seed=0).history
+    assert h["step"] == [0.0, 2.0, 4.0]
+    shares = update_shares(h)
+    assert np.allclose(shares["dis"], dis) and np.allclose(shares["dec"], dec)
+    assert h["dis_updates"][-1] == 5 * dis and h["dec_updates"][-1] == 5 * dec
+    for k in ("acc_real", "acc_rec", "acc_gen"):
+        assert all(0.0 <= a <= 1.0 for a in h[k])

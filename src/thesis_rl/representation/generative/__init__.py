@@ -50,6 +50,7 @@ from thesis_rl.representation.generative.training import (
     load_trained,
     save_trained,
     train,
+    update_shares,
 )
 
 __all__ = [
@@ -78,6 +79,7 @@ __all__ = [
     "reparameterise",
     "save_trained",
     "train",
+    "update_shares",
     "vae_step",
     "vaegan_step",
 ]

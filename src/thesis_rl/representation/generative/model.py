@@ -373,6 +373,11 @@ def vaegan_step(m: Model, x: torch.Tensor) -> dict[str, float]:
         "fake_ce": fake_ce.item(),
         "update_dis": float(update_dis),
         "update_dec": float(update_dec),
+        # the discriminator's accuracy on this batch: real images called real, reconstructions
+        # and prior samples called fake (logit > 0 means "real")
+        "acc_real": (d_real > 0).float().mean().item(),
+        "acc_rec": (d_rec < 0).float().mean().item(),
+        "acc_gen": (d_gen < 0).float().mean().item(),
     }
 
 

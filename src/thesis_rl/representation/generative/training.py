@@ -151,6 +151,7 @@ def train(
     resumed_at: list[int] = []
     exact = True
     start, t0 = 0, time.perf_counter()
+    activity = {"steps": 0.0, "dis": 0.0, "dec": 0.0}  # VAE/GAN steps, and which networks stepped
     caller_threads = threads = torch.get_num_threads()
     state = load_checkpoint(checkpoint_path) if checkpoint_path else None
     fingerprint = data_fingerprint(data) if checkpoint_path else None
@@ -178,6 +179,7 @@ def train(
             m.optimisers[k].load_state_dict(state["opts"][k])
         _set_rng_states(rng, state)
         start, history = state["step"], state["history"]
+        activity = dict(state.get("activity", activity))
         resumed_at = [*state.get("resumed_at", []), start]
         exact = bool(state.get("exact_resume", "threads" in state))  # an older layout: unknown
         t0 -= state.get("wall_time_s", 0.0)  # wall time accumulates over resumed segments
@@ -210,8 +212,15 @@ def train(
                 np.ascontiguousarray(_batch(data, cfg.batch_size, rng), dtype=np.float32)
             )
             logs = step_fn(m, x)
+            if "update_dis" in logs:  # the VAE/GAN: which networks stepped, over every step
+                activity["steps"] += 1
+                activity["dis"] += logs["update_dis"]
+                activity["dec"] += logs["update_dec"]
             if step % cfg.log_every == 0 or step == cfg.steps - 1:
-                for k, v in {"step": float(step), **logs}.items():
+                row = {"step": float(step), **logs}
+                if activity["steps"]:  # running counts over every step (the encoder always steps)
+                    row["dis_updates"], row["dec_updates"] = activity["dis"], activity["dec"]
+                for k, v in row.items():
                     history.setdefault(k, []).append(v)
             if checkpoint_path and ((step + 1) % checkpoint_every == 0 or step == cfg.steps - 1):
                 save_checkpoint(
@@ -229,6 +238,7 @@ def train(
                         "threads": threads,
                         "resumed_at": resumed_at,
                         "exact_resume": exact,
+                        "activity": dict(activity),
                     },
                 )
     finally:
@@ -312,3 +322,14 @@ def load_trained(stem: str | os.PathLike) -> Model:
     m.encoder.eval()
     m.decoder.eval()
     return m
+
+
+def update_shares(history: dict[str, list[float]]) -> dict[str, np.ndarray]:
+    """From a VAE/GAN's history: for each logged row, the share of the steps since the previous
+    row in which the discriminator and the decoder stepped (the encoder steps every time)."""
+    steps = np.asarray(history["step"], float) + 1  # steps done at each row
+    out = {}
+    for net in ("dis", "dec"):
+        counts = np.asarray(history[f"{net}_updates"], float)
+        out[net] = np.diff(counts, prepend=0.0) / np.diff(steps, prepend=0.0)
+    return out
