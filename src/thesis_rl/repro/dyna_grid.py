@@ -68,8 +68,9 @@ def _config(params: dict[str, Any], seeds: list[int], out: str | Path):
     params = dict(params)
     scale = params.pop("scale", "paper")
     variant = params.pop("variant", None)
+    grid = params.pop("grid", "dyna_ppo")  # the experiment of the registry the run belongs to
     cmd = (
-        f"thesis-rl run dyna_ppo --variant {variant} --scale {scale} "
+        f"thesis-rl run {grid} --variant {variant} --scale {scale} "
         f"--seeds {','.join(map(str, seeds))} --out-dir {Path(out).parent.parent}"
     )
     return make_config(**params), scale, cmd

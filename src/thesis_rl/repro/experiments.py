@@ -30,6 +30,11 @@ from typing import Any
 from thesis_rl.core.scale import SCALES, check_scale
 from thesis_rl.repro.settings import (
     ARMS,
+    DECIDING_ARMS,
+    DECIDING_CONVERGENCE_ARMS,
+    DECIDING_GATE_ARMS,
+    DECIDING_SEEDS,
+    DECIDING_STEPS,
     GRID_SEEDS,
     GRID_STEPS,
     HOPPER_EXTRA_ARMS,
@@ -112,6 +117,44 @@ def dyna_ppo_seeds(scale: str, variant: str) -> tuple[int, ...]:
     return GRID_SEEDS["extra" if arm in HOPPER_EXTRA_ARMS else "table31"]
 
 
+def _deciding_parts() -> list[tuple[str, str, tuple[str, ...]]]:
+    """(part, env_id, arms) of Chapter 3's deciding grid; a part is a key of DECIDING_STEPS."""
+    main = [(env, env, DECIDING_ARMS) for env in ("Hopper-v5", "Pendulum-v1", "Swimmer-v5")]
+    return main + [
+        ("Hopper-v5/gates", "Hopper-v5", DECIDING_GATE_ARMS),
+        ("Hopper-v5/convergence", "Hopper-v5", DECIDING_CONVERGENCE_ARMS),
+    ]
+
+
+def _deciding_name(part: str, arm: str, env_id: str) -> str:
+    suffix = {"Hopper-v5/convergence": "__1M"}.get(part, "")
+    return f"{arm}__{env_id}{suffix}"
+
+
+def ch3_grid_variants(scale: str) -> dict[str, dict[str, Any]]:
+    """Chapter 3's deciding grid as ``<arm>__<env>`` variants (``__1M`` for the convergence runs):
+    at ``paper`` scale :data:`~thesis_rl.repro.settings.DECIDING_STEPS`, else the live run's
+    budget."""
+    live = setting("dyna_ppo/live", scale)
+    small = {k: v for k, v in live.items() if k != "env_id"}
+    out = {}
+    for part, env_id, arms in _deciding_parts():
+        for arm in arms:
+            budget = {"total_steps": DECIDING_STEPS[part]} if scale == "paper" else small
+            name = _deciding_name(part, arm, env_id)
+            out[name] = {**ARMS[arm], "env_id": env_id, **budget, "grid": "ch3_grid"}
+    return out
+
+
+def ch3_grid_seeds(scale: str, variant: str) -> tuple[int, ...]:
+    if scale != "paper":
+        return {"smoke": (0,), "book": (0, 1)}[scale]
+    for part, env_id, arms in _deciding_parts():
+        if variant in {_deciding_name(part, a, env_id) for a in arms}:
+            return DECIDING_SEEDS[part]
+    raise ValueError(f"{variant!r} is not a variant of the Chapter 3 grid")
+
+
 REGISTRY: dict[str, Experiment] = {
     "dyna_maze": Experiment(
         "thesis_rl.repro.runners:run_dyna_maze",
@@ -135,6 +178,16 @@ REGISTRY: dict[str, Experiment] = {
         dyna_ppo_variants,
         {"smoke": (0,), "book": (0, 1), "paper": (0, 1, 2, 3, 4)},
         variant_seeds=dyna_ppo_seeds,
+        population="thesis_rl.repro.runners:run_dyna_ppo_population",
+    ),
+    "ch3_grid": Experiment(
+        "thesis_rl.repro.runners:run_dyna_ppo",
+        "Ch. 3 (Table 3.1, Fig. 3.5; the grid that decides)",
+        "PPO, Dyna, Dyna + gate with the literal and the primary model, 10 seeds on Hopper and "
+        "Pendulum, 5 on Swimmer; gate readings and 1M-step convergence on Hopper",
+        ch3_grid_variants,
+        {"smoke": (0,), "book": (0, 1), "paper": (0,)},
+        variant_seeds=ch3_grid_seeds,
         population="thesis_rl.repro.runners:run_dyna_ppo_population",
     ),
     "dsprites": Experiment(

@@ -413,6 +413,34 @@ steps: nothing in a run depends on its length, so they compare exactly with the 
 GRID_SEEDS = {"table31": tuple(range(5)), "extra": tuple(range(3))}
 
 
+# ---------------------------------------------------------------- Chapter 3: the grid that decides
+DECIDING_ARMS = ("ppo", "dyna", "dyna_ci", "dyna_res", "dyna_ci_res")
+"""PPO, Dyna and Dyna + gate with the literal model (the stored grid's) and with the primary
+model (:data:`PRIMARY_MODEL`), seeds paired across arms."""
+DECIDING_GATE_ARMS = ("res_ci_drop", "res_variance", "res_calibrated", "res_random")
+"""The gate's readings on the primary model (Hopper)."""
+DECIDING_CONVERGENCE_ARMS = ("ppo", "dyna_res", "dyna_ci_res")
+"""The three primary arms run to 1M steps on Hopper (Fig. 3.5's "all three converge")."""
+DECIDING_STEPS = {
+    "Hopper-v5": 300_000,
+    "Pendulum-v1": 100_000,
+    "Swimmer-v5": 200_000,
+    "Hopper-v5/gates": 300_000,
+    "Hopper-v5/convergence": 1_000_000,
+}
+DECIDING_SEEDS = {
+    "Hopper-v5": tuple(range(10)),
+    "Pendulum-v1": tuple(range(10)),
+    "Swimmer-v5": tuple(range(5)),
+    "Hopper-v5/gates": tuple(range(5)),
+    "Hopper-v5/convergence": tuple(range(3)),
+}
+"""Seeds per part, sized by power, not by the thesis's five: on Hopper 10 paired seeds detect
+about 1.0 standard deviation of the per-seed improvement (5 detect 1.7); Swimmer's spread is so
+wide that no affordable count settles it (the chapter gives the number), so it gets 5. The grid
+is fixed here before any of its runs is read."""
+
+
 def names(prefix: str) -> list[str]:
     """The names under ``prefix/`` in :data:`SETTINGS` (``names("maze")`` -> blocking, shortcut)."""
     return [k.split("/", 1)[1] for k in SETTINGS if k.startswith(prefix + "/")]
