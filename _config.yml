@@ -45,6 +45,9 @@ sphinx:
     html_context:
       # an explicit colour mode: without one the theme logs "Got invalid theme mode" on a first visit
       default_mode: auto
+    # one number per caption, the thesis's ("Fig. 3.5 ·") or a separate label ("Extra 3.a ·"),
+    # written in the caption: no book-wide "Fig. 12" beside it
+    numfig: false
     autodoc_typehints: none
     autodoc_member_order: bysource
     autodoc_inherit_docstrings: false

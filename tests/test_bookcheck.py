@@ -61,6 +61,7 @@ def report(tmp_path_factory):
     pages = {
         "index.html": _page(
             '<h1 id="top">Sound page</h1><img src="opaque.png">'
+            "<figure><figcaption>Fig. 3.5 · one number per caption</figcaption></figure>"
             '<p>Inline <span class="math">\\(x^2 + \\frac{1}{2}\\)</span> and a price of $5.</p>'
             '<div class="math">\\[\\mathrm{lr} = \\alpha\\]</div>'
             '<p><a href="other.html#sec">a section</a> <a href="#top">top</a> '
@@ -84,6 +85,10 @@ def report(tmp_path_factory):
             '<div class="cell_output"><div class="output stderr"><pre>warning: x</pre></div></div>'
         ),
         "dark.html": _page('<img src="transparent.png">'),
+        "caption.html": _page(
+            '<figure><img src="opaque.png"><figcaption><span class="caption-number">Fig. 12 '
+            "</span>Fig. 3.5 · the thesis's figure, numbered twice</figcaption></figure>"
+        ),
     }
     for name, html in pages.items():
         (site / name).write_text(html)
@@ -108,6 +113,7 @@ def test_sound_page_passes(report):
         ("rawtex.html", "raw_tex", "alpha"),
         ("traceback.html", "cell_errors", "Traceback"),
         ("stderr.html", "cell_errors", "warning"),
+        ("caption.html", "double_numbered", "Fig. 12"),
     ],
 )
 def test_each_assertion_fails_on_a_broken_page(report, page, field, expect):

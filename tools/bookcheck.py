@@ -107,6 +107,12 @@ const dark = arguments[0];
     if (o.textContent.includes("Traceback (most recent call last)")
         && !bad.some(b => o.contains(b))) out.cell_errors.push(o.textContent.trim().slice(0, 160));
   }
+  // a caption carries one number: the builder's ("Fig. 12") or the book's own label, not both
+  const label = /(?:^|\s)(?:Fig\.|Figure|Table|Extra)\s+[0-9]+(?:\.[0-9a-z]+)?/g;
+  out.double_numbered = [...document.querySelectorAll("figcaption, .caption")]
+    .map(c => c.textContent.trim().replace(/\s+/g, " "))
+    .filter(t => (t.slice(0, 60).match(label) || []).length > 1)
+    .map(t => t.slice(0, 80));
   out.links = [...document.querySelectorAll("a[href]")].map(a => a.href);
   out.ids = [...document.querySelectorAll("[id]")].map(e => e.id)
     .concat([...document.querySelectorAll("a[name]")].map(a => a.name));
@@ -165,6 +171,7 @@ class PageReport:
     links: int = 0
     broken_links: list = dataclasses.field(default_factory=list)
     illegible_dark: list = dataclasses.field(default_factory=list)
+    double_numbered: list = dataclasses.field(default_factory=list)
     screenshot: str = ""
 
     def problems(self) -> list[str]:
@@ -177,6 +184,7 @@ class PageReport:
             "cell_errors",
             "broken_links",
             "illegible_dark",
+            "double_numbered",
         ):
             for item in getattr(self, name):
                 out.append(f"{self.page} [{self.mode}] {name}: {item}")
@@ -332,6 +340,7 @@ def check_site(
                     raw_tex=res["raw_tex"],
                     cell_errors=res["cell_errors"],
                     illegible_dark=res["illegible"],
+                    double_numbered=res["double_numbered"],
                 )
                 if mode == "light":
                     ids[page] = set(res["ids"])
