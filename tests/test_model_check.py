@@ -90,7 +90,7 @@ def test_measuring_leaves_the_models_random_streams_alone():
 
 
 def test_the_replay_window_keeps_the_most_recent_transitions_and_checkpoints():
-    from thesis_rl.rl.dyna_ppo import load_model_state, model_state
+    from thesis_rl.rl.dynamics import load_model_state, model_state
 
     cfg = ModelConfig(mc_iterations=4, fit_passes=1, replay_size=700)
     model = EnvModel(4, 2, cfg, seed=0)

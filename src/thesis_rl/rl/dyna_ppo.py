@@ -54,7 +54,7 @@ import torch
 
 from thesis_rl.core.validation import check_field_types
 from thesis_rl.rl import gates, ppo
-from thesis_rl.rl.dynamics import EnvModel, ModelConfig
+from thesis_rl.rl.dynamics import EnvModel, ModelConfig, load_model_state, model_state
 from thesis_rl.rl.gates import GATES
 from thesis_rl.rl.model_check import COLUMNS as CHECK_COLUMNS
 from thesis_rl.rl.model_check import ModelCheck
@@ -394,56 +394,6 @@ class DynaHook:
             return None
         ctx = gates.GateContext(mu, sigma, self.cfg.gate_k, threshold, p_e, rng, k_cal)
         return lambda x, s: gate.accept(ctx, x, s)
-
-
-def model_state(model: EnvModel) -> dict[str, Any]:
-    """Everything of an :class:`~thesis_rl.rl.dynamics.EnvModel` that its next fit or prediction
-    depends on: the
-    networks, the flat Adam state, the three normalisers, both RNGs and whether it is fitted."""
-    norms = ("obs_norm", "target_norm", "reward_norm")
-    return {
-        "transitions": [m.state_dict() for m in model.transitions],
-        "reward": model.reward.state_dict(),
-        "termination": model.termination.state_dict(),
-        "opt": model.opt.state_dict(),
-        "norms": {
-            k: {
-                "n": int(getattr(model, k).n),
-                "mean": torch.from_numpy(getattr(model, k).mean.copy()),
-                "m2": torch.from_numpy(getattr(model, k).m2.copy()),
-            }
-            for k in norms
-        },
-        "gen": model.gen.get_state(),
-        "rng": model.rng.bit_generator.state,
-        "fitted": bool(model.fitted),
-        "window": None
-        if model.window is None
-        else {k: torch.from_numpy(np.ascontiguousarray(v)) for k, v in model.window.items()},
-    }
-
-
-def load_model_state(model: EnvModel, state: dict[str, Any]) -> None:
-    """Restore :func:`model_state` into ``model``, an
-    :class:`~thesis_rl.rl.dynamics.EnvModel` of the same shapes."""
-    if len(state["transitions"]) != len(model.transitions):
-        raise ValueError(
-            f"checkpoint has {len(state['transitions'])} transition models, this model "
-            f"{len(model.transitions)}"
-        )
-    for m, sd in zip(model.transitions, state["transitions"]):
-        m.load_state_dict(sd)
-    model.reward.load_state_dict(state["reward"])
-    model.termination.load_state_dict(state["termination"])
-    model.opt.load_state_dict(state["opt"])
-    for k, v in state["norms"].items():
-        norm = getattr(model, k)
-        norm.n, norm.mean, norm.m2 = int(v["n"]), v["mean"].numpy().copy(), v["m2"].numpy().copy()
-    model.gen.set_state(state["gen"])
-    model.rng.bit_generator.state = state["rng"]
-    model.fitted = bool(state["fitted"])
-    window = state.get("window")
-    model.window = None if window is None else {k: v.numpy().copy() for k, v in window.items()}
 
 
 def train(
