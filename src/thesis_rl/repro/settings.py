@@ -428,6 +428,9 @@ DECIDING_STEPS = {
     "Hopper-v5/gates": 300_000,
     "Hopper-v5/convergence": 1_000_000,
 }
+"""Environment steps per run of each part of the deciding grid (ours: the thesis gives no
+budget; Hopper's 300k doubles the stored grid's 100-200k, and the convergence runs go to PPO's
+MuJoCo budget of 1M)."""
 DECIDING_SEEDS = {
     "Hopper-v5": tuple(range(10)),
     "Pendulum-v1": tuple(range(10)),

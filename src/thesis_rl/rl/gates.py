@@ -49,7 +49,7 @@ def variance_gate(
 ) -> np.ndarray:
     """§3.1's reading: reject "if the prediction variance is beyond the confidence interval".
     Accept iff in every dimension the prediction's band ŝ ± spread (the MC-dropout standard
-    deviation) lies within μ ± kσ, i.e. |ŝ - μ| + spread <= kσ."""
+    deviation) lies within μ ± kσ, i.e. ``abs(ŝ - μ) + spread <= kσ``."""
     return np.all(np.abs(next_obs - mu) + spread <= k * sigma, axis=-1)
 
 
