@@ -179,6 +179,12 @@ def _status_table(env, parent: str, data) -> list[nodes.Node]:
     return [table, summary]
 
 
+def _keep_numfig(app: Sphinx, config) -> None:
+    given = {**getattr(config, "_raw_config", {}), **getattr(config, "_overrides", {})}
+    if "numfig" in given and getattr(app, "_buildername", "html") != "latex":
+        config.numfig = str(given["numfig"]).lower() not in ("false", "0", "")
+
+
 def setup(app: Sphinx) -> dict:
     app.add_config_value("thesis_book_library_key", "", "env")
     app.add_config_value("thesis_book_always_reread", [], "env")
@@ -189,6 +195,10 @@ def setup(app: Sphinx) -> dict:
         if getattr(listener, "handler", None) is sphinx_thebe.init_thebe_core:
             app.disconnect(listener.id)
     app.connect("config-inited", _config_inited, priority=400)  # before html_extra_path is validated (800)
+    # sphinx-jupyterbook-latex turns numfig on for every builder at config-inited; the HTML book
+    # numbers its captions itself (the thesis's "Fig. 3.5 ·", or "Extra 3.a ·"), so the config's
+    # numfig wins, set after that extension's handler (priority 500)
+    app.connect("config-inited", _keep_numfig, priority=900)
     app.connect("env-get-outdated", _always_reread)
     app.connect("env-updated", _env_updated)
     app.add_node(ExecStatusNode)
