@@ -61,7 +61,8 @@ def report(tmp_path_factory):
     pages = {
         "index.html": _page(
             '<h1 id="top">Sound page</h1><img src="opaque.png">'
-            "<figure><figcaption>Fig. 3.5 · one number per caption</figcaption></figure>"
+            "<figure><figcaption>Fig. 3.5 · one number per caption, which may cite Table 3.2"
+            "</figcaption></figure>"
             '<p>Inline <span class="math">\\(x^2 + \\frac{1}{2}\\)</span> and a price of $5.</p>'
             '<div class="math">\\[\\mathrm{lr} = \\alpha\\]</div>'
             '<p><a href="other.html#sec">a section</a> <a href="#top">top</a> '

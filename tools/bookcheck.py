@@ -108,10 +108,12 @@ const dark = arguments[0];
         && !bad.some(b => o.contains(b))) out.cell_errors.push(o.textContent.trim().slice(0, 160));
   }
   // a caption carries one number: the builder's ("Fig. 12") or the book's own label, not both
-  const label = /(?:^|\s)(?:Fig\.|Figure|Table|Extra)\s+[0-9]+(?:\.[0-9a-z]+)?/g;
+  // (a number, then straight away another: "Fig. 12 Our Fig. 3.5", "Fig. 1 Extra 2.a")
+  const num = String.raw`(?:Fig\.|Figure|Table|Extra)\s+[0-9]+(?:\.[0-9a-z]+)?`;
+  const twice = new RegExp(String.raw`^${num}[.:]?\s+(?:S&B\s+|Our\s+)?${num}`);
   out.double_numbered = [...document.querySelectorAll("figcaption, .caption")]
     .map(c => c.textContent.trim().replace(/\s+/g, " "))
-    .filter(t => (t.slice(0, 60).match(label) || []).length > 1)
+    .filter(t => twice.test(t))
     .map(t => t.slice(0, 80));
   out.links = [...document.querySelectorAll("a[href]")].map(a => a.href);
   out.ids = [...document.querySelectorAll("[id]")].map(e => e.id)
