@@ -66,37 +66,23 @@ def env_limit(env_id: str, steps: int = 20_000, policy: bool = False) -> float:
     return steps / spent
 
 
-def ppo_pair(cfg: ppo.PPOConfig, k: int) -> dict[str, float]:
-    """Steps per CPU-second of a population of k and of k separate runs (UPDATES updates each)."""
+def pair(cfg: ppo.PPOConfig, k: int, dyna: dyna_ppo.DynaPPOConfig | None = None) -> dict:
+    """Steps per CPU-second of a population of k and of k separate runs (UPDATES updates each);
+    with ``dyna``, every run has its Dyna-PPO hook (built inside the timed part)."""
+
+    def hook(seed):
+        return None if dyna is None else dyna_ppo.make_hook(dyna, seed)
+
     steps = UPDATES * cfg.horizon * k
     t0 = cpu()
-    pop = ppo.Population(cfg, range(k))
+    pop = ppo.Population(cfg, range(k), hooks=[hook(s) for s in range(k)])
     for _ in range(UPDATES):
         pop.step()
     pop.close()
     t_pop = cpu() - t0
     t0 = cpu()
     for seed in range(k):
-        runner = ppo.Runner(cfg, seed)
-        for _ in range(UPDATES):
-            runner.update(runner.collect())
-        runner.close()
-    t_sep = cpu() - t0
-    return {"population": steps / t_pop, "separate": steps / t_sep, "ratio": t_sep / t_pop}
-
-
-def dyna_pair(cfg: dyna_ppo.DynaPPOConfig, k: int) -> dict[str, float]:
-    steps = UPDATES * cfg.ppo.horizon * k
-    t0 = cpu()
-    hooks = [dyna_ppo.make_hook(cfg, s) for s in range(k)]
-    pop = ppo.Population(cfg.ppo, range(k), hooks=hooks)
-    for _ in range(UPDATES):
-        pop.step()
-    pop.close()
-    t_pop = cpu() - t0
-    t0 = cpu()
-    for seed in range(k):
-        runner = ppo.Runner(cfg.ppo, seed, extra_transitions=dyna_ppo.make_hook(cfg, seed))
+        runner = ppo.Runner(cfg, seed, extra_transitions=hook(seed))
         for _ in range(UPDATES):
             runner.update(runner.collect())
         runner.close()
@@ -126,9 +112,9 @@ def main() -> None:
     runs = {}
     for env_id in ("Hopper-v5", "Pendulum-v1"):
         cfg = dataclasses.replace(base, env_id=env_id)
-        runs[f"ppo {env_id}"] = {k: ppo_pair(cfg, k) for k in SIZES}
+        runs[f"ppo {env_id}"] = {k: pair(cfg, k) for k in SIZES}
     dyna = dyna_ppo.make_config(env_id="Hopper-v5", gate="centred")
-    runs["dyna_ppo+gate Hopper-v5"] = {k: dyna_pair(dyna, k) for k in SIZES}
+    runs["dyna_ppo+gate Hopper-v5"] = {k: pair(dyna.ppo, k, dyna) for k in SIZES}
     out["runs"] = runs
     single = runs["ppo Hopper-v5"][1]["separate"]
     out["single_ppo_fraction_of_rollout_limit"] = (
