@@ -73,6 +73,8 @@ PYTEST_JOBS ?= 2
 # Reported lines are those of build/lint/<chapter>.py; each cell there starts with "# %%".
 LINT_DIR := build/lint
 LINT_NOTEBOOK_IGNORE := E402,B018
+# A chapter's code lines fit the book's text column at 1280 px (book/_ext/static/thesis_book.css).
+CHAPTER_LINE_LENGTH := 79
 define CODE_CELLS_PY
 import pathlib, sys
 import jupytext
@@ -89,7 +91,7 @@ lint: $(STAMP)
 	$(BIN)/ruff format --check src tests benchmarks tools
 	rm -rf $(LINT_DIR) && mkdir -p $(LINT_DIR)
 	$(BIN)/python -c "$$CODE_CELLS_PY" $(LINT_DIR) $(CHAPTERS)
-	$(BIN)/ruff check --extend-ignore $(LINT_NOTEBOOK_IGNORE) $(patsubst book/%.md,$(LINT_DIR)/%.py,$(CHAPTERS))
+	$(BIN)/ruff check --line-length $(CHAPTER_LINE_LENGTH) --extend-ignore $(LINT_NOTEBOOK_IGNORE) $(patsubst book/%.md,$(LINT_DIR)/%.py,$(CHAPTERS))
 
 test: $(STAMP) lint
 	rm -rf $(NB_DIR) $(CLAIMS_DIR) && mkdir -p $(NB_DIR)

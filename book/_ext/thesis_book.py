@@ -78,6 +78,8 @@ def _config_inited(app: Sphinx, config) -> None:
     export.mkdir(parents=True, exist_ok=True)
     os.environ["THESIS_RL_CLAIMS_EXPORT_DIR"] = str(export)
     config.html_extra_path = [p for p in config.html_extra_path if "claims_export" not in str(p)] + [str(export)]
+    static = str(Path(__file__).parent / "static")  # the book's stylesheet (static/thesis_book.css)
+    config.html_static_path = [p for p in config.html_static_path if str(p) != static] + [static]
     for kind in (".jupyter_cache", "claims", "claims_export"):
         if kind != "claims" or os.environ["THESIS_RL_CLAIMS_DIR"] == str(build / "claims" / key):
             _prune(build / kind, key)
@@ -201,6 +203,7 @@ def setup(app: Sphinx) -> dict:
     app.connect("config-inited", _keep_numfig, priority=900)
     app.connect("env-get-outdated", _always_reread)
     app.connect("env-updated", _env_updated)
+    app.add_css_file("thesis_book.css")
     app.add_node(ExecStatusNode)
     app.add_directive("thesis-exec-status", ExecStatus)
     app.add_post_transform(ExecStatusTransform)
