@@ -7,6 +7,7 @@ SPEC_HASH := $(shell cat pyproject.toml requirements.lock | sha256sum | cut -c1-
 STAMP := $(VENV)/.installed-$(SPEC_HASH)
 BENCH_STAMP := $(VENV)/.bench-$(SPEC_HASH)
 RAY_STAMP := $(VENV)/.ray-$(SPEC_HASH)
+LAB_STAMP := $(VENV)/.lab-$(SPEC_HASH)
 # pyproject.toml requires Python 3.11: checked before .venv is created or anything installed.
 PYTHON_VERSION := 3.11
 CHECK_PYTHON = v=$$($(PYTHON) -c 'import sys; print("%d.%d" % sys.version_info[:2])' 2>/dev/null); \
@@ -23,7 +24,7 @@ CLAIMS_DIR := $(CURDIR)/build/claims
 # Chapters are the MyST notebooks under book/ (plain pages carry no jupytext header).
 CHAPTERS := $(shell grep -l "format_name: myst" book/*.md 2>/dev/null)
 
-.PHONY: help venv lint test book check chromium bench clean check-python check-ray
+.PHONY: help venv lint test book check chromium bench clean check-python check-ray lab check-lab
 
 help:
 	@echo "make book   - create .venv if needed and build the HTML book at THESIS_RL_SCALE (default: book)"
@@ -33,6 +34,9 @@ help:
 	@echo "make bench  - benchmarks (ratios against peer implementations); BENCH_ARGS="ppo -- --quick" selects and passes flags"
 	@echo "make clean  - remove build outputs (keeps .venv)"
 	@echo "make check-ray - install the 'ray' extra and test thesis-rl sweep --backend ray on a local Ray instance"
+	@echo "make lab    - install the 'lab' extra (JupyterLab + jupytext) and open the chapters book/*.md as notebooks;"
+	@echo "              LAB_ARGS=--no-browser passes flags to jupyter lab (THESIS_RL_SCALE=smoke make lab: fast runs)"
+	@echo "make check-lab - install the 'lab' extra; test a chapter opened and saved through JupyterLab, and run headless"
 
 venv: $(STAMP)
 
@@ -54,6 +58,26 @@ $(RAY_STAMP): $(STAMP)
 # The Ray backend of thesis-rl sweep on a local Ray instance: same results as the local backend.
 check-ray: $(RAY_STAMP)
 	THESIS_RL_TEST_RAY=1 $(BIN)/python -m pytest -q tests/test_sweep_ray.py -p no:cacheprovider
+
+# The student's path: JupyterLab (the 'lab' extra) in .venv, serving book/. jupytext's contents
+# manager opens the chapters (book/*.md) as notebooks and saves them back as .md; the settings
+# override, in .venv only, makes that what a double click does (Open With -> Editor edits the text).
+LAB_OVERRIDES := $(VENV)/share/jupyter/lab/settings/overrides.json
+$(LAB_STAMP): $(STAMP)
+	$(BIN)/python -m pip install --quiet -c requirements.lock -e ".[dev,lab]"
+	mkdir -p $(dir $(LAB_OVERRIDES))
+	echo '{"@jupyterlab/docmanager-extension:plugin": {"defaultViewers":' \
+	  '{"markdown": "Jupytext Notebook", "myst": "Jupytext Notebook"}}}' > $(LAB_OVERRIDES)
+	touch $@
+
+# A kernel started from a chapter runs in book/ and sees THESIS_RL_SCALE (default: book). As root
+# (a container), jupyter refuses to start without --allow-root, so it is passed there.
+lab: $(LAB_STAMP)
+	$(BIN)/jupyter lab $(if $(filter 0,$(shell id -u)),--allow-root) $(LAB_ARGS) book/
+
+# A chapter converted with jupytext runs headless with jupyter execute at smoke scale.
+check-lab: $(LAB_STAMP)
+	THESIS_RL_TEST_LAB=1 $(BIN)/python -m pytest -q tests/test_lab.py -p no:cacheprovider
 
 $(BENCH_STAMP): $(STAMP)
 	$(BIN)/python -m pip install --quiet -c requirements.lock -e ".[dev,bench]"
@@ -123,6 +147,8 @@ check: $(STAMP) chromium
 	$(BIN)/python tools/bookcheck.py _build/html --screenshots _build/screenshots --json _build/bookcheck.json
 	# thesis-rl sweep --backend ray on a local Ray instance gives the local backend's results
 	$(MAKE) --no-print-directory check-ray
+	# the student's path: make lab's extra installs, and a chapter opens and runs through it
+	$(MAKE) --no-print-directory check-lab
 
 # Debian's browser for make check: installed with apt-get when absent (as root, e.g. in CI)
 chromium:
