@@ -84,7 +84,8 @@ $(BENCH_STAMP): $(STAMP)
 	touch $@
 
 NOTEBOOKS := $(patsubst book/%.md,$(NB_DIR)/%.ipynb,$(CHAPTERS))
-SCORECARD_NB := $(filter %scorecard.ipynb,$(NOTEBOOKS))
+# the pages that read the claims every other chapter recorded: the scorecard and the preface
+SCORECARD_NB := $(filter %scorecard.ipynb %preface.ipynb,$(NOTEBOOKS))
 # pytest-xdist workers for make test (both cores); PYTEST_JOBS=0 runs everything in one process.
 PYTEST_JOBS ?= 2
 
@@ -123,7 +124,7 @@ test: $(STAMP) lint
 	THESIS_RL_SCALE=smoke THESIS_RL_CLAIMS_DIR=$(CLAIMS_DIR) \
 	  $(BIN)/python -m pytest -n $(PYTEST_JOBS) --dist worksteal tests $(filter-out $(SCORECARD_NB),$(NOTEBOOKS)) \
 	  --nbmake --nbmake-timeout=600 -p no:cacheprovider
-	# the scorecard chapter reads the claims every other chapter recorded, so it runs after them
+	# the scorecard and the preface read the claims every other chapter recorded: they run after them
 	THESIS_RL_SCALE=smoke THESIS_RL_CLAIMS_DIR=$(CLAIMS_DIR) \
 	  $(BIN)/python -m pytest $(SCORECARD_NB) --nbmake --nbmake-timeout=600 -p no:cacheprovider
 

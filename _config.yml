@@ -40,8 +40,9 @@ sphinx:
   local_extensions:
     thesis_book: book/_ext
   config:
-    # pages that read what other pages recorded: re-read and re-executed on every build
-    thesis_book_always_reread: ["book/06b_scorecard"]
+    # pages that read what other pages recorded: re-read and re-executed on every build, after
+    # every other page
+    thesis_book_always_reread: ["book/06b_scorecard", "book/00_preface"]
     html_context:
       # an explicit colour mode: without one the theme logs "Got invalid theme mode" on a first visit
       default_mode: auto

@@ -18,6 +18,7 @@ why = bookcheck.browser_available()
 pytestmark = pytest.mark.skipif(why is not None, reason=f"browser check needs Chromium: {why}")
 
 HEAD = """<!DOCTYPE html><html><head><meta charset="utf-8">
+<meta name="viewport" content="width=device-width, initial-scale=1">
 <script>document.documentElement.dataset.theme = localStorage.getItem("theme") || "light";</script>
 <style>html[data-theme=dark] body{background:#121212;color:#eee}</style>
 {extra}</head><body>"""
@@ -90,10 +91,35 @@ def report(tmp_path_factory):
             '<figure><img src="opaque.png"><figcaption><span class="caption-number">Fig. 12 '
             "</span>Fig. 3.5 · the thesis's figure, numbered twice</figcaption></figure>"
         ),
+        "code.html": _page(
+            '<article style="width:300px"><div class="highlight"><pre style="overflow-x:auto">'
+            + "x = 1  # "
+            + "a long comment " * 12
+            + "</pre></div><div class='cell_output'><pre style='overflow-x:auto'>"
+            + "an output may scroll " * 12
+            + "</pre></div></article>"
+        ),
+        "table.html": _page(
+            '<article style="width:300px"><div style="overflow-x:auto"><table><tr>'
+            + "<td>a&nbsp;wide&nbsp;cell</td>" * 12
+            + "</tr></table></div></article>"
+        ),
+        "tall.html": _page(
+            '<article style="width:600px"><table><tr><td>'
+            + "tall<br>" * 40
+            + "</td></tr></table></article>"
+        ),
+        "phone.html": _page(
+            '<article><p style="width:700px">a fixed 700 px paragraph</p>'
+            '<div style="overflow-x:auto"><p style="width:900px">in its own scroll box</p></div>'
+            "</article>"
+        ),
     }
     for name, html in pages.items():
         (site / name).write_text(html)
-    return bookcheck.check_site(site, screenshots=site / "shots")
+    return bookcheck.check_site(
+        site, screenshots=site / "shots", phone_pages=("index.html", "phone.html")
+    )
 
 
 def test_sound_page_passes(report):
@@ -115,11 +141,24 @@ def test_sound_page_passes(report):
         ("traceback.html", "cell_errors", "Traceback"),
         ("stderr.html", "cell_errors", "warning"),
         ("caption.html", "double_numbered", "Fig. 12"),
+        ("code.html", "cut_code", "a long comment"),
+        ("table.html", "wide_tables", "a wide cell"),
+        ("tall.html", "tall_rows", "tall"),
     ],
 )
 def test_each_assertion_fails_on_a_broken_page(report, page, field, expect):
     found = getattr(report.by_page(page), field)
     assert any(expect in str(item) for item in found), found
+
+
+def test_layout_checks_spare_outputs_scroll_boxes_and_the_desktop(report):
+    assert len(report.by_page("code.html").cut_code) == 1  # the code, not the output below it
+    assert not report.by_page("tall.html").wide_tables  # a tall row in a table that fits
+    assert not report.by_page("phone.html").problems()  # 700 px fit the desktop window
+    phone = report.by_page("phone.html", "phone")
+    assert len(phone.sticks_out) == 1 and phone.sticks_out[0].startswith("p.")
+    assert not report.by_page("index.html", "phone").problems()
+    assert Path(phone.screenshot).name == "phone-phone.png"
 
 
 def test_broken_links_and_anchors_fail(report):
@@ -134,5 +173,5 @@ def test_transparent_figure_with_black_text_fails_in_dark_mode(report):
 
 
 def test_report_is_not_ok_and_main_exits_nonzero(report, tmp_path):
-    assert not report.ok and len(report.problems) >= 8
+    assert not report.ok and len(report.problems) >= 12
     assert bookcheck.main([str(tmp_path)]) == 2  # no index.html: a clear error, not a pass

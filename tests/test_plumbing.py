@@ -268,7 +268,9 @@ def test_a_failed_or_missing_check_withholds_the_verdict(tmp_path):
     assert json.loads(path.read_text())["verdict"] == claims.CHECK_FAILED
     verdicts = dict(zip(*(scorecard.table(tmp_path)[k] for k in ("claim", "verdict"))))
     assert verdicts == {check.id: claims.NOT_REPRODUCED, c.id: claims.CHECK_FAILED}
-    assert "rests on ch3.check.model_beats_copy" in scorecard.html(tmp_path)
+    line = scorecard.claim_line(c, claims.checks_of(claims.load_all(tmp_path)))
+    assert "rests on" in line and "ch3.check.model_beats_copy" in line
+    assert line.count("class='sc-badge'") == 2  # the claim's verdict and its failing check's
     with pytest.raises(ValueError, match="does not rest on other checks"):
         dataclasses.replace(check, checks=("x",))
 
@@ -342,7 +344,7 @@ def test_other_readings_roundtrip_get_their_own_verdict_and_export(tmp_path):
         and "pseudo-code" in rows[0]["other_readings"]
     )
     html = scorecard.html(tmp_path / "rec")
-    assert "<details>" in html and "pseudo-code reading" in html and "text reading" in html
+    assert "class='sc-claim'" in html and "pseudo-code reading" in html and "text reading" in html
     with pytest.raises(ValueError, match="inside its own interval"):
         claims.Reading("bad", Estimate(5.0, 0.0, 1.0, 3))
 
@@ -353,8 +355,52 @@ def test_scorecard_html_groups_by_chapter_and_escapes(tmp_path):
     claims.record(c, tmp_path)
     out = scorecard.html(tmp_path)
     assert "Chapter 2" in out and "A &lt; B &amp; more" in out
-    assert out.count("class='sc-badge'") == 2  # one in the summary, one in the row
-    assert "sc-bar" in out and "white-space:nowrap" in out
+    assert out.count("class='sc-badge'") == 2  # one in the summary, one on the claim's line
+    assert "sc-bar" in out and out.count("<details class='sc-claim'") == 1
+    assert "data-key='verdict'" in out and "data-key='chapter'" in out and "<script>" in out
+
+
+def test_a_record_carries_its_page_and_run_files_with_commits_and_command(tmp_path, monkeypatch):
+    folder = tmp_path / "data" / "dyna_ppo"
+    files = [
+        results.save_run(
+            folder / f"ppo__Hopper-v5_paper_s{s}.json",
+            {"x": [1.0]},
+            config={},
+            seed=s,
+            scale="paper",
+            extra={"git_commit": f"abc{s}def0123"},
+        )
+        for s in (0, 1, 2)
+    ]
+    other = results.save_run(
+        tmp_path / "elsewhere" / "odd.json",
+        {"x": [1.0]},
+        config={},
+        seed=0,
+        scale="paper",
+        command="make odd",
+        extra={"git_commit": None},
+    )
+    monkeypatch.setenv(claims.PAGE_ENV_VAR, "book/03_confidence")
+    c = dataclasses.replace(make_claim(2.0, 1.0, 3.0), runs=[*files, other], section="table-3-1")
+    (tmp_path / "rec").mkdir()
+    claims.record(c, tmp_path / "rec")
+    (loaded,) = claims.load_all(tmp_path / "rec")
+    assert loaded.page == "book/03_confidence"
+    assert loaded.runs[str(files[1])] == "abc1def0123" and loaded.runs[str(other)] == ""
+    cmds = scorecard.commands(loaded.runs)
+    assert cmds[0] == (
+        f"thesis-rl run dyna_ppo --scale paper --out-dir {tmp_path / 'data'} "
+        "--variant ppo__Hopper-v5 --seeds 0-2"
+    )
+    assert cmds[1:] == ["make odd"]
+    line = scorecard.claim_line(loaded, {}, here="book/06b_scorecard")
+    assert "href='03_confidence.html#table-3-1'" in line and "abc0def" in line
+    monkeypatch.delenv(claims.PAGE_ENV_VAR)
+    live = dataclasses.replace(make_claim(2.0, 1.0, 3.0), id="live")
+    claims.record(live, tmp_path / "rec")
+    assert "computed on that page" in scorecard.claim_line(claims.load_all(tmp_path / "rec")[0], {})
 
 
 def test_runs_needed_scales_with_the_ci_width_to_the_nearer_of_0_and_the_thesis():
@@ -412,3 +458,20 @@ def test_detectable_effect_matches_the_paired_t_test_power_tables():
     assert stats.detectable_effect(1.0, 30) < stats.detectable_effect(1.0, 10)
     with pytest.raises(ValueError, match="at least 2 runs"):
         stats.detectable_effect(1.0, 1)
+
+
+def test_headlines_count_the_verdicts_of_each_headline_from_the_records(tmp_path):
+    empty = scorecard.headlines(tmp_path / "none")
+    assert empty.count("not measured in this build") == len(scorecard.HEADLINES)
+    rec = tmp_path / "rec"
+    rec.mkdir()
+    for i, (v, lo, hi) in enumerate([(2.0, 1.0, 3.0), (0.0, -1.0, 1.0)]):
+        c = dataclasses.replace(make_claim(v, lo, hi), id=f"ch3.table3_1.env{i}", page="book/03_x")
+        claims.record(c, rec)
+    claims.record(dataclasses.replace(make_claim(1.0, 0.5, 2.0), id="ch9.other"), rec)
+    out = scorecard.headlines(rec, here="book/00_preface")
+    first = out.split("Table 3.1", 1)[1].split("</p>", 1)[0]
+    assert "of 2 measured claims, 1 reproduced, 1 inconclusive (paper scale)." in first
+    assert "href='03_x.html'" in first
+    assert out.count("<details class='sc-claim'") == 2  # ch9.other is no headline
+    assert out.count("not measured in this build") == len(scorecard.HEADLINES) - 1

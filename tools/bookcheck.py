@@ -12,7 +12,17 @@ offline). On every page it asserts:
 - no raw TeX left in the text (``$...$`` with TeX inside, ``\\(``, ``\\[``, ``$$``, ``\\frac`` ...);
 - every internal link resolves to a file, and every ``#anchor`` to an id on its target page;
 - no traceback or stderr in a cell output;
-- in dark mode, no image with transparent pixels and dark ink shown on a dark background.
+- in dark mode, no image with transparent pixels and dark ink shown on a dark background;
+- no caption carries two figure numbers (the builder's "Fig. 12" and the thesis's "Fig. 3.5");
+- no code line is cut: no visible code ``pre`` (outside cell outputs) is wider inside than its box
+  (``scrollWidth > clientWidth``);
+- no table is wider than the article's text column, and no table row is taller than a quarter of
+  the window (Sphinx's generated index tables, ``indextable``, are layout, not content);
+- on a phone (390 px wide, emulated), the pages in ``PHONE_PAGES`` have nothing that sticks out
+  to the right, outside the scroll boxes of their own (an ancestor with ``overflow-x`` auto,
+  scroll or hidden).
+
+The window is 1280 x 1000 px.
 
 A screenshot of each page (light) and of each page with figures (dark, scrolled to its first
 figure) goes to the screenshot folder. ``python -m thesis_rl.bookcheck _build/html`` prints a
@@ -47,12 +57,15 @@ FLAGS = (
     "--disable-component-update",
     "--disable-sync",
     "--disable-dev-shm-usage",
-    "--window-size=1366,1000",
+    "--window-size=1280,1000",
     # no network: only the loopback server resolves
     "--host-resolver-rules=MAP * ~NOTFOUND , EXCLUDE 127.0.0.1",
 )
 SKIP_DIRS = {"_static", "_sources", "_images", "_downloads"}
 NO_SCREENSHOT = {"genindex.html", "search.html", "py-modindex.html"}
+PHONE_PAGES = ("index.html", "book/00_preface.html", "book/06b_scorecard.html")
+"""Pages also checked (and shot) at a phone's width; pages missing from a site are skipped."""
+PHONE = {"width": 390, "height": 844, "deviceScaleFactor": 2, "mobile": True}
 
 # Runs in the page once it has loaded: waits for MathJax and the images, then measures everything.
 PROBE_JS = r"""
@@ -115,6 +128,41 @@ const dark = arguments[0];
     .map(c => c.textContent.trim().replace(/\s+/g, " "))
     .filter(t => twice.test(t))
     .map(t => t.slice(0, 80));
+  // layout: cut code, over-wide tables, over-tall rows, content sticking out on a phone
+  const shown = e => e.getClientRects().length > 0 && getComputedStyle(e).visibility !== "hidden";
+  const article = document.querySelector("article.bd-article") || document.querySelector("article")
+    || document.body;
+  const acs = getComputedStyle(article);
+  const column = article.clientWidth - parseFloat(acs.paddingLeft) - parseFloat(acs.paddingRight);
+  out.column_px = column;
+  out.cut_code = [...document.querySelectorAll("pre")]
+    .filter(p => !p.closest(".cell_output, .output") && shown(p)
+                 && p.scrollWidth > p.clientWidth + 1)
+    .map(p => {
+      const long = p.textContent.split("\n").reduce((a, b) => b.length > a.length ? b : a, "");
+      return `${p.scrollWidth - p.clientWidth} px over: ${long.trim().slice(0, 90)}`;
+    });
+  const layout = t => !t.closest("table.indextable, table.modindextable");
+  out.wide_tables = [...document.querySelectorAll("table")]
+    .filter(t => layout(t) && shown(t) && t.getBoundingClientRect().width > column + 1)
+    .map(t => `${Math.round(t.getBoundingClientRect().width)} px > ${Math.round(column)} px: `
+              + t.textContent.trim().replace(/\s+/g, " ").slice(0, 60));
+  out.tall_rows = [...document.querySelectorAll("tr")]
+    .filter(r => layout(r) && shown(r) && r.getBoundingClientRect().height > innerHeight / 4)
+    .map(r => `${Math.round(r.getBoundingClientRect().height)} px: `
+              + r.textContent.trim().replace(/\s+/g, " ").slice(0, 60));
+  const viewport = document.documentElement.clientWidth;  // the layout viewport (390 on a phone)
+  const clipped = e => {
+    for (let a = e.parentElement; a && a !== document.body; a = a.parentElement)
+      if (["auto", "scroll", "hidden", "clip"].includes(getComputedStyle(a).overflowX)) return true;
+    return false;
+  };
+  out.sticks_out = [...document.body.querySelectorAll("*")]
+    .filter(e => shown(e) && e.getBoundingClientRect().right > viewport + 1 && !clipped(e)
+                 && !e.closest("script, style, noscript, .bd-sidebar-primary"))
+    .slice(0, 20)
+    .map(e => `${e.tagName.toLowerCase()}.${String(e.className).split(" ")[0]} right edge `
+              + `${Math.round(e.getBoundingClientRect().right)} px`);
   out.links = [...document.querySelectorAll("a[href]")].map(a => a.href);
   out.ids = [...document.querySelectorAll("[id]")].map(e => e.id)
     .concat([...document.querySelectorAll("a[name]")].map(a => a.name));
@@ -174,6 +222,11 @@ class PageReport:
     broken_links: list = dataclasses.field(default_factory=list)
     illegible_dark: list = dataclasses.field(default_factory=list)
     double_numbered: list = dataclasses.field(default_factory=list)
+    cut_code: list = dataclasses.field(default_factory=list)
+    wide_tables: list = dataclasses.field(default_factory=list)
+    tall_rows: list = dataclasses.field(default_factory=list)
+    sticks_out: list = dataclasses.field(default_factory=list)
+    column_px: float = 0.0
     screenshot: str = ""
 
     def problems(self) -> list[str]:
@@ -187,6 +240,10 @@ class PageReport:
             "broken_links",
             "illegible_dark",
             "double_numbered",
+            "cut_code",
+            "wide_tables",
+            "tall_rows",
+            "sticks_out",
         ):
             for item in getattr(self, name):
                 out.append(f"{self.page} [{self.mode}] {name}: {item}")
@@ -213,8 +270,9 @@ class Report:
     def summary(self) -> str:
         light = [p for p in self.pages if p.mode == "light"]
         dark = [p for p in self.pages if p.mode == "dark"]
+        phone = [p for p in self.pages if p.mode == "phone"]
         return (
-            f"{len(light)} pages ({len(dark)} also in dark mode): "
+            f"{len(light)} pages ({len(dark)} also in dark mode, {len(phone)} on a phone): "
             f"{sum(p.images for p in light)} images, {sum(p.math for p in light)} math elements, "
             f"{sum(p.links for p in light)} links checked; "
             f"{len(self.problems)} problems"
@@ -287,16 +345,19 @@ def _console_errors(drv) -> list[str]:
 def _shot_name(page: str, mode: str) -> str:
     return (
         page.replace("/", "__").removesuffix(".html")
-        + ("" if mode == "light" else "-dark")
+        + ("" if mode == "light" else f"-{mode}")
         + ".png"
     )
 
 
 def check_site(
-    root: str | Path, screenshots: str | Path | None = None, pages: list[str] | None = None
+    root: str | Path,
+    screenshots: str | Path | None = None,
+    pages: list[str] | None = None,
+    phone_pages: tuple[str, ...] = PHONE_PAGES,
 ) -> Report:
-    """Load every page of the HTML tree ``root`` in headless Chromium (light, then dark mode) and
-    check it."""
+    """Load every page of the HTML tree ``root`` in headless Chromium (light, then dark mode, then
+    :data:`PHONE_PAGES` at a phone's width) and check it."""
     why = browser_available()
     if why:
         raise RuntimeError(why)
@@ -318,14 +379,19 @@ def check_site(
     profile = Path(tempfile.mkdtemp(prefix="bookcheck-profile-"))
     drv = _driver(profile)
     try:
-        for mode in ("light", "dark"):
+        for mode in ("light", "dark", "phone"):
+            if mode == "phone":
+                drv.execute_script(
+                    "localStorage.setItem('mode', 'light');localStorage.setItem('theme', 'light');"
+                )
+                drv.execute_cdp_cmd("Emulation.setDeviceMetricsOverride", PHONE)
             if mode == "dark":
                 drv.get(base + pages[0])
                 drv.execute_script(
                     "localStorage.setItem('mode', 'dark'); localStorage.setItem('theme', 'dark');"
                 )
                 drv.get_log("browser")  # drop this bootstrap load's log
-            for page in pages:
+            for page in pages if mode != "phone" else [p for p in phone_pages if p in pages]:
                 drv.get(base + page)
                 res = drv.execute_async_script(PROBE_JS, mode == "dark")
                 if mode == "dark" and not res["images"]:
@@ -343,7 +409,16 @@ def check_site(
                     cell_errors=res["cell_errors"],
                     illegible_dark=res["illegible"],
                     double_numbered=res["double_numbered"],
+                    column_px=res["column_px"],
                 )
+                if mode == "light":  # the layout at 1280 px (dark mode lays out the same)
+                    rep.cut_code = res["cut_code"]
+                    rep.wide_tables = res["wide_tables"]
+                    rep.tall_rows = res["tall_rows"]
+                if mode == "phone":  # only what a phone's width breaks; the rest is checked above
+                    rep.sticks_out = res["sticks_out"]
+                    for name in ("untypeset_math", "raw_tex", "cell_errors", "double_numbered"):
+                        setattr(rep, name, [])
                 if mode == "light":
                     ids[page] = set(res["ids"])
                     links[page] = res["links"]

@@ -90,6 +90,21 @@ def _config_inited(app: Sphinx, config) -> None:
     sphinx_thebe.init_thebe_core(app, None, None)
 
 
+def _read_last(app: Sphinx, env, docnames: list[str]) -> None:
+    """Pages that read what other pages recorded (``thesis_book_always_reread``) are read, and so
+    executed, after every other page."""
+    last = [d for d in app.config.thesis_book_always_reread if d in docnames]
+    for d in last:
+        docnames.remove(d)
+    docnames.extend(last)
+
+
+def _page_being_read(app: Sphinx, docname: str, source: list[str]) -> None:
+    """The page about to be executed, for its claim records (``thesis_rl.repro.claims``'s
+    ``PAGE_ENV_VAR``): the kernel that executes it inherits this environment."""
+    os.environ["THESIS_RL_PAGE"] = docname
+
+
 def _claims_fingerprint() -> tuple:
     d = Path(os.environ.get("THESIS_RL_CLAIMS_DIR", ""))
     return tuple(sorted((p.name, p.stat().st_mtime_ns) for p in d.glob("*.json"))) if d.is_dir() else ()
@@ -202,6 +217,8 @@ def setup(app: Sphinx) -> dict:
     # numfig wins, set after that extension's handler (priority 500)
     app.connect("config-inited", _keep_numfig, priority=900)
     app.connect("env-get-outdated", _always_reread)
+    app.connect("env-before-read-docs", _read_last)
+    app.connect("source-read", _page_being_read)
     app.connect("env-updated", _env_updated)
     app.add_css_file("thesis_book.css")
     app.add_node(ExecStatusNode)

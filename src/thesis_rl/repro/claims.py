@@ -21,6 +21,12 @@ Conventions for the numbers (so one rule fits all claims):
 
 :func:`thesis_rl.repro.scorecard.export` writes every record as ``claims.json`` and
 ``claims.csv`` (the scorecard page links them).
+
+Provenance: a record names the book page that measured it (``page``, set by the book build through
+``$THESIS_RL_PAGE``; ``section``, a MyST label on that page, where the chapter gives one) and the
+stored run files its numbers come from (``runs``, paths under the project root, each with the git
+commit that produced it, read from the file when the claim is recorded). The scorecard turns the
+run files into the ``thesis-rl run`` command that regenerates them.
 """
 
 from __future__ import annotations
@@ -32,7 +38,7 @@ import os
 from pathlib import Path
 from typing import Any, Literal
 
-from thesis_rl.core.results import atomic_write_text
+from thesis_rl.core.results import RunFileError, atomic_write_text, load_run, project_root
 from thesis_rl.core.scale import check_scale
 from thesis_rl.core.stats import Estimate
 
@@ -45,6 +51,9 @@ RUNS_CAP = 1000
 """Above this many runs, "runs needed to decide" is said in words ("more than 1,000 runs")."""
 ENV_VAR = "THESIS_RL_CLAIMS_DIR"
 EXPORT_ENV_VAR = "THESIS_RL_CLAIMS_EXPORT_DIR"
+PAGE_ENV_VAR = "THESIS_RL_PAGE"
+"""The book page (Sphinx docname, e.g. ``book/03_confidence``) being executed; the book build
+sets it, and :func:`record` writes it into records that do not name their page."""
 
 
 def claims_dir() -> Path:
@@ -100,6 +109,9 @@ class Claim:
     reading: str = ""  # the reading the verdict uses, where the thesis allows several
     other_readings: tuple[Reading, ...] = ()
     checks: tuple[str, ...] = ()  # ids of the validity checks (kind "check") the verdict rests on
+    page: str = ""  # the book page that measured it (docname); record() fills it from the build
+    section: str = ""  # a MyST label on that page, for a link to the section
+    runs: Any = ()  # run files (paths under the project root) -> their git commit ("" unknown)
 
     def __post_init__(self) -> None:
         if not self.id or any(c.isspace() for c in self.id):
@@ -117,6 +129,7 @@ class Claim:
         check_scale(self.scale)
         object.__setattr__(self, "other_readings", tuple(self.other_readings))
         object.__setattr__(self, "checks", tuple(self.checks))
+        object.__setattr__(self, "runs", _run_map(self.runs))
         if self.kind == "check" and self.checks:
             raise ValueError(f"{self.id}: a check does not rest on other checks")
         if not all(isinstance(r, Reading) for r in self.other_readings):
@@ -232,9 +245,48 @@ def _recorded_checks(claim: Claim, directory: Path) -> dict[str, Claim]:
     return out
 
 
+def _run_map(runs: Any) -> dict[str, str]:
+    """``runs`` (paths, or a path -> commit mapping) as sorted paths relative to the project root
+    -> commit."""
+    pairs = runs.items() if isinstance(runs, dict) else ((r, "") for r in runs)
+    root = project_root().resolve()
+    out = {}
+    for path, commit in pairs:
+        p = Path(path)
+        if p.is_absolute():
+            try:
+                p = p.resolve().relative_to(root)
+            except ValueError:
+                pass  # outside the checkout: kept as given
+        out[p.as_posix()] = str(commit or "")
+    return dict(sorted(out.items()))
+
+
+def _with_commits(runs: dict[str, str]) -> dict[str, str]:
+    """Each run file's git commit, read from its metadata where not given ("" when unreadable)."""
+    out = {}
+    for path, commit in runs.items():
+        if not commit:
+            full = Path(path) if Path(path).is_absolute() else project_root() / path
+            try:
+                commit = str(load_run(full).meta.get("git_commit") or "")
+            except (OSError, RunFileError, ValueError):
+                commit = ""
+        out[path] = commit
+    return out
+
+
 def record(claim: Claim, directory: str | os.PathLike | None = None) -> Path:
-    """Write ``claim`` (with its computed verdict) to the registry; return the file path."""
+    """Write ``claim`` (with its computed verdict) to the registry; return the file path.
+
+    A claim that names no page gets ``$THESIS_RL_PAGE`` (the page the book build is executing),
+    and its run files get the git commit stored in each (see the module docstring)."""
     directory = Path(directory) if directory is not None else claims_dir()
+    claim = dataclasses.replace(
+        claim,
+        page=claim.page or os.environ.get(PAGE_ENV_VAR, ""),
+        runs=_with_commits(claim.runs),
+    )
     doc = dataclasses.asdict(claim)
     checks = _recorded_checks(claim, directory)
     doc["verdict"] = verdict(claim, checks)
@@ -267,6 +319,7 @@ def _load(path: Path) -> Claim:
             Reading(**{**r, "ours": Estimate(**r["ours"])}) for r in doc.get("other_readings", ())
         )
         doc["checks"] = tuple(doc.get("checks", ()))
+        doc["runs"] = dict(doc.get("runs", {}))
         return Claim(**doc)
     except (json.JSONDecodeError, KeyError, TypeError, AttributeError, ValueError) as exc:
         raise ValueError(

@@ -25,6 +25,7 @@ from thesis_rl.repro.claims import (
     VERDICTS,
     Claim,
     checks_of,
+    claims_dir,
     export_dir,
     load_all,
     runs_needed_text,
@@ -170,22 +171,77 @@ _COLOURS = {
 }
 _CSS = """
 <style>
-.sc-wrap{overflow-x:auto;margin-bottom:1.5em}
-table.scorecard{min-width:1100px;width:100%;font-size:0.84em;border-collapse:collapse;word-break:normal;
-  overflow-wrap:normal;hyphens:none}
-table.scorecard td,table.scorecard th{vertical-align:top;padding:5px 7px;
-  border-bottom:1px solid #8884;text-align:left}
-table.scorecard td.sc-num,table.scorecard td.sc-nowrap{white-space:nowrap}
-table.scorecard small{opacity:.75}
+.sc{font-size:.92em;container:sc / inline-size}
+.sc-wrap{overflow-x:auto;max-width:100%;margin-bottom:1em}
 .sc-badge{display:inline-block;padding:1px 8px;border-radius:10px;font-size:.85em;font-weight:600;
   white-space:nowrap;line-height:1.6}
-.sc-prov{display:inline-block;padding:0 6px;border:1px solid currentColor;border-radius:10px;
-  font-size:.75em;white-space:nowrap;opacity:.8;margin-top:2px}
-.sc-bar{display:flex;height:14px;border-radius:4px;overflow:hidden;min-width:200px;max-width:420px}
+.sc-tag{display:inline-block;padding:0 6px;border:1px solid currentColor;border-radius:10px;
+  font-size:.75em;white-space:nowrap;opacity:.8;margin:0 2px}
+.sc-bar{display:flex;height:14px;border-radius:4px;overflow:hidden;width:12em;max-width:30vw}
 .sc-bar span{display:block;height:100%}
-table.sc-summary td{padding:3px 8px;vertical-align:middle;white-space:nowrap}
-.scorecard details summary{cursor:pointer;white-space:nowrap}
+table.sc-summary{border-collapse:collapse}
+table.sc-summary td,table.sc-summary th{padding:3px 8px;vertical-align:middle;text-align:left}
+.sc-filters{display:flex;flex-wrap:wrap;gap:4px 6px;align-items:center;margin:.6em 0 1em}
+.sc-filters button{font:inherit;font-size:.85em;padding:1px 9px;border-radius:10px;cursor:pointer;
+  border:1px solid #8888;background:transparent;color:inherit}
+.sc-filters button[aria-pressed=true]{background:#8884;font-weight:600}
+.sc-filters .sc-label{font-size:.85em;opacity:.75;margin-left:6px}
+details.sc-claim{border-bottom:1px solid #8884}
+details.sc-claim>summary,.sc-head{display:grid;gap:2px 10px;padding:6px 2px;
+  grid-template-columns:11em minmax(0,1fr) 8em 13em;align-items:baseline}
+details.sc-claim>summary{cursor:pointer;list-style:none}
+details.sc-claim>summary::-webkit-details-marker{display:none}
+details.sc-claim>summary>.sc-v::before{content:"\\25B8  ";opacity:.6}
+details.sc-claim[open]>summary>.sc-v::before{content:"\\25BE  "}
+details.sc-claim>summary span{min-width:0;overflow-wrap:anywhere}
+.sc-n{display:contents}
+.sc-head{font-weight:600;font-size:.85em;border-bottom:2px solid #8886;padding:2px}
+.sc-num{font-variant-numeric:tabular-nums}
+.sc-more{padding:4px 2px 10px 1em;font-size:.92em}
+.sc-more dl{display:grid;grid-template-columns:9em minmax(0,1fr);gap:3px 10px;margin:0}
+.sc-more dt{font-weight:600;opacity:.8}
+.sc-more dd{margin:0;min-width:0;overflow-wrap:anywhere}
+.sc-more ul{margin:0;padding-left:1.2em}
+.sc-more code,.sc code{font-size:.85em;overflow-wrap:anywhere;white-space:normal}
+.sc small{opacity:.75}
+@container sc (max-width:820px){
+  details.sc-claim>summary{grid-template-columns:10.5em minmax(0,1fr)}
+  .sc-n{display:block;grid-column:2}
+  .sc-n>.sc-num:not(:empty)+.sc-num::before{content:" \\00B7  "}
+  .sc-head{display:none}
+}
+@container sc (max-width:520px){
+  details.sc-claim>summary{grid-template-columns:minmax(0,1fr)}
+  .sc-n{grid-column:1}
+  .sc-more{padding-left:2px}
+  .sc-more dl{grid-template-columns:minmax(0,1fr)}
+  .sc-more dt{margin-top:4px}
+}
 </style>
+"""
+_JS = """
+<script>
+(function(){
+  const root = document.currentScript.closest('.sc') || document;
+  const state = {chapter: 'all', verdict: 'all'};
+  function apply(){
+    root.querySelectorAll('details.sc-claim').forEach(d => {
+      const ok = (state.chapter === 'all' || d.dataset.chapter === state.chapter)
+        && (state.verdict === 'all' || d.dataset.verdict === state.verdict);
+      d.hidden = !ok;
+    });
+    root.querySelectorAll('.sc-group').forEach(g => {
+      g.hidden = !g.querySelector('details.sc-claim:not([hidden])');
+    });
+  }
+  root.querySelectorAll('.sc-filters button').forEach(b => b.addEventListener('click', () => {
+    state[b.dataset.key] = b.dataset.value;
+    root.querySelectorAll(`.sc-filters button[data-key=${b.dataset.key}]`)
+      .forEach(o => o.setAttribute('aria-pressed', String(o === b)));
+    apply();
+  }));
+})();
+</script>
 """
 
 
@@ -195,17 +251,162 @@ def _badge(v: str) -> str:
 
 
 def _fmt(e: Estimate, unit: str) -> str:
-    return f"{e.value:.4g}{unit}<br><small>[{e.low:.4g}, {e.high:.4g}], n&nbsp;=&nbsp;{e.n}</small>"
+    return f"{e.value:.3g}{unit} <small>[{e.low:.3g}, {e.high:.3g}], n&nbsp;=&nbsp;{e.n}</small>"
 
 
-def html(directory: str | os.PathLike | None = None) -> str:
-    """The scorecard as HTML, per chapter: a verdict summary (badges, a stacked bar), then a table.
+def _seed_text(seeds: list[int]) -> str:
+    """Seeds as the CLI's --seeds value: "0-9" for a range, else "0,3,7"."""
+    seeds = sorted(set(seeds))
+    if len(seeds) > 2 and seeds == list(range(seeds[0], seeds[-1] + 1)):
+        return f"{seeds[0]}-{seeds[-1]}"
+    return ",".join(map(str, seeds))
 
-    Each row: the thesis's words and source, the thesis's number, ours with its 95 % CI, a verdict
-    badge (marked provisional below paper scale), the scale, the reading used, and the other
-    readings collapsed. Implementation checks (kind ``check``) are summarised apart from thesis
-    claims.
-    """
+
+def commands(runs: dict[str, str]) -> list[str]:
+    """The ``thesis-rl run`` commands that regenerate the run files ``runs`` (paths under the
+    project root). A file named by :func:`~thesis_rl.repro.experiments.run_file` in a folder named
+    after a registered experiment gets that experiment's command, one per folder and scale;
+    another file's command is the one stored in its metadata."""
+    from thesis_rl.core.results import RunFileError, load_run, project_root
+    from thesis_rl.repro import experiments
+
+    groups: dict[tuple[str, str, str], tuple[set, set]] = {}
+    out: list[str] = []
+    for path in runs:
+        p = Path(path)
+        try:
+            variant, scale, seed = experiments.parse_run_file(p)
+            exp = experiments.get(p.parent.name)
+            known = variant in exp.variants(scale)
+        except ValueError:
+            known = False
+        if known:
+            key = (p.parent.name, scale, p.parent.parent.as_posix())
+            variants, seeds = groups.setdefault(key, (set(), set()))
+            variants.add(variant)
+            seeds.add(seed)
+            continue
+        try:
+            stored = load_run(p if p.is_absolute() else project_root() / p).meta.get("command")
+        except (OSError, RunFileError, ValueError):
+            stored = None
+        if stored and stored not in out:
+            out.append(str(stored))
+    for (name, scale, folder), (variants, seeds) in sorted(groups.items()):
+        chosen = "".join(f" --variant {v}" for v in sorted(variants))
+        out.insert(
+            0,
+            f"thesis-rl run {name} --scale {scale} --out-dir {folder}{chosen} "
+            f"--seeds {_seed_text(sorted(seeds))}",
+        )
+    return out
+
+
+def _page_link(c: Claim, here: str) -> str:
+    """A relative link from the page ``here`` (docname) to the page and section of ``c``."""
+    import posixpath
+
+    if not c.page:
+        return ""
+    rel = posixpath.relpath(c.page + ".html", posixpath.dirname(here) or ".")
+    return rel + (f"#{c.section}" if c.section else "")
+
+
+def _provenance(c: Claim, here: str, esc) -> str:
+    """Where a claim was measured, the run files it rests on (with their commits) and the command
+    that regenerates them, as the items of a definition list."""
+    items = []
+    link = _page_link(c, here)
+    if link:
+        title = c.page.rsplit("/", 1)[-1]
+        items.append(f"<dt>measured on</dt><dd><a href='{esc(link)}'>{esc(title)}</a></dd>")
+    if c.runs:
+        folders: dict[str, list[str]] = {}
+        for path, commit in c.runs.items():
+            folders.setdefault(str(Path(path).parent.as_posix()), []).append(commit[:7] or "?")
+        files = "; ".join(
+            f"{len(cs)} in <code>{esc(f)}/</code> (commit{'s' if len(set(cs)) > 1 else ''} "
+            f"{esc(', '.join(sorted(set(cs))))})"
+            for f, cs in folders.items()
+        )
+        items.append(f"<dt>run files</dt><dd>{files}</dd>")
+        cmds = "".join(f"<li><code>{esc(x)}</code></li>" for x in commands(c.runs))
+        if cmds:
+            items.append(f"<dt>regenerate</dt><dd><ul>{cmds}</ul></dd>")
+    else:
+        items.append(
+            f"<dt>runs</dt><dd>computed on that page while the book was built "
+            f"({esc(c.scale)} scale); rebuild it to regenerate</dd>"
+        )
+    return "".join(items)
+
+
+def _details(c: Claim, checks: dict[str, Claim], here: str, esc) -> str:
+    """What opens below a claim's line: reading, checks, runs needed, notes, provenance."""
+    unit = esc(f" {c.unit}" if c.unit else "")
+    rows = [f"<dt>record</dt><dd><code>{esc(c.id)}</code> &middot; {esc(c.kind)}</dd>"]
+    scale = esc(c.scale) + (" <span class='sc-tag'>provisional</span>" if c.provisional else "")
+    rows.append(f"<dt>scale</dt><dd>{scale}</dd>")
+    reading = (f"<b>{esc(c.reading)}</b>: " if c.reading else "") + esc(c.measure)
+    rows.append(f"<dt>reading used</dt><dd>{reading}</dd>")
+    if c.note:
+        rows.append(f"<dt>note</dt><dd>{esc(c.note)}</dd>")
+    if c.checks:
+        lines = []
+        for k in c.checks:
+            chk = checks.get(k)
+            state = _badge(verdict(chk)) if chk is not None else "<small>not recorded</small>"
+            lines.append(f"<li><code>{esc(k)}</code> {state}</li>")
+        rows.append(f"<dt>rests on</dt><dd><ul>{''.join(lines)}</ul></dd>")
+    needed = runs_needed_text(c)
+    if needed:
+        rows.append(f"<dt>runs needed to decide</dt><dd>{needed}, if the spread stays</dd>")
+    if c.other_readings:
+        items = "".join(
+            f"<li><b>{esc(r.name)}</b>: {_fmt(r.ours, unit)} {_badge(c.reading_verdict(r))}"
+            + (f"<br><small>{esc(r.measure)}</small>" if r.measure else "")
+            + (f"<br><small>{esc(r.note)}</small>" if r.note else "")
+            + "</li>"
+            for r in c.other_readings
+        )
+        rows.append(f"<dt>other readings</dt><dd><ul>{items}</ul></dd>")
+    rows.append(_provenance(c, here, esc))
+    return f"<div class='sc-more'><dl>{''.join(rows)}</dl></div>"
+
+
+def claim_line(c: Claim, checks: dict[str, Claim], here: str = "book/06b_scorecard") -> str:
+    """One claim as a line that opens on demand (an HTML ``details``): the verdict badge, the
+    thesis's words and source, the thesis's number, ours with its 95 % CI; below it, the reading,
+    checks, runs needed, other readings and provenance. ``here`` is the page it is shown on (for
+    the relative link to the page that measured it)."""
+    import html as html_lib
+
+    esc = html_lib.escape
+    unit = esc(f" {c.unit}" if c.unit else "")
+    v = verdict(c, checks)
+    tags = ""
+    if c.provisional:
+        tags += " <span class='sc-tag'>provisional</span>"
+    if c.depends_on_reading:
+        tags += " <span class='sc-tag'>depends on the reading</span>"
+    thesis_num = "" if c.thesis_value is None else f"<small>thesis</small> {c.thesis_value:g}{unit}"
+    return (
+        f"<details class='sc-claim' data-chapter='{esc(c.id.split('.')[0])}' "
+        f"data-verdict='{esc(v)}' data-kind='{esc(c.kind)}'>"
+        f"<summary><span class='sc-v'>{_badge(v)}{tags}</span>"
+        f"<span class='sc-s'>{esc(c.statement)} <small>{esc(c.source)}</small></span>"
+        f"<span class='sc-n'><span class='sc-num'>{thesis_num}</span>"
+        f"<span class='sc-num'><small>ours</small> {_fmt(c.ours, unit)}</span></span></summary>"
+        + _details(c, checks, here, esc)
+        + "</details>"
+    )
+
+
+def html(directory: str | os.PathLike | None = None, here: str = "book/06b_scorecard") -> str:
+    """The scorecard as HTML: a verdict summary per chapter (badges, a stacked bar), filters by
+    chapter and verdict (plain JavaScript, no network), then one line per claim that opens on
+    demand (:func:`claim_line`). Implementation checks (kind ``check``) are counted apart from
+    thesis claims. ``here`` is the page's docname, for relative links."""
     import html as html_lib
     from collections import Counter
 
@@ -231,7 +432,7 @@ def html(directory: str | os.PathLike | None = None) -> str:
         return (
             f"<tr><td><b>{esc(label)}</b></td><td>{len(group)}</td>"
             f"<td><div class='sc-bar'>{bar}</div></td>"
-            f"<td>{badges}</td><td><small>{prov} provisional</small></td></tr>"
+            f"<td>{badges} <small>{prov} provisional</small></td></tr>"
         )
 
     rows = []
@@ -241,74 +442,96 @@ def html(directory: str | os.PathLike | None = None) -> str:
         if thesis:
             rows.append(summary_row(_CHAPTERS.get(ch, ch), thesis))
         if own_checks:
-            rows.append(summary_row(f"{_CHAPTERS.get(ch, ch)}: implementation checks", own_checks))
+            rows.append(summary_row(f"{_CHAPTERS.get(ch, ch)}: checks", own_checks))
     scales = ", ".join(
         f"{n} at {s} scale" for s, n in sorted(Counter(c.scale for c in recs).items())
     )
+    present = Counter(verdict(c, checks) for c in recs)
+
+    def button(key: str, value: str, label: str) -> str:
+        pressed = "true" if value == "all" else "false"
+        return (
+            f"<button type='button' data-key='{key}' data-value='{esc(value)}' "
+            f"aria-pressed='{pressed}'>{esc(label)}</button>"
+        )
+
+    filters = (
+        "<div class='sc-filters'><span class='sc-label'>chapter</span>"
+        + button("chapter", "all", "all")
+        + "".join(button("chapter", ch, _CHAPTERS.get(ch, ch)) for ch in by_chapter)
+        + "<span class='sc-label'>verdict</span>"
+        + button("verdict", "all", "all")
+        + "".join(button("verdict", v, f"{v} ({present[v]})") for v in VERDICTS if present[v])
+        + "</div>"
+    )
+    head = (
+        "<div class='sc-head'><span>verdict</span><span>the thesis says</span>"
+        "<span>thesis's number</span><span>ours (95&nbsp;% CI)</span></div>"
+    )
     parts = [
+        "<div class='sc'>",
         _CSS,
         f"<p><b>{len(recs)} records</b> ({scales}).</p>",
         "<div class='sc-wrap'><table class='sc-summary'><tr><th>chapter</th><th>claims</th>"
-        "<th>verdicts</th><th></th><th></th></tr>" + "".join(rows) + "</table></div>",
+        "<th>verdicts</th><th></th></tr>" + "".join(rows) + "</table></div>",
+        filters,
     ]
-    head = (
-        "<tr><th style='width:25%'>the thesis says</th><th style='width:9%'>thesis's number</th>"
-        "<th style='width:11%'>ours (95&nbsp;% CI)</th><th style='width:12%'>verdict</th>"
-        "<th style='width:6%'>scale</th><th style='width:22%'>reading used</th>"
-        "<th style='width:15%'>other readings</th></tr>"
-    )
     for ch, group in by_chapter.items():
-        body = []
-        for c in group:
-            unit = f" {c.unit}" if c.unit else ""
-            thesis_num = "&mdash;" if c.thesis_value is None else f"{c.thesis_value:g}{esc(unit)}"
-            v = verdict(c, checks)
-            prov = "<br><span class='sc-prov'>provisional</span>" if c.provisional else ""
-            if c.depends_on_reading:
-                prov += "<br><span class='sc-prov'>depends on the reading</span>"
-            needed = runs_needed_text(c)
-            if needed:
-                prov += f"<br><small>{needed} would decide it</small>"
-            if v == CHECK_FAILED:
-                failed = [
-                    k for k in c.checks if k not in checks or verdict(checks[k]) != REPRODUCED
-                ]
-                prov += f"<br><small>rests on {esc(', '.join(failed))}</small>"
-            reading = (f"<b>{esc(c.reading)}</b><br>" if c.reading else "") + esc(c.measure)
-            if c.note:
-                reading += f"<br><small>{esc(c.note)}</small>"
-            if c.other_readings:
-                items = "".join(
-                    f"<li><b>{esc(r.name)}</b>: {_fmt(r.ours, esc(unit))} "
-                    f"{_badge(c.reading_verdict(r))}"
-                    + (f"<br><small>{esc(r.measure)}</small>" if r.measure else "")
-                    + (f"<br><small>{esc(r.note)}</small>" if r.note else "")
-                    + "</li>"
-                    for r in c.other_readings
-                )
-                others = (
-                    f"<details><summary>{len(c.other_readings)} other reading"
-                    f"{'s' if len(c.other_readings) > 1 else ''}</summary>"
-                    f"<ul>{items}</ul></details>"
-                )
-            else:
-                others = "<small>none</small>"
-            body.append(
-                "<tr>"
-                f"<td>{esc(c.statement)}<br><small>{esc(c.source)} &middot; {esc(c.kind)} &middot; "
-                f"<code>{esc(c.id)}</code></small></td>"
-                f"<td class='sc-num'>{thesis_num}</td>"
-                f"<td class='sc-num'>{_fmt(c.ours, esc(unit))}</td>"
-                f"<td class='sc-nowrap'>{_badge(v)}{prov}</td>"
-                f"<td class='sc-nowrap'>{esc(c.scale)}</td>"
-                f"<td>{reading}</td>"
-                f"<td>{others}</td>"
-                "</tr>"
-            )
+        lines = "".join(claim_line(c, checks, here) for c in group)
         parts.append(
-            f"<h3>{esc(_CHAPTERS.get(ch, ch))}</h3><div class='sc-wrap'><table class='scorecard'>"
-            + head
-            + "".join(body)
-            + "</table></div>"
+            f"<div class='sc-group' data-chapter='{esc(ch)}'>"
+            f"<h3>{esc(_CHAPTERS.get(ch, ch))}</h3>{head}{lines}</div>"
         )
+    parts += [_JS, "</div>"]
     return "\n".join(parts)
+
+
+HEADLINES = (
+    ("Table 3.1", ("ch3.table3_1.",), "Dyna-PPO improves on PPO, more so with the confidence gate"),
+    ("Fig. 3.6", ("ch3.fig3_6.",), "the ±σ gate improves on Dyna-PPO without it (Hopper)"),
+    ("Fig. 4.9", ("ch4.fig4_9.",), "PPO learns better from VAE/GAN codes than from VAE codes"),
+    ("Fig. 4.11", ("ch4.fig4_11.",), "the VAE scores better than VAE/GAN on dSprites' metric"),
+    (
+        "Figs. 5.2-5.3",
+        ("ch5.fig5_2.", "ch5.fig5_3."),
+        "an entropy-adaptive learning rate adapts faster than static ones",
+    ),
+)
+"""The thesis's headline results, for the preface: (its figure or table, the prefixes of the
+claim ids that measure it, what the thesis claims there)."""
+
+
+def headlines(directory: str | os.PathLike | None = None, here: str = "book/00_preface") -> str:
+    """The answer first: for each of :data:`HEADLINES`, its verdicts counted in one sentence,
+    a link to the page that measured it, and its claims as :func:`claim_line` lines. Read from
+    the claim records; a headline with no record says it was not measured in this build."""
+    import html as html_lib
+    from collections import Counter
+
+    esc = html_lib.escape
+    recs = load_all(directory) if Path(directory or claims_dir()).is_dir() else []
+    checks = checks_of(recs)
+    out = ["<div class='sc'>", _CSS]
+    for label, prefixes, says in HEADLINES:
+        group = [c for c in recs if c.id.startswith(prefixes)]
+        if not group:
+            sentence = "not measured in this build."
+            link = ""
+        else:
+            counts = Counter(verdict(c, checks) for c in group)
+            parts = [f"{counts[v]} {v}" for v in VERDICTS if counts[v]]
+            scales = sorted({c.scale for c in group})
+            sentence = (
+                f"of {len(group)} measured claim{'s' if len(group) > 1 else ''}, "
+                + ", ".join(parts)
+                + f" ({', '.join(scales)} scale)."
+            )
+            target = _page_link(group[0], here)
+            link = f" <a href='{esc(target)}'>Read it</a>." if target else ""
+        lines = "".join(claim_line(c, checks, here) for c in group)
+        out.append(
+            f"<div class='sc-group'><p><b>{esc(label)}</b> &middot; {esc(says)}: "
+            f"{esc(sentence)}{link}</p>{lines}</div>"
+        )
+    out.append("</div>")
+    return "\n".join(out)
