@@ -1,0 +1,116 @@
+"""Stored runs as per-seed arrays and tables (thesis_rl.repro.report)."""
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from thesis_rl.core import results
+from thesis_rl.core.stats import Estimate
+from thesis_rl.repro import report
+
+
+def _run(table, meta=None):
+    return results.Run(
+        meta=meta or {}, table={k: np.asarray(v) for k, v in table.items()}, path=None
+    )
+
+
+@pytest.fixture
+def grid():
+    return {
+        ("gate", "Task-v0", 2): _run({"r": [1.0, 2.0, 3.0], "n": [2, 4, 6]}),
+        ("gate", "Task-v0", 0): _run({"r": [0.0, np.nan, 4.0, 8.0], "n": [1, 1, 1, 1]}),
+        ("gate", "Other-v0", 1): _run({"r": [9.0], "n": [1]}),
+        ("base", "Task-v0", 0): _run({"r": [5.0, 5.0], "n": [1, 1]}),
+        ("base", "Task-v0", 1): _run({"r": [6.0, 6.0], "n": [1, 1]}),
+    }
+
+
+def test_by_seed_selects_one_variant_with_seeds_ascending(grid):
+    g = report.by_seed(grid, "gate", "Task-v0")
+    assert list(g) == [0, 2]
+    assert g[2] is grid[("gate", "Task-v0", 2)]
+    assert report.by_seed(grid, "gate", "Missing-v0") == {}
+    # a partial key selects nothing: the remaining element is not a seed
+    assert report.by_seed(grid, "gate") == {}
+
+
+def test_paired_seeds_is_the_sorted_intersection(grid):
+    g, b = report.by_seed(grid, "gate", "Task-v0"), report.by_seed(grid, "base", "Task-v0")
+    assert report.paired_seeds(g, b) == [0]
+    assert report.paired_seeds(b) == [0, 1]
+    with pytest.raises(ValueError, match="at least one"):
+        report.paired_seeds()
+
+
+def test_seed_columns_cut_each_run_and_keep_the_seed_order(grid):
+    g = report.by_seed(grid, "gate", "Task-v0")
+    cols = report.seed_columns(g, "r", first=3)
+    np.testing.assert_array_equal(cols[0], [0.0, np.nan, 4.0])
+    np.testing.assert_array_equal(cols[1], [1.0, 2.0, 3.0])
+    cols = report.seed_columns(g, "r", seeds=[2, 0])
+    assert [len(c) for c in cols] == [3, 4]
+    with pytest.raises(KeyError, match=r"seeds \[5\]"):
+        report.seed_columns(g, "r", seeds=[5])
+    with pytest.raises(KeyError, match="no column 'x'"):
+        report.seed_columns(g, "x")
+    with pytest.raises(ValueError, match="first"):
+        report.seed_columns(g, "r", first=0)
+
+
+def test_a_column_can_be_a_function_of_the_table(grid):
+    g = report.by_seed(grid, "gate", "Task-v0")
+    ratio = report.seed_columns(g, lambda t: t["r"] / t["n"])
+    np.testing.assert_allclose(ratio[1], [0.5, 0.5, 0.5])
+
+
+def test_stack_column_cuts_to_the_shortest_run(grid):
+    g = report.by_seed(grid, "gate", "Task-v0")
+    x = report.stack_column(g, "r")
+    assert x.shape == (2, 3)
+    np.testing.assert_array_equal(x[1], [1.0, 2.0, 3.0])
+    assert report.stack_column(g, "r", first=2).shape == (2, 2)
+    assert report.stack_column({}, "r").shape == (0, 0)
+
+
+def test_seed_means_skip_nan_or_keep_it(grid):
+    g = report.by_seed(grid, "gate", "Task-v0")
+    np.testing.assert_allclose(report.seed_means(g, "r"), [4.0, 2.0])
+    kept = report.seed_means(g, "r", skip_nan=False)
+    assert np.isnan(kept[0]) and kept[1] == 2.0
+    np.testing.assert_allclose(report.seed_means(g, "r", first=1), [0.0, 1.0])
+    # the same numbers as the loop it replaces
+    loop = np.array([np.nanmean(g[s].table["r"][:3]) for s in (0, 2)])
+    np.testing.assert_array_equal(report.seed_means(g, "r", first=3), loop)
+
+
+def test_meta_records_pool_the_seeds_in_order():
+    g = {
+        1: _run({"r": [0]}, {"diag": {"cal": [{"e": 3}]}}),
+        0: _run({"r": [0]}, {"diag": {"cal": [{"e": 1}, {"e": 2}]}}),
+    }
+    assert [c["e"] for c in report.meta_records(g, "diag", "cal")] == [1, 2, 3]
+    with pytest.raises(KeyError, match=r"seed 0: meta\['diag'\] has no 'k'"):
+        report.meta_records(g, "diag", "k")
+
+
+def test_concat_tables_stacks_rows_in_run_order():
+    runs = [_run({"a": [1, 2], "b": [3, 4]}), _run({"a": [5], "b": [6]})]
+    frame = report.concat_tables(runs)
+    pd.testing.assert_frame_equal(frame, pd.DataFrame({"a": [1, 2, 5], "b": [3, 4, 6]}))
+    with pytest.raises(ValueError, match="at least one"):
+        report.concat_tables([])
+
+
+def test_interval_text_formats_all_three_numbers():
+    e = Estimate(1.234, -0.25, 2.5, 5)
+    assert report.interval_text(e) == "1.234 [-0.250, 2.500]"
+    assert report.interval_text(e, "+.1f", unit=" %", show_n=True) == "+1.2 % [-0.2, +2.5] (n = 5)"
+    assert report.interval_text(None) == "not stored yet"
+    assert report.interval_text(None, missing="—") == "—"
+
+
+def test_estimate_fields_name_the_interval_ends():
+    fields = report.estimate_fields("gap", Estimate(np.float64(1.0), 0.5, 2.0, 3))
+    assert fields == {"gap": 1.0, "gap_lo": 0.5, "gap_hi": 2.0}
+    assert all(type(v) is float for v in fields.values())
