@@ -4,7 +4,11 @@
    Hopper-v5, epochs interleaved (so that machine load hits both alike). Each epoch is broken into
    rollout collection, model fitting, simulation (with the gate) and the policy update.
    Target: Dyna-PPO's epoch <= 1.5 x PPO's.
-2. MC-dropout inference: I = 20 passes as one batched (I·B)-row forward against a Python loop of
+2. The same for the primary model (``dyna_ci_res``: Δs prediction, normalised, fitted with early
+   stopping on a replay of the last 20,480 real transitions; ``settings.PRIMARY_MODEL``), epoch by
+   epoch: its cost grows with the replay until the replay is full (epoch 10), so the ratio is
+   reported at epoch 10 and at the last epoch. Target: <= 1.5 x, late epochs included.
+3. MC-dropout inference: I = 20 passes as one batched (I·B)-row forward against a Python loop of
    I passes, for B = 1 (one simulated chain) and B = 256.
 
     python benchmarks/bench_dyna_ppo.py [--quick]
@@ -31,9 +35,12 @@ from thesis_rl.core.results import atomic_write_text, package_versions  # noqa: 
 from thesis_rl.rl import dyna_ppo, dynamics, ppo  # noqa: E402
 
 
-def epoch_costs(epochs: int, seed: int = 0) -> dict[str, list[float]]:
-    """Interleaved epochs of a PPO agent and a Dyna-PPO (+ gate) agent, each with its own env."""
-    cfg = dyna_ppo.DynaPPOConfig()
+def epoch_costs(
+    epochs: int, seed: int = 0, cfg: dyna_ppo.DynaPPOConfig | None = None
+) -> dict[str, list[float]]:
+    """Interleaved epochs of a PPO agent and a Dyna-PPO (+ gate) agent, each with its own env
+    (``cfg``: the Dyna-PPO config, default the literal reading's)."""
+    cfg = cfg if cfg is not None else dyna_ppo.DynaPPOConfig()
     out = {
         k: []
         for k in (
@@ -120,6 +127,17 @@ def main() -> None:
     torch.set_num_threads(1)
     load0 = os.getloadavg()
     costs = epoch_costs(3 if quick else 12)
+    from thesis_rl.repro.settings import ARMS
+
+    primary_cfg = dyna_ppo.make_config(env_id="Hopper-v5", **ARMS["dyna_ci_res"])
+    n_primary = 4 if quick else 20
+    primary = epoch_costs(n_primary, cfg=primary_cfg)
+    ppo_s = np.add(primary["ppo_collect"], primary["ppo_update"])
+    dyna_s = np.sum(
+        [primary[k] for k in ("dyna_collect", "dyna_fit", "dyna_sim", "dyna_update")], 0
+    )
+    ratio = dyna_s / ppo_s
+    at10 = min(10, n_primary) - 1
     # the first epoch fits no model before simulating from scratch; keep it out of the medians
     skip = 1
     med = {k: statistics.median(v[skip:]) for k, v in costs.items()}
@@ -137,6 +155,15 @@ def main() -> None:
         "ppo_epoch_s": ppo_epoch,
         "dyna_epoch_s": dyna_epoch,
         "ratio_dyna_over_ppo": dyna_epoch / ppo_epoch,
+        "primary": {
+            "arm": "dyna_ci_res",
+            "epochs": n_primary,
+            "ratio_per_epoch": ratio.tolist(),
+            "seconds_per_epoch": {k: v for k, v in primary.items()},
+            "ratio_at_epoch_10": float(ratio[at10]),
+            "ratio_at_last_epoch": float(ratio[-1]),
+            "median_ratio_after_epoch_10": float(np.median(ratio[at10:])),
+        },
         "mc_dropout": {f"B={b}": mc_throughput(b, repeats=50 if quick else 200) for b in (1, 256)},
         "load_avg_at_end": os.getloadavg(),
     }
