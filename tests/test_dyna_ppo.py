@@ -309,3 +309,14 @@ def test_grid_tasks_are_unique_and_named_by_arm_env_seed(tmp_path):
     assert all(
         t.params["total_steps"] == 100_000 for t in tasks if t.params["env_id"] == "Pendulum-v1"
     )
+
+
+def test_load_deciding_keys_runs_by_arm_env_seed_and_the_1m_runs_apart(tmp_path):
+    from thesis_rl.core import results
+    from thesis_rl.repro import dyna_grid
+
+    for name in ("ppo__Hopper-v5_paper_s3", "dyna_res__Hopper-v5__1M_paper_s1"):
+        results.save_run(tmp_path / f"{name}.json", {"x": [1.0]}, config={}, seed=0, scale="paper")
+    (tmp_path / "dyna_ci_res__Hopper-v5_paper_s0.json.ckpt").write_bytes(b"unfinished")
+    runs = dyna_grid.load_deciding(tmp_path)
+    assert sorted(runs) == [("dyna_res", "Hopper-v5/1M", 1), ("ppo", "Hopper-v5", 3)]

@@ -63,7 +63,12 @@ FLAGS = (
 )
 SKIP_DIRS = {"_static", "_sources", "_images", "_downloads"}
 NO_SCREENSHOT = {"genindex.html", "search.html", "py-modindex.html"}
-PHONE_PAGES = ("index.html", "book/00_preface.html", "book/06b_scorecard.html")
+PHONE_PAGES = (
+    "index.html",
+    "book/00_preface.html",
+    "book/03_confidence.html",
+    "book/06b_scorecard.html",
+)
 """Pages also checked (and shot) at a phone's width; pages missing from a site are skipped."""
 PHONE = {"width": 390, "height": 844, "deviceScaleFactor": 2, "mobile": True}
 

@@ -25,6 +25,12 @@ from thesis_rl.repro.settings import (
 from thesis_rl.rl.dyna_ppo import make_config, train, train_population
 
 STORE = Path("data") / "dyna_ppo"
+DECIDING_STORE = Path("data") / "ch3_grid"
+"""Where ``thesis-rl run ch3_grid --scale paper --out-dir data`` stores the deciding grid."""
+MODEL_ARMS = {"literal": ("dyna", "dyna_ci"), "primary": ("dyna_res", "dyna_ci_res")}
+"""Table 3.1's two model arms (simulations, + confidence interval) for each reading of the
+transition model: the literal reading (s' predicted, this epoch's data) and the primary one
+(:data:`~thesis_rl.repro.settings.PRIMARY_MODEL`)."""
 
 
 def run_file(store: str | Path, arm: str, env_id: str, seed: int, scale: str = "paper") -> Path:
@@ -104,6 +110,21 @@ def load_grid(store: str | Path | None = None) -> dict[tuple[str, str, int], Any
         variant, _, seed = parse_run_file(path)
         arm, env_id = variant.split("__")
         runs[(arm, env_id, seed)] = load_run(path)
+    return runs
+
+
+def load_deciding(store: str | Path | None = None) -> dict[tuple[str, str, int], Any]:
+    """Every finished run file of the deciding grid (:data:`DECIDING_STORE`), keyed by
+    (arm, env_id, seed) like :func:`load_grid`; a convergence run (``<arm>__<env>__1M``) has
+    ``env_id`` ``"<env>/1M"``. Unfinished runs (a checkpoint, no run file) are absent."""
+    from thesis_rl.core.results import load_run, project_root
+
+    store = Path(store) if store is not None else project_root() / DECIDING_STORE
+    runs = {}
+    for path in sorted(store.glob("*__*_s*.json")):
+        variant, _, seed = parse_run_file(path)
+        arm, env_id, *part = variant.split("__")
+        runs[(arm, env_id + "".join(f"/{x}" for x in part), seed)] = load_run(path)
     return runs
 
 
