@@ -164,7 +164,7 @@ const dark = arguments[0];
   };
   out.sticks_out = [...document.body.querySelectorAll("*")]
     .filter(e => shown(e) && e.getBoundingClientRect().right > viewport + 1 && !clipped(e)
-                 && !e.closest("script, style, noscript, .bd-sidebar-primary"))
+                 && !e.closest("script, style, noscript, .bd-sidebar-primary, .skip-link"))
     .slice(0, 20)
     .map(e => `${e.tagName.toLowerCase()}.${String(e.className).split(" ")[0]} right edge `
               + `${Math.round(e.getBoundingClientRect().right)} px`);

@@ -188,7 +188,7 @@ table.sc-summary td,table.sc-summary th{padding:3px 8px;vertical-align:middle;te
 .sc-filters .sc-label{font-size:.85em;opacity:.75;margin-left:6px}
 details.sc-claim{border-bottom:1px solid #8884}
 details.sc-claim>summary,.sc-head{display:grid;gap:2px 10px;padding:6px 2px;
-  grid-template-columns:11em minmax(0,1fr) 8em 13em;align-items:baseline}
+  grid-template-columns:12.5em minmax(0,1fr) 8em 13em;align-items:baseline}
 details.sc-claim>summary{cursor:pointer;list-style:none}
 details.sc-claim>summary::-webkit-details-marker{display:none}
 details.sc-claim>summary>.sc-v::before{content:"\\25B8  ";opacity:.6}
@@ -204,8 +204,9 @@ details.sc-claim>summary span{min-width:0;overflow-wrap:anywhere}
 .sc-more ul{margin:0;padding-left:1.2em}
 .sc-more code,.sc code{font-size:.85em;overflow-wrap:anywhere;white-space:normal}
 .sc small{opacity:.75}
+.sc-count{white-space:nowrap;display:inline-block;margin:1px 0}
 @container sc (max-width:820px){
-  details.sc-claim>summary{grid-template-columns:10.5em minmax(0,1fr)}
+  details.sc-claim>summary{grid-template-columns:12.5em minmax(0,1fr)}
   .sc-n{display:block;grid-column:2}
   .sc-n>.sc-num:not(:empty)+.sc-num::before{content:" \\00B7  "}
   .sc-head{display:none}
@@ -214,6 +215,7 @@ details.sc-claim>summary span{min-width:0;overflow-wrap:anywhere}
   details.sc-claim>summary{grid-template-columns:minmax(0,1fr)}
   .sc-n{grid-column:1}
   .sc-more{padding-left:2px}
+  table.sc-summary td:nth-child(3),table.sc-summary th:nth-child(3){display:none}
   .sc-more dl{grid-template-columns:minmax(0,1fr)}
   .sc-more dt{margin-top:4px}
 }
@@ -421,7 +423,11 @@ def html(directory: str | os.PathLike | None = None, here: str = "book/06b_score
 
     def summary_row(label: str, group: list[Claim]) -> str:
         counts = Counter(verdict(c, checks) for c in group)
-        badges = " ".join(f"{_badge(v)}&nbsp;{counts[v]}" for v in VERDICTS if counts[v])
+        badges = " ".join(
+            f"<span class='sc-count'>{_badge(v)}&nbsp;{counts[v]}</span>"
+            for v in VERDICTS
+            if counts[v]
+        )
         bar = "".join(
             f"<span title='{v}: {counts[v]}' style='width:{100 * counts[v] / len(group):.1f}%;"
             f"background:{_COLOURS[v][0]}'></span>"
@@ -432,7 +438,7 @@ def html(directory: str | os.PathLike | None = None, here: str = "book/06b_score
         return (
             f"<tr><td><b>{esc(label)}</b></td><td>{len(group)}</td>"
             f"<td><div class='sc-bar'>{bar}</div></td>"
-            f"<td>{badges} <small>{prov} provisional</small></td></tr>"
+            f"<td>{badges} <small class='sc-count'>&middot; {prov} provisional</small></td></tr>"
         )
 
     rows = []
@@ -497,8 +503,8 @@ HEADLINES = (
         "an entropy-adaptive learning rate adapts faster than static ones",
     ),
 )
-"""The thesis's headline results, for the preface: (its figure or table, the prefixes of the
-claim ids that measure it, what the thesis claims there)."""
+"""The thesis's headline results for the preface, each as (its figure or table, the prefixes of
+the claim ids that measure it, what the thesis claims there)."""
 
 
 def headlines(directory: str | os.PathLike | None = None, here: str = "book/00_preface") -> str:

@@ -104,7 +104,7 @@ class CarRacingPage:
     ppo_seeds: tuple = (0, 1, 2)
     """training seeds of each PPO arm of Fig. 4.9 (the thesis's three)"""
     final_episodes: int = 100
-    """the last episodes of a run whose mean return scores it (ours: the end of Fig. 4.9's
+    """the last episodes of a run whose mean return scores it (ours, the end of Fig. 4.9's
     curves)"""
     smooth: int = 20
     """episodes in the trailing mean of Fig. 4.9's curves"""
