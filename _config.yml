@@ -35,8 +35,6 @@ bibtex_default_style: plain
 sphinx:
   extra_extensions:
     - sphinx.ext.autodoc
-    # numpy-style docstrings (Parameters / Returns sections) on the API page
-    - sphinx.ext.napoleon
     # MathJax 3 bundled with the build (pinned in pyproject.toml): math renders with no network
     - sphinx-mathjax-offline
   local_extensions:

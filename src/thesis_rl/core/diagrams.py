@@ -73,7 +73,7 @@ def tint(colour: str, amount: float = 0.8) -> tuple[float, float, float]:
 
 
 class DiagramFigure(Figure):
-    """A :class:`~matplotlib.figure.Figure` that shows itself as a PNG in any notebook.
+    """A matplotlib ``Figure`` that shows itself as a PNG in any notebook.
 
     Matplotlib's inline backend registers its PNG formatter only once pyplot has made a
     figure; a diagram is made without pyplot (no global state, nothing to close), so it brings
@@ -465,6 +465,6 @@ def arrow_tip(patch: FancyArrowPatch) -> tuple[float, float] | None:
 
 def note(ax: Axes, xy: tuple[float, float], text: str, *, fontsize: float = 8.0, **kw) -> Text:
     """Free text (a caption line or an aside) at ``xy`` inches; keyword arguments go to
-    :meth:`matplotlib.axes.Axes.text`."""
+    ``matplotlib.axes.Axes.text``."""
     kw = {"ha": "center", "va": "center", "color": INK, "linespacing": 1.25, **kw}
     return ax.text(xy[0], xy[1], text, fontsize=fontsize, zorder=5, gid=f"{GID}-note", **kw)

@@ -30,16 +30,16 @@ row (for example the ratio of two columns)."""
 def by_seed(runs: Mapping[tuple, Any], *key: Hashable) -> dict[int, Any]:
     """The runs of one variant of a grid, by seed.
 
-    Parameters
-    ----------
+    **Parameters**
+
     runs
         Runs keyed by tuples whose last element is the seed, such as
         ``(arm, env_id, seed)``.
     key
         One or more leading elements of the key that name the variant, such as ``arm, env_id``.
 
-    Returns
-    -------
+    **Returns**
+
     dict
         Seed -> run for every stored seed of that variant, seeds ascending; empty when
         none is stored.
@@ -52,13 +52,13 @@ def by_seed(runs: Mapping[tuple, Any], *key: Hashable) -> dict[int, Any]:
 def paired_seeds(*groups: Mapping[int, Any]) -> list[int]:
     """The seeds stored in every group, ascending: the seeds a paired comparison can use.
 
-    Parameters
-    ----------
+    **Parameters**
+
     groups
         One or more mappings seed -> run.
 
-    Returns
-    -------
+    **Returns**
+
     list of int
         The seeds common to all groups.
     """
@@ -99,8 +99,8 @@ def seed_columns(
 ) -> list[np.ndarray]:
     """One column of each seed's table, as a list of 1-D arrays (runs may differ in length).
 
-    Parameters
-    ----------
+    **Parameters**
+
     group
         Mapping seed -> run.
     column
@@ -110,8 +110,8 @@ def seed_columns(
     first
         Keep only the first ``first`` rows of each run (all of a shorter run's rows).
 
-    Returns
-    -------
+    **Returns**
+
     list of numpy.ndarray
         One array per seed.
     """
@@ -129,13 +129,13 @@ def stack_column(
 ) -> np.ndarray:
     """One column of each seed's table as a (seeds, rows) array, cut to the shortest run.
 
-    Parameters
-    ----------
+    **Parameters**
+
     group, column, seeds, first
         As for :func:`seed_columns`.
 
-    Returns
-    -------
+    **Returns**
+
     numpy.ndarray
         Shape (seeds, rows), where rows is the shortest run's length (or ``first`` if
         that is smaller); shape (0, 0) for an empty group.
@@ -157,16 +157,16 @@ def seed_means(
 ) -> np.ndarray:
     """The mean of one column over each seed's rows: one value per seed.
 
-    Parameters
-    ----------
+    **Parameters**
+
     group, column, seeds, first
         As for :func:`seed_columns`.
     skip_nan
         Average over the finite rows only (``numpy.nanmean``); with False a NaN row
         makes that seed's mean NaN.
 
-    Returns
-    -------
+    **Returns**
+
     numpy.ndarray
         Shape (seeds,), in the order of ``seeds``.
     """
@@ -178,16 +178,16 @@ def seed_means(
 def meta_records(group: Mapping[int, Any], *path: str) -> list[Any]:
     """The records listed at one place in each seed's ``meta``, pooled over seeds.
 
-    Parameters
-    ----------
+    **Parameters**
+
     group
         Mapping seed -> run.
     path
         The keys that lead from ``meta`` to a list, such as
         ``"diagnostics", "calibration"``.
 
-    Returns
-    -------
+    **Returns**
+
     list
         The lists' items, seeds ascending, each seed's items in their stored order.
     """
@@ -206,14 +206,14 @@ def meta_records(group: Mapping[int, Any], *path: str) -> list[Any]:
 def concat_tables(runs: Sequence[Any]) -> pd.DataFrame:
     """The tables of several runs as one ``pandas.DataFrame``, rows in run order.
 
-    Parameters
-    ----------
+    **Parameters**
+
     runs
         Runs whose tables share their columns (a column missing from one run is NaN in
         its rows).
 
-    Returns
-    -------
+    **Returns**
+
     pandas.DataFrame
         One row per row of every run, with a fresh index.
     """
@@ -232,8 +232,8 @@ def interval_text(
 ) -> str:
     """An estimate as text: ``value [low, high]``, each number formatted with ``spec``.
 
-    Parameters
-    ----------
+    **Parameters**
+
     e
         The estimate; None gives ``missing``.
     spec
@@ -245,8 +245,8 @@ def interval_text(
     missing
         The text for a missing estimate.
 
-    Returns
-    -------
+    **Returns**
+
     str
         For example ``+1.2 % [-0.3, +2.7] (n = 5)``.
     """
@@ -259,15 +259,15 @@ def interval_text(
 def estimate_fields(name: str, e: Estimate) -> dict[str, float]:
     """An estimate's three numbers under the names a page's text refers to.
 
-    Parameters
-    ----------
+    **Parameters**
+
     name
         The name of the value; the interval's ends get ``name`` + ``_lo`` and ``_hi``.
     e
         The estimate.
 
-    Returns
-    -------
+    **Returns**
+
     dict
         ``{name: value, name_lo: low, name_hi: high}``, as floats.
     """
