@@ -99,7 +99,7 @@ PYTEST_JOBS ?= 2
 LINT_DIR := build/lint
 LINT_NOTEBOOK_IGNORE := E402,B018
 # A chapter's code lines fit the book's text column at 1280 px (book/_ext/static/thesis_book.css).
-CHAPTER_LINE_LENGTH := 79
+CHAPTER_LINE_LENGTH := 76
 define CODE_CELLS_PY
 import pathlib, sys
 import jupytext
