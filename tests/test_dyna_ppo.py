@@ -224,6 +224,56 @@ def test_improvement_ratio_literal_and_sign_safe():
     ) == pytest.approx(10.0)
 
 
+def _run(**cols):
+    from thesis_rl.core.results import Run
+
+    return Run(meta={}, table={k: np.asarray(v, float) for k, v in cols.items()})
+
+
+def test_gate_summary_pools_candidates_and_counts_skipped_and_partial_epochs():
+    nan = np.nan
+    gated = _run(  # epoch 1 all accepted, epoch 2 skipped after 10 of 40, epoch 3 half kept
+        sim_candidates=[10, 40, 20],
+        sim_accepted=[10, 10, 10],
+        sim_kept=[10, 0, 10],
+        sim_skipped=[0, 1, 0],
+        selection_kl=[nan, 0.3, 0.1],
+    )
+    s = dyna_grid.gate_summary({("g", "E", 0): gated, ("other", "E", 0): gated}, "g", "E")
+    assert s["seeds"] == 1
+    assert s["accepted"] == pytest.approx(30 / 70)  # not the mean of 1, 1/4, 1/2
+    assert s["kept"] == pytest.approx(20 / 70)  # the skipped epoch's 10 are thrown away
+    assert s["skipped"] == pytest.approx(1 / 3)
+    assert s["partial"] == pytest.approx(2 / 3)
+    assert s["selection KL"] == pytest.approx(0.2)
+    with pytest.raises(KeyError, match="no runs"):
+        dyna_grid.gate_summary({}, "g", "E")
+
+
+def test_validity_averages_seeds_and_scores_the_model_against_copying_the_state():
+    n = 8
+    cols = {}
+    for k in (1, 5, 10):
+        cols[f"err{k}_model"] = np.full(n, 0.1 * k)
+        cols[f"err{k}_copy"] = np.full(n, 0.4 * k)
+        cols[f"err{k}_mean"] = np.ones(n)
+        cols[f"err{k}_linear"] = np.full(n, 0.2 * k)
+    good = _run(update=np.arange(n), **cols)
+    bad = _run(update=np.arange(n), **{**cols, "err1_model": np.full(n, 0.6)})
+    table, beats = dyna_grid.validity({("m", "E", 0): good, ("m", "E", 1): bad}, "m", "E")
+    assert table.loc["1-step", "model"] == pytest.approx(0.35)
+    assert table.loc["5-step", "copy"] == pytest.approx(2.0)
+    np.testing.assert_allclose(beats, [0.75, -0.5])  # 1 - 0.1/0.4, 1 - 0.6/0.4
+
+
+def test_early_late_gaps_shrink_when_the_late_epochs_agree():
+    base = _run(real_reward_sum=[100.0] * 6)
+    arm = _run(real_reward_sum=[120, 120, 110, 110, 100, 100])
+    runs = {("ppo", "E", 0): base, ("a", "E", 0): arm}
+    np.testing.assert_allclose(dyna_grid.early_late_gaps(runs, "E", "a"), [20.0])
+    np.testing.assert_allclose(dyna_grid.early_late_gaps(runs, "E", "a", epochs=3), [20.0 - 10.0])
+
+
 # ----------------------------------------------------------------------------- the agent
 SMALL = dict(
     env_id="Pendulum-v1",

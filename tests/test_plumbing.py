@@ -75,6 +75,21 @@ def test_run_file_roundtrip(tmp_path):
     assert "numpy" in run.meta["versions"] and "command" in run.meta
     assert list(tmp_path.iterdir()) == [path]  # no temporary file left behind
     assert run.frame().shape == (3, 2)
+    # the commit of the code the process runs, beside the one at save time
+    assert run.meta["git_commit_at_start"] == results._START_COMMIT
+    assert results.read_meta(path) == run.meta
+
+
+def test_read_meta_is_cached_per_file_version_and_rejects_other_files(tmp_path):
+    path = results.save_run(tmp_path / "r.json", {"x": [1]}, config=Cfg(), seed=1, scale="smoke")
+    assert results.read_meta(path)["seed"] == 1
+    results.save_run(path, {"x": [1, 2]}, config=Cfg(), seed=2, scale="smoke")
+    assert results.read_meta(path)["seed"] == 2  # a rewritten file is read again
+    (tmp_path / "other.json").write_text('{"a": 1}')
+    with pytest.raises(results.RunFileError, match="not a thesis-rl run file"):
+        results.read_meta(tmp_path / "other.json")
+    with pytest.raises(results.RunFileError, match="no such run file"):
+        results.read_meta(tmp_path / "missing.json")
 
 
 def test_truncated_run_file_is_a_clear_error(tmp_path):
@@ -251,6 +266,26 @@ def test_table_3_1_hopper_is_not_reproduced_under_the_magnitude_rule():
     c = make_claim(-1.72, -6.55, 3.48, "magnitude", 17.54)
     assert c.verdict == claims.NOT_REPRODUCED
     assert claims.runs_needed(c) is None  # the numbers decide it already
+
+
+def test_verdict_of_an_estimate_equals_the_verdict_of_its_claim():
+    est = Estimate(-1.72, -6.55, 3.48, n=5, method="t")
+    assert claims.verdict_of(est, 17.54) == claims.NOT_REPRODUCED
+    assert (
+        claims.verdict_of(est, 17.54) == make_claim(-1.72, -6.55, 3.48, "magnitude", 17.54).verdict
+    )
+    # a negative thesis number sets the direction: -4.44 against ours of -6 [-9, -3]
+    assert claims.verdict_of(Estimate(-6, -9, -3, n=5, method="t"), -4.44) == claims.REPRODUCED
+    ok = make_claim(0.5, 0.2, 0.8, "check", None)
+    ok = dataclasses.replace(ok, id="ch.check")
+    bad = dataclasses.replace(make_claim(-0.5, -0.8, -0.2, "check", None), id="ch.bad")
+    good = Estimate(40, 35, 45, n=5, method="t")
+    assert claims.verdict_of(good, 31.84, checks=("ch.check",), recorded={"ch.check": ok}) == (
+        claims.REPRODUCED
+    )
+    assert claims.verdict_of(good, 31.84, checks=("ch.bad",), recorded={"ch.bad": bad}) == (
+        claims.CHECK_FAILED
+    )
 
 
 def test_a_failed_or_missing_check_withholds_the_verdict(tmp_path):

@@ -21,6 +21,7 @@ with a small allow-list, so a checkpoint cannot run code).
 from __future__ import annotations
 
 import dataclasses
+import functools
 import glob
 import hashlib
 import json
@@ -150,6 +151,11 @@ def git_commit(cwd: str | os.PathLike | None = None) -> str | None:
         return None
 
 
+_START_COMMIT = git_commit()
+"""The commit when this process imported the result store, that is, of the code it runs: a long
+run saves its file several commits later, and ``git_commit`` at save time names the later one."""
+
+
 def _jsonable(obj: Any) -> Any:
     if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
         return {k: _jsonable(v) for k, v in dataclasses.asdict(obj).items()}
@@ -230,6 +236,7 @@ def save_run(
             "command": command if command is not None else " ".join(sys.argv),
             "versions": package_versions(),
             "git_commit": git_commit(),
+            "git_commit_at_start": _START_COMMIT,
             "wall_time_s": wall_time_s,
             "created_unix": time.time(),
             **(dict(extra) if extra else {}),
@@ -282,6 +289,31 @@ def load_run(path: str | os.PathLike, *, required_columns: tuple[str, ...] = ())
         raise RunFileError(f"{path}: missing required column(s) {missing}; has {sorted(cols)}")
     table = {k: np.asarray([_restore_float(x) for x in v]) for k, v in cols.items()}
     return Run(meta=meta, table=table, path=path)
+
+
+def read_meta(path: str | os.PathLike) -> dict[str, Any]:
+    """The ``meta`` part of a run file, without checking its table or checksum (for provenance:
+    commands and commits), cached per file version (path, modification time, size).
+
+    A file that is not a run file raises :class:`RunFileError`; use :func:`load_run` for the
+    numbers, which it validates."""
+    path = Path(path)
+    try:
+        st = path.stat()
+    except OSError as exc:
+        raise RunFileError(f"{path}: no such run file") from exc
+    return dict(_meta(str(path.resolve()), st.st_mtime_ns, st.st_size))
+
+
+@functools.lru_cache(maxsize=4096)
+def _meta(path: str, mtime_ns: int, size: int) -> dict[str, Any]:
+    try:
+        doc = json.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise RunFileError(f"{path}: not a readable run file ({exc})") from exc
+    if not isinstance(doc, dict) or doc.get("format") != FORMAT or "meta" not in doc:
+        raise RunFileError(f"{path}: not a thesis-rl run file (missing format marker {FORMAT!r})")
+    return doc["meta"]
 
 
 # ----------------------------------------------------------------------------- checkpoints

@@ -38,7 +38,7 @@ import os
 from pathlib import Path
 from typing import Any, Literal
 
-from thesis_rl.core.results import RunFileError, atomic_write_text, load_run, project_root
+from thesis_rl.core.results import RunFileError, atomic_write_text, project_root, read_meta
 from thesis_rl.core.scale import check_scale
 from thesis_rl.core.stats import Estimate
 
@@ -201,6 +201,35 @@ def verdict(claim: Claim, checks: dict[str, Claim] | None = None) -> str:
     return INCONCLUSIVE
 
 
+def verdict_of(
+    ours: Estimate,
+    thesis_value: float | None = None,
+    *,
+    kind: Kind = "magnitude",
+    direction: int | None = None,
+    checks: tuple[str, ...] = (),
+    recorded: dict[str, Claim] | None = None,
+) -> str:
+    """The verdict :func:`verdict` gives an estimate before it is recorded as a claim, e.g. for a
+    table cell: ``direction`` defaults to the sign of ``thesis_value`` (else +1), ``checks`` are
+    looked up in ``recorded`` (:func:`checks_of`)."""
+    if direction is None:
+        direction = -1 if thesis_value is not None and thesis_value < 0 else 1
+    claim = Claim(
+        id="table-cell",
+        statement="",
+        source="",
+        kind=kind,
+        measure="",
+        ours=ours,
+        scale="paper",
+        thesis_value=thesis_value,
+        direction=direction,
+        checks=checks,
+    )
+    return verdict(claim, recorded)
+
+
 def runs_needed(claim: Claim) -> int | None:
     """For an inconclusive claim, about how many runs would decide it if the effect and spread
     stayed as measured: ``n * (half-width / distance)**2``, the distance measured from our
@@ -269,7 +298,7 @@ def _with_commits(runs: dict[str, str]) -> dict[str, str]:
         if not commit:
             full = Path(path) if Path(path).is_absolute() else project_root() / path
             try:
-                commit = str(load_run(full).meta.get("git_commit") or "")
+                commit = str(read_meta(full).get("git_commit") or "")
             except (OSError, RunFileError, ValueError):
                 commit = ""
         out[path] = commit

@@ -184,6 +184,70 @@ def acceptance(table) -> np.ndarray:
         return np.where(cand > 0, acc / np.maximum(cand, 1), np.nan)
 
 
+def early_late_gaps(
+    runs: dict, env_id: str, arm: str, base: str = "ppo", *, epochs: int | None = None
+) -> np.ndarray:
+    """§3.3.2's convergence, per paired seed: |Table 3.1 ratio of ``arm`` over ``base`` in the
+    first third of the epochs| - |the same in the last third| (sign-safe, %), over the first
+    ``epochs`` epochs; > 0 where the gap shrinks."""
+    out = []
+    for seed in sorted(set(seeds_of(runs, arm, env_id)) & set(seeds_of(runs, base, env_id))):
+        rm = runs[(arm, env_id, seed)].table["real_reward_sum"]
+        rb = runs[(base, env_id, seed)].table["real_reward_sum"]
+        n = min(len(rm), len(rb), epochs or len(rm))
+        third = n // 3
+        early = improvement_ratio(rm[:third], rb[:third], sign_safe=True)
+        late = improvement_ratio(rm[n - third : n], rb[n - third : n], sign_safe=True)
+        out.append(abs(early) - abs(late))
+    return np.asarray(out)
+
+
+def gate_summary(runs: dict, arm: str, env_id: str) -> dict[str, float]:
+    """How a gated arm's gate filtered, over all its seeds and epochs.
+
+    Keys: ``accepted``, the acceptance pooled over candidates (``sim_accepted`` /
+    ``sim_candidates``); ``kept``, the share kept for training once skipped epochs are thrown
+    away (``sim_kept``); ``epoch p10/p50/p90``, points of the per-epoch acceptance; ``skipped``,
+    the share of epochs skipped; ``partial``, the share of epochs with an acceptance between 5
+    and 95 %; ``selection KL``, the selection bias (mean ``selection_kl``, nats per state, over
+    the epochs where it was measured; NaN when never); ``seeds``."""
+    tables = [runs[k].table for k in sorted(runs) if k[0] == arm and k[1] == env_id]
+    if not tables:
+        raise KeyError(f"no runs of {arm!r} on {env_id!r}")
+
+    def pooled(col):
+        return np.concatenate([np.asarray(t[col], float) for t in tables])
+
+    cand, acc, kept = pooled("sim_candidates"), pooled("sim_accepted"), pooled("sim_kept")
+    rate = np.concatenate([acceptance(t) for t in tables])
+    rate = rate[np.isfinite(rate)]
+    kl = pooled("selection_kl")
+    q10, q50, q90 = np.quantile(rate, [0.1, 0.5, 0.9]) if len(rate) else (np.nan,) * 3
+    return {
+        "seeds": len(tables),
+        "accepted": float(acc.sum() / cand.sum()) if cand.sum() else np.nan,
+        "kept": float(kept.sum() / cand.sum()) if cand.sum() else np.nan,
+        "epoch p10": float(q10),
+        "epoch p50": float(q50),
+        "epoch p90": float(q90),
+        "skipped": float(np.nanmean(pooled("sim_skipped"))),
+        "partial": float(np.mean((rate > 0.05) & (rate < 0.95))) if len(rate) else np.nan,
+        "selection KL": float(np.nanmean(kl)) if np.isfinite(kl).any() else np.nan,
+    }
+
+
+def validity(runs: dict, arm: str, env_id: str, skip: int = 5) -> tuple[Any, np.ndarray]:
+    """The validity check inside a grid: :func:`model_check_table` averaged over the seeds of
+    (``arm``, ``env_id``), and per seed the mean of :func:`beats_copy` (1 - model / copy-state
+    one-step error, epochs after the first ``skip``)."""
+    group = [runs[k] for k in sorted(runs) if k[0] == arm and k[1] == env_id]
+    if not group:
+        raise KeyError(f"no runs of {arm!r} on {env_id!r}")
+    tables = [model_check_table(r.table, skip) for r in group]
+    mean = sum(tables[1:], tables[0]) / len(tables)
+    return mean, np.asarray([float(np.mean(beats_copy(r.table, skip))) for r in group])
+
+
 def on_episode_grid(runs: list, n_points: int = 60) -> tuple[np.ndarray, np.ndarray]:
     """Fig. 3.5's x-axis: each run's per-epoch mean episode return interpolated onto a common grid
     of collected episodes (up to the fewest any run collected); returns (grid, runs x points)."""
@@ -210,6 +274,8 @@ __all__ = [
     "TABLE31_ENVS",
     "acceptance",
     "beats_copy",
+    "early_late_gaps",
+    "gate_summary",
     "grid_tasks",
     "improvement_ratio",
     "load_grid",
@@ -220,6 +286,7 @@ __all__ = [
     "run_file",
     "run_population",
     "seeds_of",
+    "validity",
 ]
 
 

@@ -269,7 +269,7 @@ def commands(runs: dict[str, str]) -> list[str]:
     project root). A file named by :func:`~thesis_rl.repro.experiments.run_file` in a folder named
     after a registered experiment gets that experiment's command, one per folder and scale;
     another file's command is the one stored in its metadata."""
-    from thesis_rl.core.results import RunFileError, load_run, project_root
+    from thesis_rl.core.results import RunFileError, project_root, read_meta
     from thesis_rl.repro import experiments
 
     groups: dict[tuple[str, str, str], tuple[set, set]] = {}
@@ -289,7 +289,7 @@ def commands(runs: dict[str, str]) -> list[str]:
             seeds.add(seed)
             continue
         try:
-            stored = load_run(p if p.is_absolute() else project_root() / p).meta.get("command")
+            stored = read_meta(p if p.is_absolute() else project_root() / p).get("command")
         except (OSError, RunFileError, ValueError):
             stored = None
         if stored and stored not in out:
