@@ -510,3 +510,25 @@ def test_headlines_count_the_verdicts_of_each_headline_from_the_records(tmp_path
     assert "href='03_x.html'" in first
     assert out.count("<details class='sc-claim'") == 2  # ch9.other is no headline
     assert out.count("not measured in this build") == len(scorecard.HEADLINES) - 1
+
+
+def test_the_hierarchical_bootstrap_is_wider_than_a_run_level_one_when_groups_differ():
+    rng = np.random.default_rng(0)
+    # three encoders of different quality, ten PPO runs on each
+    groups = [m + rng.normal(0, 1.0, 10) for m in (0.0, 5.0, 10.0)]
+    runs = np.concatenate(groups)
+    flat = stats.bootstrap_ci(runs)
+    nested = stats.hierarchical_bootstrap(groups)
+    assert nested.value == pytest.approx(np.mean([g.mean() for g in groups]))
+    assert (nested.high - nested.low) > 2 * (flat.high - flat.low)
+    assert nested.n == 30 and nested.method == "hierarchical bootstrap"
+    # groups that do not differ: about as wide as the run-level interval
+    same = [rng.normal(0, 1.0, 10) for _ in range(3)]
+    flat_same = stats.bootstrap_ci(np.concatenate(same))
+    nested_same = stats.hierarchical_bootstrap(same)
+    assert (nested_same.high - nested_same.low) < 2 * (flat_same.high - flat_same.low)
+    t = stats.t_over_groups(groups)
+    assert t.n == 3 and t.method == "t over groups"
+    assert t.low < nested.low and t.high > nested.high  # t on 3 means is wider still
+    with pytest.raises(ValueError, match="empty"):
+        stats.hierarchical_bootstrap([np.ones(3), []])

@@ -208,3 +208,44 @@ def detectable_effect(sd: float, n: int, *, alpha: float = 0.05, power: float = 
     while shortfall(hi) < 0:  # widen the bracket until the power is reached
         hi *= 2
     return float(brentq(shortfall, 1e-9, hi) * sd)
+
+
+def hierarchical_bootstrap(
+    groups: list,
+    *,
+    n_boot: int = 10_000,
+    confidence: float = 0.95,
+    seed: int = 0,
+) -> Estimate:
+    """Percentile CI of the mean of runs nested in groups (e.g. PPO seeds on each of several
+    trained encoders), resampled at both levels: the groups with replacement, then the runs
+    of each drawn group with replacement.
+
+    A run-level bootstrap treats every run as independent and is too narrow when the groups
+    differ (runs on the same encoder share its quality); this one is not. The point estimate is
+    the mean of the group means, so each group weighs the same. ``groups`` is a list of 1-D
+    arrays, one per group."""
+    gs = [np.asarray(g, dtype=float).reshape(-1) for g in groups]
+    if not gs or any(g.size == 0 for g in gs):
+        raise ValueError("hierarchical_bootstrap needs at least one group, none of them empty")
+    if not 0 < confidence < 1:
+        raise ValueError(f"confidence must be in (0, 1), got {confidence}")
+    point = float(np.mean([g.mean() for g in gs]))
+    rng = np.random.default_rng(seed)
+    k = len(gs)
+    pick = rng.integers(0, k, size=(n_boot, k))
+    boots = np.empty(n_boot)
+    for b in range(n_boot):
+        means = [gs[i][rng.integers(0, gs[i].size, gs[i].size)].mean() for i in pick[b]]
+        boots[b] = np.mean(means)
+    a = (1 - confidence) / 2
+    lo, hi = np.quantile(boots, [a, 1 - a])
+    return Estimate(point, float(lo), float(hi), sum(g.size for g in gs), "hierarchical bootstrap")
+
+
+def t_over_groups(groups: list, *, confidence: float = 0.95) -> Estimate:
+    """Student-t CI over the group means (one value per group, e.g. per trained encoder): the
+    interval of the mean of groups when the groups are the independent units. Its ``n`` is the
+    number of groups."""
+    means = np.asarray([np.mean(np.asarray(g, dtype=float)) for g in groups])
+    return dataclasses.replace(t_interval(means, confidence=confidence), method="t over groups")
