@@ -127,15 +127,15 @@ def training(
         step = reference_vaegan_step if model == "vaegan" else reference_vae_step
     else:
         step = vaegan_step if model == "vaegan" else vae_step
-    step(m, torch.from_numpy(data.sample(cfg.batch_size, rng)[0]))  # warm-up
+    step(m, torch.from_numpy(data.sample(cfg.minibatch_size, rng)[0]))  # warm-up
     t0, c0 = time.perf_counter(), time.process_time()
     for _ in range(steps):
-        step(m, torch.from_numpy(data.sample(cfg.batch_size, rng)[0]))
+        step(m, torch.from_numpy(data.sample(cfg.minibatch_size, rng)[0]))
     key = (model, threads, "_reference" if reference else ("_fp32" if fp32 else ""))
     CPU_SECONDS[key] = CPU_SECONDS.get(key, []) + [
-        (time.process_time() - c0) / (steps * cfg.batch_size)
+        (time.process_time() - c0) / (steps * cfg.minibatch_size)
     ]
-    return steps * cfg.batch_size / (time.perf_counter() - t0)
+    return steps * cfg.minibatch_size / (time.perf_counter() - t0)
 
 
 CPU_SECONDS: dict[

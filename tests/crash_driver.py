@@ -28,8 +28,8 @@ PARAMS = {
         "setting": "vae_beta1",  # runners.run_dsprites starts from a named setting
         "model": "vae",
         "scale": "smoke",
-        "steps": N_UPDATES["dsprites"],
-        "batch_size": 8,
+        "total_steps": N_UPDATES["dsprites"],
+        "minibatch_size": 8,
         "log_every": 1,
         "checkpoint_every": 2,
     },

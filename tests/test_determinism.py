@@ -98,7 +98,7 @@ def test_ppo_in_process_and_in_a_fresh_interpreter(tmp_path):
 
 @pytest.mark.parametrize("model", ["vae", "vaegan"])
 def test_generative(model):
-    cfg = gen.GenerativeConfig(model=model, steps=3, batch_size=8, log_every=1, beta=4.0)
+    cfg = gen.GenerativeConfig(model=model, total_steps=3, minibatch_size=8, log_every=1, beta=4.0)
 
     def run(seed):
         torch.set_num_threads(1)

@@ -16,10 +16,11 @@ from matplotlib.patches import FancyBboxPatch
 from thesis_rl.core import diagram_check, diagrams
 from thesis_rl.core.diagram_check import layout_problems
 from thesis_rl.core.diagrams import arrow, box, canvas
+from thesis_rl.representation.carracing import CarRacingConfig
 from thesis_rl.representation.generative import GenerativeConfig, model
 from thesis_rl.representation.generative import diagram as gen_diagram
 from thesis_rl.representation.generative.diagram import network_layers, vaegan_diagram
-from thesis_rl.representation.latent import ARMS, LatentRLConfig
+from thesis_rl.representation.latent import ARMS, TABLE41_PPO, LatentRLConfig
 from thesis_rl.representation.latent_diagram import latent_ppo_diagram
 from thesis_rl.rl import diagrams as rl_diagrams
 from thesis_rl.rl.diagrams import agent_environment_diagram, dyna_ppo_diagram
@@ -226,7 +227,12 @@ def test_latent_ppo_labels_follow_the_config():
     for s in ("4 × 16 = 64-d", "fc 100, tanh", "fc 3 = $\\mu_p$", "8 frames", "96×96×3", "64×64×3"):
         assert s in text, s
     assert "$\\epsilon = 0.1$" in text and "$T = 2000$" in text
-    cfg = LatentRLConfig(latent_dim=8, stack=3, hidden_size=32, action_repeat=4, horizon=500)
+    cfg = LatentRLConfig(
+        latent_dim=8,
+        stack=3,
+        ppo=dataclasses.replace(TABLE41_PPO, hidden_size=32, horizon=500),
+        env=CarRacingConfig(action_repeat=4),
+    )
     text = labels(latent_ppo_diagram(cfg))
     for s in ("3 × 8 = 24-d", "fc 32, tanh", "fc 16 → μ, log σ²", "4 frames", "$T = 500$"):
         assert s in text, s

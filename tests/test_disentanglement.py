@@ -125,7 +125,8 @@ def test_seeded_evaluation_is_identical_and_uses_images():
 
 
 @pytest.mark.parametrize(
-    "kwargs", [dict(higgins_pairs=0), dict(seeds=0), dict(higgins_lr=0.0), dict(n_samples=5)]
+    "kwargs",
+    [dict(higgins_pairs=0), dict(seeds=0), dict(higgins_learning_rate=0.0), dict(n_samples=5)],
 )
 def test_bad_metric_config_raises_valueerror(kwargs):
     with pytest.raises(ValueError, match="MetricConfig"):

@@ -47,16 +47,16 @@ DYNA = dict(
     diagnostics_every=2,
     checkpoint_every=1,
 )
-LATENT = dict(
-    arm="state",
-    decisions=16 * 6,
-    horizon=16,
-    minibatch_size=8,
-    update_epochs=1,
-    max_episode_steps=80,  # 10 decisions an episode: episodes end inside horizons
-    hidden_size=8,
-    checkpoint_every=1,
-)
+LATENT = {
+    "arm": "state",
+    "ppo.total_steps": 16 * 6,  # decisions
+    "ppo.horizon": 16,
+    "ppo.minibatch_size": 8,
+    "ppo.update_epochs": 1,
+    "env.max_episode_steps": 80,  # 10 decisions an episode: episodes end inside horizons
+    "ppo.hidden_size": 8,
+    "ppo.checkpoint_every": 1,
+}
 
 
 def _ppo_config(case: str):
@@ -87,7 +87,9 @@ def run_case(case: str, out: Path) -> tuple[Path, Path]:
 
         run = latent_runs.run_path(out, LATENT["arm"], 0, "smoke")
         ckpt = Path(f"{run}.ckpt")
-        cfg = L.LatentRLConfig(**LATENT)
+        from thesis_rl.core.scale import replace_fields
+
+        cfg = replace_fields(L.LatentRLConfig(), LATENT)
         latent_runs.run_arm(LATENT["arm"], 0, cfg, out=out, scale="smoke", command="test")
     else:
         raise ValueError(f"unknown case {case!r}")

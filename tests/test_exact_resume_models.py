@@ -129,13 +129,15 @@ def train_one(kind: str, out: Path, rollouts: Path | None, checkpoints: bool = T
                 command="test",
                 progress=False,
                 checkpoint_every=1 if checkpoints else 10**9,  # it always saves at the end
-                batch_size=4,
+                minibatch_size=4,
                 log_every=1,
             )
             return _generative_outcome(res)
         from thesis_rl.representation.data import DSprites
 
-        cfg = gen.GenerativeConfig(model=kind, steps=STEPS[kind], batch_size=4, log_every=1)
+        cfg = gen.GenerativeConfig(
+            model=kind, total_steps=STEPS[kind], minibatch_size=4, log_every=1
+        )
         res = gen.train(cfg, DSprites(), seed=0, checkpoint_path=ckpt, checkpoint_every=1)
         gen.save_trained(res, out / "model_s0", seed=0, scale="smoke", command="test")
         return _generative_outcome(res)
@@ -261,7 +263,9 @@ def test_a_carracing_checkpoint_is_not_resumed_on_other_frames(tmp_path):
     from thesis_rl.repro import latent_runs
 
     rollouts = make_rollouts(tmp_path / "rollouts")
-    kw = dict(holdout=0, scale="smoke", command="test", progress=False, batch_size=4, log_every=1)
+    kw = dict(
+        holdout=0, scale="smoke", command="test", progress=False, minibatch_size=4, log_every=1
+    )
     latent_runs.train_model("vae", rollouts, 1, tmp_path / "m", **kw)
     make_rollouts(rollouts, n=3)  # the same two shards and a third
     with pytest.raises(ValueError, match="other data"):

@@ -30,7 +30,7 @@ from thesis_rl.representation.generative import (
 )
 
 torch.set_num_threads(1)
-TINY = dict(batch_size=8, log_every=1)
+TINY = dict(minibatch_size=8, log_every=1)
 
 
 @pytest.fixture(scope="module")
@@ -49,15 +49,17 @@ def test_kl_and_feature_matching_closed_forms():
 
 
 def test_vae_loss_falls_on_a_tiny_batch(images):
-    cfg = GenerativeConfig(model="vae", steps=40, lr=1e-3, batch_size=16, log_every=1)
+    cfg = GenerativeConfig(
+        model="vae", total_steps=40, learning_rate=1e-3, minibatch_size=16, log_every=1
+    )
     res = train(cfg, images, seed=0)
     loss = np.array(res.history["loss"])
     assert loss[-5:].mean() < 0.7 * loss[:5].mean()
 
 
 def test_beta_weights_the_kl(images):
-    r1 = train(GenerativeConfig(beta=1.0, steps=1, **TINY), images, seed=0).history
-    r4 = train(GenerativeConfig(beta=4.0, steps=1, **TINY), images, seed=0).history
+    r1 = train(GenerativeConfig(beta=1.0, total_steps=1, **TINY), images, seed=0).history
+    r4 = train(GenerativeConfig(beta=4.0, total_steps=1, **TINY), images, seed=0).history
     assert r1["recon"] == r4["recon"] and r1["kl"] == r4["kl"]  # same first batch and init
     assert r4["loss"][0] == pytest.approx(r4["recon"][0] + 4 * r4["kl"][0], rel=1e-5)
 
@@ -78,7 +80,7 @@ def test_one_vaegan_step_changes_all_three_networks(images):
 
 @pytest.mark.parametrize("model", ["vae", "vaegan"])
 def test_seeded_runs_are_identical(model):
-    cfg = GenerativeConfig(model=model, steps=3, **TINY)
+    cfg = GenerativeConfig(model=model, total_steps=3, **TINY)
     a, b = train(cfg, DSprites(), seed=5), train(cfg, DSprites(), seed=5)
     assert a.history == b.history
     for pa, pb in zip(a.model.encoder.parameters(), b.model.encoder.parameters()):
@@ -86,11 +88,11 @@ def test_seeded_runs_are_identical(model):
 
 
 def test_resume_from_checkpoint_gives_the_same_model(tmp_path):
-    cfg = GenerativeConfig(model="vaegan", steps=4, **TINY)
+    cfg = GenerativeConfig(model="vaegan", total_steps=4, **TINY)
     full = train(cfg, DSprites(), seed=1)
     ck = tmp_path / "run.ckpt"
     train(
-        dataclasses.replace(cfg, steps=2),
+        dataclasses.replace(cfg, total_steps=2),
         DSprites(),
         seed=1,
         checkpoint_path=ck,
@@ -115,12 +117,12 @@ def _same_weights(a, b) -> bool:
 
 
 def test_each_resume_is_recorded_in_the_result_and_the_run_file(tmp_path):
-    cfg = GenerativeConfig(steps=4, **TINY)
+    cfg = GenerativeConfig(total_steps=4, **TINY)
     full = train(cfg, DSprites(), seed=3)
     assert full.resumed_at == []
     ck = tmp_path / "run.ckpt"
     for steps in (2, 3):
-        train(dataclasses.replace(cfg, steps=steps), DSprites(), seed=3, checkpoint_path=ck)
+        train(dataclasses.replace(cfg, total_steps=steps), DSprites(), seed=3, checkpoint_path=ck)
     resumed = train(cfg, DSprites(), seed=3, checkpoint_path=ck)
     assert resumed.resumed_at == [2, 3] and resumed.exact_resume
     assert resumed.history == full.history and _same_weights(full.model, resumed.model)
@@ -132,9 +134,9 @@ def test_each_resume_is_recorded_in_the_result_and_the_run_file(tmp_path):
 def test_a_checkpoint_of_the_old_layout_resumes_and_says_it_may_not_be_exact(tmp_path):
     from thesis_rl.core.results import load_checkpoint, save_checkpoint
 
-    cfg = GenerativeConfig(steps=3, **TINY)
+    cfg = GenerativeConfig(total_steps=3, **TINY)
     ck = tmp_path / "run.ckpt"
-    train(dataclasses.replace(cfg, steps=2), DSprites(), seed=0, checkpoint_path=ck)
+    train(dataclasses.replace(cfg, total_steps=2), DSprites(), seed=0, checkpoint_path=ck)
     new = ("data", "threads", "python_rng", "numpy_global_rng", "resumed_at", "exact_resume")
     save_checkpoint(ck, {k: v for k, v in load_checkpoint(ck).items() if k not in new})
     res = train(cfg, DSprites(), seed=0, checkpoint_path=ck)
@@ -147,10 +149,10 @@ def test_a_resumed_run_keeps_the_thread_count_it_started_with(tmp_path):
     """The thread count changes the order of the convolutions' sums, so the last bits of every
     number: a run started on 1 thread and resumed on 2 goes on on 1 and matches one never
     interrupted."""
-    cfg = GenerativeConfig(model="vae", steps=4, **TINY)
+    cfg = GenerativeConfig(model="vae", total_steps=4, **TINY)
     full = train(cfg, DSprites(), seed=2)  # on 1 thread (set at the top of this file)
     ck = tmp_path / "run.ckpt"
-    train(dataclasses.replace(cfg, steps=2), DSprites(), seed=2, checkpoint_path=ck)
+    train(dataclasses.replace(cfg, total_steps=2), DSprites(), seed=2, checkpoint_path=ck)
     torch.set_num_threads(2)
     try:
         two = train(cfg, DSprites(), seed=2)
@@ -164,11 +166,11 @@ def test_a_resumed_run_keeps_the_thread_count_it_started_with(tmp_path):
 
 
 def test_an_extended_run_has_the_history_of_one_trained_that_long(tmp_path):
-    cfg = GenerativeConfig(model="vae", steps=8, batch_size=8, log_every=3)
+    cfg = GenerativeConfig(model="vae", total_steps=8, minibatch_size=8, log_every=3)
     full = train(cfg, DSprites(), seed=4)
     assert full.history["step"] == [0.0, 3.0, 6.0, 7.0]
     ck = tmp_path / "run.ckpt"
-    short = train(dataclasses.replace(cfg, steps=5), DSprites(), seed=4, checkpoint_path=ck)
+    short = train(dataclasses.replace(cfg, total_steps=5), DSprites(), seed=4, checkpoint_path=ck)
     assert short.history["step"] == [0.0, 3.0, 4.0]  # the last step of a run is always logged
     longer = train(cfg, DSprites(), seed=4, checkpoint_path=ck)
     assert longer.history == full.history and _same_weights(full.model, longer.model)
@@ -184,18 +186,18 @@ class NoisyImages:
 
 
 def test_resume_restores_the_global_rngs_a_dataset_may_use(tmp_path):
-    cfg = GenerativeConfig(steps=4, **TINY)
+    cfg = GenerativeConfig(total_steps=4, **TINY)
     full = train(cfg, NoisyImages(), seed=6)
     ck = tmp_path / "run.ckpt"
-    train(dataclasses.replace(cfg, steps=2), NoisyImages(), seed=6, checkpoint_path=ck)
+    train(dataclasses.replace(cfg, total_steps=2), NoisyImages(), seed=6, checkpoint_path=ck)
     resumed = train(cfg, NoisyImages(), seed=6, checkpoint_path=ck)
     assert resumed.history == full.history and _same_weights(full.model, resumed.model)
 
 
 def test_a_checkpoint_is_not_resumed_on_other_data(tmp_path, images):
-    cfg = GenerativeConfig(steps=2, **TINY)
+    cfg = GenerativeConfig(total_steps=2, **TINY)
     ck = tmp_path / "run.ckpt"
-    train(dataclasses.replace(cfg, steps=1), images, seed=0, checkpoint_path=ck)
+    train(dataclasses.replace(cfg, total_steps=1), images, seed=0, checkpoint_path=ck)
     with pytest.raises(ValueError, match="other data"):
         train(cfg, images[::-1], seed=0, checkpoint_path=ck)
     with pytest.raises(ValueError, match="other data"):
@@ -204,7 +206,7 @@ def test_a_checkpoint_is_not_resumed_on_other_data(tmp_path, images):
 
 
 def test_store_and_reload_a_trained_model(tmp_path, images):
-    res = train(GenerativeConfig(steps=2, **TINY), images, seed=0)
+    res = train(GenerativeConfig(total_steps=2, **TINY), images, seed=0)
     save_trained(res, tmp_path / "m", seed=0, scale="smoke", command="test")
     assert load_run(tmp_path / "m.json").meta["resumed_at"] == []
     m = load_trained(tmp_path / "m")
@@ -228,7 +230,7 @@ def test_rgb_images_and_latent_size():
     [
         (dict(latent_dim=0), "latent_dim"),
         (dict(model="gan"), "model"),
-        (dict(lr=-1.0), "lr"),
+        (dict(learning_rate=-1.0), "learning_rate"),
         (dict(channels=2), "channels"),
         (dict(likelihood="poisson"), "likelihood"),
     ],
@@ -236,6 +238,59 @@ def test_rgb_images_and_latent_size():
 def test_bad_config_raises_valueerror(kwargs, match):
     with pytest.raises(ValueError, match=match):
         GenerativeConfig(**kwargs)
+
+
+# ----------------------------------------------------------------------------- old field names
+def _old_names(cfg: dict) -> dict:
+    """A saved config as the stored models have it: ``lr``, ``batch_size``, ``steps``."""
+    new_to_old = {"learning_rate": "lr", "minibatch_size": "batch_size", "total_steps": "steps"}
+    return {new_to_old.get(k, k): v for k, v in cfg.items()}
+
+
+def test_a_model_saved_with_the_old_field_names_loads(tmp_path, images):
+    from thesis_rl.core.results import load_checkpoint, save_checkpoint, save_run
+
+    cfg = GenerativeConfig(total_steps=1, learning_rate=2e-4, **TINY)
+    res = train(cfg, images, seed=0)
+    save_trained(res, tmp_path / "new", seed=0, scale="smoke", command="test")
+    state = load_checkpoint(tmp_path / "new.pt")  # the same weights, the old config names
+    save_checkpoint(tmp_path / "old.pt", {**state, "cfg": _old_names(state["cfg"])})
+    old_config = _old_names(dataclasses.asdict(cfg))
+    save_run(tmp_path / "old.json", res.history, config=old_config, seed=0, scale="smoke")
+    assert set(old_config) >= {"lr", "batch_size", "steps"}
+    old, new = load_trained(tmp_path / "old"), load_trained(tmp_path / "new")
+    assert old.cfg == new.cfg == cfg
+    assert _same_weights(old, new)
+    assert GenerativeConfig.from_dict(old_config) == cfg
+
+
+def test_a_saved_config_with_an_unknown_field_fails_clearly(tmp_path, images):
+    from thesis_rl.core.results import load_checkpoint, save_checkpoint
+
+    with pytest.raises(ValueError, match="no field 'dropout'.*lr -> learning_rate"):
+        GenerativeConfig.from_dict({"model": "vae", "dropout": 0.1})
+    with pytest.raises(ValueError, match="'learning_rate' is given twice"):
+        GenerativeConfig.from_dict({"lr": 1e-4, "learning_rate": 1e-4})
+    res = train(GenerativeConfig(total_steps=1, **TINY), images, seed=0)
+    save_trained(res, tmp_path / "m", seed=0, scale="smoke", command="test")
+    state = load_checkpoint(tmp_path / "m.pt")
+    save_checkpoint(tmp_path / "m.pt", {**state, "cfg": {**state["cfg"], "dropout": 0.1}})
+    with pytest.raises(ValueError, match=r"m\.pt: .*no field 'dropout'"):
+        load_trained(tmp_path / "m")
+
+
+def test_a_checkpoint_with_the_old_field_names_resumes_exactly(tmp_path):
+    from thesis_rl.core.results import load_checkpoint, save_checkpoint
+
+    cfg = GenerativeConfig(total_steps=3, **TINY)
+    full = train(cfg, DSprites(), seed=5)
+    ck = tmp_path / "run.ckpt"
+    train(dataclasses.replace(cfg, total_steps=2), DSprites(), seed=5, checkpoint_path=ck)
+    state = load_checkpoint(ck)
+    save_checkpoint(ck, {**state, "cfg": _old_names(state["cfg"])})
+    resumed = train(cfg, DSprites(), seed=5, checkpoint_path=ck)
+    assert resumed.resumed_at == [2] and resumed.history == full.history
+    assert _same_weights(full.model, resumed.model)
 
 
 def test_wrong_image_shape_raises_valueerror():
@@ -296,9 +351,10 @@ def test_the_first_recipe_vaegan_fails_the_collapse_check(probe):
 def test_stored_models_are_not_collapsed(probe, name):
     """Every stored dSprites model of Chapter 4.1 must pass the collapse check (the first-recipe
     VAE/GAN above fails it)."""
-    if name == "vaegan_pixel" and not (STORE / f"{name}.json").exists():
+    stem = STORE / f"{name}_book_s0"  # the registry's name (thesis-rl run dsprites --scale book)
+    if name == "vaegan_pixel" and not stem.with_suffix(".json").exists():
         pytest.skip("no stored run of the optional pixel-term reading")
-    assert_not_collapsed(collapse_check(load_trained(STORE / name), probe))
+    assert_not_collapsed(collapse_check(load_trained(stem), probe))
 
 
 @pytest.mark.parametrize("model", ["vae", "vaegan"])
@@ -306,9 +362,13 @@ def test_short_training_on_a_tiny_image_set_reduces_reconstruction_error(model):
     """Seeded training on 24 fixed synthetic images: the pixel error of the reconstructions falls,
     both models."""
     x = DSprites().sample(24, np.random.default_rng(3))[0]
-    cfg = GenerativeConfig(model=model, steps=0, lr=1e-3, batch_size=24, log_every=1)
+    cfg = GenerativeConfig(
+        model=model, total_steps=0, learning_rate=1e-3, minibatch_size=24, log_every=1
+    )
     before = collapse_check(train(cfg, x, seed=0).model, x)["mse"]
-    after = collapse_check(train(dataclasses.replace(cfg, steps=60), x, seed=0).model, x)["mse"]
+    after = collapse_check(train(dataclasses.replace(cfg, total_steps=60), x, seed=0).model, x)[
+        "mse"
+    ]
     assert after < 0.5 * before, (before, after)
 
 
@@ -321,7 +381,7 @@ def test_balance_rule():
 
 
 def test_channels_last_and_bf16_give_the_same_losses_up_to_rounding(images):
-    cfg = GenerativeConfig(model="vaegan", steps=2, bf16=False, **TINY)
+    cfg = GenerativeConfig(model="vaegan", total_steps=2, bf16=False, **TINY)
     a = train(cfg, images, seed=0).history
     b = train(dataclasses.replace(cfg, channels_last=False), images, seed=0).history
     c = train(dataclasses.replace(cfg, bf16=True), images, seed=0).history
@@ -342,7 +402,12 @@ def test_the_update_activity_log_counts_every_step(images, equilibrium, margin, 
 
     # cross-entropies near 0.7 lie below 5 - 0.1: the discriminator "wins" and must pause
     cfg = GenerativeConfig(
-        model="vaegan", steps=5, equilibrium=equilibrium, margin=margin, batch_size=8, log_every=2
+        model="vaegan",
+        total_steps=5,
+        equilibrium=equilibrium,
+        margin=margin,
+        minibatch_size=8,
+        log_every=2,
     )
     h = train(cfg, images, seed=0).history
     assert h["step"] == [0.0, 2.0, 4.0]

@@ -1,13 +1,15 @@
 """PPO on CarRacing codes (§4.3.2, Table 4.1): frozen encoders, the stacked-code observation, runs
 per arm, frames for training the models (§4.3.1)."""
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
 
-from thesis_rl.core.results import RunFileError, load_checkpoint, save_checkpoint
+from thesis_rl.core.results import RunFileError, load_checkpoint, project_root, save_checkpoint
+from thesis_rl.core.scale import replace_fields
 from thesis_rl.representation import carracing as cr
 from thesis_rl.representation import generative as gen
 from thesis_rl.representation import latent as L
@@ -16,6 +18,14 @@ from thesis_rl.rl import ppo
 
 torch.set_num_threads(1)
 TINY_ENV = cr.CarRacingConfig(max_episode_steps=16)  # 2 decisions per episode
+
+
+def small(arm: str, **fields) -> L.LatentRLConfig:
+    """A small run of ``arm``: 16 decisions, horizon 8, minibatch 4, with ``fields`` replaced
+    (dotted names for the nested configs: ``ppo__update_epochs`` is ``ppo.update_epochs``)."""
+    base = {"ppo.total_steps": 16, "ppo.horizon": 8, "ppo.minibatch_size": 4}
+    dotted = {k.replace("__", "."): v for k, v in fields.items()}
+    return replace_fields(L.LatentRLConfig(arm=arm), {**base, **dotted})
 
 
 @pytest.fixture(scope="module")
@@ -28,7 +38,7 @@ def shards(tmp_path_factory):
 
 def _stored_model(stem, **cfg):
     images = np.random.default_rng(0).random((4, cfg.get("channels", 1), 64, 64), dtype=np.float32)
-    res = gen.train(gen.GenerativeConfig(steps=0, **cfg), images, seed=0)
+    res = gen.train(gen.GenerativeConfig(total_steps=0, **cfg), images, seed=0)
     gen.save_trained(res, stem, seed=0, scale="smoke", command="test")
     return res.model
 
@@ -136,7 +146,7 @@ def test_state_encoder_in_the_env_and_from_a_shard(shards):
 
 def test_config_is_table_4_1_and_validates():
     cfg = L.LatentRLConfig()
-    p = cfg.ppo_config()
+    p = cfg.ppo
     assert (p.learning_rate, p.gamma, p.horizon, p.minibatch_size, p.clip_eps) == (
         1e-3,
         0.99,
@@ -144,11 +154,76 @@ def test_config_is_table_4_1_and_validates():
         128,
         0.1,
     )
-    assert cfg.stack == 4 and cfg.latent_dim == 16 and cfg.action_repeat == 8
+    assert cfg.stack == 4 and cfg.latent_dim == 16 and cfg.env.action_repeat == 8
+    assert cfg.env == cr.CarRacingConfig() and p.total_steps == 400_000  # decisions
+    assert cfg.ppo_for_arm().env_id == "CarRacing-v3/vaegan"  # names the run, as before
     with pytest.raises(ValueError, match="arm"):
         L.LatentRLConfig(arm="pixels")
-    with pytest.raises(ValueError, match="decisions"):
-        L.LatentRLConfig(decisions=100)  # fewer decisions than one horizon
+    with pytest.raises(ValueError, match="total_steps"):
+        small("vae", ppo__total_steps=4)  # fewer decisions than one horizon
+    with pytest.raises(ValueError, match="LatentRLConfig.ppo must be a PPOConfig"):
+        L.LatentRLConfig(ppo=cr.CarRacingConfig())
+    with pytest.raises(ValueError, match="unknown field"):
+        replace_fields(L.LatentRLConfig(), {"decisions": 100})  # the flat name is gone
+
+
+def test_a_flat_stored_config_maps_to_the_composed_form():
+    """The Fig. 4.9 runs stored before composition hold flat configs (``FLAT_FIELDS``)."""
+    flat = {
+        "action_repeat": 8,
+        "arm": "vae",
+        "calibration_decisions": 100,
+        "checkpoint_every": 5,
+        "clip_eps": 0.1,
+        "decisions": 100_000,
+        "gae_lambda": 0.98,
+        "gamma": 0.99,
+        "hidden_size": 100,
+        "horizon": 2000,
+        "latent_dim": 16,
+        "learning_rate": 0.001,
+        "max_episode_steps": 1000,
+        "minibatch_size": 128,
+        "stack": 4,
+        "update_epochs": 10,
+    }
+    cfg = latent_runs.config_from_dict(flat)
+    assert cfg == replace_fields(L.LatentRLConfig(arm="vae"), {"ppo.total_steps": 100_000})
+    assert latent_runs.config_from_dict(dataclasses.asdict(cfg)) == cfg  # the composed form
+    changed = latent_runs.from_flat({**flat, "horizon": 1000, "max_episode_steps": 64, "stack": 2})
+    assert (changed.ppo.horizon, changed.env.max_episode_steps, changed.stack) == (1000, 64, 2)
+    with pytest.raises(ValueError, match=r"unknown field\(s\) \['entropy'\]"):
+        latent_runs.config_from_dict({**flat, "entropy": 0.0})
+    with pytest.raises(ValueError, match="not a saved LatentRLConfig"):
+        latent_runs.config_from_dict({**dataclasses.asdict(cfg), "ppo": {"decisions": 1}})
+
+
+def test_the_stored_fig_4_9_runs_count_as_the_registry_s_book_config():
+    from thesis_rl.repro.settings import setting
+
+    expected = {a: setting(f"carracing_ppo/{a}", "book") for a in L.ARMS}
+    runs = latent_runs.load_arm_runs(
+        project_root() / "data" / "carracing_ppo", L.ARMS, (0, 1, 2), scale="book", cfg=expected
+    )
+    assert {a: sorted(r) for a, r in runs.items()} == {a: [0, 1, 2] for a in L.ARMS}
+    for a in L.ARMS:  # flat on disk, the registry's composed config once read
+        assert "decisions" in runs[a][0].meta["config"]
+        assert latent_runs.stored_config(runs[a][0]) == expected[a]
+
+
+def test_the_hyperparameter_table_cites_table_4_1_for_each_value():
+    cfg = L.LatentRLConfig()
+    names = ("ppo.total_steps", "ppo.horizon", "stack", "env.action_repeat")
+    table = latent_runs.hyperparameter_table(cfg, names)
+    assert list(table.index) == list(names)
+    assert list(table["value"]) == [400_000, 2000, 4, 8]
+    assert table.loc["ppo.horizon", "description"].startswith("decisions collected")
+    assert '"Image stacking"' in table.loc["stack", "description"]
+    assert set(latent_runs.FLAT_FIELDS.values()) == set(
+        L.TABLE41_SOURCES
+    )  # every composed value cited
+    with pytest.raises(ValueError, match="no documented field 'ppo.adam_eps'"):
+        latent_runs.hyperparameter_table(cfg, ("ppo.adam_eps",))
 
 
 def test_ppo_env_fn_is_checked_like_a_gym_id():
@@ -164,14 +239,11 @@ def test_ppo_env_fn_is_checked_like_a_gym_id():
 
 
 def test_run_arm_trains_two_updates_stores_episodes_and_skips_a_finished_run(tmp_path, monkeypatch):
-    cfg = L.LatentRLConfig(
-        arm="random",
-        decisions=16,
-        horizon=8,
-        minibatch_size=4,
-        update_epochs=1,
-        max_episode_steps=32,
-        hidden_size=8,
+    cfg = small(
+        "random",
+        ppo__update_epochs=1,
+        env__max_episode_steps=32,
+        ppo__hidden_size=8,
         calibration_decisions=2,
     )
     run = latent_runs.run_arm("random", 0, cfg, out=tmp_path, scale="smoke")
@@ -196,13 +268,10 @@ def test_run_arm_trains_two_updates_stores_episodes_and_skips_a_finished_run(tmp
         latent_runs.run_arm(
             "random",
             0,
-            L.LatentRLConfig(
-                arm="random",
-                decisions=16,
-                horizon=8,
-                minibatch_size=4,
-                update_epochs=1,
-                max_episode_steps=32,
+            small(
+                "random",
+                ppo__update_epochs=1,
+                env__max_episode_steps=32,
                 calibration_decisions=2,
             ),
             out=tmp_path,
@@ -212,7 +281,7 @@ def test_run_arm_trains_two_updates_stores_episodes_and_skips_a_finished_run(tmp
         latent_runs.run_arm(
             "vaegan",
             0,
-            L.LatentRLConfig(arm="vaegan", decisions=16, horizon=8, minibatch_size=4),
+            small("vaegan"),
             out=tmp_path,
             stems={"vaegan": tmp_path / "missing"},
             scale="smoke",
@@ -240,14 +309,15 @@ def test_the_model_runner_stores_a_model_the_encoder_loads(shards, tmp_path):
     stem = out.with_suffix("")
     assert stem.with_suffix(".pt").is_file() and not Path(f"{out}.ckpt").exists()
     cfg = load_checkpoint(stem.with_suffix(".pt"))["cfg"]
-    # Table 4.1's model (3 channels, z = 16, Gaussian likelihood, lr 1e-4) at the smoke batch
-    assert (cfg["channels"], cfg["latent_dim"], cfg["likelihood"], cfg["lr"]) == (
+    # Table 4.1's model (3 channels, z = 16, Gaussian likelihood, learning rate 1e-4) at the
+    # smoke minibatch
+    assert (cfg["channels"], cfg["latent_dim"], cfg["likelihood"], cfg["learning_rate"]) == (
         3,
         16,
         "gaussian",
         1e-4,
     )
-    assert cfg["batch_size"] == 8
+    assert cfg["minibatch_size"] == 8
     enc = L.load_encoder(stem)
     assert enc.encode_frames(cr.load_rollouts(shards)[0]["frames"]).shape == (3, 16)
     with pytest.raises(FileNotFoundError, match="no such rollout folder"):
@@ -278,13 +348,13 @@ def test_thesis_rl_run_carracing_ppo_runs_the_smoke_profile_of_the_state_arm(tmp
     assert len(run.table["return"]) == 4  # 32 decisions of 8-decision episodes (smoke budget)
     assert run.meta["scale"] == "smoke"
     assert run.meta["command"].startswith("thesis-rl run carracing_ppo --scale smoke --seeds 1")
-    assert run.meta["config"]["decisions"] == 32 and run.meta["encoder"] == "state"
+    assert run.meta["config"]["ppo"]["total_steps"] == 32 and run.meta["encoder"] == "state"
 
 
 def _fake_run(path, arm, seed, returns, cfg=None):
     from thesis_rl.core.results import save_run
 
-    cfg = cfg or L.LatentRLConfig(arm=arm, decisions=16, horizon=8, minibatch_size=4)
+    cfg = cfg or small(arm)
     n = len(returns)
     save_run(
         path,

@@ -57,11 +57,11 @@ class MetricConfig:
     """classifier evaluation points (disentanglement_lib)"""
     higgins_epochs: int = 300
     """classifier training epochs (Section 4.3.2, Fig. 4.11)"""
-    higgins_hidden: int = 64
+    higgins_hidden_size: int = 64
     """hidden units of the two-linear-layer MLP (not given in the thesis)"""
-    higgins_lr: float = 1e-3
+    higgins_learning_rate: float = 1e-3
     """Adam learning rate of the classifier (not given in the thesis)"""
-    higgins_batch: int = 64
+    higgins_minibatch_size: int = 64
     """classifier minibatch (not given in the thesis)"""
     factorvae_batch: int = 64
     """images per FactorVAE vote (Kim & Mnih 2018)"""
@@ -87,8 +87,8 @@ class MetricConfig:
             "higgins_train",
             "higgins_eval",
             "higgins_epochs",
-            "higgins_hidden",
-            "higgins_batch",
+            "higgins_hidden_size",
+            "higgins_minibatch_size",
             "factorvae_batch",
             "factorvae_train",
             "factorvae_eval",
@@ -100,8 +100,10 @@ class MetricConfig:
                 raise ValueError(f"MetricConfig.{name} must be >= 1, got {getattr(self, name)}")
         if self.n_samples < 10:
             raise ValueError(f"MetricConfig.n_samples must be >= 10, got {self.n_samples}")
-        if self.higgins_lr <= 0:
-            raise ValueError(f"MetricConfig.higgins_lr must be > 0, got {self.higgins_lr}")
+        if self.higgins_learning_rate <= 0:
+            raise ValueError(
+                f"MetricConfig.higgins_learning_rate must be > 0, got {self.higgins_learning_rate}"
+            )
 
 
 # --------------------------------------------------------------------------- Higgins et al. (2017a)
@@ -145,12 +147,14 @@ def higgins_classifier(
     g = torch.Generator().manual_seed(seed)
     d = x_train.shape[1]
     net = nn.Sequential(
-        nn.Linear(d, cfg.higgins_hidden), nn.ReLU(), nn.Linear(cfg.higgins_hidden, n_factors)
+        nn.Linear(d, cfg.higgins_hidden_size),
+        nn.ReLU(),
+        nn.Linear(cfg.higgins_hidden_size, n_factors),
     )
     with torch.no_grad():  # seeded init independent of the global torch RNG
         for p in net.parameters():
             p.uniform_(-1 / np.sqrt(p.shape[-1]), 1 / np.sqrt(p.shape[-1]), generator=g)
-    opt = torch.optim.Adam(net.parameters(), lr=cfg.higgins_lr)
+    opt = torch.optim.Adam(net.parameters(), lr=cfg.higgins_learning_rate)
     xt, yt = (
         torch.as_tensor(x_train, dtype=torch.float32),
         torch.as_tensor(y_train, dtype=torch.long),
@@ -160,8 +164,8 @@ def higgins_classifier(
     train_ce, eval_ce = np.empty(cfg.higgins_epochs), np.empty(cfg.higgins_epochs)
     for epoch in range(cfg.higgins_epochs):
         perm = torch.randperm(len(xt), generator=g)
-        for i in range(0, len(xt), cfg.higgins_batch):
-            idx = perm[i : i + cfg.higgins_batch]
+        for i in range(0, len(xt), cfg.higgins_minibatch_size):
+            idx = perm[i : i + cfg.higgins_minibatch_size]
             opt.zero_grad()
             ce(net(xt[idx]), yt[idx]).backward()
             opt.step()

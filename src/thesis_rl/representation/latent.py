@@ -16,15 +16,17 @@ Fig. 4.7). The encoders stay frozen while PPO learns. What is here, top to botto
   (random) or to perfect knowledge of the state (state).
 - :class:`LatentObservation` / :func:`make_latent_env` -- CarRacing as the agent of
   Fig. 4.7 sees it: a 64-d Box observation of four stacked 16-d codes.
-- :class:`LatentRLConfig` -- Table 4.1's PPO settings for one arm of Fig. 4.9; the runs
-  themselves (train, store, read back) are :mod:`thesis_rl.repro.latent_runs`.
+- :class:`LatentRLConfig` -- one arm of Fig. 4.9: its codes, composed with Table 4.1's PPO
+  (:data:`TABLE41_PPO`, a :class:`~thesis_rl.rl.ppo.PPOConfig`) and environment (a
+  :class:`~thesis_rl.representation.carracing.CarRacingConfig`); the runs themselves (train,
+  store, read back) are :mod:`thesis_rl.repro.latent_runs`.
 - :class:`FrameDataset`, :func:`carracing_model_config` -- the frames of stored rollouts and
   the VAE and VAE/GAN of §4.3.1 trained on them (3 channels, Gaussian likelihood, z = 16,
-  batch 100, lr 1e-4 for all networks: Table 4.1).
+  minibatch 100, learning rate 1e-4 for all networks: Table 4.1).
 
 Counting. In this code one PPO *step* is one *decision*: an action held for 8 frames
 (Table 4.1, "Action repeat 8"). Table 4.1's horizon T = 2000 therefore collects 2000
-decisions (16,000 frames) per update; ``decisions`` budgets count decisions too. The
+decisions (16,000 frames) per update; ``ppo.total_steps`` budgets count decisions too. The
 thesis does not say whether its horizon counted frames or decisions.
 
 Command line: ``thesis-rl run carracing_models`` trains the models, ``thesis-rl run
@@ -34,6 +36,7 @@ carracing_ppo`` the PPO arms (:mod:`thesis_rl.repro.runners`).
 from __future__ import annotations
 
 import collections
+import dataclasses
 import os
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -47,6 +50,7 @@ from thesis_rl.core.results import load_checkpoint
 from thesis_rl.core.validation import check_field_types
 from thesis_rl.representation import carracing as cr
 from thesis_rl.representation import generative as gen
+from thesis_rl.rl.ppo import PPOConfig
 
 LATENT_DIM = 16
 """size of the codes z (Table 4.1, "Latent dimension")"""
@@ -150,7 +154,7 @@ def load_encoder(stem: str | os.PathLike, latent_dim: int = LATENT_DIM) -> Pixel
         if not stem.with_name(stem.name + suffix).is_file():
             raise FileNotFoundError(
                 f"{stem}{suffix}: no such file; train the model first with "
-                f"`python -m thesis_rl.repro.latent_runs train --out {stem} ...`"
+                "`thesis-rl run carracing_models --scale book --out-dir data`"
             )
     state = load_checkpoint(f"{stem}.pt")
     cfg = state.get("cfg", {}) if isinstance(state, dict) else {}
@@ -299,47 +303,76 @@ def make_latent_env(
 
 
 # ============================================================================ PPO on codes
+TABLE41_PPO = PPOConfig(
+    env_id=cr.ENV_ID,
+    total_steps=400_000,
+    horizon=2000,
+    minibatch_size=128,
+    learning_rate=1e-3,
+    gamma=0.99,
+    hidden_size=100,
+    gae_lambda=0.98,
+    clip_eps=0.1,
+    update_epochs=10,
+    checkpoint_every=5,
+)
+"""PPO on codes (§4.3.2): Table 4.1's values where it gives them, the rest ours
+(:data:`TABLE41_SOURCES` says which). One PPO step is one decision (8 frames), so
+``total_steps`` and ``horizon`` count decisions; fields not set here are PPOConfig's defaults."""
+
+TABLE41_SOURCES: dict[str, str] = {
+    "ppo.total_steps": "decisions of training, each 8 frames (ours: the thesis gives no budget; "
+    "200 updates of T = 2000)",
+    "ppo.horizon": 'decisions collected before each update (Table 4.1, "Horizon (T)"; here '
+    "decisions, not frames)",
+    "ppo.minibatch_size": "minibatch of the policy update (Table 4.1)",
+    "ppo.learning_rate": "Adam learning rate of the policy and value networks (Table 4.1, "
+    '"Learning rate for the policy learning")',
+    "ppo.gamma": "discount (Table 4.1)",
+    "ppo.clip_eps": 'PPO clip epsilon (Table 4.1, "Clipping parameter")',
+    "ppo.gae_lambda": "GAE lambda (ours: Table 4.1 gives none; Table 3.2's value, Chapter 3's PPO)",
+    "ppo.hidden_size": "width of the two hidden layers of policy and value networks (ours: Table "
+    "3.2's, Chapter 3)",
+    "ppo.update_epochs": "passes over each horizon per update (ours: as Chapter 3's PPO, Schulman "
+    "et al. 2017)",
+    "ppo.checkpoint_every": "updates between checkpoints of a run (ours)",
+    "env.action_repeat": 'frames per decision (Table 4.1, "Action repeat")',
+    "env.max_episode_steps": "frames per episode before truncation (gymnasium's CarRacing-v3 "
+    "limit: 125 decisions)",
+}
+"""where each PPO and environment value of :class:`LatentRLConfig` comes from, by dotted field
+name: :data:`TABLE41_PPO` and :class:`~thesis_rl.representation.carracing.CarRacingConfig` are
+shared with other chapters, so their own field docstrings cite Table 3.2 or the environment;
+this is the CarRacing chapter's reading (its table:
+:func:`thesis_rl.repro.latent_runs.hyperparameter_table`)"""
+
+
 @dataclass(frozen=True)
 class LatentRLConfig:
-    """PPO on codes for one arm of Fig. 4.9. Defaults are Table 4.1 where it gives a value."""
+    """PPO on codes for one arm of Fig. 4.9: the arm's codes, and the PPO learner and environment
+    it composes. Defaults are Table 4.1 where it gives a value (:data:`TABLE41_SOURCES`).
+
+    Counting: one PPO step is one *decision*, an action held for 8 frames, so
+    ``ppo.total_steps`` and ``ppo.horizon`` count decisions (``ppo.total_steps = 400_000`` is
+    3.2M frames). Smaller runs replace nested fields by dotted name
+    (:func:`thesis_rl.core.scale.replace_fields`, e.g. ``{"ppo.total_steps": 100_000}``).
+    """
 
     arm: Literal["vae", "vaegan", "random", "state"] = "vaegan"
     """which codes the agent sees: the thesis's 'vae' and 'vaegan' (Fig. 4.9), or our controls
     'random', 'state'"""
-    decisions: int = 400_000
-    """decisions of training, each 8 frames (ours: the thesis gives no budget; 200 updates of
-    T = 2000)"""
     stack: int = STACK
     """codes per observation (Table 4.1, "Image stacking")"""
     latent_dim: int = LATENT_DIM
     """size of each code of the vae, vaegan and random arms (Table 4.1)"""
-    learning_rate: float = 1e-3
-    """Adam learning rate of the policy and value networks (Table 4.1, "Learning rate for the
-    policy learning")"""
-    gamma: float = 0.99
-    """discount (Table 4.1)"""
-    horizon: int = 2000
-    """decisions collected before each update (Table 4.1, "Horizon (T)"; here decisions, not
-    frames)"""
-    minibatch_size: int = 128
-    """minibatch of the policy update (Table 4.1)"""
-    clip_eps: float = 0.1
-    """PPO clip epsilon (Table 4.1, "Clipping parameter")"""
-    gae_lambda: float = 0.98
-    """GAE lambda (ours: Table 4.1 gives none; Table 3.2's value, Chapter 3's PPO)"""
-    hidden_size: int = 100
-    """width of the two hidden layers of policy and value networks (ours: Table 3.2's, Chapter 3)"""
-    update_epochs: int = 10
-    """passes over each horizon per update (ours: as Chapter 3's PPO, Schulman et al. 2017)"""
-    action_repeat: int = 8
-    """frames per decision (Table 4.1, "Action repeat")"""
-    max_episode_steps: int = 1000
-    """frames per episode before truncation (gymnasium's CarRacing-v3 limit: 125 decisions)"""
-    checkpoint_every: int = 5
-    """updates between checkpoints of a run (ours)"""
     calibration_decisions: int = 100
     """random arm: decisions of the rollout whose frames standardise its codes (ours, see
     ``arm_encoder``)"""
+    ppo: PPOConfig = TABLE41_PPO
+    """the learner (:data:`TABLE41_PPO`); its steps are decisions and its ``env_id`` only names
+    the run (:meth:`ppo_for_arm`)"""
+    env: cr.CarRacingConfig = cr.CarRacingConfig()
+    """the environment (Table 4.1: action repeat 8, 64 x 64 frames, indicator masked)"""
 
     def __post_init__(self) -> None:
         check_field_types(self)
@@ -350,44 +383,25 @@ class LatentRLConfig:
                 f"stack, latent_dim and calibration_decisions must be >= 1, got {self.stack}, "
                 f"{self.latent_dim}, {self.calibration_decisions}"
             )
-        if self.decisions < max(1, self.horizon):
-            raise ValueError(
-                f"decisions ({self.decisions}) must be >= horizon ({self.horizon}) and >= 1"
-            )
-        # PPOConfig checks the rest under the same field names (e.g. horizon >= minibatch_size)
-        self.ppo_config()
-        self.env_config()
+        for name, cls in (("ppo", PPOConfig), ("env", cr.CarRacingConfig)):
+            if not isinstance(getattr(self, name), cls):
+                raise ValueError(
+                    f"LatentRLConfig.{name} must be a {cls.__name__}, got {getattr(self, name)!r}"
+                )
+        # PPOConfig and CarRacingConfig check their own fields (e.g. total_steps >= horizon)
 
-    def ppo_config(self):
-        """The :class:`thesis_rl.rl.ppo.PPOConfig` of this run (a step is a decision)."""
-        from thesis_rl.rl.ppo import PPOConfig
-
-        return PPOConfig(
-            env_id=f"{cr.ENV_ID}/{self.arm}",
-            total_steps=self.decisions,
-            horizon=self.horizon,
-            minibatch_size=self.minibatch_size,
-            learning_rate=self.learning_rate,
-            gamma=self.gamma,
-            hidden_size=self.hidden_size,
-            gae_lambda=self.gae_lambda,
-            clip_eps=self.clip_eps,
-            update_epochs=self.update_epochs,
-            checkpoint_every=self.checkpoint_every,
-        )
-
-    def env_config(self) -> cr.CarRacingConfig:
-        """The :class:`thesis_rl.representation.carracing.CarRacingConfig` of this run.
-
-        Table 4.1's 64 x 64 frames, indicator masked.
-        """
-        return cr.CarRacingConfig(
-            action_repeat=self.action_repeat, max_episode_steps=self.max_episode_steps
-        )
+    def ppo_for_arm(self) -> PPOConfig:
+        """``ppo`` as :func:`thesis_rl.rl.ppo.train` runs it: ``env_id`` names the arm
+        (``CarRacing-v3/<arm>``), as in the run's checkpoints."""
+        return dataclasses.replace(self.ppo, env_id=f"{cr.ENV_ID}/{self.arm}")
 
 
-MODEL_STEMS: dict[str, str] = {"vae": "data/carracing/vae", "vaegan": "data/carracing/vaegan"}
-"""where the arms find the trained models, relative to the checkout (``data/carracing/``)"""
+MODEL_STEMS: dict[str, str] = {
+    "vae": "data/carracing_models/vae_book_s0",
+    "vaegan": "data/carracing_models/vaegan_book_s0",
+}
+"""where the arms find the trained models, relative to the checkout: the stored ``book`` models
+of ``thesis-rl run carracing_models`` (``data/carracing_models/<model>_book_s0``)"""
 
 
 CALIBRATION_SEED = 1_000_000
@@ -451,7 +465,7 @@ class FrameDataset:
         if not folder.is_dir():
             raise FileNotFoundError(
                 f"{folder}: no such rollout folder (collect it with "
-                "`python -m thesis_rl.representation.carracing collect --out ...`)"
+                "`thesis-rl run carracing_rollouts --scale book`)"
             )
         paths = sorted(folder.glob("rollout_*.npz"))[:max_rollouts]
         if not paths:
@@ -500,12 +514,18 @@ class FrameDataset:
         return cr.to_model_input(self.frames[rng.integers(0, len(self.frames), size=n)]), None
 
 
-def carracing_model_config(model: str, steps: int, **overrides: Any) -> gen.GenerativeConfig:
-    """The models of §4.3.1: 3 channels, Gaussian likelihood, z = 16, batch 100, lr 1e-4 for all
-    networks (Table 4.1); ``overrides`` replaces any field of
+def carracing_model_config(model: str, total_steps: int, **overrides: Any) -> gen.GenerativeConfig:
+    """The models of §4.3.1: 3 channels, Gaussian likelihood, z = 16, minibatch 100, learning rate
+    1e-4 for all networks (Table 4.1); ``overrides`` replaces any field of
     :class:`thesis_rl.representation.generative.GenerativeConfig`, these included (e.g. a smaller
-    ``batch_size`` for a test)."""
+    ``minibatch_size`` for a test)."""
     table41 = dict(
-        latent_dim=LATENT_DIM, channels=3, likelihood="gaussian", batch_size=100, lr=1e-4
+        latent_dim=LATENT_DIM,
+        channels=3,
+        likelihood="gaussian",
+        minibatch_size=100,
+        learning_rate=1e-4,
     )
-    return gen.GenerativeConfig(**{**table41, **overrides, "model": model, "steps": steps})
+    return gen.GenerativeConfig(
+        **{**table41, **overrides, "model": model, "total_steps": total_steps}
+    )

@@ -43,9 +43,9 @@ def latent_ppo_diagram(config: LatentRLConfig | None = None) -> Figure:
             The arm to draw; ``None`` is the default
             :class:`~thesis_rl.representation.latent.LatentRLConfig` (the VAE/GAN arm of
             Table 4.1: 16-d codes, 4 stacked, action repeat 8). The labels read ``arm``,
-            ``latent_dim``, ``stack``, ``hidden_size``, ``action_repeat`` and the PPO settings
-            (``clip_eps``, ``learning_rate``, ``gamma``, ``horizon``, ``minibatch_size``); the
-            frame size comes from ``config.env_config()``.
+            ``latent_dim``, ``stack``, the PPO settings ``config.ppo`` (``hidden_size``,
+            ``clip_eps``, ``learning_rate``, ``gamma``, ``horizon``, ``minibatch_size``) and
+            the environment's ``config.env`` (``action_repeat``, the frame size).
 
     Returns
         Figure
@@ -53,12 +53,12 @@ def latent_ppo_diagram(config: LatentRLConfig | None = None) -> Figure:
     cfg = LatentRLConfig() if config is None else config
     if not isinstance(cfg, LatentRLConfig):
         raise TypeError(f"config must be a LatentRLConfig, got {type(cfg).__name__}")
-    env_cfg, size = cfg.env_config(), cfg.env_config().image_size
+    env_cfg, size = cfg.env, cfg.env.image_size
     act_dim = len(cr.ACTION_LOW)
     pixels = cfg.arm != "state"
     code_dim = cfg.latent_dim if pixels else len(STATE_SCALES)
     obs_dim = cfg.stack * code_dim
-    agent = ActorCritic(obs_dim, act_dim, cfg.hidden_size)
+    agent = ActorCritic(obs_dim, act_dim, cfg.ppo.hidden_size)
     fig, ax = canvas(4.2)
     top = 4.1
     bar = "bar masked" if env_cfg.indicator == "mask" else "bar cropped"
@@ -141,7 +141,7 @@ def latent_ppo_diagram(config: LatentRLConfig | None = None) -> Figure:
     critic_rows = _mlp_rows(agent.critic, obs_dim)
     critic_rows[-1] += " = V(s)"
     critic = layer_stack(ax, (4.47, y_top), 1.45, "value $V$ (critic)", critic_rows, role="policy")
-    p = cfg.ppo_config()
+    p = cfg.ppo
     update = box(
         ax,
         (2.72, critic.box.y),
@@ -186,7 +186,7 @@ def latent_ppo_diagram(config: LatentRLConfig | None = None) -> Figure:
         ax,
         action.point("top", 0.5),
         frame.point("bottom", (action.x - frame.left) / frame.w),
-        f"held for\n{cfg.action_repeat} frames",
+        f"held for\n{env_cfg.action_repeat} frames",
         target=frame,
         label_offset=(-0.06, 0.0),
         ha="right",

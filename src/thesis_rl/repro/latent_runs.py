@@ -3,7 +3,9 @@
 The pieces (encoders, the latent environment,
 :class:`~thesis_rl.representation.latent.LatentRLConfig`) are
 :mod:`thesis_rl.representation.latent`; this module trains and stores runs and models and reads
-them back for the chapter.
+them back for the chapter. A stored run's config is read by :func:`config_from_dict`, which also
+reads the flat configs of the runs stored before the config composed PPO's
+(:data:`FLAT_FIELDS`, :func:`from_flat`), so those runs count as the same configuration.
 """
 
 from __future__ import annotations
@@ -18,15 +20,119 @@ from typing import Any
 import numpy as np
 
 from thesis_rl.representation import generative as gen
+from thesis_rl.representation.carracing import CarRacingConfig
 from thesis_rl.representation.latent import (
     ARMS,
     MODEL_STEMS,
+    TABLE41_PPO,
+    TABLE41_SOURCES,
     FrameDataset,
     LatentRLConfig,
     arm_encoder,
     carracing_model_config,
     make_latent_env,
 )
+
+# ============================================================================ stored configs
+FLAT_FIELDS: dict[str, str] = {
+    "decisions": "ppo.total_steps",
+    "learning_rate": "ppo.learning_rate",
+    "gamma": "ppo.gamma",
+    "horizon": "ppo.horizon",
+    "minibatch_size": "ppo.minibatch_size",
+    "clip_eps": "ppo.clip_eps",
+    "gae_lambda": "ppo.gae_lambda",
+    "hidden_size": "ppo.hidden_size",
+    "update_epochs": "ppo.update_epochs",
+    "checkpoint_every": "ppo.checkpoint_every",
+    "action_repeat": "env.action_repeat",
+    "max_episode_steps": "env.max_episode_steps",
+}
+"""flat field -> composed field of the
+:class:`~thesis_rl.representation.latent.LatentRLConfig` before it composed PPOConfig and
+CarRacingConfig (the twelve Fig. 4.9 runs in ``data/carracing_ppo/`` store that form); the fields
+``arm``, ``stack``, ``latent_dim`` and ``calibration_decisions`` kept their names"""
+
+
+def from_flat(flat: Mapping[str, Any]) -> LatentRLConfig:
+    """The composed :class:`~thesis_rl.representation.latent.LatentRLConfig` of a flat one
+    (:data:`FLAT_FIELDS`).
+
+    The flat config built its PPOConfig and CarRacingConfig from these fields and left every
+    other field at its default, so the composed form starts from
+    :data:`~thesis_rl.representation.latent.TABLE41_PPO` and ``CarRacingConfig()``: a run stored
+    flat counts as the same configuration as one of its composed form. A name that is neither a
+    flat field nor an own field is a ``ValueError`` naming it."""
+    from thesis_rl.core.scale import replace_fields
+
+    own = {"arm", "stack", "latent_dim", "calibration_decisions"}
+    unknown = sorted(set(flat) - own - set(FLAT_FIELDS))
+    if unknown:
+        raise ValueError(
+            f"not a flat LatentRLConfig: unknown field(s) {unknown}; flat fields are "
+            f"{sorted(own | set(FLAT_FIELDS))}"
+        )
+    return replace_fields(LatentRLConfig(), {FLAT_FIELDS.get(k, k): v for k, v in flat.items()})
+
+
+def config_from_dict(saved: Mapping[str, Any]) -> LatentRLConfig:
+    """The :class:`~thesis_rl.representation.latent.LatentRLConfig` saved as ``saved`` (a run
+    file's ``meta["config"]``): the composed form (``dataclasses.asdict``), or the flat one of the
+    runs stored before composition (:func:`from_flat`). An unknown field is a ``ValueError``."""
+    if "ppo" not in saved and "env" not in saved:
+        return from_flat(saved)
+    own = {k: v for k, v in saved.items() if k not in ("ppo", "env")}
+    try:
+        return LatentRLConfig(
+            **own,
+            ppo=dataclasses.replace(TABLE41_PPO, **saved.get("ppo", {})),
+            env=dataclasses.replace(CarRacingConfig(), **saved.get("env", {})),
+        )
+    except TypeError as exc:  # a field the classes do not have
+        raise ValueError(f"not a saved LatentRLConfig: {exc}") from exc
+
+
+def stored_config(run: Any, path: str | os.PathLike | None = None) -> LatentRLConfig:
+    """The :class:`~thesis_rl.representation.latent.LatentRLConfig` a run file was trained with
+    (:func:`config_from_dict` of its ``meta["config"]``). One that is neither composed nor flat is
+    a :class:`thesis_rl.core.results.RunFileError` naming the file."""
+    from thesis_rl.core.results import RunFileError
+
+    try:
+        return config_from_dict(run.meta.get("config") or {})
+    except ValueError as exc:
+        raise RunFileError(f"{path or run.path}: not a LatentRLConfig run ({exc})") from exc
+
+
+def hyperparameter_table(cfg: LatentRLConfig, fields: Sequence[str]):
+    """A ``pandas.DataFrame`` of (field, value, description) for ``cfg``'s ``fields`` (dotted
+    names for the nested ones), as :func:`thesis_rl.core.configdoc.field_table`: the description
+    is :data:`~thesis_rl.representation.latent.TABLE41_SOURCES` for the PPO and environment
+    fields (the CarRacing chapter's Table 4.1), the field's docstring for the others."""
+    import pandas as pd
+
+    from thesis_rl.core.configdoc import field_docs
+
+    own = field_docs(LatentRLConfig)
+    rows = {}
+    for name in fields:
+        head, _, rest = name.partition(".")
+        if name in TABLE41_SOURCES:
+            rows[name] = (getattr(getattr(cfg, head), rest), TABLE41_SOURCES[name])
+        elif not rest and name in own:
+            rows[name] = (getattr(cfg, name), own[name])
+        else:
+            raise ValueError(
+                f"LatentRLConfig has no documented field {name!r}; fields: "
+                f"{sorted(own) + sorted(TABLE41_SOURCES)}"
+            )
+    return pd.DataFrame(
+        {
+            "field": list(rows),
+            "value": [v for v, _ in rows.values()],
+            "description": [d for _, d in rows.values()],
+        }
+    ).set_index("field")
 
 
 def run_path(out: str | os.PathLike, arm: str, seed: int, scale: str) -> Path:
@@ -52,15 +158,16 @@ def run_arm(
     ``results.Run``).
 
     ``cfg`` defaults to :class:`~thesis_rl.representation.latent.LatentRLConfig` scaled to the
-    active profile. The run file
+    active profile; its ``ppo`` counts decisions (8 frames each). The run file
     ``<out>/<arm>_<scale>_s<seed>.json`` (:func:`thesis_rl.core.results.save_run`) has one row per
     finished episode (``end_step`` in decisions, ``return``, ``length`` in decisions) and the
-    per-update curve under ``meta["curve"]``. A finished run with the same configuration is
-    loaded, not rerun; one with another configuration is an error (delete it or choose another
-    ``out``). An interrupted run resumes from ``<run file>.ckpt``, exactly
-    (:func:`thesis_rl.rl.ppo.train`): it gives the numbers of a run never interrupted, and its
-    run file lists the updates after which it resumed under ``meta["resumed_at"]`` (with
-    ``meta["exact_resume"]``; see :func:`resume_points`).
+    per-update curve under ``meta["curve"]``. A finished run with the same configuration
+    (:func:`stored_config`: a flat config of the runs stored before composition counts as its
+    composed form, :func:`from_flat`) is loaded, not rerun; one with another configuration is an
+    error (delete it or choose another ``out``). An interrupted run resumes from
+    ``<run file>.ckpt``, exactly (:func:`thesis_rl.rl.ppo.train`): it gives the numbers of a run
+    never interrupted, and its run file lists the updates after which it resumed under
+    ``meta["resumed_at"]`` (with ``meta["exact_resume"]``; see :func:`resume_points`).
     """
     from thesis_rl.core.results import RunFileError, load_run, save_run
     from thesis_rl.core.scale import get_scale
@@ -75,7 +182,7 @@ def run_arm(
     ckpt = Path(f"{path}.ckpt")
     if path.exists():
         run = load_run(path, required_columns=("end_step", "return", "length"))
-        if run.meta.get("config") != dataclasses.asdict(cfg) or run.meta.get("seed") != seed:
+        if stored_config(run, path) != cfg or run.meta.get("seed") != seed:
             raise RunFileError(
                 f"{path}: a finished run of another configuration or seed; delete it or pass "
                 "another out"
@@ -83,9 +190,9 @@ def run_arm(
         return run
     encoder = arm_encoder(arm, seed, stems, cfg.latent_dim, cfg.calibration_decisions)
     result = train(
-        cfg.ppo_config(),
+        cfg.ppo_for_arm(),
         seed,
-        env_fn=lambda: make_latent_env(encoder, cfg.env_config(), cfg.stack),
+        env_fn=lambda: make_latent_env(encoder, cfg.env, cfg.stack),
         checkpoint_path=ckpt,
         progress=progress,
         scale=scale,
@@ -126,7 +233,10 @@ def load_arm_runs(
     ``.ckpt``) is left out, so a caller can report it as missing. A file that is there but
     corrupt is a :class:`thesis_rl.core.results.RunFileError` naming it; so is one whose arm or seed
     is not its name's, or, where ``cfg`` gives an arm's expected configuration, one trained
-    with another (runs of different budgets are not averaged together).
+    with another (runs of different budgets are not averaged together). A stored config is read
+    with :func:`stored_config`, so the flat configs of the runs stored before
+    :class:`~thesis_rl.representation.latent.LatentRLConfig` composed PPO's compare as their
+    composed form.
     """
     from thesis_rl.core.results import RunFileError, load_run
 
@@ -145,17 +255,31 @@ def load_arm_runs(
                 raise RunFileError(
                     f"{path}: holds arm {got.get('arm')!r}, seed {run.meta.get('seed')!r}"
                 )
-            if cfg is not None and arm in cfg and got != dataclasses.asdict(cfg[arm]):
-                diff = {
-                    k: (v, got.get(k))
-                    for k, v in dataclasses.asdict(cfg[arm]).items()
-                    if got.get(k) != v
-                }
+            if cfg is not None and arm in cfg and stored_config(run, path) != cfg[arm]:
+                diff = _differences(cfg[arm], stored_config(run, path))
                 raise RunFileError(
                     f"{path}: trained with another configuration (expected, found): {diff}"
                 )
             found[arm][seed] = run
     return found
+
+
+def _differences(expected: LatentRLConfig, found: LatentRLConfig) -> dict[str, tuple]:
+    """{dotted field: (expected, found)} where two configs differ."""
+    out = {}
+    for f in dataclasses.fields(expected):
+        a, b = getattr(expected, f.name), getattr(found, f.name)
+        if dataclasses.is_dataclass(a):
+            out.update(
+                {
+                    f"{f.name}.{g.name}": (getattr(a, g.name), getattr(b, g.name))
+                    for g in dataclasses.fields(a)
+                    if getattr(a, g.name) != getattr(b, g.name)
+                }
+            )
+        elif a != b:
+            out[f.name] = (a, b)
+    return out
 
 
 RESUMES_FILE = "resumes.json"
@@ -234,7 +358,7 @@ def final_returns(runs: Sequence[Any], last: int) -> np.ndarray:
 def train_model(
     model: str,
     rollouts: str | os.PathLike,
-    steps: int,
+    total_steps: int,
     out: str | os.PathLike,
     *,
     seed: int = 0,
@@ -246,9 +370,9 @@ def train_model(
     checkpoint_every: int = 100,
     **overrides: Any,
 ) -> gen.TrainResult:
-    """Train ``model`` on the training frames of ``rollouts``; store it at ``out`` (``.pt`` +
-    ``.json``). ``overrides`` replaces fields of the Table 4.1 configuration
-    (:func:`~thesis_rl.representation.latent.carracing_model_config`).
+    """Train ``model`` for ``total_steps`` updates on the training frames of ``rollouts``; store
+    it at ``out`` (``.pt`` + ``.json``). ``overrides`` replaces fields of the Table 4.1
+    configuration (:func:`~thesis_rl.representation.latent.carracing_model_config`).
 
     Resumable, exactly (:func:`thesis_rl.representation.generative.train`): ``<out>.ckpt`` is
     saved every ``checkpoint_every`` steps and picked up by a rerun of the same command, which
@@ -257,7 +381,7 @@ def train_model(
     (e.g. after more rollouts were collected into ``rollouts``) is refused.
     """
     data = FrameDataset(rollouts, holdout=holdout, train=True, max_rollouts=max_rollouts)
-    cfg = carracing_model_config(model, steps, **overrides)
+    cfg = carracing_model_config(model, total_steps, **overrides)
     Path(out).parent.mkdir(parents=True, exist_ok=True)
     return gen.train(
         cfg,

@@ -25,9 +25,18 @@ def _command(name: str, params: Mapping[str, Any], seed: int) -> str:
 
 
 def _overrides(cfg: Any, params: Mapping[str, Any]) -> dict[str, Any]:
-    """The entries of ``params`` that name fields of ``cfg`` (applied after the scale's budget)."""
+    """The entries of ``params`` that name fields of ``cfg``, dotted names of a composed config's
+    fields included (``"ppo.total_steps"``); applied after the scale's budget with
+    :func:`_with_overrides`."""
     fields = {f.name for f in dataclasses.fields(cfg)}
-    return {k: v for k, v in params.items() if k in fields}
+    return {k: v for k, v in params.items() if k.partition(".")[0] in fields}
+
+
+def _with_overrides(cfg: Any, params: Mapping[str, Any]) -> Any:
+    """``cfg`` with the fields that ``params`` names replaced (:func:`_overrides`)."""
+    from thesis_rl.core.scale import replace_fields
+
+    return replace_fields(cfg, _overrides(cfg, params))
 
 
 def _finish_checkpoint(out: Path) -> None:
@@ -95,8 +104,7 @@ def _ppo_config(params: Mapping[str, Any]):
     env = params["env_id"]
     # an environment beyond §3.3.2's three gets Hopper's budgets
     cfg = setting(f"ppo/{env if env in PPO_ENVS else 'Hopper-v5'}", params["scale"])
-    cfg = dataclasses.replace(cfg, env_id=env)
-    return dataclasses.replace(cfg, **_overrides(cfg, params))
+    return _with_overrides(dataclasses.replace(cfg, env_id=env), params)
 
 
 def run_ppo_population(params: Mapping[str, Any], seeds: list[int], outs: list[Path]) -> None:
@@ -155,8 +163,7 @@ def run_dsprites(params: Mapping[str, Any], seed: int, out: Path) -> None:
     from thesis_rl.representation import generative as gen
     from thesis_rl.representation.data import DSprites
 
-    cfg = setting(f"dsprites/{params['setting']}", params["scale"])
-    cfg = dataclasses.replace(cfg, **_overrides(cfg, params))
+    cfg = _with_overrides(setting(f"dsprites/{params['setting']}", params["scale"]), params)
     torch.set_num_threads(1)
     every = int(params.get("checkpoint_every", 100))
     gen.train(
@@ -172,24 +179,34 @@ def run_dsprites(params: Mapping[str, Any], seed: int, out: Path) -> None:
     _finish_checkpoint(out)
 
 
+SCORED_DSPRITES = ("vae_beta1", "vae_beta4", "vaegan")
+"""the variants of ``thesis-rl run dsprites`` whose stored ``book`` models
+(``data/dsprites/<variant>_book_s0``) ``dsprites_metrics`` scores"""
+
+
 def run_dsprites_metrics(params: Mapping[str, Any], seed: int, out: Path) -> None:
     """The four disentanglement metrics (§4.4) of the stored dSprites models and the sanity
-    encoders for one metric seed: one row per representation; the Higgins classifier's curves go
-    to the run file's meta. ``params["models"]`` may name other model stems."""
+    encoders for one metric seed: one row per representation, each model named by its variant
+    (:data:`SCORED_DSPRITES`); the Higgins classifier's curves go to the run file's meta.
+    ``params["models"]`` may name other model stems (each then named by its file name)."""
     import torch
 
     from thesis_rl.core.results import project_root
     from thesis_rl.representation import disentanglement as dis
     from thesis_rl.representation.data import DSprites
     from thesis_rl.representation.generative import load_trained
+    from thesis_rl.repro.experiments import run_file
 
     torch.set_num_threads(1)
-    stems = params.get("models") or [
-        str(project_root() / "data" / "dsprites" / m) for m in ("vae_beta1", "vae_beta4", "vaegan")
-    ]
+    if params.get("models"):
+        named = {Path(s).name: str(s) for s in params["models"]}
+    else:
+        store = project_root() / "data" / "dsprites"
+        named = {v: _stem(run_file(store, v, "book", 0)) for v in SCORED_DSPRITES}
+    stems = list(named.values())
     cfg = setting("dsprites/metrics", params["scale"])
     data = DSprites()
-    models = {Path(s).name: load_trained(s) for s in stems}
+    models = {name: load_trained(s) for name, s in named.items()}
     reps, image_reps = dis.standard_representations(models, data.factor_sizes)
     t0 = time.perf_counter()
     scores, curves = dis.evaluate_seeds(
@@ -257,15 +274,14 @@ def run_carracing_model(params: Mapping[str, Any], seed: int, out: Path) -> None
     from thesis_rl.representation.latent import carracing_model_config
     from thesis_rl.repro import latent_runs
 
-    cfg = setting(f"carracing/{params['setting']}", params["scale"])
-    cfg = dataclasses.replace(cfg, **_overrides(cfg, params))
-    table41 = dataclasses.asdict(carracing_model_config(cfg.model, cfg.steps))
+    cfg = _with_overrides(setting(f"carracing/{params['setting']}", params["scale"]), params)
+    table41 = dataclasses.asdict(carracing_model_config(cfg.model, cfg.total_steps))
     changed = {k: v for k, v in dataclasses.asdict(cfg).items() if table41[k] != v}
     rollouts, data_kw = _rollouts_for(params, out)
     latent_runs.train_model(
         cfg.model,
         rollouts,
-        cfg.steps,
+        cfg.total_steps,
         _stem(out),
         seed=seed,
         scale=params["scale"],
@@ -277,8 +293,10 @@ def run_carracing_model(params: Mapping[str, Any], seed: int, out: Path) -> None
 
 
 def run_carracing_ppo(params: Mapping[str, Any], seed: int, out: Path) -> None:
-    """PPO on one arm's frozen codes (Fig. 4.9); the stored models (``data/carracing/``) unless
-    ``params["stems"]`` names others. The run file is
+    """PPO on one arm's frozen codes (Fig. 4.9); the stored models
+    (:data:`~thesis_rl.representation.latent.MODEL_STEMS`) unless ``params["stems"]`` names
+    others. ``params`` may override a field of the arm's config, nested ones by dotted name
+    (``"ppo.total_steps"``). The run file is
     :func:`~thesis_rl.repro.latent_runs.run_path` in ``out``'s
     folder, which is ``out`` itself."""
     from thesis_rl.core.results import project_root
@@ -286,8 +304,7 @@ def run_carracing_ppo(params: Mapping[str, Any], seed: int, out: Path) -> None:
     from thesis_rl.repro import latent_runs
 
     arm = params["arm"]
-    cfg = setting(f"carracing_ppo/{arm}", params["scale"])
-    cfg = dataclasses.replace(cfg, **_overrides(cfg, params))
+    cfg = _with_overrides(setting(f"carracing_ppo/{arm}", params["scale"]), params)
     stems = params.get("stems") or {k: project_root() / v for k, v in MODEL_STEMS.items()}
     latent_runs.run_arm(
         arm,

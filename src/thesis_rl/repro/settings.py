@@ -67,12 +67,15 @@ PPO_ENVS = ("Pendulum-v1", "Hopper-v5", "Swimmer-v5")
 LATENT_ARMS = ("vae", "vaegan", "random", "state")
 """Fig. 4.9's encoder arms (:data:`thesis_rl.representation.latent.ARMS`)."""
 _TABULAR = Budgets(smoke=dict(runs=2), book=dict(runs=10), paper={})
-_DSPRITES_SMOKE = dict(steps=3, batch_size=8, log_every=1)
+_DSPRITES_SMOKE = dict(total_steps=3, minibatch_size=8, log_every=1)
 # The thesis gives no dSprites training length. Our "paper" budget is five passes over the
 # 737,280 images (37,000 steps of 100), the least at which the literature's beta-VAE > VAE
 # ordering on MIG is worth testing (Locatello et al. 2019 train 300k steps of 64); the learning
 # rate is the book models' 5e-4, which trains stably at batch 100.
-_DSPRITES_PAPER = dict(steps=37_000, lr=5e-4, log_every=250)
+_DSPRITES_PAPER = dict(total_steps=37_000, learning_rate=5e-4, log_every=250)
+# book: the budgets of the stored models (data/dsprites/*_book_s0; their run files name the command)
+_DSPRITES_BOOK_VAE = dict(total_steps=8000, learning_rate=5e-4)
+_DSPRITES_BOOK_VAEGAN = dict(total_steps=6000, learning_rate=3e-4)
 _GEN = "thesis_rl.representation.generative"
 _CARRACING_MODELS = "thesis_rl.representation.latent"
 
@@ -196,25 +199,24 @@ SETTINGS: dict[str, Setting] = {
         "§3.2.4 (random-policy states for the gates' reference rates)",
     ),
     # ---------------------------------------------------------------- Chapter 4: dSprites
-    # book: the budgets of the stored models in data/dsprites (their run files name the command)
     "dsprites/vae_beta1": Setting(
         _lazy(_GEN, "GenerativeConfig", model="vae", beta=1.0),
-        Budgets(smoke=_DSPRITES_SMOKE, book=dict(steps=8000, lr=5e-4), paper=_DSPRITES_PAPER),
+        Budgets(smoke=_DSPRITES_SMOKE, book=_DSPRITES_BOOK_VAE, paper=_DSPRITES_PAPER),
         "§4.2 (VAE, Eq. 4.1)",
     ),
     "dsprites/vae_beta4": Setting(
         _lazy(_GEN, "GenerativeConfig", model="vae", beta=4.0),
-        Budgets(smoke=_DSPRITES_SMOKE, book=dict(steps=8000, lr=5e-4), paper=_DSPRITES_PAPER),
+        Budgets(smoke=_DSPRITES_SMOKE, book=_DSPRITES_BOOK_VAE, paper=_DSPRITES_PAPER),
         "§4.2 (β-VAE, Eq. 4.2)",
     ),
     "dsprites/vaegan": Setting(
         _lazy(_GEN, "GenerativeConfig", model="vaegan"),
-        Budgets(smoke=_DSPRITES_SMOKE, book=dict(steps=6000, lr=3e-4)),
+        Budgets(smoke=_DSPRITES_SMOKE, book=_DSPRITES_BOOK_VAEGAN),
         "§4.2 (VAE/GAN, Eq. 4.3-4.4, Algorithm 2)",
     ),
     "dsprites/vaegan_pixel": Setting(
         _lazy(_GEN, "GenerativeConfig", model="vaegan", pixel_weight=1.0),
-        Budgets(smoke=_DSPRITES_SMOKE, book=dict(steps=6000, lr=3e-4)),
+        Budgets(smoke=_DSPRITES_SMOKE, book=_DSPRITES_BOOK_VAEGAN),
         "Algorithm 2 (a second reading: an extra pixel term)",
     ),
     "dsprites/metrics": Setting(
@@ -253,9 +255,12 @@ SETTINGS: dict[str, Setting] = {
     ),
     **{
         f"carracing/{model}": Setting(
-            _lazy(_CARRACING_MODELS, "carracing_model_config", model=model, steps=470_000),
+            _lazy(_CARRACING_MODELS, "carracing_model_config", model=model, total_steps=470_000),
             # paper: about 200 passes over the 1,900 training rollouts (Table 4.1)
-            Budgets(smoke=dict(steps=3, batch_size=8, log_every=1), book=dict(steps=4000)),
+            Budgets(
+                smoke=dict(total_steps=3, minibatch_size=8, log_every=1),
+                book=dict(total_steps=4000),
+            ),
             "§4.3.1 (Table 4.1)",
         )
         for model in ("vae", "vaegan")
@@ -264,15 +269,16 @@ SETTINGS: dict[str, Setting] = {
         f"carracing_ppo/{arm}": Setting(
             _lazy(_CARRACING_MODELS, "LatentRLConfig", arm=arm),
             Budgets(
-                smoke=dict(
-                    decisions=32,
-                    horizon=16,
-                    minibatch_size=8,
-                    update_epochs=1,
-                    max_episode_steps=64,
-                    calibration_decisions=2,
-                ),
-                book=dict(decisions=100_000),
+                # a PPO step is a decision (8 frames): ppo.total_steps counts decisions
+                smoke={
+                    "ppo.total_steps": 32,
+                    "ppo.horizon": 16,
+                    "ppo.minibatch_size": 8,
+                    "ppo.update_epochs": 1,
+                    "env.max_episode_steps": 64,
+                    "calibration_decisions": 2,
+                },
+                book={"ppo.total_steps": 100_000},
             ),
             "§4.3.2 (Fig. 4.9, Table 4.1)",
         )

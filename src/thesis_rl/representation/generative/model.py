@@ -4,8 +4,9 @@ docstring (:mod:`thesis_rl.representation.generative`) tells the whole story."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import Literal
+from collections.abc import Mapping
+from dataclasses import dataclass, field, fields
+from typing import Any, Literal
 
 import numpy as np
 import torch
@@ -31,11 +32,11 @@ class GenerativeConfig:
     """image channels: 1 for binary dSprites, 3 for RGB"""
     beta: float = 1.0
     """KL weight of Eq. 4.4 (beta = 1: plain VAE)"""
-    lr: float = 1e-4
+    learning_rate: float = 1e-4
     """Adam learning rate of all networks (Table 4.1)"""
-    batch_size: int = 100
+    minibatch_size: int = 100
     """minibatch size (Table 4.1)"""
-    steps: int = 30_000
+    total_steps: int = 30_000
     """parameter updates (the thesis gives epochs for CarRacing only; 30k x 100 images ~ 4 passes
     over dSprites)"""
     likelihood: Literal["bernoulli", "gaussian"] = "bernoulli"
@@ -79,9 +80,9 @@ class GenerativeConfig:
             raise ValueError(f"channels must be 1 (binary) or 3 (RGB), got {self.channels}")
         for name, ok, need in (
             ("beta", self.beta >= 0, ">= 0"),
-            ("lr", self.lr > 0, "> 0"),
-            ("batch_size", self.batch_size >= 1, ">= 1"),
-            ("steps", self.steps >= 0, ">= 0"),
+            ("learning_rate", self.learning_rate > 0, "> 0"),
+            ("minibatch_size", self.minibatch_size >= 1, ">= 1"),
+            ("total_steps", self.total_steps >= 0, ">= 0"),
             ("log_every", self.log_every >= 1, ">= 1"),
             ("feature_weight", self.feature_weight >= 0, ">= 0"),
             ("pixel_weight", self.pixel_weight >= 0, ">= 0"),
@@ -102,6 +103,45 @@ class GenerativeConfig:
             raise ValueError(
                 f"likelihood must be 'bernoulli' or 'gaussian', got {self.likelihood!r}"
             )
+
+    @classmethod
+    def from_dict(cls, saved: Mapping[str, Any]) -> GenerativeConfig:
+        """The config saved as ``saved`` (``dataclasses.asdict`` of one, as in a model's ``.pt``,
+        its run file's ``meta["config"]`` or a training checkpoint), old field names read through
+        :data:`OLD_FIELD_NAMES`. A field left out takes its default; an unknown field is a
+        ``ValueError`` naming it."""
+        return cls(**current_field_names(saved))
+
+
+OLD_FIELD_NAMES: dict[str, str] = {
+    "lr": "learning_rate",
+    "batch_size": "minibatch_size",
+    "steps": "total_steps",
+}
+"""old name -> new name of the :class:`GenerativeConfig` fields renamed to PPOConfig's vocabulary.
+The models stored before the rename (``data/dsprites/``, ``data/carracing_models/``) and any
+training checkpoint of that time carry the old names in their saved config; every reader goes
+through :func:`current_field_names`."""
+
+
+def current_field_names(saved: Mapping[str, Any]) -> dict[str, Any]:
+    """``saved`` (a saved :class:`GenerativeConfig` as a dict) with its old field names replaced
+    by the new ones (:data:`OLD_FIELD_NAMES`). A name that is no field, old or new, or a field
+    given under both names, is a ``ValueError`` naming it."""
+    known = {f.name for f in fields(GenerativeConfig)}
+    out: dict[str, Any] = {}
+    for key, value in saved.items():
+        name = OLD_FIELD_NAMES.get(key, key)
+        if name not in known:
+            renamed = ", ".join(f"{old} -> {new}" for old, new in OLD_FIELD_NAMES.items())
+            raise ValueError(
+                f"GenerativeConfig has no field {key!r} (fields: {', '.join(sorted(known))}; "
+                f"old names read as new: {renamed})"
+            )
+        if name in out:
+            raise ValueError(f"GenerativeConfig field {name!r} is given twice (as {key!r} too)")
+        out[name] = value
+    return out
 
 
 # ----------------------------------------------------------------------------- networks
@@ -241,14 +281,16 @@ class Model:
 
 
 def build(cfg: GenerativeConfig) -> Model:
-    """Fresh networks and Adam optimisers (lr of Table 4.1) for ``cfg``."""
+    """Fresh networks and Adam optimisers (learning rate of Table 4.1) for ``cfg``."""
     enc, dec = Encoder(cfg.latent_dim, cfg.channels), Decoder(cfg.latent_dim, cfg.channels)
     dis = Discriminator(cfg.channels, cfg.feature_layer) if cfg.model == "vaegan" else None
     m = Model(cfg, enc, dec, dis)
     if cfg.channels_last:
         for net in m.networks().values():
             net.to(memory_format=torch.channels_last)
-    m.optimisers = {k: torch.optim.Adam(n.parameters(), lr=cfg.lr) for k, n in m.networks().items()}
+    m.optimisers = {
+        k: torch.optim.Adam(n.parameters(), lr=cfg.learning_rate) for k, n in m.networks().items()
+    }
     return m
 
 

@@ -17,6 +17,7 @@ from thesis_rl.representation.generative.model import (
     GenerativeConfig,
     Model,
     build,
+    current_field_names,
     vae_step,
     vaegan_step,
 )
@@ -115,7 +116,7 @@ def train(
     scale: str | None = None,
     command: str | None = None,
 ) -> TrainResult:
-    """Train ``cfg.model`` for ``cfg.steps`` updates on ``data`` (an array (N, C, 64, 64) or a
+    """Train ``cfg.model`` for ``cfg.total_steps`` updates on ``data`` (an array (N, C, 64, 64) or a
     dataset with ``sample(n, rng)``); resumes from ``checkpoint_path`` if it exists and saves to it
     every ``checkpoint_every`` steps and at the end.
 
@@ -129,11 +130,13 @@ def train(
     (:func:`~thesis_rl.representation.generative.balance` sees only the
     current batch), so there is nothing else to save.
 
-    A checkpoint may be resumed with a larger or smaller ``steps`` (to extend or cut short a
-    run; an extended run's history is then the same as one trained that long in one go); every
-    other field, the seed and the data must match. The steps at which the run resumed are in
-    the result's ``resumed_at``; ``exact_resume`` is false if one of them resumed a checkpoint
-    written before this layout (which is resumed all the same).
+    A checkpoint may be resumed with a larger or smaller ``total_steps`` (to extend or cut short
+    a run; an extended run's history is then the same as one trained that long in one go); every
+    other field, the seed and the data must match. A checkpoint's config is read through
+    :func:`~thesis_rl.representation.generative.model.current_field_names`, so one written
+    before the fields were renamed (``lr``, ``batch_size``, ``steps``) resumes too. The steps at
+    which the run resumed are in the result's ``resumed_at``; ``exact_resume`` is false if one of
+    them resumed a checkpoint written before this layout (which is resumed all the same).
 
     ``run_path`` (``<stem>.json``) stores the trained model with :func:`save_trained` (the
     weights at ``<stem>.pt``), labelled with ``scale`` and ``command``; the keywords
@@ -156,8 +159,15 @@ def train(
     state = load_checkpoint(checkpoint_path) if checkpoint_path else None
     fingerprint = data_fingerprint(data) if checkpoint_path else None
     if state is not None:
-        same = {k: v for k, v in state["cfg"].items() if k != "steps"} == {
-            k: v for k, v in dataclasses.asdict(cfg).items() if k != "steps"
+        try:
+            saved = current_field_names(state["cfg"])  # a checkpoint of the old names too
+        except ValueError as exc:
+            raise ValueError(
+                f"{checkpoint_path}: checkpoint is for another config ({exc}); delete it or pass "
+                "another path"
+            ) from exc
+        same = {k: v for k, v in saved.items() if k != "total_steps"} == {
+            k: v for k, v in dataclasses.asdict(cfg).items() if k != "total_steps"
         }
         if not same or state["seed"] != seed:
             raise ValueError(
@@ -169,10 +179,10 @@ def train(
                 f"{checkpoint_path}: checkpoint was trained on other data ({state['data']}, now "
                 f"{fingerprint}); delete it or pass another path"
             )
-        if state["step"] > cfg.steps:
+        if state["step"] > cfg.total_steps:
             raise ValueError(
                 f"{checkpoint_path}: checkpoint is at step {state['step']}, "
-                f"beyond steps={cfg.steps}"
+                f"beyond total_steps={cfg.total_steps}"
             )
         for k, net in m.networks().items():
             net.load_state_dict(state["nets"][k])
@@ -184,7 +194,12 @@ def train(
         exact = bool(state.get("exact_resume", "threads" in state))  # an older layout: unknown
         t0 -= state.get("wall_time_s", 0.0)  # wall time accumulates over resumed segments
         last = history.get("step", [])
-        if start < cfg.steps and last and last[-1] == start - 1 and (start - 1) % cfg.log_every:
+        if (
+            start < cfg.total_steps
+            and last
+            and last[-1] == start - 1
+            and (start - 1) % cfg.log_every
+        ):
             # the final row of a shorter run, which a run of these steps does not log
             history = {k: v[:-1] for k, v in history.items()}
         threads = state.get("threads", threads)
@@ -199,30 +214,31 @@ def train(
     step_fn = vaegan_step if cfg.model == "vaegan" else vae_step
     for net in m.networks().values():
         net.train()
-    show = progress if progress is not None else (os.isatty(2) and cfg.steps >= 500)
+    show = progress if progress is not None else (os.isatty(2) and cfg.total_steps >= 500)
     try:
         for step in tqdm(
-            range(start, cfg.steps),
+            range(start, cfg.total_steps),
             initial=start,
-            total=cfg.steps,
+            total=cfg.total_steps,
             disable=not show,
             desc=cfg.model,
         ):
             x = torch.from_numpy(
-                np.ascontiguousarray(_batch(data, cfg.batch_size, rng), dtype=np.float32)
+                np.ascontiguousarray(_batch(data, cfg.minibatch_size, rng), dtype=np.float32)
             )
             logs = step_fn(m, x)
             if "update_dis" in logs:  # the VAE/GAN: which networks stepped, over every step
                 activity["steps"] += 1
                 activity["dis"] += logs["update_dis"]
                 activity["dec"] += logs["update_dec"]
-            if step % cfg.log_every == 0 or step == cfg.steps - 1:
+            if step % cfg.log_every == 0 or step == cfg.total_steps - 1:
                 row = {"step": float(step), **logs}
                 if activity["steps"]:  # running counts over every step (the encoder always steps)
                     row["dis_updates"], row["dec_updates"] = activity["dis"], activity["dec"]
                 for k, v in row.items():
                     history.setdefault(k, []).append(v)
-            if checkpoint_path and ((step + 1) % checkpoint_every == 0 or step == cfg.steps - 1):
+            last_step = step == cfg.total_steps - 1
+            if checkpoint_path and ((step + 1) % checkpoint_every == 0 or last_step):
                 save_checkpoint(
                     checkpoint_path,
                     {
@@ -303,7 +319,11 @@ def save_trained(
 
 
 def load_trained(stem: str | os.PathLike) -> Model:
-    """The model stored by :func:`save_trained` (encoder and decoder, in eval mode)."""
+    """The model stored by :func:`save_trained` (encoder and decoder, in eval mode).
+
+    Its saved config is read with :meth:`GenerativeConfig.from_dict`, so the models stored
+    before the fields were renamed load too; a config with a field the class does not know is a
+    ``ValueError`` naming the file and the field."""
     from thesis_rl.core.results import RunFileError, load_run
 
     load_run(f"{stem}.json")  # validates provenance and checksum
@@ -312,7 +332,11 @@ def load_trained(stem: str | os.PathLike) -> Model:
         raise RunFileError(
             f"{stem}.pt: no such weights file (regenerate with the command in {stem}.json)"
         )
-    m = build(GenerativeConfig(**state["cfg"]))
+    try:
+        cfg = GenerativeConfig.from_dict(state["cfg"])
+    except ValueError as exc:
+        raise ValueError(f"{stem}.pt: its saved config does not fit this library: {exc}") from exc
+    m = build(cfg)
     m.encoder.load_state_dict(
         {k: v.float() if v.is_floating_point() else v for k, v in state["encoder"].items()}
     )

@@ -1,0 +1,61 @@
+"""The stored Chapter 4 models and metric scores under ``data/`` are the registry's runs: named by
+its run-file scheme (``thesis-rl run ... --scale book --out-dir data`` reports them done), and each
+recorded config is the one the registry runs for that variant, scale and seed."""
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from thesis_rl.core.results import load_checkpoint, load_run, project_root
+from thesis_rl.representation import latent
+from thesis_rl.representation.generative import GenerativeConfig
+from thesis_rl.repro import experiments
+from thesis_rl.repro.runners import SCORED_DSPRITES
+from thesis_rl.repro.settings import setting
+from thesis_rl.repro.sweep import is_done
+
+DATA = project_root() / "data"
+MODELS = [("dsprites", "dsprites", v) for v in SCORED_DSPRITES] + [
+    ("carracing_models", "carracing", m) for m in ("vae", "vaegan")
+]
+
+
+@pytest.mark.parametrize("experiment, prefix, variant", MODELS)
+def test_a_stored_model_is_the_registry_s_book_run(experiment, prefix, variant):
+    (task,) = experiments.tasks(experiment, "book", out_dir=DATA, variants=[variant])
+    assert is_done(task), f"{task.out} is not stored"
+    run = load_run(task.out)
+    wanted = setting(f"{prefix}/{variant}", "book")
+    assert run.meta["scale"] == "book" and run.meta["seed"] == task.seed
+    # the stored files predate the field names learning_rate, minibatch_size, total_steps
+    assert "steps" in run.meta["config"]
+    assert GenerativeConfig.from_dict(run.meta["config"]) == wanted
+    weights = load_checkpoint(Path(task.out).with_suffix(".pt"))
+    assert GenerativeConfig.from_dict(weights["cfg"]) == wanted and weights["seed"] == task.seed
+
+
+def test_the_arms_read_the_stored_carracing_models():
+    for model, stem in latent.MODEL_STEMS.items():
+        (task,) = experiments.tasks("carracing_models", "book", out_dir=DATA, variants=[model])
+        assert project_root() / f"{stem}.json" == Path(task.out)
+
+
+def test_the_stored_metric_scores_are_one_registry_run_per_metric_seed():
+    planned = experiments.tasks("dsprites_metrics", "book", out_dir=DATA)
+    assert [t.seed for t in planned] == list(range(10))
+    wanted = dataclasses.asdict(setting("dsprites/metrics", "book"))
+    names = [*SCORED_DSPRITES, "ground truth", "constant", "noise", "random projection"]
+    for t in planned:
+        assert is_done(t), f"{t.out} is not stored"
+        run = load_run(t.out)
+        assert run.meta["config"] == wanted and run.meta["seed"] == t.seed
+        assert sorted(run.table["representation"]) == sorted(names)
+        assert np.all(run.table["seed"] == t.seed)
+        curves = run.meta["curves"]
+        assert set(curves["seed"]) == {t.seed} and len(curves["epoch"]) == len(names) * 300
+        # provenance of the five-seed run it was split from
+        assert run.meta["command"].startswith("python -m thesis_rl.disentanglement")
+        lo, hi = run.meta["split_from"]["seeds"]
+        assert lo <= t.seed < hi
