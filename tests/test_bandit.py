@@ -36,7 +36,7 @@ def test_eq_5_1_at_known_inputs():
     assert bandit.entropy_adaptive_lr(0.0, 0.01, 0.2, 0.1) == pytest.approx(
         0.0
     )  # 0.01 - 0.02 clipped at 0
-    assert bandit.entropy_adaptive_lr(5.0, 0.5, 0.0, 1.0) == 1.0  # clipped at lr_max
+    assert bandit.entropy_adaptive_lr(5.0, 0.5, 0.0, 1.0) == 1.0  # clipped at learning_rate_max
     cfg = BanditConfig()
     # the default constants make the dynamic rate span the static range [0.001, 0.005] (Fig. 5.3)
     assert bandit.entropy_adaptive_lr(
@@ -113,7 +113,7 @@ def test_metrics_of_a_result_have_one_value_per_scheme_and_run():
     [
         (dict(reward_probs=(1.2, 0.2)), "reward_probs"),
         (dict(flipped_probs=(0.2, -0.1)), "flipped_probs"),
-        (dict(static_lrs=(0.001, -0.01)), "static learning rate"),
+        (dict(static_learning_rates=(0.001, -0.01)), "static learning rate"),
         (dict(base_lr=-0.003), "base_lr"),
         (dict(uncertainty_weight=-1.0), "uncertainty_weight"),
         (dict(flip_at=3000), "horizon"),
@@ -156,7 +156,7 @@ def test_estimates_versus_and_best_static():
 
 
 def test_sensitivity_grid_shapes_and_rate_ranges():
-    cfg = small(runs=10, static_lrs=(0.002, 0.005))
+    cfg = small(runs=10, static_learning_rates=(0.002, 0.005))
     out = bandit.sensitivity(
         cfg, weights=[0.0, cfg.uncertainty_weight], consts=[0.0, bandit.LN2 / 2, bandit.LN2]
     )

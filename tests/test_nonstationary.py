@@ -77,7 +77,7 @@ def test_adaptive_step_size_is_eq_5_1():
     )  # peaky: base_lr
     q = [0.3, 0.31, 0.25, 0.1]
     expected = bandit.entropy_adaptive_lr(
-        ns.policy_entropy(q, 0.02), cfg.base_lr, cfg.lr_const, cfg.uncertainty_weight
+        ns.policy_entropy(q, 0.02), cfg.base_lr, cfg.const, cfg.uncertainty_weight
     )
     assert ns.adaptive_step_size(q, cfg) == pytest.approx(float(expected))
 

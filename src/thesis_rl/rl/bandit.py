@@ -20,7 +20,7 @@ The thesis gives neither the policy nor the constants. Here:
   the middle of the entropy range (ln 2 / 2), and ``uncertainty_weight`` is
   chosen so that the dynamic rate spans exactly the tested static range
   [0.001, 0.005]: a fair "dynamic versus any tested static rate" comparison;
-- the rate is clipped to [``lr_min``, ``lr_max``] = [0, 1] so that other
+- the rate is clipped to [``learning_rate_min``, ``learning_rate_max``] = [0, 1] so that other
   constants (the sensitivity grid) keep it a valid step size.
 
 Everything is vectorised with NumPy over schemes and runs: one call of
@@ -67,7 +67,7 @@ class BanditConfig:
     initial_q: float = 0.0
     """Initial action values Q(A) = Q(B) (not given; 0, so the curves rise from 0 as in
     Fig. 5.2)."""
-    static_lrs: tuple[float, ...] = (0.001, 0.002, 0.003, 0.004, 0.005)
+    static_learning_rates: tuple[float, ...] = (0.001, 0.002, 0.003, 0.004, 0.005)
     """Static learning rates compared with the dynamic one (§5.1, Fig. 5.3)."""
     base_lr: float = 0.003
     """base_lr of Eq. 5.1 (not given; the middle of the static range of Fig. 5.3)."""
@@ -76,9 +76,9 @@ class BanditConfig:
     uncertainty_weight: float = 0.002 / (LN2 / 2)
     """uncertainty_weight of Eq. 5.1 (not given; makes lr span [0.001, 0.005] as H spans
     [0, ln 2])."""
-    lr_min: float = 0.0
+    learning_rate_min: float = 0.0
     """Lower clip of the dynamic rate (keeps it a valid step size)."""
-    lr_max: float = 1.0
+    learning_rate_max: float = 1.0
     """Upper clip of the dynamic rate (a step size above 1 overshoots the target)."""
     window: int = 100
     """Iterations just before the flip averaged for metric (a), the pre-flip gap."""
@@ -103,17 +103,19 @@ class BanditConfig:
             raise ValueError(f"runs must be >= 1, got {self.runs}")
         if not self.temperature > 0:
             raise ValueError(f"temperature must be > 0, got {self.temperature}")
-        for lr in self.static_lrs:
-            check_lr(lr, "static_lrs: each static learning rate")
+        for lr in self.static_learning_rates:
+            check_lr(lr, "static_learning_rates: each static learning rate")
         check_lr(self.base_lr, "base_lr")
         if self.uncertainty_weight < 0:
             raise ValueError(
                 "uncertainty_weight must be >= 0 (Eq. 5.1: a positive constant), got "
                 f"{self.uncertainty_weight}"
             )
-        if not 0.0 <= self.lr_min <= self.lr_max <= 1.0:
+        if not 0.0 <= self.learning_rate_min <= self.learning_rate_max <= 1.0:
             raise ValueError(
-                f"need 0 <= lr_min <= lr_max <= 1, got lr_min={self.lr_min}, lr_max={self.lr_max}"
+                "need 0 <= learning_rate_min <= learning_rate_max <= 1, got "
+                f"learning_rate_min={self.learning_rate_min}, "
+                f"learning_rate_max={self.learning_rate_max}"
             )
         if not 1 <= self.window <= self.flip_at:
             raise ValueError(f"window must be in [1, flip_at={self.flip_at}], got {self.window}")
@@ -159,8 +161,9 @@ def dynamic(cfg: BanditConfig, name: str = "dynamic") -> Scheme:
 
 
 def default_schemes(cfg: BanditConfig) -> list[Scheme]:
-    """Fig. 5.3's line-up: every static rate of ``cfg.static_lrs``, then the dynamic scheme."""
-    return [static(lr) for lr in cfg.static_lrs] + [dynamic(cfg)]
+    """Fig. 5.3's line-up: every static rate of ``cfg.static_learning_rates``, then the dynamic
+    scheme."""
+    return [static(lr) for lr in cfg.static_learning_rates] + [dynamic(cfg)]
 
 
 # --- the equations -----------------------------------------------------------------------------
@@ -188,15 +191,15 @@ def entropy_adaptive_lr(
     base_lr: np.ndarray | float,
     const: np.ndarray | float,
     uncertainty_weight: np.ndarray | float,
-    lr_min: float = 0.0,
-    lr_max: float = 1.0,
+    learning_rate_min: float = 0.0,
+    learning_rate_max: float = 1.0,
 ) -> np.ndarray:
     """Eq. 5.1, ``lr = base_lr + (H(pi) - const) * uncertainty_weight``, clipped to
-    [lr_min, lr_max]."""
+    [learning_rate_min, learning_rate_max]."""
     lr = np.asarray(base_lr) + (np.asarray(action_entropy) - np.asarray(const)) * np.asarray(
         uncertainty_weight
     )
-    return np.clip(lr, lr_min, lr_max)
+    return np.clip(lr, learning_rate_min, learning_rate_max)
 
 
 def reward_probabilities(cfg: BanditConfig, t: int) -> np.ndarray:
@@ -255,7 +258,9 @@ def train(
     for t in range(T):
         probs = reward_probabilities(cfg, t)
         pi = softmax(q, cfg.temperature)  # (K, R, 2)
-        lr = entropy_adaptive_lr(entropy(pi), base, const, weight, cfg.lr_min, cfg.lr_max)  # (K, R)
+        lr = entropy_adaptive_lr(
+            entropy(pi), base, const, weight, cfg.learning_rate_min, cfg.learning_rate_max
+        )  # (K, R)
         u_action, u_reward = rng.random(R), rng.random(R)  # common random numbers across schemes
         action = (u_action[None, :] >= pi[..., 0]).astype(np.intp)  # (K, R): 0 = A, 1 = B
         reward = (u_reward[None, :] < probs[action]).astype(float)  # (K, R)
@@ -367,7 +372,7 @@ def sensitivity(
     best static - dynamic above 0), ``area_ratio`` (post-flip area, dynamic / best static) and
     ``lr_at_uniform`` / ``lr_at_peaky`` (the rate Eq. 5.1 gives at H = ln 2 and H = 0).
     """
-    statics = [static(lr) for lr in cfg.static_lrs]
+    statics = [static(lr) for lr in cfg.static_learning_rates]
     base = train(cfg, statics, runs=runs)
     m_static = metrics(base, quantity)
     best = {k: int(np.argmin(m_static[k].mean(axis=1))) for k in METRICS}
@@ -387,6 +392,10 @@ def sensitivity(
                 m["post_flip_area"][j].mean()
                 / m_static["post_flip_area"][best["post_flip_area"]].mean()
             )
-            lr_hi[r, j] = entropy_adaptive_lr(LN2, cfg.base_lr, c, w, cfg.lr_min, cfg.lr_max)
-            lr_lo[r, j] = entropy_adaptive_lr(0.0, cfg.base_lr, c, w, cfg.lr_min, cfg.lr_max)
+            lr_hi[r, j] = entropy_adaptive_lr(
+                LN2, cfg.base_lr, c, w, cfg.learning_rate_min, cfg.learning_rate_max
+            )
+            lr_lo[r, j] = entropy_adaptive_lr(
+                0.0, cfg.base_lr, c, w, cfg.learning_rate_min, cfg.learning_rate_max
+            )
     return {"wins": wins, "area_ratio": ratio, "lr_at_uniform": lr_hi, "lr_at_peaky": lr_lo}

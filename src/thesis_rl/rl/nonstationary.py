@@ -142,7 +142,7 @@ class NonstationaryConfig:
     """Dyna-Q+ bonus weight in r + kappa sqrt(tau) (not given by S&B; ours; shortcut maze: 1e-3)."""
     base_lr: float = 0.1
     """Eq. 5.1 base_lr (maze agent): Dyna-Q's alpha, so the two differ only by the entropy term."""
-    lr_const: float = 0.0
+    const: float = 0.0
     """Eq. 5.1 const (ours): 0, so the adaptive rate never falls below Dyna-Q's alpha."""
     uncertainty_weight: float = (1.0 - 0.1) / LN4
     """Eq. 5.1 uncertainty_weight (ours): the rate is 1 at a uniform 4-action policy (H = ln 4)."""
@@ -214,9 +214,7 @@ def policy_entropy(q_row: list[float], temperature: float) -> float:
 def adaptive_step_size(q_row: list[float], cfg: NonstationaryConfig) -> float:
     """Eq. 5.1 at the entropy of the softmax policy in this state, clipped to [0, 1]."""
     h = policy_entropy(q_row, cfg.entropy_temperature)
-    return float(
-        entropy_adaptive_lr(h, cfg.base_lr, cfg.lr_const, cfg.uncertainty_weight, 0.0, 1.0)
-    )
+    return float(entropy_adaptive_lr(h, cfg.base_lr, cfg.const, cfg.uncertainty_weight, 0.0, 1.0))
 
 
 # ============================================================================ one run
