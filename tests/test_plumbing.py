@@ -532,3 +532,20 @@ def test_the_hierarchical_bootstrap_is_wider_than_a_run_level_one_when_groups_di
     assert t.low < nested.low and t.high > nested.high  # t on 3 means is wider still
     with pytest.raises(ValueError, match="empty"):
         stats.hierarchical_bootstrap([np.ones(3), []])
+
+
+def test_the_detectable_effect_of_a_claim_is_read_back_from_its_interval(tmp_path):
+    rng = np.random.default_rng(3)
+    x = rng.normal(2.0, 3.0, 6)
+    c = dataclasses.replace(make_claim(0, 0, 0), ours=stats.ci(x))  # a t-interval, n = 6
+    assert claims.detectable(c) == pytest.approx(stats.detectable_effect(x.std(ddof=1), 6))
+    y = rng.normal(2.0, 3.0, 40)
+    big = dataclasses.replace(c, ours=stats.ci(y))  # a bootstrap interval, n = 40
+    direct = stats.detectable_effect(y.std(ddof=1), 40)
+    assert claims.detectable(big) == pytest.approx(direct, rel=0.1)
+    assert claims.detectable(dataclasses.replace(c, ours=Estimate(1, 1, 1, 1))) is None
+    path = claims.record(c, tmp_path)
+    doc = json.loads(path.read_text())
+    assert doc["detectable"] == pytest.approx(claims.detectable(c))
+    assert claims.load_all(tmp_path)[0].ours == c.ours  # the derived field is not a field
+    assert "smallest detectable effect" in scorecard.html(tmp_path)

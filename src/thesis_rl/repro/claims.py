@@ -247,6 +247,27 @@ def runs_needed(claim: Claim) -> int | None:
     return max(claim.ours.n + 1, math.ceil(claim.ours.n * (half / distance) ** 2))
 
 
+def detectable(claim: Claim) -> float | None:
+    """The smallest effect (in the claim's units, from its null) that its runs detect with 80 %
+    power at α = 0.05 (:func:`thesis_rl.core.stats.detectable_effect`), with the spread read
+    back from the width of its interval: sd = half-width · √n / c, where c is the t quantile of
+    a Student-t interval (n - 1 degrees of freedom) and 1.96 for a bootstrap one. An
+    approximation for intervals that are neither (a Welch interval counts as t on the smaller
+    arm). ``None`` below 2 runs."""
+    from scipy.stats import norm, t
+
+    from thesis_rl.core.stats import detectable_effect
+
+    e = claim.ours
+    if e.n < 2:
+        return None
+    half = (e.high - e.low) / 2
+    if half <= 0:
+        return 0.0
+    crit = t.ppf(0.975, e.n - 1) if e.method.startswith("t") else norm.ppf(0.975)
+    return detectable_effect(half * math.sqrt(e.n) / crit, e.n)
+
+
 def runs_needed_text(claim: Claim) -> str:
     """:func:`runs_needed` in words: "about 40 runs", "more than 1,000 runs", or ""."""
     n = runs_needed(claim)
@@ -321,6 +342,7 @@ def record(claim: Claim, directory: str | os.PathLike | None = None) -> Path:
     doc["verdict"] = verdict(claim, checks)
     doc["verdict_label"] = verdict_label(claim, checks)
     doc["runs_needed"] = runs_needed_text(claim)
+    doc["detectable"] = detectable(claim)
     doc["depends_on_reading"] = claim.depends_on_reading
     return atomic_write_text(
         directory / f"{claim.id}.json", json.dumps(doc, indent=1, sort_keys=True)
@@ -341,7 +363,13 @@ def checks_of(records: list[Claim]) -> dict[str, Claim]:
 def _load(path: Path) -> Claim:
     try:
         doc: dict[str, Any] = json.loads(path.read_text(encoding="utf-8"))
-        for derived in ("verdict", "verdict_label", "runs_needed", "depends_on_reading"):
+        for derived in (
+            "verdict",
+            "verdict_label",
+            "runs_needed",
+            "depends_on_reading",
+            "detectable",
+        ):
             doc.pop(derived, None)
         doc["ours"] = Estimate(**doc["ours"])
         doc["other_readings"] = tuple(

@@ -26,6 +26,7 @@ from thesis_rl.repro.claims import (
     Claim,
     checks_of,
     claims_dir,
+    detectable,
     export_dir,
     load_all,
     runs_needed_text,
@@ -49,6 +50,7 @@ def _row(c: Claim, checks: dict[str, Claim]) -> dict[str, Any]:
         "verdict": verdict_label(c, checks),
         "depends on the reading": c.depends_on_reading,
         "runs needed": runs_needed_text(c),
+        "smallest detectable": "" if detectable(c) is None else f"±{detectable(c):.3g}{unit}",
     }
 
 
@@ -360,6 +362,12 @@ def _details(c: Claim, checks: dict[str, Claim], here: str, esc) -> str:
             state = _badge(verdict(chk)) if chk is not None else "<small>not recorded</small>"
             lines.append(f"<li><code>{esc(k)}</code> {state}</li>")
         rows.append(f"<dt>rests on</dt><dd><ul>{''.join(lines)}</ul></dd>")
+    smallest = detectable(c)
+    if smallest is not None:
+        rows.append(
+            f"<dt>smallest detectable effect</dt><dd>about ±{smallest:.3g}{unit} "
+            "(80 % power, α = 0.05, from the interval's width and n)</dd>"
+        )
     needed = runs_needed_text(c)
     if needed:
         rows.append(f"<dt>runs needed to decide</dt><dd>{needed}, if the spread stays</dd>")
