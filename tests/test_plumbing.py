@@ -549,3 +549,16 @@ def test_the_detectable_effect_of_a_claim_is_read_back_from_its_interval(tmp_pat
     assert doc["detectable"] == pytest.approx(claims.detectable(c))
     assert claims.load_all(tmp_path)[0].ours == c.ours  # the derived field is not a field
     assert "smallest detectable effect" in scorecard.html(tmp_path)
+
+
+def test_a_checks_badge_reads_passes_or_fails(tmp_path):
+    ok = dataclasses.replace(make_claim(0.5, 0.2, 0.8, "check"), id="ch9.check.ok")
+    bad = dataclasses.replace(make_claim(-0.5, -0.8, -0.2, "check"), id="ch9.check.bad")
+    thesis = dataclasses.replace(
+        make_claim(0.5, 0.2, 0.8), id="ch9.claim", checks=("ch9.check.ok",)
+    )
+    for c in (ok, bad, thesis):
+        claims.record(c, tmp_path)
+    page = scorecard.html(tmp_path)
+    assert ">passes</span>" in page and ">fails</span>" in page
+    assert ">reproduced</span>" in page  # the thesis claim keeps the verdict's own word

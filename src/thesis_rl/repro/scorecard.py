@@ -249,9 +249,14 @@ _JS = """
 """
 
 
-def _badge(v: str) -> str:
+CHECK_WORDS = {REPRODUCED: "passes", NOT_REPRODUCED: "fails"}
+"""How a validity check's verdict reads (a check passes or fails; it is not a thesis claim)."""
+
+
+def _badge(v: str, check: bool = False) -> str:
     bg, fg = _COLOURS[v]
-    return f"<span class='sc-badge' style='background:{bg};color:{fg}'>{v}</span>"
+    word = CHECK_WORDS.get(v, v) if check else v
+    return f"<span class='sc-badge' style='background:{bg};color:{fg}'>{word}</span>"
 
 
 def _fmt(e: Estimate, unit: str) -> str:
@@ -359,7 +364,11 @@ def _details(c: Claim, checks: dict[str, Claim], here: str, esc) -> str:
         lines = []
         for k in c.checks:
             chk = checks.get(k)
-            state = _badge(verdict(chk)) if chk is not None else "<small>not recorded</small>"
+            state = (
+                _badge(verdict(chk), check=True)
+                if chk is not None
+                else "<small>not recorded</small>"
+            )
             lines.append(f"<li><code>{esc(k)}</code> {state}</li>")
         rows.append(f"<dt>rests on</dt><dd><ul>{''.join(lines)}</ul></dd>")
     smallest = detectable(c)
@@ -403,7 +412,7 @@ def claim_line(c: Claim, checks: dict[str, Claim], here: str = "book/06b_scoreca
     return (
         f"<details class='sc-claim' data-chapter='{esc(c.id.split('.')[0])}' "
         f"data-verdict='{esc(v)}' data-kind='{esc(c.kind)}'>"
-        f"<summary><span class='sc-v'>{_badge(v)}{tags}</span>"
+        f"<summary><span class='sc-v'>{_badge(v, check=c.kind == 'check')}{tags}</span>"
         f"<span class='sc-s'>{esc(c.statement)} <small>{esc(c.source)}</small></span>"
         f"<span class='sc-n'><span class='sc-num'>{thesis_num}</span>"
         f"<span class='sc-num'><small>ours</small> {_fmt(c.ours, unit)}</span></span></summary>"
@@ -429,10 +438,10 @@ def html(directory: str | os.PathLike | None = None, here: str = "book/06b_score
     for c in recs:
         by_chapter.setdefault(c.id.split(".")[0], []).append(c)
 
-    def summary_row(label: str, group: list[Claim]) -> str:
+    def summary_row(label: str, group: list[Claim], check: bool = False) -> str:
         counts = Counter(verdict(c, checks) for c in group)
         badges = " ".join(
-            f"<span class='sc-count'>{_badge(v)}&nbsp;{counts[v]}</span>"
+            f"<span class='sc-count'>{_badge(v, check)}&nbsp;{counts[v]}</span>"
             for v in VERDICTS
             if counts[v]
         )
@@ -456,7 +465,7 @@ def html(directory: str | os.PathLike | None = None, here: str = "book/06b_score
         if thesis:
             rows.append(summary_row(_CHAPTERS.get(ch, ch), thesis))
         if own_checks:
-            rows.append(summary_row(f"{_CHAPTERS.get(ch, ch)}: checks", own_checks))
+            rows.append(summary_row(f"{_CHAPTERS.get(ch, ch)}: checks", own_checks, True))
     scales = ", ".join(
         f"{n} at {s} scale" for s, n in sorted(Counter(c.scale for c in recs).items())
     )
