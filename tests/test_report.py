@@ -114,3 +114,14 @@ def test_estimate_fields_name_the_interval_ends():
     fields = report.estimate_fields("gap", Estimate(np.float64(1.0), 0.5, 2.0, 3))
     assert fields == {"gap": 1.0, "gap_lo": 0.5, "gap_hi": 2.0}
     assert all(type(v) is float for v in fields.values())
+
+
+def test_resume_note_reads_the_run_files_record_of_its_resumes():
+    from thesis_rl.repro.report import resume_note
+
+    assert resume_note({}) == "not recorded (trained before exact resume)"
+    assert resume_note({"resumed_at": [], "exact_resume": True}) == "not interrupted"
+    assert resume_note({"resumed_at": [3700], "exact_resume": True}) == "resumed exactly at 3,700"
+    assert resume_note({"resumed_at": [15, 20], "exact_resume": False}) == (
+        "resumed not exactly at 15, 20"
+    )

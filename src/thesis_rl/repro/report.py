@@ -272,3 +272,17 @@ def estimate_fields(name: str, e: Estimate) -> dict[str, float]:
         ``{name: value, name_lo: low, name_hi: high}``, as floats.
     """
     return {name: float(e.value), f"{name}_lo": float(e.low), f"{name}_hi": float(e.high)}
+
+
+def resume_note(meta: Mapping[str, Any]) -> str:
+    """Whether a stored run was interrupted, in words, from its run file's ``meta``: "not
+    interrupted", "resumed exactly at 3,700" (the update or step of each resume), "resumed at
+    15 (not exactly)", or, for a run saved before runs recorded their resumes, "not recorded
+    (trained before exact resume)"."""
+    if "resumed_at" not in meta:
+        return "not recorded (trained before exact resume)"
+    at = list(meta.get("resumed_at") or [])
+    if not at:
+        return "not interrupted"
+    how = "exactly" if meta.get("exact_resume", False) else "not exactly"
+    return f"resumed {how} at {', '.join(f'{int(a):,}' for a in at)}"
