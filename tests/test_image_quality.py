@@ -5,7 +5,6 @@ import pytest
 from scipy import ndimage
 
 from thesis_rl.representation import image_quality as iq
-from thesis_rl.representation.latent_probes import laplacian_variance
 
 
 def _frames(n=4, size=32, seed=0):
@@ -46,7 +45,7 @@ def test_edge_fidelity_ranks_the_other_way_and_noise_does_not_raise_it():
     # speckle on the blurred image: the Laplacian "sharpness" rises above the original's,
     # the edge fidelity stays the blurred image's
     noisy_blur = _speckle(blurred)
-    assert laplacian_variance(noisy_blur).mean() > laplacian_variance(f).mean()
+    assert iq.laplacian_variance(noisy_blur).mean() > iq.laplacian_variance(f).mean()
     assert iq.edge_fidelity(f, noisy_blur).mean() == pytest.approx(blur_edges, abs=0.08)
     assert iq.edge_fidelity(f, noisy_blur).mean() < iq.edge_fidelity(f, f).mean()
 

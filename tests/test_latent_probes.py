@@ -9,6 +9,7 @@ import torch
 
 from thesis_rl.core.optional import MissingDependency
 from thesis_rl.representation import carracing as cr
+from thesis_rl.representation import image_quality as IQ
 from thesis_rl.representation import latent_forward as F
 from thesis_rl.representation import latent_probes as P
 
@@ -249,16 +250,62 @@ def test_prediction_strip_has_the_three_rows_of_fig_5_5():
 def test_reconstruction_scores_see_blur_and_error():
     rng = np.random.default_rng(0)
     frames = (rng.random((4, 16, 16, 3)) * 255).astype(np.uint8)
-    same = P.reconstruction_scores(frames, frames)
+    same = IQ.reconstruction_scores(frames, frames)
     np.testing.assert_allclose(same["mse"], 0.0)
     np.testing.assert_allclose(same["sharpness"], 1.0)
     f = frames.astype(np.float64) / 255
     blurred = (f + np.roll(f, 1, 1) + np.roll(f, -1, 1) + np.roll(f, 1, 2) + np.roll(f, -1, 2)) / 5
-    blur = P.reconstruction_scores(frames, blurred)
+    blur = IQ.reconstruction_scores(frames, blurred)
     assert np.all(blur["sharpness"] < 0.5) and np.all(blur["mse"] > 0)
-    flat = P.reconstruction_scores(frames, np.full(frames.shape, 0.5))
+    flat = IQ.reconstruction_scores(frames, np.full(frames.shape, 0.5))
     np.testing.assert_allclose(flat["sharpness"], 0.0, atol=1e-12)
     with pytest.raises(ValueError, match="same shape"):
-        P.reconstruction_scores(frames, frames[:2])
+        IQ.reconstruction_scores(frames, frames[:2])
     with pytest.raises(ValueError, match=r"\(N, S, S, 3\)"):
-        P.laplacian_variance(frames[..., 0])
+        IQ.laplacian_variance(frames[..., 0])
+
+
+def test_pixel_thumbnails_are_block_means_flattened():
+    rng = np.random.default_rng(0)
+    frames = (rng.random((3, 64, 64, 3)) * 255).astype(np.uint8)
+    t = P.pixel_thumbnails(frames)
+    assert t.shape == (3, 192) and 0 <= t.min() and t.max() <= 1
+    f = frames.astype(np.float64) / 255
+    # the block of rows 8-15, columns 16-23 of frame 1, green channel: thumbnail pixel (1, 2)
+    expected = f[1, 8:16, 16:24, 1].mean()
+    assert t[1].reshape(8, 8, 3)[1, 2, 1] == pytest.approx(expected)
+    np.testing.assert_allclose(P.pixel_thumbnails(f), t)  # floats in [0, 1] give the same
+    np.testing.assert_allclose(P.pixel_thumbnails(frames, size=64), f.reshape(3, -1))
+    with pytest.raises(ValueError, match="multiple of size=5"):
+        P.pixel_thumbnails(frames, size=5)
+    with pytest.raises(ValueError, match=r"\(N, S, S, 3\)"):
+        P.pixel_thumbnails(frames[..., 0])
+
+
+def test_consecutive_pairs_stay_inside_each_rollout():
+    codes = [np.arange(8.0).reshape(4, 2), 10 + np.arange(6.0).reshape(3, 2)]
+    pairs, first = P.consecutive_pairs(codes)
+    assert pairs.shape == (3 + 2, 4)
+    np.testing.assert_array_equal(first, [0, 1, 2, 4, 5])  # frame 3 ends rollout 0
+    flat = np.concatenate(codes)
+    np.testing.assert_array_equal(pairs, np.concatenate([flat[first], flat[first + 1]], 1))
+    with pytest.raises(ValueError, match=r"\(T, d\)"):
+        P.consecutive_pairs([np.zeros(4)])
+
+
+def test_kl_per_dimension_sums_to_the_vae_kl_and_ignored_dimensions_score_zero():
+    from thesis_rl.representation.generative import Encoder, kl_divergence
+
+    torch.manual_seed(0)
+    enc = Encoder(4, channels=3)
+    with torch.no_grad():  # dimension 2 ignores the frame: mu = 0, log sigma^2 = 0
+        for row in (2, 4 + 2):
+            enc.head[-1].weight[row] = 0.0
+            enc.head[-1].bias[row] = 0.0
+    rng = np.random.default_rng(0)
+    frames = (rng.random((7, 64, 64, 3)) * 255).astype(np.uint8)
+    kl = P.kl_per_dimension(enc, frames, batch=3)
+    assert kl.shape == (4,) and kl[2] == 0.0 and np.all(np.delete(kl, 2) > 0)
+    with torch.no_grad():
+        mu, logvar = enc.eval()(torch.from_numpy(cr.to_model_input(frames)))
+    assert kl.sum() == pytest.approx(float(kl_divergence(mu, logvar).mean()), rel=1e-5)

@@ -1,6 +1,6 @@
 """Reconstruction quality that per-pixel noise cannot fool (Fig. 4.4's "sharper").
 
-The variance of the Laplacian (:func:`thesis_rl.representation.latent_probes.laplacian_variance`)
+The variance of the Laplacian (:func:`laplacian_variance`)
 rises with edges *and* with noise: a reconstruction covered in coloured speckle scores as
 "sharp" as one with crisp edges. Three measures separate the two, each per frame, on images
 (N, S, S, 3) uint8 or float in [0, 1]:
@@ -14,6 +14,10 @@ rises with edges *and* with noise: a reconstruction covered in coloured speckle 
   originals' own.
 - **flat noise** (:func:`flat_noise`): the Laplacian energy of the reconstruction on the pixels
   where the original is flat (its weakest gradients), where a faithful reconstruction has none.
+
+:func:`reconstruction_scores` gives Fig. 4.4's "both reconstruct equally well" and the Laplacian
+reading of "the adversarial loss provides sharp reconstruction" per frame: pixel MSE and the
+sharpness ratio (:func:`laplacian_variance` of the reconstruction over that of the original).
 """
 
 from __future__ import annotations
@@ -119,4 +123,48 @@ def quality_scores(frames: np.ndarray, reconstructions: np.ndarray) -> dict[str,
         "speckle_reconstruction": sp_r,
         "speckle_ratio": ratio,
         "flat_noise": flat_noise(frames, reconstructions),
+    }
+
+
+# ======================================================================= pixel error, Laplacian
+def laplacian_variance(images: np.ndarray) -> np.ndarray:
+    """Sharpness of each image: the variance of its discrete Laplacian (N,) float64 (ours, a
+    standard focus measure).
+
+    ``images`` (N, S, S, 3) uint8 or float in [0, 1] (uint8 is divided by 255); the Laplacian
+    4 x[i, j] - x[i-1, j] - x[i+1, j] - x[i, j-1] - x[i, j+1] of the grey image (channel mean) on
+    the interior pixels. Blur lowers it; edges and texture raise it.
+    """
+    x = np.asarray(images)
+    if x.ndim != 4 or x.shape[-1] != 3 or min(x.shape[1:3]) < 3:
+        raise ValueError(f"images must be (N, S, S, 3) with S >= 3, got shape {x.shape}")
+    x = x.astype(np.float64) / (255.0 if x.dtype == np.uint8 else 1.0)
+    g = x.mean(-1)  # (N, S, S)
+    lap = 4 * g[:, 1:-1, 1:-1] - g[:, :-2, 1:-1] - g[:, 2:, 1:-1] - g[:, 1:-1, :-2] - g[:, 1:-1, 2:]
+    return lap.reshape(len(g), -1).var(1)
+
+
+def reconstruction_scores(frames: np.ndarray, reconstructions: np.ndarray) -> dict[str, np.ndarray]:
+    """Per-frame quality of reconstructions: ``mse`` (pixel MSE, intensities in [0, 1]) and
+    ``sharpness``.
+
+    ``frames`` (N, S, S, 3) uint8 originals, ``reconstructions`` the same shape (uint8, or float in
+    [0, 1]). ``sharpness`` is :func:`laplacian_variance` of the reconstruction divided by that of
+    the original (1: as sharp as the frame; below 1: blurred); ``lap_original`` and
+    ``lap_reconstruction`` are the two variances. All (N,) float64.
+    """
+    frames, rec = np.asarray(frames), np.asarray(reconstructions)
+    if frames.shape != rec.shape:
+        raise ValueError(
+            "need one reconstruction per frame of the same shape, "
+            f"got {frames.shape} and {rec.shape}"
+        )
+    to01 = lambda a: a.astype(np.float64) / (255.0 if a.dtype == np.uint8 else 1.0)  # noqa: E731
+    mse = ((to01(frames) - to01(rec)) ** 2).reshape(len(frames), -1).mean(1)
+    lo, lr = laplacian_variance(frames), laplacian_variance(rec)
+    return {
+        "mse": mse,
+        "sharpness": lr / np.maximum(lo, 1e-12),
+        "lap_original": lo,
+        "lap_reconstruction": lr,
     }

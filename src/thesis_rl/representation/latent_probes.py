@@ -14,9 +14,14 @@ Here the claims become numbers, against ground truth stored with every frame
   ridge regression R^2 for the continuous ones), trained and tested on disjoint rollouts
   (:func:`split_by_rollout`), so that neighbouring frames of one drive cannot carry a label
   from the training set into the test set.
-- :func:`reconstruction_scores` -- Fig. 4.4's "both reconstruct equally well" and "the adversarial
-  loss provides sharp reconstruction" as numbers per frame: pixel MSE and the sharpness ratio
-  (:func:`laplacian_variance` of the reconstruction over that of the original).
+- :func:`pixel_thumbnails` -- the trivial baseline a code must beat: each frame averaged down to
+  8 x 8 x 3 = 192 numbers (``REPRODUCTION.md``: a probe's label must not be readable from raw
+  pixels already); :func:`consecutive_pairs` -- codes of frames t and t + 1 side by side, from
+  which motion (speed) can be read where one frame shows none.
+- :func:`kl_per_dimension` -- how much of its 16-d code an encoder uses: the KL divergence of
+  q(z_j | x) from the prior per latent dimension, averaged over frames (dimensions above
+  :data:`ACTIVE_KL` nats are "active").
+- reconstructions (Fig. 4.4) are measured in :mod:`thesis_rl.representation.image_quality`.
 - :func:`map_quality` -- the clusters of a 2-d map against a label: silhouette and k-NN
   accuracy in the map itself.
 - :func:`tsne_map` -- the 2-d map (openTSNE; the ``tsne`` extra), deterministic given a seed;
@@ -87,6 +92,82 @@ def split_by_rollout(
     test_ids = np.random.default_rng(seed).permutation(ids)[:n_test]
     is_test = np.isin(groups, test_ids)
     return np.flatnonzero(~is_test), np.flatnonzero(is_test)
+
+
+# ============================================================================ baselines and pairs
+THUMBNAIL_SIZE = 8
+"""side of the raw-pixel baseline: 8 x 8 x 3 = 192 numbers per frame (ours)"""
+
+
+def pixel_thumbnails(frames: np.ndarray, size: int = THUMBNAIL_SIZE) -> np.ndarray:
+    """Frames (N, S, S, 3) uint8 (or float in [0, 1]) -> (N, size * size * 3) float64 in [0, 1]:
+    each frame averaged over blocks of (S / size) x (S / size) pixels per channel, flattened.
+
+    The raw-pixel baseline of the probes: a code that reads a label no better than this thumbnail
+    has learned nothing about it that the pixels did not already show.
+    """
+    x = np.asarray(frames)
+    if x.ndim != 4 or x.shape[-1] != 3 or x.shape[1] != x.shape[2]:
+        raise ValueError(f"frames must be (N, S, S, 3), got shape {x.shape}")
+    if size < 1 or x.shape[1] % size:
+        raise ValueError(f"the frame side {x.shape[1]} must be a multiple of size={size}")
+    x = x.astype(np.float64) / (255.0 if x.dtype == np.uint8 else 1.0)
+    b = x.shape[1] // size
+    blocks = x.reshape(len(x), size, b, size, b, 3).mean((2, 4))  # (N, size, size, 3)
+    return blocks.reshape(len(x), -1)
+
+
+def consecutive_pairs(codes: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """Codes of consecutive frames side by side, within each rollout.
+
+    ``codes``: one (T_i, d) array per rollout (as :func:`encode_rollouts` returns). Returns
+    ``pairs`` (sum of (T_i - 1), 2 d), the row [z_t, z_t+1], and ``first`` (same length), the
+    index of frame t among all frames of the rollouts concatenated (the order of
+    :func:`frame_labels`), so that ``labels[k][first]`` and ``labels[k][first + 1]`` are the
+    labels of the two frames of each pair.
+    """
+    if not len(codes):
+        raise ValueError("consecutive_pairs needs at least one rollout")
+    pairs, first, start = [], [], 0
+    for z in codes:
+        z = np.asarray(z)
+        if z.ndim != 2:
+            raise ValueError(f"each rollout's codes must be (T, d), got shape {z.shape}")
+        pairs.append(np.concatenate([z[:-1], z[1:]], axis=1))  # (T - 1, 2 d)
+        first.append(start + np.arange(max(len(z) - 1, 0)))
+        start += len(z)
+    return np.concatenate(pairs), np.concatenate(first)
+
+
+ACTIVE_KL = 0.01
+"""a latent dimension is active when its mean KL from the prior exceeds this many nats (ours)"""
+
+
+def kl_per_dimension(encoder: Any, frames: np.ndarray, batch: int = 500) -> np.ndarray:
+    """Mean over ``frames`` (N, 64, 64, 3) uint8 of KL(q(z_j | x) || N(0, 1)) for each latent
+    dimension j, in nats: (d,) float64.
+
+    Per frame and dimension 0.5 (mu^2 + sigma^2 - 1 - log sigma^2) (Kingma & Welling 2013,
+    Appendix B); summed over j it is the KL term of the VAE loss
+    (:func:`thesis_rl.representation.generative.kl_divergence`). A dimension the encoder ignores
+    has mu = 0 and sigma = 1 for every frame and scores 0. ``encoder``: a
+    :class:`thesis_rl.representation.generative.Encoder` with 3 channels.
+    """
+    import torch
+
+    frames = np.asarray(frames)
+    if not len(frames):
+        raise ValueError("kl_per_dimension needs at least one frame")
+    encoder.eval()
+    total = None
+    with torch.no_grad():
+        for i in range(0, len(frames), batch):
+            x = cr.to_model_input(frames[i : i + batch])  # (n, 3, 64, 64) float32
+            mu, logvar = encoder(torch.from_numpy(x))  # (n, d) each
+            kl = 0.5 * (mu.pow(2) + logvar.exp() - 1.0 - logvar)  # (n, d)
+            part = kl.double().sum(0).numpy()
+            total = part if total is None else total + part
+    return total / len(frames)
 
 
 # ============================================================================ probes
@@ -241,50 +322,6 @@ def map_quality(
         "knn_accuracy": p["knn_accuracy"],
         "knn_balanced_accuracy": p["knn_balanced_accuracy"],
         "chance": p["chance"],
-    }
-
-
-# ======================================================================= reconstructions (Fig. 4.4)
-def laplacian_variance(images: np.ndarray) -> np.ndarray:
-    """Sharpness of each image: the variance of its discrete Laplacian (N,) float64 (ours, a
-    standard focus measure).
-
-    ``images`` (N, S, S, 3) uint8 or float in [0, 1] (uint8 is divided by 255); the Laplacian
-    4 x[i, j] - x[i-1, j] - x[i+1, j] - x[i, j-1] - x[i, j+1] of the grey image (channel mean) on
-    the interior pixels. Blur lowers it; edges and texture raise it.
-    """
-    x = np.asarray(images)
-    if x.ndim != 4 or x.shape[-1] != 3 or min(x.shape[1:3]) < 3:
-        raise ValueError(f"images must be (N, S, S, 3) with S >= 3, got shape {x.shape}")
-    x = x.astype(np.float64) / (255.0 if x.dtype == np.uint8 else 1.0)
-    g = x.mean(-1)  # (N, S, S)
-    lap = 4 * g[:, 1:-1, 1:-1] - g[:, :-2, 1:-1] - g[:, 2:, 1:-1] - g[:, 1:-1, :-2] - g[:, 1:-1, 2:]
-    return lap.reshape(len(g), -1).var(1)
-
-
-def reconstruction_scores(frames: np.ndarray, reconstructions: np.ndarray) -> dict[str, np.ndarray]:
-    """Per-frame quality of reconstructions: ``mse`` (pixel MSE, intensities in [0, 1]) and
-    ``sharpness``.
-
-    ``frames`` (N, S, S, 3) uint8 originals, ``reconstructions`` the same shape (uint8, or float in
-    [0, 1]). ``sharpness`` is :func:`laplacian_variance` of the reconstruction divided by that of
-    the original (1: as sharp as the frame; below 1: blurred); ``lap_original`` and
-    ``lap_reconstruction`` are the two variances. All (N,) float64.
-    """
-    frames, rec = np.asarray(frames), np.asarray(reconstructions)
-    if frames.shape != rec.shape:
-        raise ValueError(
-            "need one reconstruction per frame of the same shape, "
-            f"got {frames.shape} and {rec.shape}"
-        )
-    to01 = lambda a: a.astype(np.float64) / (255.0 if a.dtype == np.uint8 else 1.0)  # noqa: E731
-    mse = ((to01(frames) - to01(rec)) ** 2).reshape(len(frames), -1).mean(1)
-    lo, lr = laplacian_variance(frames), laplacian_variance(rec)
-    return {
-        "mse": mse,
-        "sharpness": lr / np.maximum(lo, 1e-12),
-        "lap_original": lo,
-        "lap_reconstruction": lr,
     }
 
 
