@@ -187,9 +187,9 @@ def acceptance(table) -> np.ndarray:
 def early_late_gaps(
     runs: dict, env_id: str, arm: str, base: str = "ppo", *, epochs: int | None = None
 ) -> np.ndarray:
-    """§3.3.2's convergence, per paired seed: |Table 3.1 ratio of ``arm`` over ``base`` in the
-    first third of the epochs| - |the same in the last third| (sign-safe, %), over the first
-    ``epochs`` epochs; > 0 where the gap shrinks."""
+    """§3.3.2's convergence, per paired seed: the absolute Table 3.1 ratio of ``arm`` over
+    ``base`` in the first third of the epochs minus the absolute ratio in the last third
+    (sign-safe, %), over the first ``epochs`` epochs; > 0 where the gap shrinks."""
     out = []
     for seed in sorted(set(seeds_of(runs, arm, env_id)) & set(seeds_of(runs, base, env_id))):
         rm = runs[(arm, env_id, seed)].table["real_reward_sum"]

@@ -108,7 +108,7 @@ class GenerativeConfig:
     def from_dict(cls, saved: Mapping[str, Any]) -> GenerativeConfig:
         """The config saved as ``saved`` (``dataclasses.asdict`` of one, as in a model's ``.pt``,
         its run file's ``meta["config"]`` or a training checkpoint), old field names read through
-        :data:`OLD_FIELD_NAMES`. A field left out takes its default; an unknown field is a
+        ``OLD_FIELD_NAMES``. A field left out takes its default; an unknown field is a
         ``ValueError`` naming it."""
         return cls(**current_field_names(saved))
 
@@ -126,7 +126,7 @@ through :func:`current_field_names`."""
 
 def current_field_names(saved: Mapping[str, Any]) -> dict[str, Any]:
     """``saved`` (a saved :class:`GenerativeConfig` as a dict) with its old field names replaced
-    by the new ones (:data:`OLD_FIELD_NAMES`). A name that is no field, old or new, or a field
+    by the new ones (``OLD_FIELD_NAMES``). A name that is no field, old or new, or a field
     given under both names, is a ``ValueError`` naming it."""
     known = {f.name for f in fields(GenerativeConfig)}
     out: dict[str, Any] = {}

@@ -133,7 +133,7 @@ def train(
     A checkpoint may be resumed with a larger or smaller ``total_steps`` (to extend or cut short
     a run; an extended run's history is then the same as one trained that long in one go); every
     other field, the seed and the data must match. A checkpoint's config is read through
-    :func:`~thesis_rl.representation.generative.model.current_field_names`, so one written
+    :func:`~thesis_rl.representation.generative.current_field_names`, so one written
     before the fields were renamed (``lr``, ``batch_size``, ``steps``) resumes too. The steps at
     which the run resumed are in the result's ``resumed_at``; ``exact_resume`` is false if one of
     them resumed a checkpoint written before this layout (which is resumed all the same).
