@@ -14,6 +14,7 @@ import numpy as np
 
 from thesis_rl.repro.experiments import parse_run_file, tasks
 from thesis_rl.repro.experiments import run_file as _named
+from thesis_rl.repro.report import by_seed
 from thesis_rl.repro.settings import (
     ARMS,
     GRID_SEEDS,
@@ -211,7 +212,7 @@ def gate_summary(runs: dict, arm: str, env_id: str) -> dict[str, float]:
     the share of epochs skipped; ``partial``, the share of epochs with an acceptance between 5
     and 95 %; ``selection KL``, the selection bias (mean ``selection_kl``, nats per state, over
     the epochs where it was measured; NaN when never); ``seeds``."""
-    tables = [runs[k].table for k in sorted(runs) if k[0] == arm and k[1] == env_id]
+    tables = [r.table for r in by_seed(runs, arm, env_id).values()]
     if not tables:
         raise KeyError(f"no runs of {arm!r} on {env_id!r}")
 
@@ -240,7 +241,7 @@ def validity(runs: dict, arm: str, env_id: str, skip: int = 5) -> tuple[Any, np.
     """The validity check inside a grid: :func:`model_check_table` averaged over the seeds of
     (``arm``, ``env_id``), and per seed the mean of :func:`beats_copy` (1 - model / copy-state
     one-step error, epochs after the first ``skip``)."""
-    group = [runs[k] for k in sorted(runs) if k[0] == arm and k[1] == env_id]
+    group = list(by_seed(runs, arm, env_id).values())
     if not group:
         raise KeyError(f"no runs of {arm!r} on {env_id!r}")
     tables = [model_check_table(r.table, skip) for r in group]

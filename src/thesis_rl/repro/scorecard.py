@@ -39,6 +39,7 @@ from thesis_rl.repro.scorecard_assets import CSS, JS
 def _row(c: Claim, checks: dict[str, Claim]) -> dict[str, Any]:
     """One claim as a flat record (the columns of :func:`table` and of the CSV export)."""
     unit = f" {c.unit}" if c.unit else ""
+    smallest = detectable(c)
     return {
         "claim": c.id,
         "source": c.source,
@@ -51,7 +52,7 @@ def _row(c: Claim, checks: dict[str, Claim]) -> dict[str, Any]:
         "verdict": verdict_label(c, checks),
         "depends on the reading": c.depends_on_reading,
         "runs needed": runs_needed_text(c),
-        "smallest detectable": "" if detectable(c) is None else f"±{detectable(c):.3g}{unit}",
+        "smallest detectable": "" if smallest is None else f"±{smallest:.3g}{unit}",
     }
 
 
