@@ -416,3 +416,50 @@ def test_the_update_activity_log_counts_every_step(images, equilibrium, margin, 
     assert h["dis_updates"][-1] == 5 * dis and h["dec_updates"][-1] == 5 * dec
     for k in ("acc_real", "acc_rec", "acc_gen"):
         assert all(0.0 <= a <= 1.0 for a in h[k])
+
+
+def test_heldout_scores_change_nothing_in_the_training(images):
+    from thesis_rl.representation.generative import heldout_scores
+
+    for model in ("vae", "vaegan"):
+        cfg = GenerativeConfig(model=model, total_steps=4, **TINY)
+        a = train(cfg, images, seed=3)
+        b = train(cfg, images, seed=3, heldout=images[:5])
+        assert all(a.history[k] == b.history[k] for k in a.history)
+        assert set(b.history) - set(a.history) == {"heldout_mse", "heldout_kl"}
+        for p, q in zip(a.model.decoder.parameters(), b.model.decoder.parameters()):
+            assert torch.equal(p, q)
+        # the last row is the final model's score
+        assert b.history["heldout_mse"][-1] == heldout_scores(b.model, images[:5])["heldout_mse"]
+
+
+def test_plateau_reads_the_fall_over_the_last_quarter():
+    from thesis_rl.representation.generative import plateau
+
+    steps = list(range(0, 4000, 100))
+    flat = plateau({"step": steps, "heldout_mse": [1 + 1 / (1 + s) for s in steps]})
+    assert flat["reached"] and 0 <= flat["fall"] < 0.02
+    falling = plateau({"step": steps, "heldout_mse": [1 - s / 8000 for s in steps]})
+    assert not falling["reached"] and falling["fall"] == pytest.approx(
+        (900 / 8000) / 0.625, rel=1e-6
+    )
+    with pytest.raises(KeyError, match="heldout_mse"):
+        plateau({"step": steps, "recon": steps})
+
+
+@pytest.mark.parametrize("field", ["adversarial_weight", "instance_noise"])
+def test_the_balance_fields_refuse_negative_values(field):
+    with pytest.raises(ValueError, match=field):
+        GenerativeConfig(model="vaegan", **{field: -0.1})
+
+
+def test_the_adversarial_term_and_instance_noise_train_and_are_logged(images):
+    base = GenerativeConfig(model="vaegan", total_steps=3, **TINY)
+    a = train(base, images, seed=0).history
+    b = train(dataclasses.replace(base, adversarial_weight=1.0), images, seed=0).history
+    c = train(dataclasses.replace(base, instance_noise=0.2), images, seed=0).history
+    assert "adversarial" in b and "adversarial" not in a
+    assert all(np.isfinite(b["adversarial"])) and b["adversarial"][0] > 0
+    # the first step's losses are computed before any update: the term adds to the decoder only
+    assert b["discriminator"][0] == a["discriminator"][0] and b["loss"][0] > a["loss"][0]
+    assert c["discriminator"][0] != a["discriminator"][0]  # the discriminator sees other images

@@ -71,11 +71,12 @@ def test_probes_find_the_informative_code_and_not_the_noise():
             "on_road": np.ones(len(y), bool),
             "speed": c,
             "heading_error": c,
+            "curvature_ahead": c,
             "rollout": groups,
         },
     )
     assert res["curve"]["linear_accuracy"] > 0.95 and np.isnan(res["on_road"]["linear_accuracy"])
-    assert set(res) == {"curve", "on_road", "speed", "heading_error"}
+    assert set(res) == {"curve", "on_road", "speed", "heading_error", "curvature_ahead"}
     with pytest.raises(ValueError, match="kind"):
         P.probe(z, y, groups, kind="ordinal")
     with pytest.raises(ValueError, match=r"codes \(N, d\)"):
@@ -291,6 +292,16 @@ def test_consecutive_pairs_stay_inside_each_rollout():
     np.testing.assert_array_equal(pairs, np.concatenate([flat[first], flat[first + 1]], 1))
     with pytest.raises(ValueError, match=r"\(T, d\)"):
         P.consecutive_pairs([np.zeros(4)])
+
+
+def test_consecutive_stacks_of_four_frames_stay_inside_each_rollout():
+    codes = [np.arange(10.0).reshape(5, 2), 10 + np.arange(4.0).reshape(2, 2)]
+    stacks, first = P.consecutive_stacks(codes, 4)
+    np.testing.assert_array_equal(first, [0, 1])  # the 2-frame rollout has no stack of 4
+    flat = np.concatenate(codes)
+    np.testing.assert_array_equal(stacks, np.concatenate([flat[first + j] for j in range(4)], 1))
+    with pytest.raises(ValueError, match="k must be"):
+        P.consecutive_stacks(codes, 0)
 
 
 def test_kl_per_dimension_sums_to_the_vae_kl_and_ignored_dimensions_score_zero():

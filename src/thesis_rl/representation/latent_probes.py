@@ -47,7 +47,7 @@ from thesis_rl.representation import carracing as cr
 
 BINARY_LABELS = ("curve", "on_road")
 """labels probed by classification (accuracy)"""
-CONTINUOUS_LABELS = ("speed", "heading_error")
+CONTINUOUS_LABELS = ("speed", "heading_error", "curvature_ahead")
 """labels probed by regression (R^2)"""
 
 
@@ -58,7 +58,8 @@ def frame_labels(rollouts: Sequence[Mapping[str, np.ndarray]]) -> dict[str, np.n
 
     Returns (N,) arrays, N the total number of frames, in the order of the rollouts' frames:
     ``curve`` (bool: the road ahead turns by more than ``CURVE_THRESHOLD`` radians), ``on_road``
-    (bool: a wheel touches the road), ``speed``, ``heading_error`` (float) and ``rollout`` (int:
+    (bool: a wheel touches the road), ``speed``, ``heading_error``, ``curvature_ahead`` (float:
+    the signed turn of the road ahead, radians) and ``rollout`` (int:
     the rollout's position in ``rollouts``, the groups of :func:`split_by_rollout`).
     """
     if not rollouts:
@@ -69,6 +70,7 @@ def frame_labels(rollouts: Sequence[Mapping[str, np.ndarray]]) -> dict[str, np.n
         "on_road": cat("wheels_on_road") > 0,
         "speed": cat("speed").astype(np.float64),
         "heading_error": cat("heading_error").astype(np.float64),
+        "curvature_ahead": cat("curvature_ahead").astype(np.float64),
         "rollout": np.concatenate([np.full(len(r["frames"]), i) for i, r in enumerate(rollouts)]),
     }
 
@@ -118,25 +120,33 @@ def pixel_thumbnails(frames: np.ndarray, size: int = THUMBNAIL_SIZE) -> np.ndarr
 
 
 def consecutive_pairs(codes: Sequence[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-    """Codes of consecutive frames side by side, within each rollout.
+    """:func:`consecutive_stacks` of two frames: rows [z_t, z_t+1]."""
+    return consecutive_stacks(codes, 2)
+
+
+def consecutive_stacks(codes: Sequence[np.ndarray], k: int) -> tuple[np.ndarray, np.ndarray]:
+    """Codes of ``k`` consecutive frames side by side, within each rollout.
 
     ``codes``: one (T_i, d) array per rollout (as :func:`encode_rollouts` returns). Returns
-    ``pairs`` (sum of (T_i - 1), 2 d), the row [z_t, z_t+1], and ``first`` (same length), the
-    index of frame t among all frames of the rollouts concatenated (the order of
-    :func:`frame_labels`), so that ``labels[k][first]`` and ``labels[k][first + 1]`` are the
-    labels of the two frames of each pair.
+    ``stacks`` (sum of (T_i - k + 1), k d), the row [z_t, ..., z_t+k-1], and ``first`` (same
+    length), the index of frame t among all frames of the rollouts concatenated (the order of
+    :func:`frame_labels`), so that ``labels[key][first + j]`` is the label of the stack's
+    frame j.
     """
     if not len(codes):
-        raise ValueError("consecutive_pairs needs at least one rollout")
-    pairs, first, start = [], [], 0
+        raise ValueError("consecutive_stacks needs at least one rollout")
+    if k < 1:
+        raise ValueError(f"k must be >= 1, got {k}")
+    stacks, first, start = [], [], 0
     for z in codes:
         z = np.asarray(z)
         if z.ndim != 2:
             raise ValueError(f"each rollout's codes must be (T, d), got shape {z.shape}")
-        pairs.append(np.concatenate([z[:-1], z[1:]], axis=1))  # (T - 1, 2 d)
-        first.append(start + np.arange(max(len(z) - 1, 0)))
+        n = max(len(z) - k + 1, 0)
+        stacks.append(np.concatenate([z[j : j + n] for j in range(k)], axis=1)[:n])
+        first.append(start + np.arange(n))
         start += len(z)
-    return np.concatenate(pairs), np.concatenate(first)
+    return np.concatenate(stacks), np.concatenate(first)
 
 
 ACTIVE_KL = 0.01

@@ -35,6 +35,9 @@ from thesis_rl.repro.settings import (
     DECIDING_GATE_ARMS,
     DECIDING_SEEDS,
     DECIDING_STEPS,
+    ENCODER_MODELS,
+    ENCODER_SEEDS,
+    ENCODER_STEPS,
     GRID_SEEDS,
     GRID_STEPS,
     HOPPER_EXTRA_ARMS,
@@ -218,6 +221,17 @@ REGISTRY: dict[str, Experiment] = {
         "VAE and VAE/GAN trained on the CarRacing rollouts' frames",
         lambda scale: {m: {"setting": m} for m in ("vae", "vaegan")},
         {"smoke": (0,), "book": (0,), "paper": (0,)},
+    ),
+    "ch4_encoders": Experiment(
+        "thesis_rl.repro.runners:run_carracing_model",
+        "§4.3.1 (Table 4.1; the encoders that decide)",
+        "the VAE and the balanced VAE/GAN on the CarRacing frames, 3 training seeds each, with "
+        "their held-out error for the plateau",
+        lambda scale: {
+            m: {"setting": m, **({"total_steps": ENCODER_STEPS} if scale == "paper" else {})}
+            for m in ENCODER_MODELS
+        },
+        {"smoke": (0,), "book": (0,), "paper": ENCODER_SEEDS},
     ),
     "carracing_ppo": Experiment(
         "thesis_rl.repro.runners:run_carracing_ppo",

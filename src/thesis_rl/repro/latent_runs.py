@@ -283,6 +283,9 @@ def _differences(expected: LatentRLConfig, found: LatentRLConfig) -> dict[str, t
 
 
 RESUMES_FILE = "resumes.json"
+HELDOUT_STRIDE = 25
+"""every 25th frame of the held-out rollouts (about 500 of 100 rollouts' 12,600) scores a
+CarRacing model's training history"""
 """provenance of stored runs written before exact resume, next to them in their folder: which
 updates each was resumed after (:func:`resume_points`)"""
 
@@ -378,10 +381,19 @@ def train_model(
     saved every ``checkpoint_every`` steps and picked up by a rerun of the same command, which
     then gives the weights and history of a run never interrupted; ``<out>.json`` lists the
     steps at which training resumed under ``meta["resumed_at"]``. A checkpoint of other frames
-    (e.g. after more rollouts were collected into ``rollouts``) is refused.
+    (e.g. after more rollouts were collected into ``rollouts``) is refused. With ``holdout``
+    rollouts, every ``HELDOUT_STRIDE``-th of their frames scores each history row (its
+    held-out reconstruction error, which
+    :func:`thesis_rl.representation.generative.plateau` reads).
     """
+    from thesis_rl.representation import carracing as cr
+
     data = FrameDataset(rollouts, holdout=holdout, train=True, max_rollouts=max_rollouts)
     cfg = carracing_model_config(model, total_steps, **overrides)
+    heldout = None
+    if holdout:
+        frames = FrameDataset(rollouts, holdout=holdout, train=False, max_rollouts=max_rollouts)
+        heldout = cr.to_model_input(frames.frames[::HELDOUT_STRIDE])
     Path(out).parent.mkdir(parents=True, exist_ok=True)
     return gen.train(
         cfg,
@@ -393,4 +405,5 @@ def train_model(
         progress=progress,
         scale=scale,
         command=command or " ".join(sys.argv),
+        heldout=heldout,
     )

@@ -261,11 +261,11 @@ def _rollouts_for(params: Mapping[str, Any], out: Path) -> tuple[Path, dict[str,
     if params["scale"] == "smoke":
         return project_root() / "data" / "carracing" / "heldout", dict(holdout=0, max_rollouts=2)
     sizes = setting("carracing/rollouts", params["scale"])
-    folder = Path(
-        _stem(
-            run_file(out.parent.parent / "carracing_rollouts", "random_policy", params["scale"], 0)
-        )
-    )
+    store = out.parent.parent / "carracing_rollouts"
+    folder = Path(_stem(run_file(store, "random_policy", params["scale"], 0)))
+    book = Path(_stem(run_file(store, "random_policy", "book", 0)))
+    if not folder.is_dir() and params["scale"] == "paper" and book.is_dir():
+        folder = book  # the paper scale collects the same rollouts as the book scale
     return folder, dict(holdout=int(sizes["holdout"]))
 
 

@@ -113,6 +113,28 @@ class CarRacingPage:
     """episodes in the trailing mean of Fig. 4.9's curves"""
 
 
+# -------------------------------------------------------- Chapter 4: the encoders that decide
+BALANCED_VAEGAN: dict[str, Any] = dict(
+    pixel_weight=1.0,
+    adversarial_weight=1.0,
+    instance_noise=0.1,
+)
+"""What the balanced VAE/GAN adds to §4.3.1's (Table 4.1's) VAE/GAN so that its discriminator
+stays in the game and its reconstructions carry no per-pixel noise (ours: chosen on 1,000-update
+trials on frames of the held-out rollouts; the trained encoders' own checks in Chapter 4 say
+whether it worked). A pixel term (as many VAE/GAN implementations add), the decoder's GAN term of
+Larsen et al. (2016), and instance noise on the discriminator's inputs (Sonderby et al. 2017)."""
+ENCODER_MODELS = ("vae", "vaegan_balanced")
+"""The encoders trained several times over for Fig. 4.9: the VAE and the balanced VAE/GAN."""
+ENCODER_SEEDS = (0, 1, 2)
+"""Training seeds per encoder type: three, so that "VAE against VAE/GAN" is not "this network
+against that one"."""
+ENCODER_STEPS = 12_000
+"""Updates per encoder (minibatches of 100: about 5 passes over the 1,900 training rollouts; the
+thesis's 200 epochs would be about 100 CPU-hours per pair here). Each run's held-out error says
+whether it reached its plateau."""
+
+
 SETTINGS: dict[str, Setting] = {
     # ---------------------------------------------------------------- Chapter 2
     "dyna_maze": Setting(
@@ -265,6 +287,20 @@ SETTINGS: dict[str, Setting] = {
         )
         for model in ("vae", "vaegan")
     },
+    "carracing/vaegan_balanced": Setting(
+        _lazy(
+            _CARRACING_MODELS,
+            "carracing_model_config",
+            model="vaegan",
+            total_steps=470_000,
+            **BALANCED_VAEGAN,
+        ),
+        Budgets(
+            smoke=dict(total_steps=3, minibatch_size=8, log_every=1),
+            book=dict(total_steps=4000),
+        ),
+        "§4.3.1 (Table 4.1; a VAE/GAN whose three networks train)",
+    ),
     **{
         f"carracing_ppo/{arm}": Setting(
             _lazy(_CARRACING_MODELS, "LatentRLConfig", arm=arm),

@@ -61,6 +61,15 @@ class GenerativeConfig:
     """VAE/GAN: skip the discriminator's update when a cross-entropy is below equilibrium - margin
     and the decoder's when one is above equilibrium + margin (Larsen et al.'s code: 0.4; 0
     disables the rule)"""
+    adversarial_weight: float = 0.0
+    """VAE/GAN: weight of the non-saturating GAN term -log D(x~) on the reconstructions and the
+    prior samples in the decoder's loss (Larsen et al. 2016, Sec. 2.2, whose decoder also fights
+    the discriminator; 0 = the thesis's Algorithm 2, where the generator sees feature matching
+    only, line 11)"""
+    instance_noise: float = 0.0
+    """VAE/GAN: standard deviation of the Gaussian noise added to every image the discriminator
+    sees, real or fake (instance noise, Sonderby et al. 2017), which keeps a discriminator from
+    separating real and fake images by pixel-level detail alone; 0 = none, as the thesis"""
     channels_last: bool = True
     """store activations channels-last (NHWC): faster convolutions on the CPU, the same numbers up
     to rounding"""
@@ -86,6 +95,8 @@ class GenerativeConfig:
             ("log_every", self.log_every >= 1, ">= 1"),
             ("feature_weight", self.feature_weight >= 0, ">= 0"),
             ("pixel_weight", self.pixel_weight >= 0, ">= 0"),
+            ("adversarial_weight", self.adversarial_weight >= 0, ">= 0"),
+            ("instance_noise", self.instance_noise >= 0, ">= 0"),
         ):
             if not ok:
                 raise ValueError(f"{name} must be {need}, got {getattr(self, name)!r}")
@@ -356,9 +367,10 @@ def vaegan_step(m: Model, x: torch.Tensor) -> dict[str, float]:
             [reparameterise(mu, logvar), torch.randn_like(mu)]
         )  # (2N, d): posterior and prior (line 8)
         logits = m.decoder(z).float()  # lines 6 and 9, (2N, C, 64, 64)
-        logit_d, f = (
-            t.float() for t in dis(torch.cat([x, torch.sigmoid(logits)]))
-        )  # (3N,), (3N, F)
+        seen = torch.cat([x, torch.sigmoid(logits)])  # (3N, C, 64, 64): real, rec, prior
+        if cfg.instance_noise:
+            seen = seen + cfg.instance_noise * torch.randn_like(seen)
+        logit_d, f = (t.float() for t in dis(seen))  # (3N,), (3N, F)
     d_real, d_rec, d_gen = logit_d.split(n)
     f_real, f_rec, f_gen = f.split(n)
     real_ce = F.binary_cross_entropy_with_logits(d_real, torch.ones_like(d_real))
@@ -377,14 +389,24 @@ def vaegan_step(m: Model, x: torch.Tensor) -> dict[str, float]:
         if cfg.pixel_weight
         else torch.zeros(())
     )
+    adv = (
+        0.5
+        * (
+            F.binary_cross_entropy_with_logits(d_rec, torch.ones_like(d_rec))
+            + F.binary_cross_entropy_with_logits(d_gen, torch.ones_like(d_gen))
+        )
+        if cfg.adversarial_weight
+        else torch.zeros(())
+    )  # the decoder's GAN term: fakes called real (non-saturating)
     enc_loss = cfg.beta * kl + feat_rec + cfg.pixel_weight * pix
     dec_loss = cfg.feature_weight * feat_rec + fm + cfg.pixel_weight * pix
+    dec_loss = dec_loss + cfg.adversarial_weight * adv
     update_dis, update_dec = balance(real_ce.item(), fake_ce.item(), cfg.equilibrium, cfg.margin)
     params = {k: list(net.parameters()) for k, net in m.networks().items()}
     grads = {
         "discriminator": torch.autograd.grad(d_loss, params["discriminator"], retain_graph=True)
     }
-    if cfg.feature_weight == 1.0:
+    if cfg.feature_weight == 1.0 and not cfg.adversarial_weight:
         # then the decoder and encoder losses differ only in kl and fm, which the decoder (kl)
         # does not see and the encoder sees only through shared batch-norm statistics (fm): one
         # backward pass
@@ -410,6 +432,7 @@ def vaegan_step(m: Model, x: torch.Tensor) -> dict[str, float]:
         "recon": feat_rec.item(),
         "kl": kl.item(),
         "feature_matching": fm.item(),
+        **({"adversarial": adv.item()} if cfg.adversarial_weight else {}),
         "discriminator": d_loss.item(),
         "real_ce": real_ce.item(),
         "fake_ce": fake_ce.item(),

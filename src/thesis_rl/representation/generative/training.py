@@ -115,6 +115,7 @@ def train(
     progress: bool | None = None,
     scale: str | None = None,
     command: str | None = None,
+    heldout: np.ndarray | None = None,
 ) -> TrainResult:
     """Train ``cfg.model`` for ``cfg.total_steps`` updates on ``data`` (an array (N, C, 64, 64) or a
     dataset with ``sample(n, rng)``); resumes from ``checkpoint_path`` if it exists and saves to it
@@ -137,6 +138,12 @@ def train(
     before the fields were renamed (``lr``, ``batch_size``, ``steps``) resumes too. The steps at
     which the run resumed are in the result's ``resumed_at``; ``exact_resume`` is false if one of
     them resumed a checkpoint written before this layout (which is resumed all the same).
+
+    ``heldout`` (images (M, C, 64, 64) in [0, 1], never trained on) adds two columns to every
+    history row, from :func:`heldout_scores`: the pixel MSE of their reconstructions from the
+    posterior mean (``heldout_mse``) and their mean KL (``heldout_kl``). The same measure for
+    both models, so that :func:`plateau` judges a VAE and a VAE/GAN alike; it draws no random
+    numbers and leaves the batch-norm statistics alone, so it changes nothing in the training.
 
     ``run_path`` (``<stem>.json``) stores the trained model with :func:`save_trained` (the
     weights at ``<stem>.pt``), labelled with ``scale`` and ``command``; the keywords
@@ -233,6 +240,10 @@ def train(
                 activity["dec"] += logs["update_dec"]
             if step % cfg.log_every == 0 or step == cfg.total_steps - 1:
                 row = {"step": float(step), **logs}
+                if heldout is not None and len(heldout):
+                    row.update(heldout_scores(m, heldout))
+                    for net in m.networks().values():
+                        net.train()
                 if activity["steps"]:  # running counts over every step (the encoder always steps)
                     row["dis_updates"], row["dec_updates"] = activity["dis"], activity["dec"]
                 for k, v in row.items():
@@ -357,3 +368,47 @@ def update_shares(history: dict[str, list[float]]) -> dict[str, np.ndarray]:
         counts = np.asarray(history[f"{net}_updates"], float)
         out[net] = np.diff(counts, prepend=0.0) / np.diff(steps, prepend=0.0)
     return out
+
+
+@torch.no_grad()
+def heldout_scores(m: Model, images: np.ndarray, batch: int = 250) -> dict[str, float]:
+    """The pixel MSE of the reconstructions of ``images`` (M, C, 64, 64) from their posterior
+    means, and their mean KL(q(z|x) || N(0, I)) in nats, with the networks in eval mode (which
+    they are left in)."""
+    from thesis_rl.representation.generative.model import kl_divergence
+
+    m.encoder.eval()
+    m.decoder.eval()
+    sq = kl = 0.0
+    for i in range(0, len(images), batch):
+        x = torch.from_numpy(np.ascontiguousarray(images[i : i + batch], dtype=np.float32))
+        mu, logvar = m.encoder(x)
+        sq += float((torch.sigmoid(m.decoder(mu)) - x).pow(2).sum())
+        kl += float(kl_divergence(mu, logvar).sum())
+    return {"heldout_mse": sq / images[0].size / len(images), "heldout_kl": kl / len(images)}
+
+
+def plateau(
+    history: dict[str, list[float]], key: str = "heldout_mse", tolerance: float = 0.02
+) -> dict[str, float | bool]:
+    """Has a training run reached its plateau? A least-squares line through ``history[key]`` over
+    the last quarter of the logged steps: ``fall`` is how much it falls over that quarter,
+    relative to the line's value at the quarter's start (0.05 = 5 %), ``per_1000`` the same per
+    1,000 steps, and ``reached`` says whether the fall is below ``tolerance`` (2 %: the
+    plateau of a run that keeps improving by less than that over its last quarter)."""
+    if key not in history:
+        raise KeyError(f"the history has no {key!r} column (train with heldout= images)")
+    steps = np.asarray(history["step"], float)
+    y = np.asarray(history[key], float)
+    last = steps >= steps[-1] - 0.25 * (steps[-1] - steps[0])
+    if last.sum() < 3:
+        raise ValueError(f"need at least 3 logged rows in the last quarter, got {last.sum()}")
+    slope, intercept = np.polyfit(steps[last], y[last], 1)
+    start, span = steps[last][0], steps[last][-1] - steps[last][0]
+    level = slope * start + intercept
+    fall = float(-slope * span / level)
+    return {
+        "fall": fall,
+        "per_1000": float(-slope * 1000 / level),
+        "reached": bool(fall < tolerance),
+    }
