@@ -153,3 +153,20 @@ def test_shape_recovery_scores_identity_blob_and_one_shape():
     assert np.asarray(one["confusion"]).sum() == len(f) and one["margin"] < 0.3
     with pytest.raises(ValueError, match="reconstruct returned shape"):
         shape_recovery(lambda x: x[:, :, :32], f, ds)
+
+
+def test_factorvae_prunes_on_the_standard_deviation_so_a_scaled_code_scores_the_same():
+    from thesis_rl.representation.disentanglement import factorvae_score
+
+    rng = np.random.default_rng(0)
+    n_votes, batch, d = 200, 16, 3
+    y = rng.integers(0, d, n_votes)  # the factor each vote fixed
+    z = rng.standard_normal((n_votes, batch, d))
+    z[np.arange(n_votes), :, y] = 0.0  # the fixed factor's latent does not vary in its batch
+    z_global = rng.standard_normal((1000, d))
+    full = factorvae_score(z, y, z_global, n_train=100, prune=0.05)
+    assert full == 1.0
+    # scaled by 0.1 the code has variance 0.01 (< 0.05) but standard deviation 0.1 (>= 0.05)
+    assert factorvae_score(0.1 * z, y, 0.1 * z_global, n_train=100, prune=0.05) == full
+    # below 0.05 in standard deviation every latent is pruned: chance
+    assert factorvae_score(0.01 * z, y, 0.01 * z_global, n_train=100, prune=0.05) < 0.5

@@ -70,7 +70,8 @@ class MetricConfig:
     factorvae_eval: int = 5_000
     """FactorVAE evaluation votes (disentanglement_lib)"""
     factorvae_prune: float = 0.05
-    """latents with variance below this are 'collapsed' and cannot be voted for (Kim & Mnih 2018)"""
+    """latents whose standard deviation is below this are 'collapsed' and cannot be voted for
+    (Kim & Mnih 2018; the threshold of disentanglement_lib's studies, on the standard deviation)"""
     n_samples: int = 10_000
     """uniform samples for MIG, DCI and the FactorVAE normalisation (disentanglement_lib)"""
     mig_bins: int = 20
@@ -204,11 +205,12 @@ def factorvae_score(
 
     ``z_votes`` (V, B, d) are the codes of each vote's batch, ``z_global`` (M, d) codes of uniform
     samples used to normalise each latent by its global std; a vote is the argmin of the normalised
-    variance over the active (variance >= ``prune``) latents. With no active latent every vote is
-    the same and the classifier predicts the most common factor (chance).
+    variance over the active latents, those whose global standard deviation is at least
+    ``prune`` (as disentanglement_lib's ``_prune_dims``). With no active latent every vote is the
+    same and the classifier predicts the most common factor (chance).
     """
     var = z_global.var(axis=0)  # (d,)
-    active = var >= prune
+    active = np.sqrt(var) >= prune
     n_factors = int(y.max()) + 1 if len(y) else 1
     if not active.any():
         votes = np.zeros(len(y), dtype=np.int64)
