@@ -463,3 +463,12 @@ def test_the_adversarial_term_and_instance_noise_train_and_are_logged(images):
     # the first step's losses are computed before any update: the term adds to the decoder only
     assert b["discriminator"][0] == a["discriminator"][0] and b["loss"][0] > a["loss"][0]
     assert c["discriminator"][0] != a["discriminator"][0]  # the discriminator sees other images
+
+
+def test_update_shares_of_a_history_without_running_counts_reads_the_logged_steps():
+    from thesis_rl.representation.generative import update_shares
+
+    h = {"step": [0.0, 50.0, 100.0], "update_dis": [1.0, 0.0, 0.0], "update_dec": [1.0] * 3}
+    shares = update_shares(h)
+    np.testing.assert_array_equal(shares["dis"], [1, 0, 0])
+    np.testing.assert_array_equal(shares["dec"], [1, 1, 1])

@@ -361,7 +361,13 @@ def load_trained(stem: str | os.PathLike) -> Model:
 
 def update_shares(history: dict[str, list[float]]) -> dict[str, np.ndarray]:
     """From a VAE/GAN's history: for each logged row, the share of the steps since the previous
-    row in which the discriminator and the decoder stepped (the encoder steps every time)."""
+    row in which the discriminator and the decoder stepped (the encoder steps every time).
+
+    A history written before the running counts were logged (``dis_updates``, ``dec_updates``)
+    gives, per row, whether the network stepped at the logged step itself (0 or 1): a sample of
+    one step per row."""
+    if "dis_updates" not in history:
+        return {net: np.asarray(history[f"update_{net}"], float) for net in ("dis", "dec")}
     steps = np.asarray(history["step"], float) + 1  # steps done at each row
     out = {}
     for net in ("dis", "dec"):
