@@ -263,7 +263,6 @@ class Population:
         horizon = self.cfg.horizon
         env0 = runners[0].rollout.env
         d_s, d_a = env0.observation_space.shape[0], env0.action_space.shape[0]
-        low, high = env0.action_space.low, env0.action_space.high
         k = len(rows)
         obs = np.empty((k, horizon, d_s), np.float32)
         next_obs = np.empty((k, horizon, d_s), np.float32)
@@ -282,20 +281,9 @@ class Population:
             mean = _mlp_forward(actor, "actor", torch.from_numpy(obs[:, t : t + 1]))[0]
             actions[:, t] = mean[:, 0].numpy() + noise[:, t]
             for j, r in enumerate(runners):
-                ro = r.rollout
-                sent = np.clip(actions[j, t], low, high)
-                ro.actions.append(sent)
-                o, rew, term, trunc, _ = ro.env.step(sent)
-                rewards[j, t], next_obs[j, t] = rew, o
-                terminated[j, t], ends[j, t] = term, term or trunc
-                ro.ep_return += float(rew)
-                ro.ep_length += 1
-                if term or trunc:
-                    r.episodes["end_step"].append(r.steps + t + 1)
-                    r.episodes["return"].append(ro.ep_return)
-                    r.episodes["length"].append(ro.ep_length)
-                    o = ro.reset()
-                ro.obs = o
+                rewards[j, t], next_obs[j, t], terminated[j, t], ends[j, t] = r.rollout.step(
+                    actions[j, t], r.episodes, r.steps + t + 1
+                )
         ends[:, -1] = True
         out = []
         for j, r in enumerate(runners):

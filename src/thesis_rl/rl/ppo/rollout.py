@@ -53,6 +53,26 @@ class Rollout:
         obs, _ = self.env.reset()
         return obs
 
+    def step(self, action: np.ndarray, episodes: dict, end_step: int):
+        """Step the env with ``action`` clipped to the action bounds (and recorded so), add the
+        reward to the episode in progress, and when the episode ends, append it to ``episodes``
+        (ending at step ``end_step``) and reset. Returns (reward, next observation as the env
+        gave it, terminated, ended); ``obs`` becomes the observation the policy sees next."""
+        space = self.env.action_space
+        sent = np.clip(action, space.low, space.high)
+        self.actions.append(sent)
+        o, r, term, trunc, _ = self.env.step(sent)
+        next_obs = o
+        self.ep_return += float(r)
+        self.ep_length += 1
+        if term or trunc:
+            episodes["end_step"].append(end_step)
+            episodes["return"].append(self.ep_return)
+            episodes["length"].append(self.ep_length)
+            o = self.reset()
+        self.obs = o
+        return r, next_obs, term, term or trunc
+
     def state_dict(self) -> dict[str, Any]:
         """The episode in progress as tensors, numbers and dicts (for a checkpoint)."""
         if self.reset_seed is None and self.reset_rng_state is None:
@@ -155,7 +175,6 @@ def collect(
     """
     env = rollout.env
     d_s, d_a = env.observation_space.shape[0], env.action_space.shape[0]
-    low, high = env.action_space.low, env.action_space.high
     obs = np.empty((horizon, d_s), np.float32)
     next_obs = np.empty((horizon, d_s), np.float32)
     actions = np.empty((horizon, d_a), np.float32)
@@ -170,17 +189,8 @@ def collect(
         with torch.no_grad():
             mean = mlp_forward(agent.actor, torch.from_numpy(obs[t : t + 1]))[0][0].numpy()
         actions[t] = mean + noise[t]  # (d_a,)
-        sent = np.clip(actions[t], low, high)
-        rollout.actions.append(sent)
-        o, r, term, trunc, _ = env.step(sent)
-        rewards[t], next_obs[t], terminated[t], ends[t] = r, o, term, term or trunc
-        rollout.ep_return += float(r)
-        rollout.ep_length += 1
-        if term or trunc:
-            episodes["end_step"].append(step0 + t + 1)
-            episodes["return"].append(rollout.ep_return)
-            episodes["length"].append(rollout.ep_length)
-            o = rollout.reset()
-        rollout.obs = o
+        rewards[t], next_obs[t], terminated[t], ends[t] = rollout.step(
+            actions[t], episodes, step0 + t + 1
+        )
     ends[-1] = True  # the horizon cuts the current segment; GAE bootstraps from V(s_T)
     return label_batch(agent, obs, actions, rewards, next_obs, terminated, ends)
