@@ -205,7 +205,13 @@ REGISTRY: dict[str, Experiment] = {
         "§4.4 (Fig. 4.11)",
         "Higgins, FactorVAE, MIG and DCI scores of the stored dSprites models, "
         "one metric seed a run",
-        lambda scale: {"stored_models": {}},
+        lambda scale: {
+            "stored_models": {},
+            # the known result first: the VAE and the beta-VAE trained 5 passes (paper scale)
+            "longer_vaes": {
+                "models": [f"data/dsprites/{m}_paper_s0" for m in ("vae_beta1", "vae_beta4")]
+            },
+        },
         {"smoke": (0, 1), "book": tuple(range(10)), "paper": tuple(range(10))},
     ),
     "carracing_rollouts": Experiment(

@@ -198,7 +198,7 @@ def run_dsprites_metrics(params: Mapping[str, Any], seed: int, out: Path) -> Non
     from thesis_rl.repro.experiments import run_file
 
     torch.set_num_threads(1)
-    if params.get("models"):
+    if params.get("models"):  # stems relative to the checkout, or absolute
         named = {Path(s).name: str(s) for s in params["models"]}
     else:
         store = project_root() / "data" / "dsprites"
@@ -206,7 +206,7 @@ def run_dsprites_metrics(params: Mapping[str, Any], seed: int, out: Path) -> Non
     stems = list(named.values())
     cfg = setting("dsprites/metrics", params["scale"])
     data = DSprites()
-    models = {name: load_trained(s) for name, s in named.items()}
+    models = {name: load_trained(project_root() / s) for name, s in named.items()}
     reps, image_reps = dis.standard_representations(models, data.factor_sizes)
     t0 = time.perf_counter()
     scores, curves = dis.evaluate_seeds(
