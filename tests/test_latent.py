@@ -404,3 +404,18 @@ def test_arm_runs_are_read_back_as_fig_4_9_curves_and_scores(tmp_path):
         latent_runs.load_arm_runs(tmp_path, ("vae",), (0, 1), scale="smoke")
     with pytest.raises(ValueError, match="unknown arm"):
         latent_runs.load_arm_runs(tmp_path, ("pixels",))
+
+
+def test_standardise_all_treats_a_trained_arm_as_the_random_one_and_random_leaves_it_raw():
+    stems = {"vae": project_root() / L.MODEL_STEMS["vae"]}
+    raw = L.arm_encoder("vae", 0, stems, calibration_decisions=2)
+    same = L.arm_encoder("vae", 0, stems, calibration_decisions=2, standardise="all")
+    assert "standardised" not in raw.name and same.name.endswith("standardised on 3 frames")
+    frames = L.cr.rollout(L.CALIBRATION_SEED, max_decisions=2)["frames"]
+    z = same.encode_frames(frames)
+    np.testing.assert_allclose(z.mean(0), 0, atol=1e-4)
+    assert np.abs(raw.encode_frames(frames).mean(0)).max() > 1e-3  # raw codes are not centred
+    with pytest.raises(ValueError, match="standardise"):
+        L.LatentRLConfig(standardise="some")
+    with pytest.raises(ValueError, match="standardise"):
+        L.arm_encoder("vae", 0, stems, standardise="some")

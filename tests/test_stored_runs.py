@@ -44,6 +44,7 @@ def test_the_arms_read_the_stored_carracing_models():
 
 def test_the_stored_metric_scores_are_one_registry_run_per_metric_seed():
     planned = experiments.tasks("dsprites_metrics", "book", out_dir=DATA)
+    planned = [t for t in planned if t.name.startswith("stored_models_")]
     assert [t.seed for t in planned] == list(range(10))
     wanted = dataclasses.asdict(setting("dsprites/metrics", "book"))
     names = [*SCORED_DSPRITES, "ground truth", "constant", "noise", "random projection"]

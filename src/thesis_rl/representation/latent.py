@@ -366,8 +366,11 @@ class LatentRLConfig:
     latent_dim: int = LATENT_DIM
     """size of each code of the vae, vaegan and random arms (Table 4.1)"""
     calibration_decisions: int = 100
-    """random arm: decisions of the rollout whose frames standardise its codes (ours, see
-    ``arm_encoder``)"""
+    """decisions of the rollout whose frames standardise the codes (ours, see ``arm_encoder``)"""
+    standardise: Literal["random", "all"] = "random"
+    """whose codes are standardised over that rollout: 'random', only the untrained encoder's
+    (the stored Fig. 4.9 runs; the thesis feeds its trained codes raw), or 'all', every pixel
+    arm's, so that no arm's inputs are treated differently (ours)"""
     ppo: PPOConfig = TABLE41_PPO
     """the learner (:data:`TABLE41_PPO`); its steps are decisions and its ``env_id`` only names
     the run (:meth:`ppo_for_arm`)"""
@@ -378,6 +381,8 @@ class LatentRLConfig:
         check_field_types(self)
         if self.arm not in ARMS:
             raise ValueError(f"arm must be one of {ARMS}, got {self.arm!r}")
+        if self.standardise not in ("random", "all"):
+            raise ValueError(f"standardise must be 'random' or 'all', got {self.standardise!r}")
         if min(self.stack, self.latent_dim, self.calibration_decisions) < 1:
             raise ValueError(
                 f"stack, latent_dim and calibration_decisions must be >= 1, got {self.stack}, "
@@ -416,6 +421,7 @@ def arm_encoder(
     stems: Mapping[str, str | os.PathLike] = MODEL_STEMS,
     latent_dim: int = LATENT_DIM,
     calibration_decisions: int = 100,
+    standardise: str = "random",
 ) -> PixelEncoder | StateEncoder:
     """The encoder of an arm.
 
@@ -425,17 +431,24 @@ def arm_encoder(
     random-policy rollout of ``calibration_decisions`` decisions (:data:`CALIBRATION_SEED`): an
     untrained encoder's raw codes differ between frames by a few hundredths only, while a VAE's
     posterior means have about unit spread (the N(0, I) prior); PPO, which does not normalise
-    its inputs, would otherwise see an almost constant observation. The trained models' codes
-    are used as they are, as the thesis does."""
+    its inputs, would otherwise see an almost constant observation. With ``standardise="random"``
+    the trained models' codes are used as they are, as the thesis does; with ``"all"`` they are
+    standardised over the same rollout (the state is never standardised)."""
+    if standardise not in ("random", "all"):
+        raise ValueError(f"standardise must be 'random' or 'all', got {standardise!r}")
+
+    def calibration_frames() -> np.ndarray:
+        return cr.rollout(CALIBRATION_SEED + seed, max_decisions=calibration_decisions)["frames"]
+
     if arm in ("vae", "vaegan"):
         if arm not in stems:
             raise ValueError(
                 f"no stored model given for arm {arm!r}; pass stems={{'{arm}': 'path/stem'}}"
             )
-        return load_encoder(stems[arm], latent_dim)
+        encoder = load_encoder(stems[arm], latent_dim)
+        return encoder.standardised(calibration_frames()) if standardise == "all" else encoder
     if arm == "random":
-        frames = cr.rollout(CALIBRATION_SEED + seed, max_decisions=calibration_decisions)["frames"]
-        return random_encoder(seed, latent_dim).standardised(frames)
+        return random_encoder(seed, latent_dim).standardised(calibration_frames())
     if arm == "state":
         return StateEncoder()
     raise ValueError(f"arm must be one of {ARMS}, got {arm!r}")

@@ -188,7 +188,9 @@ def run_arm(
                 "another out"
             )
         return run
-    encoder = arm_encoder(arm, seed, stems, cfg.latent_dim, cfg.calibration_decisions)
+    encoder = arm_encoder(
+        arm, seed, stems, cfg.latent_dim, cfg.calibration_decisions, cfg.standardise
+    )
     result = train(
         cfg.ppo_for_arm(),
         seed,
