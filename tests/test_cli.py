@@ -64,10 +64,32 @@ def test_an_unwritable_out_dir_is_refused_before_any_run(tmp_path, capsys):
     assert not list(tmp_path.rglob("*.json"))
 
 
+NEEDS = {"ch4_fig49": "ch4_encoders"}  # experiment -> the experiment whose runs it reads
+
+
 @pytest.mark.parametrize("name", list(experiments.REGISTRY))
 def test_every_experiment_runs_at_smoke_scale(name, tmp_path):
     # `thesis-rl run NAME --scale smoke` works for every registered experiment (its first variant)
     variant = next(iter(experiments.get(name).variants("smoke")))
+    if name in NEEDS:  # an experiment that reads another's runs: that one first
+        assert (
+            cli.main(
+                [
+                    "run",
+                    NEEDS[name],
+                    "--scale",
+                    "smoke",
+                    "--seeds",
+                    "0",
+                    "--out-dir",
+                    str(tmp_path),
+                    "--workers",
+                    "1",
+                    "--quiet",
+                ]
+            )
+            == 0
+        )
     args = [
         "run",
         name,

@@ -419,3 +419,16 @@ def test_standardise_all_treats_a_trained_arm_as_the_random_one_and_random_leave
         L.LatentRLConfig(standardise="some")
     with pytest.raises(ValueError, match="standardise"):
         L.arm_encoder("vae", 0, stems, standardise="some")
+
+
+def test_the_fig49_grid_reads_encoder_seed_s_mod_3_and_names_a_missing_one(tmp_path):
+    from thesis_rl.repro.runners import _encoder_stem
+
+    store = tmp_path / "ch4_encoders"
+    store.mkdir()
+    for s in range(3):
+        (store / f"vae_paper_s{s}.pt").write_bytes(b"")
+    assert _encoder_stem(store, "vae", 7, "paper") == str(store / "vae_paper_s1")
+    assert _encoder_stem(store, "vae", 2, "paper") == str(store / "vae_paper_s2")
+    with pytest.raises(FileNotFoundError, match="thesis-rl run ch4_encoders"):
+        _encoder_stem(store, "vaegan_balanced", 0, "paper")

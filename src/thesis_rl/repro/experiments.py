@@ -38,6 +38,8 @@ from thesis_rl.repro.settings import (
     ENCODER_MODELS,
     ENCODER_SEEDS,
     ENCODER_STEPS,
+    FIG49_DECISIONS,
+    FIG49_SEEDS,
     GRID_SEEDS,
     GRID_STEPS,
     HOPPER_EXTRA_ARMS,
@@ -238,6 +240,23 @@ REGISTRY: dict[str, Experiment] = {
             for m in ENCODER_MODELS
         },
         {"smoke": (0,), "book": (0,), "paper": ENCODER_SEEDS},
+    ),
+    "ch4_fig49": Experiment(
+        "thesis_rl.repro.runners:run_carracing_ppo",
+        "§4.3.2 (Fig. 4.9; the grid that decides)",
+        "PPO on the ch4_encoders' codes (VAE, balanced VAE/GAN: 10 seeds over 3 encoders each) "
+        "and on the controls (5 seeds), every arm's codes standardised alike",
+        lambda scale: {
+            arm: {
+                "arm": arm,
+                "encoders": "ch4_encoders",
+                "standardise": "all",
+                **({"ppo.total_steps": FIG49_DECISIONS} if scale == "paper" else {}),
+            }
+            for arm in LATENT_ARMS
+        },
+        {"smoke": (0,), "book": (0,), "paper": (0,)},
+        variant_seeds=lambda scale, arm: FIG49_SEEDS[arm] if scale == "paper" else (0,),
     ),
     "carracing_ppo": Experiment(
         "thesis_rl.repro.runners:run_carracing_ppo",

@@ -15,7 +15,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from thesis_rl.repro.settings import setting
+from thesis_rl.repro.settings import ENCODER_OF_ARM, setting
 
 
 # ----------------------------------------------------------------------------- helpers
@@ -292,6 +292,21 @@ def run_carracing_model(params: Mapping[str, Any], seed: int, out: Path) -> None
     Path(f"{_stem(out)}.ckpt").unlink(missing_ok=True)  # the model's checkpoint (train_model)
 
 
+def _encoder_stem(store: Path, model: str, seed: int, scale: str) -> str:
+    """The stem of the encoder that PPO seed ``seed`` reads: training seed ``seed`` mod the
+    number of encoder seeds, at ``scale`` (its smoke and book runs: seed 0)."""
+    from thesis_rl.repro.experiments import REGISTRY, run_file
+
+    seeds = REGISTRY["ch4_encoders"].default_seeds(scale, model)
+    stem = _stem(run_file(store, model, scale, seeds[seed % len(seeds)]))
+    if not Path(f"{stem}.pt").exists():
+        raise FileNotFoundError(
+            f"{stem}.pt: the encoder is not trained yet (thesis-rl run ch4_encoders --scale "
+            f"{scale} --out-dir {store.parent})"
+        )
+    return stem
+
+
 def run_carracing_ppo(params: Mapping[str, Any], seed: int, out: Path) -> None:
     """PPO on one arm's frozen codes (Fig. 4.9); the stored models
     (:data:`~thesis_rl.representation.latent.MODEL_STEMS`) unless ``params["stems"]`` names
@@ -306,6 +321,11 @@ def run_carracing_ppo(params: Mapping[str, Any], seed: int, out: Path) -> None:
     arm = params["arm"]
     cfg = _with_overrides(setting(f"carracing_ppo/{arm}", params["scale"]), params)
     stems = params.get("stems") or {k: project_root() / v for k, v in MODEL_STEMS.items()}
+    if params.get("encoders"):  # the encoder grid beside this one: PPO seed s reads seed s mod 3
+        stems = {
+            a: _encoder_stem(out.parent.parent / params["encoders"], model, seed, params["scale"])
+            for a, model in ENCODER_OF_ARM.items()
+        }
     latent_runs.run_arm(
         arm,
         seed,

@@ -134,6 +134,20 @@ ENCODER_STEPS = 12_000
 thesis's 200 epochs would be about 100 CPU-hours per pair here). Each run's held-out error says
 whether it reached its plateau."""
 
+ENCODER_OF_ARM = {"vae": "vae", "vaegan": "vaegan_balanced"}
+"""The ch4_encoders model each trained arm of the Fig. 4.9 grid reads."""
+FIG49_SEEDS = {
+    "vae": tuple(range(10)),
+    "vaegan": tuple(range(10)),
+    "random": tuple(range(5)),
+    "state": tuple(range(5)),
+}
+"""PPO seeds per arm of the Fig. 4.9 grid that decides; PPO seed s of a trained arm reads
+encoder seed s mod 3, so ten runs spread over the three encoders (and the intervals resample
+encoders, then runs)."""
+FIG49_DECISIONS = 100_000
+"""PPO decisions per run of that grid (8 frames each)."""
+
 
 SETTINGS: dict[str, Setting] = {
     # ---------------------------------------------------------------- Chapter 2
