@@ -472,3 +472,24 @@ def test_update_shares_of_a_history_without_running_counts_reads_the_logged_step
     shares = update_shares(h)
     np.testing.assert_array_equal(shares["dis"], [1, 0, 0])
     np.testing.assert_array_equal(shares["dec"], [1, 1, 1])
+
+
+def test_the_balance_trials_tool_writes_a_row_per_reading_and_resumes(tmp_path, monkeypatch):
+    import importlib.util
+    import json
+
+    from thesis_rl.core.results import project_root
+
+    path = project_root() / "tools" / "vaegan_trials.py"
+    spec = importlib.util.spec_from_file_location("vaegan_trials", path)
+    tool = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(tool)
+    calls = []
+    real = tool.trial
+    monkeypatch.setattr(tool, "trial", lambda *a: calls.append(a) or real(*a))
+    out = tmp_path / "trials.json"
+    assert tool.main(["--steps", "2", "--out", str(out), "--only", "pixel1"]) == 0
+    row = json.loads(out.read_text())["rows"]["pixel1"]
+    assert row["overrides"] == {"pixel_weight": 1.0} and 0 <= row["dis_share"] <= 1
+    assert tool.main(["--steps", "2", "--out", str(out), "--only", "pixel1"]) == 0
+    assert len(calls) == 1  # the second call found the row done

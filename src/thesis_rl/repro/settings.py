@@ -120,10 +120,11 @@ BALANCED_VAEGAN: dict[str, Any] = dict(
     instance_noise=0.1,
 )
 """What the balanced VAE/GAN adds to §4.3.1's (Table 4.1's) VAE/GAN so that its discriminator
-stays in the game and its reconstructions carry no per-pixel noise (ours: chosen on 1,000-update
-trials on frames of the held-out rollouts; the trained encoders' own checks in Chapter 4 say
-whether it worked). A pixel term (as many VAE/GAN implementations add), the decoder's GAN term of
-Larsen et al. (2016), and instance noise on the discriminator's inputs (Sonderby et al. 2017)."""
+stays in the game and its reconstructions carry no per-pixel noise: a pixel term (as many VAE/GAN
+implementations add), the decoder's GAN term of Larsen et al. (2016), and instance noise on the
+discriminator's inputs (Sonderby et al. 2017). A candidate, not yet a finding: the 1,000-update
+trials of ``tools/vaegan_trials.py`` have found no reading yet whose discriminator steps in most
+steps without being right almost always, and whose speckle is at most twice the frames' own."""
 ENCODER_MODELS = ("vae", "vaegan_balanced")
 """The encoders trained several times over for Fig. 4.9: the VAE and the balanced VAE/GAN."""
 ENCODER_SEEDS = (0, 1, 2)

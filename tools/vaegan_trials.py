@@ -1,0 +1,129 @@
+"""Short trials of the VAE/GAN's balance on CarRacing frames: which reading keeps all three
+networks training and the reconstructions free of speckle?
+
+Each reading trains the §4.3.1 VAE/GAN (Table 4.1's settings, seed 0) for ``--steps`` updates on
+the first 90 of the stored held-out rollouts (``data/carracing/heldout/``; the trials never
+touch the frames the encoders of ``ch4_encoders`` train on) and scores every 5th frame of the
+other 10:
+
+- pixel MSE over the mean frame's (below 1: the code carries the image);
+- speckle ratio (what a 3 x 3 median filter removes, over the frames' own; the target is <= 2);
+- edge fidelity (1 = the frames' own edges);
+- the share of steps in which the discriminator stepped, and its accuracy on real,
+  reconstructed and sampled frames, over the second half of training.
+
+One row per reading goes to ``--out`` (JSON, written atomically, with the command, versions and
+commit); a reading already in the file is skipped, so an interrupted call resumes.
+
+    python tools/vaegan_trials.py [--steps 1000] [--out data/carracing_models/balance_trials.json]
+        [--only NAME ...]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "src"))
+
+READINGS: dict[str, dict] = {
+    "algorithm2": {},
+    "gan1_noise0.1": {"adversarial_weight": 1.0, "instance_noise": 0.1},
+    "pixel1": {"pixel_weight": 1.0},
+    "pixel1_gan1_noise0.1": {"pixel_weight": 1.0, "adversarial_weight": 1.0, "instance_noise": 0.1},
+    "pixel1_gan10": {"pixel_weight": 1.0, "adversarial_weight": 10.0},
+    "pixel1_gan10_noise0.1": {
+        "pixel_weight": 1.0,
+        "adversarial_weight": 10.0,
+        "instance_noise": 0.1,
+    },
+    "pixel1_gan10_noise0.2_nopause": {
+        "pixel_weight": 1.0,
+        "adversarial_weight": 10.0,
+        "instance_noise": 0.2,
+        "margin": 0.0,
+    },
+    "pixel4_gan10_noise0.1": {
+        "pixel_weight": 4.0,
+        "adversarial_weight": 10.0,
+        "instance_noise": 0.1,
+    },
+    "pixel4_gan30_noise0.1_nopause": {
+        "pixel_weight": 4.0,
+        "adversarial_weight": 30.0,
+        "instance_noise": 0.1,
+        "margin": 0.0,
+    },
+}
+"""reading name -> the GenerativeConfig fields it changes from Table 4.1's VAE/GAN"""
+
+
+def trial(overrides: dict, steps: int, heldout: Path) -> dict[str, float]:
+    """Train one reading and score it (the measures of the module docstring)."""
+    import torch
+
+    from thesis_rl.representation import generative as gen
+    from thesis_rl.representation.carracing import to_model_input
+    from thesis_rl.representation.image_quality import quality_scores
+    from thesis_rl.representation.latent import FrameDataset, carracing_model_config
+
+    torch.set_num_threads(1)
+    train = FrameDataset(heldout, holdout=10, train=True)
+    test = FrameDataset(heldout, holdout=10, train=False)
+    cfg = carracing_model_config("vaegan", steps, log_every=25, **overrides)
+    t0 = time.perf_counter()
+    res = gen.train(cfg, train, seed=0, progress=False)
+    x = to_model_input(test.frames[::5])
+    rec = gen.decode(res.model.decoder, gen.encode(res.model.encoder, x))
+    q = quality_scores(x.transpose(0, 2, 3, 1), rec.transpose(0, 2, 3, 1))
+    h = res.history
+    shares = gen.update_shares(h)
+    late = slice(len(h["step"]) // 2, None)
+    return {
+        "wall_time_s": time.perf_counter() - t0,
+        "mse_ratio": float(((rec - x) ** 2).mean() / ((x.mean(0) - x) ** 2).mean()),
+        "speckle_ratio": float(
+            np.nanmean(q["speckle_reconstruction"]) / np.nanmean(q["speckle_original"])
+        ),
+        "edge_fidelity": float(np.nanmean(q["edge_fidelity"])),
+        "dis_share": float(shares["dis"][late].mean()),
+        **{k: float(np.mean(h[k][late])) for k in ("acc_real", "acc_rec", "acc_gen")},
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    from thesis_rl.core.results import atomic_write_text, git_commit, package_versions
+
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--steps", type=int, default=1000)
+    p.add_argument("--out", type=Path, default=ROOT / "data/carracing_models/balance_trials.json")
+    p.add_argument("--only", nargs="*", choices=sorted(READINGS), default=None)
+    args = p.parse_args(argv)
+    if args.steps < 2:
+        p.error("--steps must be at least 2")
+    done = json.loads(args.out.read_text()) if args.out.exists() else {"rows": {}}
+    for name in args.only or READINGS:
+        if name in done["rows"]:
+            continue
+        row = trial(READINGS[name], args.steps, ROOT / "data/carracing/heldout")
+        done["rows"][name] = {"overrides": READINGS[name], **row}
+        done["meta"] = {
+            "command": "python tools/vaegan_trials.py " + " ".join(sys.argv[1:]),
+            "steps": args.steps,
+            "seed": 0,
+            "versions": package_versions(),
+            "git_commit": git_commit(),
+        }
+        atomic_write_text(args.out, json.dumps(done, indent=1, sort_keys=True))
+        print(name, json.dumps(row))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
