@@ -285,11 +285,11 @@ def _differences(expected: LatentRLConfig, found: LatentRLConfig) -> dict[str, t
 
 
 RESUMES_FILE = "resumes.json"
+"""provenance of stored runs written before exact resume, next to them in their folder: which
+updates each was resumed after (:func:`resume_points`)"""
 HELDOUT_STRIDE = 25
 """every 25th frame of the held-out rollouts (about 500 of 100 rollouts' 12,600) scores a
 CarRacing model's training history"""
-"""provenance of stored runs written before exact resume, next to them in their folder: which
-updates each was resumed after (:func:`resume_points`)"""
 
 
 def resume_points(out: str | os.PathLike) -> dict[str, list[int]]:
