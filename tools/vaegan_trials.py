@@ -60,6 +60,18 @@ READINGS: dict[str, dict] = {
         "instance_noise": 0.1,
         "margin": 0.0,
     },
+    "pixel4_gan30_noise0.3_nopause": {
+        "pixel_weight": 4.0,
+        "adversarial_weight": 30.0,
+        "instance_noise": 0.3,
+        "margin": 0.0,
+    },
+    "pixel4_gan10_noise0.1_margin0.6": {
+        "pixel_weight": 4.0,
+        "adversarial_weight": 10.0,
+        "instance_noise": 0.1,
+        "margin": 0.6,
+    },
 }
 """reading name -> the GenerativeConfig fields it changes from Table 4.1's VAE/GAN"""
 
