@@ -67,44 +67,31 @@ def test_an_unwritable_out_dir_is_refused_before_any_run(tmp_path, capsys):
 NEEDS = {"ch4_fig49": "ch4_encoders"}  # experiment -> the experiment whose runs it reads
 
 
-@pytest.mark.parametrize("name", list(experiments.REGISTRY))
-def test_every_experiment_runs_at_smoke_scale(name, tmp_path):
-    # `thesis-rl run NAME --scale smoke` works for every registered experiment (its first variant)
-    variant = next(iter(experiments.get(name).variants("smoke")))
-    if name in NEEDS:  # an experiment that reads another's runs: that one first
-        assert (
-            cli.main(
-                [
-                    "run",
-                    NEEDS[name],
-                    "--scale",
-                    "smoke",
-                    "--seeds",
-                    "0",
-                    "--out-dir",
-                    str(tmp_path),
-                    "--workers",
-                    "1",
-                    "--quiet",
-                ]
-            )
-            == 0
-        )
-    args = [
+def _smoke_run(name: str, out: Path, *extra: str) -> list[str]:
+    """`thesis-rl run NAME --scale smoke --seeds 0` into ``out``, one worker, quiet."""
+    return [
         "run",
         name,
         "--scale",
         "smoke",
         "--seeds",
         "0",
-        "--variant",
-        variant,
+        *extra,
         "--out-dir",
-        str(tmp_path),
+        str(out),
         "--workers",
         "1",
         "--quiet",
     ]
+
+
+@pytest.mark.parametrize("name", list(experiments.REGISTRY))
+def test_every_experiment_runs_at_smoke_scale(name, tmp_path):
+    # `thesis-rl run NAME --scale smoke` works for every registered experiment (its first variant)
+    variant = next(iter(experiments.get(name).variants("smoke")))
+    if name in NEEDS:  # an experiment that reads another's runs: that one first
+        assert cli.main(_smoke_run(NEEDS[name], tmp_path)) == 0
+    args = _smoke_run(name, tmp_path, "--variant", variant)
     assert cli.main(args) == 0
     (task,) = experiments.tasks(name, "smoke", (0,), tmp_path, [variant])
     assert sweep.is_done(task)
