@@ -18,6 +18,7 @@ from thesis_rl.representation.generative.model import (
     Model,
     build,
     current_field_names,
+    kl_divergence,
     vae_step,
     vaegan_step,
 )
@@ -381,8 +382,6 @@ def heldout_scores(m: Model, images: np.ndarray, batch: int = 250) -> dict[str, 
     """The pixel MSE of the reconstructions of ``images`` (M, C, 64, 64) from their posterior
     means, and their mean KL(q(z|x) || N(0, I)) in nats, with the networks in eval mode (which
     they are left in)."""
-    from thesis_rl.representation.generative.model import kl_divergence
-
     m.encoder.eval()
     m.decoder.eval()
     sq = kl = 0.0
