@@ -493,3 +493,6 @@ def test_the_balance_trials_tool_writes_a_row_per_reading_and_resumes(tmp_path, 
     assert row["overrides"] == {"pixel_weight": 1.0} and 0 <= row["dis_share"] <= 1
     assert tool.main(["--steps", "2", "--out", str(out), "--only", "pixel1"]) == 0
     assert len(calls) == 1  # the second call found the row done
+    assert tool.main(["--steps", "2", "--out", str(out), "--only", "vae_reference"]) == 0
+    vae = json.loads(out.read_text())["rows"]["vae_reference"]
+    assert vae["mse_ratio"] > 0 and np.isnan(vae["dis_share"])  # a VAE has no discriminator

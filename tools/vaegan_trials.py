@@ -33,6 +33,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
 READINGS: dict[str, dict] = {
+    "vae_reference": {"model": "vae"},
     "algorithm2": {},
     "gan1_noise0.1": {"adversarial_weight": 1.0, "instance_noise": 0.1},
     "pixel1": {"pixel_weight": 1.0},
@@ -66,6 +67,18 @@ READINGS: dict[str, dict] = {
         "instance_noise": 0.3,
         "margin": 0.0,
     },
+    "pixel10_gan30_noise0.3_nopause": {
+        "pixel_weight": 10.0,
+        "adversarial_weight": 30.0,
+        "instance_noise": 0.3,
+        "margin": 0.0,
+    },
+    "pixel4_gan10_noise0.3_nopause": {
+        "pixel_weight": 4.0,
+        "adversarial_weight": 10.0,
+        "instance_noise": 0.3,
+        "margin": 0.0,
+    },
     "pixel4_gan10_noise0.1_margin0.6": {
         "pixel_weight": 4.0,
         "adversarial_weight": 10.0,
@@ -73,7 +86,9 @@ READINGS: dict[str, dict] = {
         "margin": 0.6,
     },
 }
-"""reading name -> the GenerativeConfig fields it changes from Table 4.1's VAE/GAN"""
+"""reading name -> the GenerativeConfig fields it changes from Table 4.1's VAE/GAN (``model``
+picks another of Table 4.1's models: the VAE reference is what the MSE and speckle targets are
+read against)"""
 
 
 def trial(overrides: dict, steps: int, heldout: Path) -> dict[str, float]:
@@ -88,15 +103,23 @@ def trial(overrides: dict, steps: int, heldout: Path) -> dict[str, float]:
     torch.set_num_threads(1)
     train = FrameDataset(heldout, holdout=10, train=True)
     test = FrameDataset(heldout, holdout=10, train=False)
-    cfg = carracing_model_config("vaegan", steps, log_every=25, **overrides)
+    overrides = dict(overrides)
+    model = overrides.pop("model", "vaegan")
+    cfg = carracing_model_config(model, steps, log_every=25, **overrides)
     t0 = time.perf_counter()
     res = gen.train(cfg, train, seed=0, progress=False)
     x = to_model_input(test.frames[::5])
     rec = gen.decode(res.model.decoder, gen.encode(res.model.encoder, x))
     q = quality_scores(x.transpose(0, 2, 3, 1), rec.transpose(0, 2, 3, 1))
     h = res.history
-    shares = gen.update_shares(h)
     late = slice(len(h["step"]) // 2, None)
+    gan = {"dis_share": float("nan"), "acc_real": float("nan")}
+    gan.update(acc_rec=gan["acc_real"], acc_gen=gan["acc_real"])
+    if model != "vae":
+        gan = {
+            "dis_share": float(gen.update_shares(h)["dis"][late].mean()),
+            **{k: float(np.mean(h[k][late])) for k in ("acc_real", "acc_rec", "acc_gen")},
+        }
     return {
         "wall_time_s": time.perf_counter() - t0,
         "mse_ratio": float(((rec - x) ** 2).mean() / ((x.mean(0) - x) ** 2).mean()),
@@ -104,8 +127,7 @@ def trial(overrides: dict, steps: int, heldout: Path) -> dict[str, float]:
             np.nanmean(q["speckle_reconstruction"]) / np.nanmean(q["speckle_original"])
         ),
         "edge_fidelity": float(np.nanmean(q["edge_fidelity"])),
-        "dis_share": float(shares["dis"][late].mean()),
-        **{k: float(np.mean(h[k][late])) for k in ("acc_real", "acc_rec", "acc_gen")},
+        **gan,
     }
 
 
