@@ -98,6 +98,18 @@ def test_every_experiment_runs_at_smoke_scale(name, tmp_path):
     assert not Path(f"{task.out}.ckpt").exists()  # a finished run leaves no checkpoint
 
 
+def test_a_reading_of_an_arm_files_its_runs_under_its_own_name(tmp_path):
+    # Fig. 4.9's Beta-policy reading of the VAE arm runs beside the arm's own runs, not over them
+    assert cli.main(_smoke_run("ch4_encoders", tmp_path, "--variant", "vae")) == 0
+    both = ("--variant", "vae", "--variant", "vae_beta")
+    assert cli.main(_smoke_run("ch4_fig49", tmp_path, *both)) == 0
+    store = tmp_path / "ch4_fig49"
+    runs = {v: load_run(store / f"{v}_smoke_s0.json").meta for v in ("vae", "vae_beta")}
+    policies = {v: meta["config"]["ppo"]["policy"] for v, meta in runs.items()}
+    assert policies == {"vae": "gaussian", "vae_beta": "beta"}
+    assert runs["vae"]["models"] == runs["vae_beta"]["models"]  # the same encoder
+
+
 @pytest.mark.parametrize(
     "args, message",
     [

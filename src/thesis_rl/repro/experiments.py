@@ -36,6 +36,7 @@ from thesis_rl.repro.settings import (
     DECIDING_SEEDS,
     DECIDING_STEPS,
     ENCODER_MODELS,
+    ENCODER_OF_ARM,
     ENCODER_SEEDS,
     ENCODER_STEPS,
     FIG49_DECISIONS,
@@ -245,15 +246,20 @@ REGISTRY: dict[str, Experiment] = {
         "thesis_rl.repro.runners:run_carracing_ppo",
         "§4.3.2 (Fig. 4.9; the grid that decides)",
         "PPO on the ch4_encoders' codes (VAE, balanced VAE/GAN: 10 seeds over 3 encoders each) "
-        "and on the controls (5 seeds), every arm's codes standardised alike",
+        "and on the controls (5 seeds), every arm's codes standardised alike; the Beta-policy "
+        "reading of the two trained arms (3 seeds each)",
         lambda scale: {
-            arm: {
+            name: {
                 "arm": arm,
                 "encoders": "ch4_encoders",
                 "standardise": "all",
+                **({"ppo.policy": "beta"} if name.endswith("_beta") else {}),
                 **({"ppo.total_steps": FIG49_DECISIONS} if scale == "paper" else {}),
             }
-            for arm in LATENT_ARMS
+            for name, arm in (
+                *((a, a) for a in LATENT_ARMS),
+                *((f"{a}_beta", a) for a in ENCODER_OF_ARM),
+            )
         },
         {"smoke": (0,), "book": (0,), "paper": (0,)},
         variant_seeds=lambda scale, arm: FIG49_SEEDS[arm] if scale == "paper" else (0,),

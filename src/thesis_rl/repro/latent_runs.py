@@ -153,9 +153,11 @@ def run_arm(
     scale: str | None = None,
     progress: bool | None = None,
     command: str | None = None,
+    name: str | None = None,
 ):
     """Train PPO on the codes of ``arm`` with ``seed``; store and return the run (a
-    ``results.Run``).
+    ``results.Run``). ``name`` replaces ``arm`` in the run file's name (another reading of one
+    arm, e.g. ``vae_beta``, beside the arm's own runs).
 
     ``cfg`` defaults to :class:`~thesis_rl.representation.latent.LatentRLConfig` scaled to the
     active profile; its ``ppo`` counts decisions (8 frames each). The run file
@@ -178,7 +180,7 @@ def run_arm(
     cfg = setting(f"carracing_ppo/{arm}", scale) if cfg is None else cfg
     if cfg.arm != arm:
         raise ValueError(f"cfg.arm is {cfg.arm!r} but arm is {arm!r}")
-    path = run_path(out, arm, seed, scale)
+    path = run_path(out, name or arm, seed, scale)
     ckpt = Path(f"{path}.ckpt")
     if path.exists():
         run = load_run(path, required_columns=("end_step", "return", "length"))

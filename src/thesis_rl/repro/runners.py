@@ -322,10 +322,9 @@ def run_carracing_ppo(params: Mapping[str, Any], seed: int, out: Path) -> None:
     cfg = _with_overrides(setting(f"carracing_ppo/{arm}", params["scale"]), params)
     stems = params.get("stems") or {k: project_root() / v for k, v in MODEL_STEMS.items()}
     if params.get("encoders"):  # the encoder grid beside this one: PPO seed s reads seed s mod 3
-        stems = {
-            a: _encoder_stem(out.parent.parent / params["encoders"], model, seed, params["scale"])
-            for a, model in ENCODER_OF_ARM.items()
-        }
+        store, stems = out.parent.parent / params["encoders"], {}
+        if arm in ENCODER_OF_ARM:  # the controls read no encoder
+            stems[arm] = _encoder_stem(store, ENCODER_OF_ARM[arm], seed, params["scale"])
     latent_runs.run_arm(
         arm,
         seed,
@@ -335,6 +334,7 @@ def run_carracing_ppo(params: Mapping[str, Any], seed: int, out: Path) -> None:
         scale=params["scale"],
         progress=False,
         command=_command("carracing_ppo", params, seed),
+        name=params.get("variant"),  # a reading of an arm (vae_beta) files under its own name
     )
     _finish_checkpoint(out)
 

@@ -142,10 +142,13 @@ FIG49_SEEDS = {
     "vaegan": tuple(range(10)),
     "random": tuple(range(5)),
     "state": tuple(range(5)),
+    "vae_beta": tuple(range(3)),
+    "vaegan_beta": tuple(range(3)),
 }
 """PPO seeds per arm of the Fig. 4.9 grid that decides; PPO seed s of a trained arm reads
 encoder seed s mod 3, so ten runs spread over the three encoders (and the intervals resample
-encoders, then runs)."""
+encoders, then runs). ``<arm>_beta`` is the arm with PPO's Beta policy (``PPOConfig.policy``),
+one run per encoder."""
 FIG49_DECISIONS = 100_000
 """PPO decisions per run of that grid (8 frames each)."""
 

@@ -116,6 +116,11 @@ class DynaPPOConfig:
             raise ValueError(
                 f"DynaPPOConfig.model_steps (N) must be an integer >= 0, got {self.model_steps!r}"
             )
+        if self.model_steps and self.ppo.policy != "gaussian":
+            raise ValueError(
+                "DynaPPOConfig: the simulation acts with the Gaussian policy (§3.2.4); "
+                f"ppo.policy={self.ppo.policy!r} runs only with model_steps = 0"
+            )
         if self.rejection not in REJECTION_RULES:
             raise ValueError(
                 f"DynaPPOConfig.rejection must be one of {REJECTION_RULES}, got {self.rejection!r}"

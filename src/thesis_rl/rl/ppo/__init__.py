@@ -18,6 +18,9 @@ state-independent* parameter vector (one per action dimension), which is part of
 because it is what the original PPO paper uses for MuJoCo (Schulman et al. 2017,
 §6.1), on whose values Table 3.2 says its own are based, and because the peer
 implementation we check against (Stable-Baselines3) does the same by default.
+``PPOConfig.policy = "beta"`` is another reading, for Chapter 4: a Beta(α(s), β(s)) per action
+dimension on [0, 1], mapped onto the action bounds, as public CarRacing PPO implementations
+use (its step takes the gradient of :func:`ppo_loss` by autograd).
 
 The seam for Chapter 3 (Dyna-PPO): one update consumes a :class:`Batch`, a flat
 list of transitions made of trajectory *segments*. Each row says whether its
@@ -81,6 +84,8 @@ from thesis_rl.rl.ppo.core import (
     ActorCritic,
     Batch,
     PPOConfig,
+    beta_log_prob,
+    beta_parameters,
     check_env,
     clip_objective,
     concat_batches,
@@ -124,6 +129,8 @@ __all__ = [
     "Population",
     "Rollout",
     "Runner",
+    "beta_log_prob",
+    "beta_parameters",
     "check_env",
     "clip_objective",
     "collect",

@@ -15,6 +15,10 @@ from thesis_rl.core.optim import FlatAdam
 from thesis_rl.core.validation import check_field_types
 
 LOG_SQRT_2PI = 0.5 * math.log(2 * math.pi)
+POLICIES = ("gaussian", "beta")
+"""The action distributions of :attr:`PPOConfig.policy`."""
+BETA_EPS = 1e-6
+"""A Beta sample is kept within [ε, 1 - ε], so that its log-density stays finite."""
 
 
 # ============================================================================ configuration
@@ -58,6 +62,11 @@ class PPOConfig:
     """Adam ε (ours: SB3's and the PPO reference code's value)."""
     init_log_std: float = 0.0
     """Initial log σ of the Gaussian policy (ours: σ = 1, as SB3)."""
+    policy: str = "gaussian"
+    """The action distribution: 'gaussian', N(μ(s), diag σ²) with a state-independent σ (§3.3.1),
+    its sample clipped to the action bounds; or 'beta', a Beta(α(s), β(s)) per action dimension
+    on [0, 1] (α, β = softplus + 1, so unimodal) mapped linearly onto the bounds, as public
+    CarRacing PPO implementations do (ours: another reading of Table 4.1, which does not say)."""
     checkpoint_every: int = 10
     """Save a checkpoint every this many updates when a checkpoint path is given (ours)."""
 
@@ -94,6 +103,8 @@ class PPOConfig:
             )
         if not self.learning_rate > 0:
             raise ValueError(f"PPOConfig.learning_rate must be > 0, got {self.learning_rate}")
+        if self.policy not in POLICIES:
+            raise ValueError(f"PPOConfig.policy must be one of {POLICIES}, got {self.policy!r}")
         for name in ("value_coef", "entropy_coef", "max_grad_norm", "adam_eps"):
             if getattr(self, name) < 0:
                 raise ValueError(f"PPOConfig.{name} must be >= 0, got {getattr(self, name)}")
@@ -153,13 +164,31 @@ def mlp(n_in: int, hidden: int, n_out: int, out_gain: float) -> nn.Sequential:
 
 class ActorCritic(nn.Module):
     """Policy P_θ(s) -> (μ_p, σ_p) with state-independent σ_p (§3.3.1), and a separate value
-    network V(s)."""
+    network V(s).
 
-    def __init__(self, obs_dim: int, act_dim: int, hidden: int, init_log_std: float = 0.0):
+    With ``policy="beta"`` the actor gives the pre-activations of α(s) and β(s) instead,
+    (B, 2 d_a), and there is no ``log_std`` (it is None)."""
+
+    def __init__(
+        self,
+        obs_dim: int,
+        act_dim: int,
+        hidden: int,
+        init_log_std: float = 0.0,
+        policy: str = "gaussian",
+    ):
         super().__init__()
-        self.actor = mlp(obs_dim, hidden, act_dim, out_gain=0.01)  # small output: initial μ ≈ 0
+        if policy not in POLICIES:
+            raise ValueError(f"policy must be one of {POLICIES}, got {policy!r}")
+        self.policy = policy
+        n_out = act_dim if policy == "gaussian" else 2 * act_dim
+        self.actor = mlp(obs_dim, hidden, n_out, out_gain=0.01)  # small output: μ ≈ 0, α ≈ β
         self.critic = mlp(obs_dim, hidden, 1, out_gain=1.0)
-        self.log_std = nn.Parameter(torch.full((act_dim,), float(init_log_std)))
+        self.log_std = (
+            nn.Parameter(torch.full((act_dim,), float(init_log_std)))
+            if policy == "gaussian"
+            else None
+        )
 
     def value(self, obs: torch.Tensor) -> torch.Tensor:
         return self.critic(obs).squeeze(-1)  # (B,)
@@ -176,6 +205,54 @@ def gaussian_log_prob(
 def gaussian_entropy(log_std: torch.Tensor) -> torch.Tensor:
     """Entropy of N(μ, diag σ²): Σ_i (log σ_i + ½ log 2πe); independent of the state here."""
     return (log_std + 0.5 + LOG_SQRT_2PI).sum()
+
+
+def beta_parameters(out: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """α, β of the Beta policy from the actor's output (B, 2 d_a): softplus + 1 of each half."""
+    ab = nn.functional.softplus(out) + 1.0
+    d_a = out.shape[-1] // 2
+    return ab[..., :d_a], ab[..., d_a:]
+
+
+def beta_log_prob(actions: torch.Tensor, alpha: torch.Tensor, beta: torch.Tensor) -> torch.Tensor:
+    """log Beta(x; α, β) summed over action dimensions: (B, d_a) each -> (B,)."""
+    x = actions.clamp(BETA_EPS, 1 - BETA_EPS)
+    log_norm = torch.lgamma(alpha) + torch.lgamma(beta) - torch.lgamma(alpha + beta)
+    return ((alpha - 1) * torch.log(x) + (beta - 1) * torch.log1p(-x) - log_norm).sum(-1)
+
+
+def sample_beta(alpha: torch.Tensor, beta: torch.Tensor, gen: torch.Generator) -> torch.Tensor:
+    """A Beta(α, β) draw of the same shape, from ``gen`` (as the first coordinate of a
+    Dirichlet(α, β) draw), kept within [ε, 1 - ε] (:data:`BETA_EPS`)."""
+    pair = torch._sample_dirichlet(torch.stack([alpha, beta], -1), generator=gen)
+    return pair[..., 0].clamp(BETA_EPS, 1 - BETA_EPS)
+
+
+def policy_log_prob(agent: ActorCritic, obs: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
+    """log π(a|s) of ``agent``'s policy, Gaussian or Beta: (B, d_s), (B, d_a) -> (B,). A Beta
+    policy's actions are its samples on [0, 1], before they are mapped onto the bounds."""
+    if agent.policy == "beta":
+        return beta_log_prob(actions, *beta_parameters(agent.actor(obs)))
+    return gaussian_log_prob(actions, agent.actor(obs), agent.log_std)
+
+
+def policy_entropy(agent: ActorCritic, obs: torch.Tensor) -> torch.Tensor:
+    """The policy's entropy, summed over action dimensions: the Gaussian's (state-independent),
+    or the Beta's averaged over the rows of ``obs``."""
+    if agent.policy == "beta":
+        dist = torch.distributions.Beta(*beta_parameters(agent.actor(obs)))
+        return dist.entropy().sum(-1).mean()
+    return gaussian_entropy(agent.log_std)
+
+
+@torch.no_grad()
+def policy_std(agent: ActorCritic, obs: torch.Tensor) -> float:
+    """The policy's mean standard deviation: the Gaussian's σ, or the Beta's on [0, 1] averaged
+    over the rows of ``obs``."""
+    if agent.policy == "beta":
+        a, b = beta_parameters(agent.actor(obs))
+        return float((a * b / ((a + b).square() * (a + b + 1))).sqrt().mean())
+    return float(agent.log_std.exp().mean())
 
 
 # ============================================================================ the equations
@@ -288,7 +365,7 @@ def label_batch(
     return Batch(
         obs=obs,
         actions=actions,
-        log_probs=gaussian_log_prob(actions, agent.actor(obs), agent.log_std),
+        log_probs=policy_log_prob(agent, obs, actions),
         values=agent.value(obs),
         rewards=f32(rewards).reshape(n),
         next_values=agent.value(next_obs),
@@ -323,15 +400,12 @@ def ppo_loss(
     agree.
     """
     advantages = _normalised(advantages, cfg)
-    log_probs = gaussian_log_prob(actions, agent.actor(obs), agent.log_std)  # (B,)
+    log_probs = policy_log_prob(agent, obs, actions)  # (B,)
     ratio = torch.exp(log_probs - old_log_probs)  # r_t(θ), (B,)
     policy_loss = -clip_objective(ratio, advantages, cfg.clip_eps).mean()
     value_loss = (returns - agent.value(obs)).square().mean()
-    return (
-        policy_loss
-        + cfg.value_coef * value_loss
-        - cfg.entropy_coef * gaussian_entropy(agent.log_std)
-    )
+    loss = policy_loss + cfg.value_coef * value_loss
+    return loss - cfg.entropy_coef * policy_entropy(agent, obs) if cfg.entropy_coef else loss
 
 
 def _normalised(advantages: torch.Tensor, cfg: PPOConfig) -> torch.Tensor:
@@ -384,7 +458,15 @@ def ppo_step(
 
         dL/d log π_i = -Â_i m_i r_i / B;  d log π/dμ = z/σ;  d log π/d log σ = z² - 1  (z = (a-μ)/σ)
         dL/dV_i = -2 c_v (R_i - V_i) / B;  dL/d log σ gets -c_H from the entropy bonus.
+
+    A Beta policy's step takes :func:`ppo_loss`'s gradient by autograd.
     """
+    if agent.policy == "beta":
+        opt.zero_grad()
+        with torch.enable_grad():
+            ppo_loss(agent, obs, actions, old_log_probs, advantages, returns, cfg).backward()
+        opt.step()
+        return
     adv = _normalised(advantages, cfg)
     mean, actor_hidden = mlp_forward(agent.actor, obs)  # (B, d_a)
     value, critic_hidden = mlp_forward(agent.critic, obs)  # (B, 1)
@@ -447,13 +529,11 @@ def update_diagnostics(
     agent: ActorCritic, batch: Batch, ret: torch.Tensor, cfg: PPOConfig
 ) -> dict[str, float]:
     """After an update, on its whole batch: approximate KL, clip fraction, value loss, mean σ."""
-    log_ratio = (
-        gaussian_log_prob(batch.actions, agent.actor(batch.obs), agent.log_std) - batch.log_probs
-    )
+    log_ratio = policy_log_prob(agent, batch.obs, batch.actions) - batch.log_probs
     ratio = log_ratio.exp()
     return {
         "approx_kl": float(((ratio - 1) - log_ratio).mean()),  # k3 estimator of KL(old || new)
         "clip_fraction": float(((ratio - 1).abs() > cfg.clip_eps).float().mean()),
         "value_loss": float((ret - agent.value(batch.obs)).square().mean()),
-        "policy_std": float(agent.log_std.exp().mean()),
+        "policy_std": policy_std(agent, batch.obs),
     }

@@ -220,6 +220,11 @@ class Population:
         env_fn: Callable[[], object] | None = None,
         hooks: Sequence[ExtraTransitions | None] | None = None,
     ):
+        if cfg.policy != "gaussian":
+            raise ValueError(
+                f"a population runs the Gaussian policy only, got policy={cfg.policy!r}; run "
+                "each seed on its own (thesis_rl.rl.ppo.train)"
+            )
         seeds = [int(s) for s in seeds]
         if not seeds or len(set(seeds)) != len(seeds):
             raise ValueError(f"a population needs distinct seeds, got {seeds}")

@@ -9,7 +9,14 @@ from typing import Any
 import numpy as np
 import torch
 
-from thesis_rl.rl.ppo.core import ActorCritic, Batch, label_batch, mlp_forward
+from thesis_rl.rl.ppo.core import (
+    ActorCritic,
+    Batch,
+    beta_parameters,
+    label_batch,
+    mlp_forward,
+    sample_beta,
+)
 
 
 # ============================================================================ rollout
@@ -166,12 +173,13 @@ def collect(
     episodes: dict,
     step0: int,
 ) -> Batch:
-    """Run the Gaussian policy for ``horizon`` steps, continuing the episode of ``rollout``.
+    """Run the policy for ``horizon`` steps, continuing the episode of ``rollout``.
 
     Finished episodes are appended to ``episodes`` (end step, return, length) and the next one
     starts with a seedless reset (:meth:`Rollout.reset`). Actions are clipped to the action
     bounds for the environment (and recorded so, in ``rollout.actions``) but stored unclipped in
-    the batch (their log-density is what the ratio needs). Returns the labelled batch.
+    the batch (their log-density is what the ratio needs). A Beta policy's sample x on [0, 1]
+    is stored, and ``low + (high - low) x`` is stepped. Returns the labelled batch.
     """
     env = rollout.env
     d_s, d_a = env.observation_space.shape[0], env.action_space.shape[0]
@@ -180,6 +188,18 @@ def collect(
     actions = np.empty((horizon, d_a), np.float32)
     rewards = np.empty(horizon, np.float32)
     terminated, ends = np.zeros(horizon, bool), np.zeros(horizon, bool)
+    if agent.policy == "beta":
+        low, high = env.action_space.low, env.action_space.high
+        for t in range(horizon):
+            obs[t] = rollout.obs
+            with torch.no_grad():
+                out = mlp_forward(agent.actor, torch.from_numpy(obs[t : t + 1]))[0]
+                actions[t] = sample_beta(*beta_parameters(out), gen)[0].numpy()
+            rewards[t], next_obs[t], terminated[t], ends[t] = rollout.step(
+                low + (high - low) * actions[t], episodes, step0 + t + 1
+            )
+        ends[-1] = True
+        return label_batch(agent, obs, actions, rewards, next_obs, terminated, ends)
     with torch.no_grad():
         noise = (
             torch.randn((horizon, d_a), generator=gen) * agent.log_std.exp()

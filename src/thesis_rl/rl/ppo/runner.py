@@ -107,6 +107,7 @@ class Runner:
             env.action_space.shape[0],
             cfg.hidden_size,
             cfg.init_log_std,
+            cfg.policy,
         )
         self.opt = FlatAdam(
             self.agent.parameters(),
@@ -253,7 +254,9 @@ class Runner:
         those runs did, and the run is marked ``exact_resume = False``.
         """
         cfg = self.cfg
-        same = {**state["config"], "total_steps": cfg.total_steps} == dataclasses.asdict(cfg)
+        # a checkpoint written before the Beta policy existed is a Gaussian policy's
+        old = {"policy": "gaussian", **state["config"], "total_steps": cfg.total_steps}
+        same = old == dataclasses.asdict(cfg)
         if not same or state["seed"] != self.seed:
             raise ValueError(
                 f"{source}: checkpoint is for another config or seed; delete it or pass another "
