@@ -78,6 +78,17 @@ def test_one_vaegan_step_changes_all_three_networks(images):
     assert all(np.isfinite(v) for v in logs.values())
 
 
+def test_the_profilers_marks_see_every_phase_and_change_nothing(images):
+    x, cfg = torch.from_numpy(images[:8]), GenerativeConfig(model="vaegan", **TINY)
+    torch.manual_seed(0)
+    plain = vaegan_step(build(cfg), x)
+    marks: list[str] = []
+    torch.manual_seed(0)
+    marked = vaegan_step(build(cfg), x, marks.append)
+    assert marks == ["forward", "discriminator_grad", "encoder_decoder_grad", "steps"]
+    assert marked == plain
+
+
 @pytest.mark.parametrize("model", ["vae", "vaegan"])
 def test_seeded_runs_are_identical(model):
     cfg = GenerativeConfig(model=model, total_steps=3, **TINY)

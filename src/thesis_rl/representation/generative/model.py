@@ -4,7 +4,7 @@ docstring (:mod:`thesis_rl.representation.generative`) tells the whole story."""
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, fields
 from typing import Any, Literal
 
@@ -346,7 +346,9 @@ def balance(real_ce: float, fake_ce: float, equilibrium: float, margin: float) -
     return (dis_ok, dec_ok) if (dis_ok or dec_ok) else (True, True)
 
 
-def vaegan_step(m: Model, x: torch.Tensor) -> dict[str, float]:
+def vaegan_step(
+    m: Model, x: torch.Tensor, mark: Callable[[str], None] | None = None
+) -> dict[str, float]:
     """One VAE/GAN update following Algorithm 2; each network gets its own loss (Larsen et al.
     2016).
 
@@ -355,7 +357,11 @@ def vaegan_step(m: Model, x: torch.Tensor) -> dict[str, float]:
     Discriminator: Eq. 4.2 on real, reconstructed and generated images (line 10). One decoder
     pass makes the reconstructions and the prior samples and one discriminator pass sees real and
     fake images together, so all three share batch-norm statistics; the balance rule of
-    :func:`balance` decides which networks step."""
+    :func:`balance` decides which networks step.
+
+    ``mark(phase)``, if given, is called as each phase ends ("forward", "discriminator_grad",
+    "encoder_decoder_grad", "steps"): a profiler's hook (``benchmarks/bench_vaegan_step.py``)."""
+    mark = mark or (lambda phase: None)
     cfg, dis = m.cfg, m.discriminator
     assert dis is not None
     x = _as_input(x, cfg)
@@ -402,10 +408,12 @@ def vaegan_step(m: Model, x: torch.Tensor) -> dict[str, float]:
     dec_loss = cfg.feature_weight * feat_rec + fm + cfg.pixel_weight * pix
     dec_loss = dec_loss + cfg.adversarial_weight * adv
     update_dis, update_dec = balance(real_ce.item(), fake_ce.item(), cfg.equilibrium, cfg.margin)
+    mark("forward")
     params = {k: list(net.parameters()) for k, net in m.networks().items()}
     grads = {
         "discriminator": torch.autograd.grad(d_loss, params["discriminator"], retain_graph=True)
     }
+    mark("discriminator_grad")
     if cfg.feature_weight == 1.0 and not cfg.adversarial_weight:
         # then the decoder and encoder losses differ only in kl and fm, which the decoder (kl)
         # does not see and the encoder sees only through shared batch-norm statistics (fm): one
@@ -421,12 +429,14 @@ def vaegan_step(m: Model, x: torch.Tensor) -> dict[str, float]:
     else:
         grads["encoder"] = torch.autograd.grad(enc_loss, params["encoder"], retain_graph=True)
         grads["decoder"] = torch.autograd.grad(dec_loss, params["decoder"])
+    mark("encoder_decoder_grad")
     for k, opt in m.optimisers.items():  # line 12
         if (k == "discriminator" and not update_dis) or (k == "decoder" and not update_dec):
             continue
         for p, g in zip(params[k], grads[k]):
             p.grad = g
         opt.step()
+    mark("steps")
     return {
         "loss": (enc_loss + dec_loss).item(),
         "recon": feat_rec.item(),
