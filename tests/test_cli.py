@@ -2,15 +2,17 @@
 
 import argparse
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
-from thesis_rl.core.results import load_run
+from thesis_rl.core.results import RunFileError, load_run
 from thesis_rl.core.stats import Estimate
-from thesis_rl.repro import claims, cli, experiments, settings, sweep
+from thesis_rl.repro import claims, cli, experiments, latent_runs, settings, sweep
 
 
 def thesis_rl(*args, cwd=None, env=None):
@@ -108,6 +110,14 @@ def test_a_reading_of_an_arm_files_its_runs_under_its_own_name(tmp_path):
     policies = {v: meta["config"]["ppo"]["policy"] for v, meta in runs.items()}
     assert policies == {"vae": "gaussian", "vae_beta": "beta"}
     assert runs["vae"]["models"] == runs["vae_beta"]["models"]  # the same encoder
+    # the chapter's reader finds both, and leaves out a run that is not there
+    grid = latent_runs.load_grid(store, {"vae": (0, 1), "vae_beta": (0,)}, "smoke")
+    assert {k: sorted(v) for k, v in grid.items()} == {"vae": [0], "vae_beta": [0]}
+    (group,) = latent_runs.encoder_groups(grid["vae"], last=1, encoders=3)
+    assert group.shape == (1,) and np.isfinite(group).all()
+    shutil.copy(store / "vae_smoke_s0.json", store / "vae_beta_smoke_s0.json")
+    with pytest.raises(RunFileError, match="policy"):  # a Gaussian run under the Beta's name
+        latent_runs.load_grid(store, {"vae_beta": (0,)}, "smoke")
 
 
 @pytest.mark.parametrize(

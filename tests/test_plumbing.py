@@ -534,6 +534,26 @@ def test_the_hierarchical_bootstrap_is_wider_than_a_run_level_one_when_groups_di
         stats.hierarchical_bootstrap([np.ones(3), []])
 
 
+def test_the_nested_difference_of_two_arms_is_wider_than_welchs_when_encoders_differ():
+    rng = np.random.default_rng(1)
+    # arm a: three encoders of different quality; arm b: three alike, 3 or 4 runs each
+    a = [m + rng.normal(0, 1.0, n) for m, n in ((0.0, 4), (6.0, 3), (12.0, 3))]
+    b = [rng.normal(4.0, 1.0, n) for n in (4, 3, 3)]
+    nested = stats.hierarchical_bootstrap_diff(a, b)
+    plain = stats.welch_t_diff(np.concatenate(a), np.concatenate(b))
+    want = np.mean([g.mean() for g in a]) - np.mean([g.mean() for g in b])
+    assert nested.value == pytest.approx(want) and nested.n == 10
+    assert plain.value == pytest.approx(np.concatenate(a).mean() - np.concatenate(b).mean())
+    assert nested.method == "hierarchical bootstrap" and plain.method == "t"
+    # a run-level interval sees 10 runs where there are 3 encoders; the nested one does not
+    flat = stats.bootstrap_diff(np.concatenate(a), np.concatenate(b))
+    assert (nested.high - nested.low) > 1.5 * (flat.high - flat.low)
+    with pytest.raises(ValueError, match="two runs per arm"):
+        stats.welch_t_diff([1.0], [1.0, 2.0])
+    with pytest.raises(ValueError, match="empty"):
+        stats.hierarchical_bootstrap_diff(a, [np.ones(2), []])
+
+
 def test_the_detectable_effect_of_a_claim_is_read_back_from_its_interval(tmp_path):
     rng = np.random.default_rng(3)
     x = rng.normal(2.0, 3.0, 6)

@@ -210,6 +210,30 @@ def detectable_effect(sd: float, n: int, *, alpha: float = 0.05, power: float = 
     return float(brentq(shortfall, 1e-9, hi) * sd)
 
 
+def _groups(groups: list, name: str) -> list[np.ndarray]:
+    gs = [np.asarray(g, dtype=float).reshape(-1) for g in groups]
+    if not gs or any(g.size == 0 for g in gs):
+        raise ValueError(f"{name} needs at least one group, none of them empty")
+    return gs
+
+
+def _nested_means(gs: list[np.ndarray], n_boot: int, rng: np.random.Generator) -> np.ndarray:
+    """``n_boot`` means of group means, resampling the groups, then each drawn group's runs."""
+    k = len(gs)
+    pick = rng.integers(0, k, size=(n_boot, k))
+    boots = np.empty(n_boot)
+    for b in range(n_boot):
+        means = [gs[i][rng.integers(0, gs[i].size, gs[i].size)].mean() for i in pick[b]]
+        boots[b] = np.mean(means)
+    return boots
+
+
+def _check_confidence(confidence: float) -> float:
+    if not 0 < confidence < 1:
+        raise ValueError(f"confidence must be in (0, 1), got {confidence}")
+    return (1 - confidence) / 2
+
+
 def hierarchical_bootstrap(
     groups: list,
     *,
@@ -225,22 +249,48 @@ def hierarchical_bootstrap(
     differ (runs on the same encoder share its quality); this one is not. The point estimate is
     the mean of the group means, so each group weighs the same. ``groups`` is a list of 1-D
     arrays, one per group."""
-    gs = [np.asarray(g, dtype=float).reshape(-1) for g in groups]
-    if not gs or any(g.size == 0 for g in gs):
-        raise ValueError("hierarchical_bootstrap needs at least one group, none of them empty")
-    if not 0 < confidence < 1:
-        raise ValueError(f"confidence must be in (0, 1), got {confidence}")
+    gs = _groups(groups, "hierarchical_bootstrap")
+    a = _check_confidence(confidence)
     point = float(np.mean([g.mean() for g in gs]))
-    rng = np.random.default_rng(seed)
-    k = len(gs)
-    pick = rng.integers(0, k, size=(n_boot, k))
-    boots = np.empty(n_boot)
-    for b in range(n_boot):
-        means = [gs[i][rng.integers(0, gs[i].size, gs[i].size)].mean() for i in pick[b]]
-        boots[b] = np.mean(means)
-    a = (1 - confidence) / 2
+    boots = _nested_means(gs, n_boot, np.random.default_rng(seed))
     lo, hi = np.quantile(boots, [a, 1 - a])
     return Estimate(point, float(lo), float(hi), sum(g.size for g in gs), "hierarchical bootstrap")
+
+
+def hierarchical_bootstrap_diff(
+    groups_a: list,
+    groups_b: list,
+    *,
+    n_boot: int = 10_000,
+    confidence: float = 0.95,
+    seed: int = 0,
+) -> Estimate:
+    """:func:`hierarchical_bootstrap` of the difference of two independent arms' means (arm a
+    minus arm b), each arm resampled at both of its levels on its own. Its ``n`` is the smaller
+    arm's number of runs."""
+    ga = _groups(groups_a, "hierarchical_bootstrap_diff")
+    gb = _groups(groups_b, "hierarchical_bootstrap_diff")
+    a = _check_confidence(confidence)
+    rng = np.random.default_rng(seed)
+    boots = _nested_means(ga, n_boot, rng) - _nested_means(gb, n_boot, rng)
+    point = float(np.mean([g.mean() for g in ga]) - np.mean([g.mean() for g in gb]))
+    lo, hi = np.quantile(boots, [a, 1 - a])
+    n = min(sum(g.size for g in ga), sum(g.size for g in gb))
+    return Estimate(point, float(lo), float(hi), n, "hierarchical bootstrap")
+
+
+def welch_t_diff(a: np.ndarray, b: np.ndarray, *, confidence: float = 0.95) -> Estimate:
+    """Welch's t-interval of mean(a) - mean(b) over runs, every run counted as independent:
+    the plain interval to give beside a nested one."""
+    from scipy.stats import ttest_ind
+
+    a, b = np.asarray(a, dtype=float).reshape(-1), np.asarray(b, dtype=float).reshape(-1)
+    if min(a.size, b.size) < 2:
+        raise ValueError(f"welch_t_diff needs two runs per arm, got {a.size} and {b.size}")
+    _check_confidence(confidence)
+    res = ttest_ind(a, b, equal_var=False).confidence_interval(confidence)
+    m = float(a.mean() - b.mean())
+    return Estimate(m, float(res.low), float(res.high), int(min(a.size, b.size)), "t")
 
 
 def t_over_groups(groups: list, *, confidence: float = 0.95) -> Estimate:

@@ -268,6 +268,57 @@ def load_arm_runs(
     return found
 
 
+# ============================================================================ the grid that decides
+def grid_arm(name: str) -> tuple[str, str]:
+    """The arm and PPO policy of a name of the Fig. 4.9 grid (``vae``, ``vae_beta``, ...)."""
+    arm, beta = (name[: -len("_beta")], True) if name.endswith("_beta") else (name, False)
+    if arm not in ARMS:
+        raise ValueError(f"unknown grid arm {name!r}; arms are {ARMS}, or <arm>_beta")
+    return arm, "beta" if beta else "gaussian"
+
+
+def load_grid(
+    out: str | os.PathLike, seeds: Mapping[str, Sequence[int]], scale: str = "paper"
+) -> dict[str, dict[int, Any]]:
+    """The finished runs of the Fig. 4.9 grid (``thesis-rl run ch4_fig49``) in ``out``:
+    ``{name: {seed: Run}}`` for the names and seeds of ``seeds``
+    (:data:`thesis_rl.repro.settings.FIG49_SEEDS`). As :func:`load_arm_runs`, a run not there
+    is left out, and one that holds another arm, seed or policy than its name says is a
+    :class:`thesis_rl.core.results.RunFileError`; every run must have standardised its codes
+    alike (``standardise = "all"``)."""
+    from thesis_rl.core.results import RunFileError, load_run
+
+    found: dict[str, dict[int, Any]] = {}
+    for name, name_seeds in seeds.items():
+        arm, policy = grid_arm(name)
+        found[name] = {}
+        for seed in name_seeds:
+            path = run_path(out, name, seed, scale)
+            if not path.exists():
+                continue
+            run = load_run(path, required_columns=("end_step", "return", "length"))
+            cfg = stored_config(run, path)
+            got = (cfg.arm, cfg.ppo.policy, cfg.standardise, run.meta.get("seed"))
+            if got != (arm, policy, "all", seed):
+                raise RunFileError(
+                    f"{path}: holds (arm, policy, standardise, seed) {got}, expected "
+                    f"{(arm, policy, 'all', seed)}"
+                )
+            found[name][seed] = run
+    return found
+
+
+def encoder_groups(runs: Mapping[int, Any], last: int, encoders: int) -> list[np.ndarray]:
+    """The final returns (:func:`final_returns`) of one grid arm's runs grouped by the encoder
+    each read (PPO seed mod ``encoders``); empty groups are left out."""
+    groups = [
+        final_returns([r for s, r in sorted(runs.items()) if s % encoders == e], last)
+        for e in range(encoders)
+        if any(s % encoders == e for s in runs)
+    ]
+    return groups
+
+
 def _differences(expected: LatentRLConfig, found: LatentRLConfig) -> dict[str, tuple]:
     """{dotted field: (expected, found)} where two configs differ."""
     out = {}
