@@ -113,7 +113,7 @@ def test_a_reading_of_an_arm_files_its_runs_under_its_own_name(tmp_path):
     # the chapter's reader finds both, and leaves out a run that is not there
     grid = latent_runs.load_grid(store, {"vae": (0, 1), "vae_beta": (0,)}, "smoke")
     assert {k: sorted(v) for k, v in grid.items()} == {"vae": [0], "vae_beta": [0]}
-    (group,) = latent_runs.encoder_groups(grid["vae"], last=1, encoders=3)
+    (group,) = latent_runs.encoder_groups(grid["vae"], last=1)  # the one smoke encoder
     assert group.shape == (1,) and np.isfinite(group).all()
     shutil.copy(store / "vae_smoke_s0.json", store / "vae_beta_smoke_s0.json")
     with pytest.raises(RunFileError, match="policy"):  # a Gaussian run under the Beta's name

@@ -308,15 +308,16 @@ def load_grid(
     return found
 
 
-def encoder_groups(runs: Mapping[int, Any], last: int, encoders: int) -> list[np.ndarray]:
-    """The final returns (:func:`final_returns`) of one grid arm's runs grouped by the encoder
-    each read (PPO seed mod ``encoders``); empty groups are left out."""
-    groups = [
-        final_returns([r for s, r in sorted(runs.items()) if s % encoders == e], last)
-        for e in range(encoders)
-        if any(s % encoders == e for s in runs)
-    ]
-    return groups
+def encoder_groups(runs: Mapping[int, Any], last: int) -> list[np.ndarray]:
+    """The final returns (:func:`final_returns`) of one grid arm's runs, one group per encoder
+    they read (the model each run file names, ``meta["models"]``), in seed order; a run that
+    read no trained encoder (a control's) is a group of its own."""
+    groups: dict[str, list[Any]] = {}
+    for seed, run in sorted(runs.items()):
+        models = run.meta.get("models") or {}
+        key = str(next(iter(models.values()))) if models else f"run {seed}"
+        groups.setdefault(key, []).append(run)
+    return [final_returns(g, last) for g in groups.values()]
 
 
 def _differences(expected: LatentRLConfig, found: LatentRLConfig) -> dict[str, tuple]:
