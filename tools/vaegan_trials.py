@@ -73,6 +73,18 @@ READINGS: dict[str, dict] = {
         "instance_noise": 0.3,
         "margin": 0.0,
     },
+    "pixel20_gan30_noise0.3_nopause": {
+        "pixel_weight": 20.0,
+        "adversarial_weight": 30.0,
+        "instance_noise": 0.3,
+        "margin": 0.0,
+    },
+    "pixel10_gan10_noise0.3_nopause": {
+        "pixel_weight": 10.0,
+        "adversarial_weight": 10.0,
+        "instance_noise": 0.3,
+        "margin": 0.0,
+    },
     "pixel4_gan10_noise0.3_nopause": {
         "pixel_weight": 4.0,
         "adversarial_weight": 10.0,
