@@ -13,7 +13,8 @@ other 10:
   reconstructed and sampled frames, over the second half of training.
 
 One row per reading goes to ``--out`` (JSON, written atomically, with the command, versions and
-commit); a reading already in the file is skipped, so an interrupted call resumes.
+the commit of the last call; each row keeps the commit it was trained at); a reading already in
+the file is skipped, so an interrupted call resumes.
 
     python tools/vaegan_trials.py [--steps 1000] [--out data/carracing_models/balance_trials.json]
         [--only NAME ...]
@@ -158,7 +159,7 @@ def main(argv: list[str] | None = None) -> int:
         if name in done["rows"]:
             continue
         row = trial(READINGS[name], args.steps, ROOT / "data/carracing/heldout")
-        done["rows"][name] = {"overrides": READINGS[name], **row}
+        done["rows"][name] = {"overrides": READINGS[name], **row, "git_commit": git_commit()}
         done["meta"] = {
             "command": "python tools/vaegan_trials.py " + " ".join(sys.argv[1:]),
             "steps": args.steps,
