@@ -120,6 +120,19 @@ def test_a_reading_of_an_arm_files_its_runs_under_its_own_name(tmp_path):
         latent_runs.load_grid(store, {"vae_beta": (0,)}, "smoke")
 
 
+def test_a_metric_run_takes_the_sizes_its_variant_names(tmp_path):
+    # dlib_sizes scores with disentanglement_lib's sizes: the variant's fields reach the config
+    from thesis_rl.repro import runners
+
+    assert cli.main(_smoke_run("dsprites", tmp_path, "--variant", "vae_beta1")) == 0
+    stem = str(tmp_path / "dsprites" / "vae_beta1_smoke_s0")
+    out = tmp_path / "m.json"
+    params = {"scale": "smoke", "models": [stem], "higgins_train": 48, "variant": "x"}
+    runners.run_dsprites_metrics(params, 0, out)
+    assert load_run(out).meta["config"]["higgins_train"] == 48
+    assert experiments.get("dsprites_metrics").default_seeds("paper", "dlib_sizes") == (0, 1, 2)
+
+
 @pytest.mark.parametrize(
     "args, message",
     [

@@ -95,6 +95,14 @@ def dsprites_variants(scale: str) -> dict[str, dict[str, Any]]:
     return {name: {"setting": name} for name in names("dsprites") if name != "metrics"}
 
 
+def dsprites_metrics_seeds(scale: str, variant: str) -> tuple[int, ...]:
+    """Metric seeds: 10 (2 at smoke), but 3 for the disentanglement_lib sizes, whose 10,000
+    points leave little spread between metric seeds."""
+    if scale == "smoke":
+        return (0, 1)
+    return (0, 1, 2) if variant == "dlib_sizes" else tuple(range(10))
+
+
 def dyna_ppo_variants(scale: str) -> dict[str, dict[str, Any]]:
     """The grid's runs as ``<arm>__<env>`` variants of the ``dyna_ppo`` experiment: Table 3.1's
     three arms on three environments, then Hopper's gate readings, Δs model and model-step sweep.
@@ -214,8 +222,17 @@ REGISTRY: dict[str, Experiment] = {
             "longer_vaes": {
                 "models": [f"data/dsprites/{m}_paper_s0" for m in ("vae_beta1", "vae_beta4")]
             },
+            # the Higgins metric at sizes near disentanglement_lib's (10,000 and 5,000 points)
+            "dlib_sizes": {
+                "models": [
+                    *(f"data/dsprites/{m}_book_s0" for m in ("vae_beta1", "vae_beta4", "vaegan")),
+                    *(f"data/dsprites/{m}_paper_s0" for m in ("vae_beta1", "vae_beta4")),
+                ],
+                **({"higgins_train": 10_000, "higgins_eval": 5_000} if scale != "smoke" else {}),
+            },
         },
         {"smoke": (0, 1), "book": tuple(range(10)), "paper": tuple(range(10))},
+        variant_seeds=dsprites_metrics_seeds,
     ),
     "carracing_rollouts": Experiment(
         "thesis_rl.repro.runners:run_carracing_rollouts",

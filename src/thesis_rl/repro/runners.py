@@ -204,7 +204,7 @@ def run_dsprites_metrics(params: Mapping[str, Any], seed: int, out: Path) -> Non
         store = project_root() / "data" / "dsprites"
         named = {v: _stem(run_file(store, v, "book", 0)) for v in SCORED_DSPRITES}
     stems = list(named.values())
-    cfg = setting("dsprites/metrics", params["scale"])
+    cfg = _with_overrides(setting("dsprites/metrics", params["scale"]), params)
     data = DSprites()
     models = {name: load_trained(project_root() / s) for name, s in named.items()}
     reps, image_reps = dis.standard_representations(models, data.factor_sizes)

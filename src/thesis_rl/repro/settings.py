@@ -259,6 +259,11 @@ SETTINGS: dict[str, Setting] = {
         Budgets(smoke=_DSPRITES_SMOKE, book=_DSPRITES_BOOK_VAEGAN),
         "Algorithm 2 (a second reading: an extra pixel term)",
     ),
+    "dsprites/vaegan_balanced": Setting(
+        _lazy(_GEN, "GenerativeConfig", model="vaegan", **BALANCED_VAEGAN),
+        Budgets(smoke=_DSPRITES_SMOKE, book=_DSPRITES_BOOK_VAEGAN),
+        "Algorithm 2 with the balance of the CarRacing encoders (BALANCED_VAEGAN)",
+    ),
     "dsprites/metrics": Setting(
         _lazy("thesis_rl.representation.disentanglement", "MetricConfig"),
         Budgets(
