@@ -103,6 +103,8 @@ def test_every_experiment_runs_at_smoke_scale(name, tmp_path):
 def test_a_reading_of_an_arm_files_its_runs_under_its_own_name(tmp_path):
     # Fig. 4.9's Beta-policy reading of the VAE arm runs beside the arm's own runs, not over them
     assert cli.main(_smoke_run("ch4_encoders", tmp_path, "--variant", "vae")) == 0
+    command = load_run(tmp_path / "ch4_encoders" / "vae_smoke_s0.json").meta["command"]
+    assert command.startswith("thesis-rl run ch4_encoders ")  # not carracing_models' runner's
     both = ("--variant", "vae", "--variant", "vae_beta")
     assert cli.main(_smoke_run("ch4_fig49", tmp_path, *both)) == 0
     store = tmp_path / "ch4_fig49"

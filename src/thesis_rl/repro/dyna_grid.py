@@ -75,7 +75,8 @@ def _config(params: dict[str, Any], seeds: list[int], out: str | Path):
     params = dict(params)
     scale = params.pop("scale", "paper")
     variant = params.pop("variant", None)
-    grid = params.pop("grid", "dyna_ppo")  # the experiment of the registry the run belongs to
+    experiment = params.pop("experiment", None) or "dyna_ppo"
+    grid = params.pop("grid", experiment)  # the experiment of the registry the run belongs to
     cmd = (
         f"thesis-rl run {grid} --variant {variant} --scale {scale} "
         f"--seeds {','.join(map(str, seeds))} --out-dir {Path(out).parent.parent}"

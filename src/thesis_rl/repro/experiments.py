@@ -361,7 +361,10 @@ def tasks(
     where = Path(folder) if folder is not None else Path(out_dir) / name
     return [
         Task(
-            exp.fn, int(s), {**table[v], "variant": v, "scale": scale}, run_file(where, v, scale, s)
+            exp.fn,
+            int(s),
+            {**table[v], "variant": v, "scale": scale, "experiment": name},
+            run_file(where, v, scale, s),
         )
         for v in chosen
         for s in (given if given is not None else exp.default_seeds(scale, v))

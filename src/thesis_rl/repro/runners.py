@@ -20,7 +20,10 @@ from thesis_rl.repro.settings import ENCODER_OF_ARM, setting
 
 # ----------------------------------------------------------------------------- helpers
 def _command(name: str, params: Mapping[str, Any], seed: int) -> str:
+    """The command line that runs this seed: of the experiment that made the task (``params``'
+    ``experiment``, which two experiments sharing a run function tell apart), else ``name``."""
     variant = f" --variant {params['variant']}" if "variant" in params else ""
+    name = params.get("experiment", name)
     return f"thesis-rl run {name} --scale {params['scale']} --seeds {seed}{variant}"
 
 
