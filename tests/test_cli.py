@@ -105,6 +105,12 @@ def test_a_reading_of_an_arm_files_its_runs_under_its_own_name(tmp_path):
     assert cli.main(_smoke_run("ch4_encoders", tmp_path, "--variant", "vae")) == 0
     command = load_run(tmp_path / "ch4_encoders" / "vae_smoke_s0.json").meta["command"]
     assert command.startswith("thesis-rl run ch4_encoders ")  # not carracing_models' runner's
+    frames = np.random.default_rng(0).integers(0, 256, (6, 64, 64, 3), dtype=np.uint8)
+    report = latent_runs.encoder_summary(
+        tmp_path / "ch4_encoders" / "vae_smoke_s0", [{"frames": frames}], stride=2
+    )
+    assert report["mse_ratio"] > 0 and 0 <= report["active_dims"] <= 16
+    assert np.isnan(report["dis_share"]) and report["updates"] == 3  # a VAE, 3 smoke updates
     both = ("--variant", "vae", "--variant", "vae_beta")
     assert cli.main(_smoke_run("ch4_fig49", tmp_path, *both)) == 0
     store = tmp_path / "ch4_fig49"

@@ -65,3 +65,14 @@ def test_quality_scores_and_bad_shapes():
         iq.edge_fidelity(f, f[:, :16, :16])
     with pytest.raises(ValueError, match=r"\(N, S, S, 3\)"):
         iq.speckle(f[..., 0])
+
+
+def test_the_summary_reads_a_perfect_copy_a_mean_frame_and_speckle():
+    x = _frames()
+    same = iq.summary(x, x)
+    assert same["mse_ratio"] == 0 and same["speckle_ratio"] == pytest.approx(1.0)
+    assert same["edge_fidelity"] == pytest.approx(1.0)
+    mean = iq.summary(x, np.broadcast_to(x.mean(0), x.shape))
+    assert mean["mse_ratio"] == pytest.approx(1.0)  # the mean frame is the baseline
+    noisy = iq.summary(x, np.clip(_speckle(x), 0, 1))
+    assert noisy["speckle_ratio"] > 2 and noisy["flat_noise"] > same["flat_noise"]

@@ -110,7 +110,7 @@ def trial(overrides: dict, steps: int, heldout: Path) -> dict[str, float]:
 
     from thesis_rl.representation import generative as gen
     from thesis_rl.representation.carracing import to_model_input
-    from thesis_rl.representation.image_quality import quality_scores
+    from thesis_rl.representation.image_quality import summary
     from thesis_rl.representation.latent import FrameDataset, carracing_model_config
 
     torch.set_num_threads(1)
@@ -123,7 +123,7 @@ def trial(overrides: dict, steps: int, heldout: Path) -> dict[str, float]:
     res = gen.train(cfg, train, seed=0, progress=False)
     x = to_model_input(test.frames[::5])
     rec = gen.decode(res.model.decoder, gen.encode(res.model.encoder, x))
-    q = quality_scores(x.transpose(0, 2, 3, 1), rec.transpose(0, 2, 3, 1))
+    scores = summary(x.transpose(0, 2, 3, 1), rec.transpose(0, 2, 3, 1))
     h = res.history
     late = slice(len(h["step"]) // 2, None)
     gan = {"dis_share": float("nan"), "acc_real": float("nan")}
@@ -135,11 +135,7 @@ def trial(overrides: dict, steps: int, heldout: Path) -> dict[str, float]:
         }
     return {
         "wall_time_s": time.perf_counter() - t0,
-        "mse_ratio": float(((rec - x) ** 2).mean() / ((x.mean(0) - x) ** 2).mean()),
-        "speckle_ratio": float(
-            np.nanmean(q["speckle_reconstruction"]) / np.nanmean(q["speckle_original"])
-        ),
-        "edge_fidelity": float(np.nanmean(q["edge_fidelity"])),
+        **{k: scores[k] for k in ("mse_ratio", "speckle_ratio", "edge_fidelity")},
         **gan,
     }
 

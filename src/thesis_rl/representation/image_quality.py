@@ -126,6 +126,23 @@ def quality_scores(frames: np.ndarray, reconstructions: np.ndarray) -> dict[str,
     }
 
 
+def summary(frames: np.ndarray, reconstructions: np.ndarray) -> dict[str, float]:
+    """One model's reconstructions of ``frames`` in four numbers: the pixel MSE over that of
+    the mean frame (below 1: the code carries the image), the speckle ratio (mean speckle of
+    the reconstructions over the frames'), the edge fidelity and the flat noise (means over
+    frames). Both arrays (N, H, W, C) in [0, 1]."""
+    f, r = (np.asarray(a, dtype=np.float64) for a in (frames, reconstructions))
+    q = quality_scores(f, r)
+    return {
+        "mse_ratio": float(((r - f) ** 2).mean() / ((f.mean(0) - f) ** 2).mean()),
+        "speckle_ratio": float(
+            np.nanmean(q["speckle_reconstruction"]) / np.nanmean(q["speckle_original"])
+        ),
+        "edge_fidelity": float(np.nanmean(q["edge_fidelity"])),
+        "flat_noise": float(np.mean(q["flat_noise"])),
+    }
+
+
 # ======================================================================= pixel error, Laplacian
 def laplacian_variance(images: np.ndarray) -> np.ndarray:
     """Sharpness of each image: the variance of its discrete Laplacian (N,) float64 (ours, a

@@ -320,6 +320,41 @@ def encoder_groups(runs: Mapping[int, Any], last: int) -> list[np.ndarray]:
     return [final_returns(g, last) for g in groups.values()]
 
 
+def encoder_summary(
+    stem: str | os.PathLike, rollouts: Sequence[Mapping[str, Any]], stride: int
+) -> dict[str, Any]:
+    """What the closing report of a trained CarRacing encoder (``<stem>.pt``, ``<stem>.json``)
+    gives: on every ``stride``-th frame of ``rollouts`` (held-out, with ``"frames"`` (T, 64, 64,
+    3) uint8) the reconstruction measures of
+    :func:`thesis_rl.representation.image_quality.summary`; the active latent dimensions over
+    all their frames (KL above ``latent_probes.ACTIVE_KL``) and the total KL; from its
+    training history, the discriminator's share of steps after the first tenth (a VAE/GAN;
+    NaN for a VAE) and :func:`thesis_rl.representation.generative.plateau` (None where the
+    history cannot say)."""
+    from thesis_rl.core.results import load_run
+    from thesis_rl.representation import image_quality as iq
+    from thesis_rl.representation import latent_probes as lp
+    from thesis_rl.representation.carracing import to_model_input
+
+    model = gen.load_trained(stem)
+    h = load_run(f"{stem}.json").table
+    x = to_model_input(np.concatenate([r["frames"][::stride] for r in rollouts]))
+    rec = gen.decode(model.decoder, gen.encode(model.encoder, x))
+    out: dict[str, Any] = iq.summary(x.transpose(0, 2, 3, 1), rec.transpose(0, 2, 3, 1))
+    kl = lp.kl_per_dimension(model.encoder, np.concatenate([r["frames"] for r in rollouts]))
+    out.update(active_dims=int((kl > lp.ACTIVE_KL).sum()), total_kl=float(kl.sum()))
+    steps = np.asarray(h["step"], dtype=float)
+    late = steps >= 0.1 * steps[-1]
+    has_dis = "dis_updates" in h or "update_dis" in h
+    out["dis_share"] = float(gen.update_shares(h)["dis"][late].mean()) if has_dis else np.nan
+    try:
+        out["plateau"] = gen.plateau(h)
+    except (KeyError, ValueError):  # no held-out column, or too few rows (a smoke run)
+        out["plateau"] = None
+    out["updates"] = int(steps[-1]) + 1
+    return out
+
+
 def _differences(expected: LatentRLConfig, found: LatentRLConfig) -> dict[str, tuple]:
     """{dotted field: (expected, found)} where two configs differ."""
     out = {}
