@@ -138,7 +138,7 @@ def test_a_metric_run_takes_the_sizes_its_variant_names(tmp_path):
     params = {"scale": "smoke", "models": [stem], "higgins_train": 48, "variant": "x"}
     runners.run_dsprites_metrics(params, 0, out)
     assert load_run(out).meta["config"]["higgins_train"] == 48
-    assert experiments.get("dsprites_metrics").default_seeds("paper", "dlib_sizes") == (0, 1, 2)
+    assert experiments.get("dsprites_metrics").default_seeds("paper", "dlib_sizes") == (0, 1)
 
 
 @pytest.mark.parametrize(

@@ -96,11 +96,12 @@ def dsprites_variants(scale: str) -> dict[str, dict[str, Any]]:
 
 
 def dsprites_metrics_seeds(scale: str, variant: str) -> tuple[int, ...]:
-    """Metric seeds: 10 (2 at smoke), but 3 for the disentanglement_lib sizes, whose 10,000
-    points leave little spread between metric seeds."""
+    """Metric seeds: 10 (2 at smoke), but 2 for the disentanglement_lib sizes, whose 10,000
+    points leave little spread between metric seeds and whose 480,000 rendered and encoded
+    images per seed cost about half an hour here."""
     if scale == "smoke":
         return (0, 1)
-    return (0, 1, 2) if variant == "dlib_sizes" else tuple(range(10))
+    return (0, 1) if variant == "dlib_sizes" else tuple(range(10))
 
 
 def dyna_ppo_variants(scale: str) -> dict[str, dict[str, Any]]:
