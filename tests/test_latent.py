@@ -432,3 +432,27 @@ def test_the_fig49_grid_reads_encoder_seed_s_mod_3_and_names_a_missing_one(tmp_p
     assert _encoder_stem(store, "vae", 2, "paper") == str(store / "vae_paper_s2")
     with pytest.raises(FileNotFoundError, match="thesis-rl run ch4_encoders"):
         _encoder_stem(store, "vaegan_balanced", 0, "paper")
+
+
+def test_the_grid_groups_runs_by_their_encoder_and_reads_them_three_ways():
+    from thesis_rl.core.results import Run
+
+    def run(encoder, ret):
+        return Run(meta={"models": {"vae": encoder} if encoder else {}}, table={"return": ret})
+
+    rng = np.random.default_rng(0)
+    runs = {s: run(f"enc{s % 3}", rng.normal(10 * (s % 3), 1, 20)) for s in range(10)}
+    groups = latent_runs.encoder_groups(runs, last=5)
+    assert [len(g) for g in groups] == [4, 3, 3]  # seeds 0,3,6,9 / 1,4,7 / 2,5,8
+    controls = latent_runs.encoder_groups({s: run(None, np.ones(5)) for s in range(3)}, 5)
+    assert [len(g) for g in controls] == [1, 1, 1]  # a control's run is its own group
+    ci = latent_runs.grid_arm_intervals(groups, n_boot=500)
+    assert ci["t_encoders"].n == 3 and ci["t_runs"].n == 10
+    # three encoders 10 apart: the interval over encoders is the wider one
+    width = {k: e.high - e.low for k, e in ci.items()}
+    assert width["t_encoders"] > width["t_runs"]
+    assert latent_runs.grid_arm_intervals(groups[:1])["t_encoders"] is None
+    d = latent_runs.grid_difference(groups, controls, n_boot=500)
+    assert set(d) == {"t_encoders", "hierarchical", "t_runs"}
+    assert d["t_encoders"].value == pytest.approx(np.mean([g.mean() for g in groups]) - 1.0)
+    assert latent_runs.grid_difference(groups[:1], controls) is None

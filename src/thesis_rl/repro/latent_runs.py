@@ -320,6 +320,46 @@ def encoder_groups(runs: Mapping[int, Any], last: int) -> list[np.ndarray]:
     return [final_returns(g, last) for g in groups.values()]
 
 
+def grid_arm_intervals(groups: Sequence[np.ndarray], n_boot: int = 10_000) -> dict[str, Any]:
+    """One grid arm's mean final return three ways, from its ``groups``
+    (:func:`encoder_groups`): ``t_encoders``, the t-interval over encoder means (the verdict's:
+    three encoders are too few for a bootstrap); ``hierarchical``, encoders then runs
+    resampled; ``t_runs``, every run counted as independent. None where there are too few
+    groups (fewer than 2) or runs."""
+    from thesis_rl.core import stats
+
+    runs = np.concatenate(groups) if len(groups) else np.array([])
+    nested = len(groups) > 1
+    return {
+        "t_encoders": stats.t_over_groups(list(groups)) if nested else None,
+        "hierarchical": stats.hierarchical_bootstrap(list(groups), n_boot=n_boot)
+        if nested
+        else None,
+        "t_runs": stats.t_interval(runs) if runs.size > 1 else None,
+    }
+
+
+def grid_difference(
+    groups_a: Sequence[np.ndarray], groups_b: Sequence[np.ndarray], n_boot: int = 10_000
+) -> dict[str, Any] | None:
+    """Arm a minus arm b in mean final return, the same three ways as
+    :func:`grid_arm_intervals` (Welch's t for the two t-intervals); None unless each arm has at
+    least 2 groups."""
+    from thesis_rl.core import stats
+
+    if min(len(groups_a), len(groups_b)) < 2:
+        return None
+    means = [np.array([g.mean() for g in gs]) for gs in (groups_a, groups_b)]
+    runs = [np.concatenate(gs) for gs in (groups_a, groups_b)]
+    return {
+        "t_encoders": stats.welch_t_diff(*means),
+        "hierarchical": stats.hierarchical_bootstrap_diff(
+            list(groups_a), list(groups_b), n_boot=n_boot
+        ),
+        "t_runs": stats.welch_t_diff(*runs),
+    }
+
+
 def encoder_summary(
     stem: str | os.PathLike, rollouts: Sequence[Mapping[str, Any]], stride: int
 ) -> dict[str, Any]:
