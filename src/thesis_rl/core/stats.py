@@ -168,11 +168,7 @@ def ci_diff(
             if len(a) >= 2:
                 return dataclasses.replace(t_interval(a - b, confidence=confidence), method="t")
         elif min(len(a), len(b)) >= 2:
-            from scipy.stats import ttest_ind
-
-            res = ttest_ind(a, b, equal_var=False).confidence_interval(confidence)
-            m = float(a.mean() - b.mean())
-            return Estimate(m, float(res.low), float(res.high), min(len(a), len(b)), "t")
+            return welch_t_diff(a, b, confidence=confidence)
     e = bootstrap_diff(
         a, b, statistic, paired=paired, n_boot=n_boot, confidence=confidence, seed=seed
     )

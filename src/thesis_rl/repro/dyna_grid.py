@@ -75,8 +75,7 @@ def _config(params: dict[str, Any], seeds: list[int], out: str | Path):
     params = dict(params)
     scale = params.pop("scale", "paper")
     variant = params.pop("variant", None)
-    experiment = params.pop("experiment", None) or "dyna_ppo"
-    grid = params.pop("grid", experiment)  # the experiment of the registry the run belongs to
+    grid = params.pop("experiment", None) or "dyna_ppo"  # the registry's experiment of the run
     cmd = (
         f"thesis-rl run {grid} --variant {variant} --scale {scale} "
         f"--seeds {','.join(map(str, seeds))} --out-dir {Path(out).parent.parent}"

@@ -157,7 +157,7 @@ def ch3_grid_variants(scale: str) -> dict[str, dict[str, Any]]:
         for arm in arms:
             budget = {"total_steps": DECIDING_STEPS[part]} if scale == "paper" else small
             name = _deciding_name(part, arm, env_id)
-            out[name] = {**ARMS[arm], "env_id": env_id, **budget, "grid": "ch3_grid"}
+            out[name] = {**ARMS[arm], "env_id": env_id, **budget}
     return out
 
 
