@@ -564,6 +564,9 @@ def test_the_detectable_effect_of_a_claim_is_read_back_from_its_interval(tmp_pat
     direct = stats.detectable_effect(y.std(ddof=1), 40)
     assert claims.detectable(big) == pytest.approx(direct, rel=0.1)
     assert claims.detectable(dataclasses.replace(c, ours=Estimate(1, 1, 1, 1))) is None
+    # a Welch interval of two groups is read as t on the smaller one
+    w = stats.welch_t_diff(x, x[:4] + 1.0)
+    assert w.n == 4 and stats.detectable_of(w) > stats.detectable_of(stats.ci(x))
     path = claims.record(c, tmp_path)
     doc = json.loads(path.read_text())
     assert doc["detectable"] == pytest.approx(claims.detectable(c))

@@ -10,6 +10,7 @@ smallest effect a comparison of n paired runs can detect (80 % power, α = 0.05)
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -204,6 +205,24 @@ def detectable_effect(sd: float, n: int, *, alpha: float = 0.05, power: float = 
     while shortfall(hi) < 0:  # widen the bracket until the power is reached
         hi *= 2
     return float(brentq(shortfall, 1e-9, hi) * sd)
+
+
+def detectable_of(e: Estimate) -> float | None:
+    """The smallest effect (from 0, in ``e``'s units) that the runs behind ``e`` detect with
+    80 % power at α = 0.05 (:func:`detectable_effect`), with the spread read back from the
+    width of its interval: sd = half-width · √n / c, where c is the t quantile (n - 1 degrees
+    of freedom) for a Student-t interval and 1.96 otherwise. An approximation for intervals
+    that are neither (a Welch interval counts as t on the smaller arm). ``None`` below 2
+    runs."""
+    from scipy.stats import norm, t
+
+    if e.n < 2:
+        return None
+    half = (e.high - e.low) / 2
+    if half <= 0:
+        return 0.0
+    crit = t.ppf(0.975, e.n - 1) if e.method.startswith("t") else norm.ppf(0.975)
+    return detectable_effect(half * math.sqrt(e.n) / crit, e.n)
 
 
 def _groups(groups: list, name: str) -> list[np.ndarray]:

@@ -249,23 +249,11 @@ def runs_needed(claim: Claim) -> int | None:
 
 def detectable(claim: Claim) -> float | None:
     """The smallest effect (in the claim's units, from its null) that its runs detect with 80 %
-    power at α = 0.05 (:func:`thesis_rl.core.stats.detectable_effect`), with the spread read
-    back from the width of its interval: sd = half-width · √n / c, where c is the t quantile of
-    a Student-t interval (n - 1 degrees of freedom) and 1.96 for a bootstrap one. An
-    approximation for intervals that are neither (a Welch interval counts as t on the smaller
-    arm). ``None`` below 2 runs."""
-    from scipy.stats import norm, t
+    power at α = 0.05: :func:`thesis_rl.core.stats.detectable_of` of its estimate. ``None``
+    below 2 runs."""
+    from thesis_rl.core.stats import detectable_of
 
-    from thesis_rl.core.stats import detectable_effect
-
-    e = claim.ours
-    if e.n < 2:
-        return None
-    half = (e.high - e.low) / 2
-    if half <= 0:
-        return 0.0
-    crit = t.ppf(0.975, e.n - 1) if e.method.startswith("t") else norm.ppf(0.975)
-    return detectable_effect(half * math.sqrt(e.n) / crit, e.n)
+    return detectable_of(claim.ours)
 
 
 def runs_needed_text(claim: Claim) -> str:
