@@ -12,7 +12,7 @@ thesis                     module
 Ch. 2, MDPs, Dyna-Q        :mod:`thesis_rl.rl.mdp`
 §2.1.7, PPO (Table 3.2)    :mod:`thesis_rl.rl.ppo`
 Ch. 3, Algorithm 1         :mod:`thesis_rl.rl.dynamics` (models, gate registry),
-                           :mod:`thesis_rl.rl.dyna_ppo`
+                           :mod:`thesis_rl.rl.dyna_ppo`, :mod:`thesis_rl.rl.model_population`
 §2.3, generative toys      :mod:`thesis_rl.representation.generative_toys`
 Ch. 4, dSprites            :mod:`thesis_rl.representation.data.dsprites`,
                            :mod:`thesis_rl.representation.generative`,

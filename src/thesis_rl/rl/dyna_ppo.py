@@ -58,6 +58,7 @@ from thesis_rl.rl.dynamics import EnvModel, ModelConfig, load_model_state, model
 from thesis_rl.rl.gates import GATES
 from thesis_rl.rl.model_check import COLUMNS as CHECK_COLUMNS
 from thesis_rl.rl.model_check import ModelCheck
+from thesis_rl.rl.model_population import FitRequest
 from thesis_rl.rl.simulation import (
     REJECTION_RULES,
     acceptance_by_action,
@@ -262,6 +263,19 @@ class DynaHook:
     def __call__(
         self, agent: ppo.ActorCritic, real: ppo.Batch, rng: np.random.Generator
     ) -> ppo.Batch | None:
+        gen = self.steps(agent, real, rng)
+        try:
+            request = next(gen)
+            while True:
+                request = gen.send(request.serve())
+        except StopIteration as stop:
+            return stop.value
+
+    def steps(self, agent: ppo.ActorCritic, real: ppo.Batch, rng: np.random.Generator):
+        """The epoch of :meth:`__call__` as a generator that yields its model fit as a
+        :class:`~thesis_rl.rl.model_population.FitRequest` and returns the simulated batch,
+        so that a population fits its runs' models together
+        (:func:`thesis_rl.rl.ppo.runner.serve_together`)."""
         log = self.log
         self.epoch += 1
         obs = real.obs.numpy().astype(np.float64)
@@ -281,7 +295,7 @@ class DynaHook:
         row["ref_literal"] = float(gates.literal_gate(obs, sigma).mean())
         sim = None
         if self.model is not None:
-            sim = self._model_epoch(agent, real, rng, mu, sigma, row)
+            sim = yield from self._model_epoch(agent, real, rng, mu, sigma, row)
         for k in EPOCH_COLUMNS:
             log[k].append(row[k])
         return sim
@@ -318,11 +332,11 @@ class DynaHook:
         row.update(self.check.measure(obs, acts, nxt, ends, sigma, model=model, seed=self.epoch))
         known = ~np.isnan(nxt).any(1)
         self.check.update(obs[known], acts[known], nxt[known])
-        t0 = time.perf_counter()
-        fit = model.fit(obs, acts, real.rewards.numpy(), nxt, real.terminated.numpy())
+        request = FitRequest(model, (obs, acts, real.rewards.numpy(), nxt, real.terminated.numpy()))
+        fit = yield request  # served alone, or with the other runs' of a population
         row["model_loss"] = fit["model_loss"]
+        row["t_fit_s"] = request.seconds  # in a population: the shared fit's
         t1 = time.perf_counter()
-        row["t_fit_s"] = t1 - t0
         # one-step predictions from real states under the current policy: the model's own acceptance
         pick = rng.integers(0, len(obs), cfg.random_gate_pilot)
         with torch.no_grad():

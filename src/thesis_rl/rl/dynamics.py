@@ -246,6 +246,26 @@ class TransitionVAE(nn.Module):
 
 
 # ============================================================================ the models together
+@dataclasses.dataclass
+class FitData:
+    """One fit's training data (:meth:`EnvModel.fit_data`): normalised inputs ``x`` (n, d_s +
+    d_a) and ``xr`` (the reward models'), targets ``y``, ``r``, ``done``; the trained ``rows``
+    and the ``held``-out ones (or None), each member's resample ``boot``; ``new_rows``, the
+    epoch's own rows; ``mb``, the minibatch size; ``steps_per_pass``."""
+
+    x: torch.Tensor
+    xr: torch.Tensor
+    y: torch.Tensor
+    r: torch.Tensor
+    done: torch.Tensor
+    rows: torch.Tensor
+    held: torch.Tensor | None
+    boot: list[torch.Tensor]
+    new_rows: int
+    mb: int
+    steps_per_pass: int
+
+
 class EnvModel:
     """The three models of §3.2.3 on one environment, with normalisation and fitting.
 
@@ -312,6 +332,29 @@ class EnvModel:
         Rows whose next state is unknown carry NaN in ``next_obs``; they train only the termination
         model when ``reward_inputs="state_action"``, and are dropped otherwise.
         """
+        data = self.fit_data(obs, act, rewards, next_obs, terminated)
+        losses, best = [], math.inf
+        for _ in range(self.cfg.fit_passes):
+            perm = data.rows[torch.randperm(len(data.rows), generator=self.gen)]
+            for start in range(0, data.steps_per_pass * data.mb, data.mb):
+                idx = perm[start : start + data.mb]
+                if not len(idx):
+                    break
+                loss = self.loss(data, idx)
+                self.opt.zero_grad()
+                loss.backward()
+                self.opt.step()
+                losses.append(float(loss.detach()))
+            if data.held is not None:
+                val = self.held_out_loss(data)
+                if val >= best:
+                    break
+                best = val
+        return self.fitted_after(data, losses, best)
+
+    def fit_data(self, obs, act, rewards, next_obs, terminated) -> FitData:
+        """What :meth:`fit` trains on (normalised tensors, held-out split, resamples), with the
+        normalisers, the replay window and the NumPy generator moved as a fit moves them."""
         ok = ~np.isnan(next_obs).any(1)
         obs, act, rewards, next_obs, terminated = (
             obs[ok],
@@ -358,42 +401,35 @@ class EnvModel:
             else torch.arange(n)
             for _ in self.transitions
         ]  # bootstrap resamples for ensemble members
-        losses = []
-        steps_per_pass = math.ceil(min(new_rows, len(rows)) / mb)
-        best = math.inf
-        for _ in range(self.cfg.fit_passes):
-            perm = rows[torch.randperm(len(rows), generator=self.gen)]
-            for start in range(0, steps_per_pass * mb, mb):
-                idx = perm[start : start + mb]
-                if not len(idx):
-                    break
-                loss = sum(
-                    m.loss(x[b[idx]], y[b[idx]], self.cfg.kl_weight, self.gen)
-                    for m, b in zip(self.transitions, boot)
-                )
-                loss = loss + F.mse_loss(self.reward(xr[idx]), r[idx])
-                loss = loss + F.binary_cross_entropy_with_logits(
-                    self.termination(xr[idx]), done[idx]
-                )
-                self.opt.zero_grad()
-                loss.backward()
-                self.opt.step()
-                losses.append(float(loss.detach()))
-            if held is not None:
-                with torch.no_grad():  # common noise, so that passes compare fairly
-                    g = torch.Generator().manual_seed(0)
-                    val = float(
-                        sum(
-                            m.loss(x[held], y[held], self.cfg.kl_weight, g)
-                            for m in self.transitions
-                        )
-                    )
-                if val >= best:
-                    break
-                best = val
+        steps = math.ceil(min(new_rows, len(rows)) / mb)
+        return FitData(x, xr, y, r, done, rows, held, boot, new_rows, mb, steps)
+
+    def loss(self, data: FitData, idx: torch.Tensor) -> torch.Tensor:
+        """The summed loss of the three models on the minibatch ``idx`` of ``data``."""
+        x, y, xr = data.x, data.y, data.xr
+        loss = sum(
+            m.loss(x[b[idx]], y[b[idx]], self.cfg.kl_weight, self.gen)
+            for m, b in zip(self.transitions, data.boot)
+        )
+        loss = loss + F.mse_loss(self.reward(xr[idx]), data.r[idx])
+        return loss + F.binary_cross_entropy_with_logits(self.termination(xr[idx]), data.done[idx])
+
+    @torch.no_grad()
+    def held_out_loss(self, data: FitData) -> float:
+        """The transition loss on ``data``'s held-out rows, with common noise so that passes
+        compare fairly."""
+        g = torch.Generator().manual_seed(0)
+        held = data.held
+        return float(
+            sum(m.loss(data.x[held], data.y[held], self.cfg.kl_weight, g) for m in self.transitions)
+        )
+
+    def fitted_after(self, data: FitData, losses: list[float], best: float) -> dict[str, float]:
+        """Mark the model fitted; :meth:`fit`'s summary of a fit's ``losses``."""
         self.fitted = True
-        out = {"model_loss": float(np.mean(losses[-max(1, min(new_rows, len(rows)) // mb) :]))}
-        if held is not None:
+        tail = max(1, min(data.new_rows, len(data.rows)) // data.mb)
+        out = {"model_loss": float(np.mean(losses[-tail:]))}
+        if data.held is not None:
             out["held_out_loss"] = best
         return out
 

@@ -22,6 +22,11 @@ Runs whose batches differ in size (Dyna-PPO's simulated transitions) are masked,
 at each minibatch index the runs whose minibatch has the same size step together, and a run
 whose batch has run out takes no step, so its parameters, Adam moments and step count do not
 move (:class:`~thesis_rl.core.optim.StackedAdam`).
+
+A hook with ``steps`` (Dyna-PPO's :class:`~thesis_rl.rl.dyna_ppo.DynaHook`) yields the requests
+it needs served; a population serves its runs' requests together
+(:func:`~thesis_rl.rl.ppo.runner.serve_together`), so their model fits are one batched loop
+(:mod:`thesis_rl.rl.model_population`).
 """
 
 from __future__ import annotations
@@ -36,6 +41,7 @@ import numpy as np
 import torch
 
 from thesis_rl.core.optim import StackedAdam
+from thesis_rl.core.stacked import linear, matmul, standardise, sum_dim, views
 from thesis_rl.rl.ppo.core import (
     LOG_SQRT_2PI,
     Batch,
@@ -44,133 +50,36 @@ from thesis_rl.rl.ppo.core import (
     update_diagnostics,
     update_rows,
 )
-from thesis_rl.rl.ppo.runner import ExtraTransitions, PPOResult, Runner, save_result
+from thesis_rl.rl.ppo.runner import (
+    ExtraTransitions,
+    PPOResult,
+    Runner,
+    save_result,
+    serve_together,
+)
 
 _LAYERS = (0, 2, 4)  # the Linear layers of an mlp (Tanh between them)
 
 
 # ============================================================================ stacked networks
-def _views(flat: torch.Tensor, shapes: dict[str, torch.Size]) -> dict[str, torch.Tensor]:
-    """Named views (K, *shape) into the rows (K, P) of a flat buffer, in parameter order."""
-    out, offset = {}, 0
-    for name, shape in shapes.items():
-        n = math.prod(shape)
-        out[name] = flat[:, offset : offset + n].view(flat.shape[0], *shape)
-        offset += n
-    return out
-
-
-_CHOICE: dict[tuple, int] = {}
-"""For each batched operation and operand layout: which batched form gives the looped single-run
-operation's bits (its index), or -1 for none (:func:`_exact`)."""
-
-_TRIALS = 16
-
-
-def _exact(name: str, forms: tuple[Callable, ...], looped: Callable, *operands: torch.Tensor):
-    """The first of the batched ``forms`` that equals ``looped(*operands)`` (K single-run calls,
-    stacked) bit for bit, applied to ``operands``; ``looped`` itself where none does.
-
-    PyTorch picks a matrix kernel by shape (a BLAS GEMM, a GEMV for one row or column, its own
-    loop for tiny products), and two kernels may sum in different orders. So for each operand
-    layout (shapes and strides) each form is first compared with the loop on ``_TRIALS``
-    random operands of that layout, and the choice is kept. A kernel is a fixed function of the
-    layout; two kernels that sum in different orders disagree on most random inputs, so sixteen
-    agreements leave a chance of about 2^-16 or less that a mismatch goes unseen (and the tests
-    compare whole runs).
-    """
-    key = (name, *(t.shape for t in operands), *(t.stride() for t in operands))
-    choice = _CHOICE.get(key)
-    if choice is None:
-        gen = torch.Generator().manual_seed(len(_CHOICE))
-        trials = []
-        for _ in range(_TRIALS):
-            trial = []
-            for t in operands:
-                r = torch.empty_strided(t.shape, t.stride())
-                r.copy_(torch.randn(t.shape, generator=gen))
-                trial.append(r)
-            trials.append((trial, looped(*trial)))
-        ok = [i for i, f in enumerate(forms) if all(torch.equal(f(*x), y) for x, y in trials)]
-        choice = _CHOICE[key] = ok[0] if ok else -1
-    return looped(*operands) if choice < 0 else forms[choice](*operands)
-
-
-def _linear(x, w, b):
-    """``addmm(b, x, wᵀ)`` of each run: x (K, B, in), w (K, out, in), b (K, out)."""
-    return _exact(
-        "linear",
-        (
-            lambda x, w, b: torch.baddbmm(b.unsqueeze(1), x, w.transpose(1, 2)),
-            lambda x, w, b: torch.baddbmm(b.unsqueeze(2), w, x.transpose(1, 2)).transpose(1, 2),
-        ),
-        lambda x, w, b: torch.stack([torch.addmm(b[k], x[k], w[k].t()) for k in range(len(x))]),
-        x,
-        w,
-        b,
-    )
-
-
-def _matmul(a, b, transpose_a: bool = False):
-    """``a @ b`` (or ``aᵀ @ b``) of each run."""
-    if transpose_a:
-        return _exact(
-            "matmul_tn",
-            (
-                lambda a, b: torch.bmm(a.transpose(1, 2), b),
-                lambda a, b: torch.einsum("kbo,kbi->koi", a, b),
-            ),
-            lambda a, b: torch.stack([torch.mm(a[k].t(), b[k]) for k in range(len(a))]),
-            a,
-            b,
-        )
-    return _exact(
-        "matmul",
-        (torch.bmm,),
-        lambda a, b: torch.stack([torch.mm(a[k], b[k]) for k in range(len(a))]),
-        a,
-        b,
-    )
-
-
-def _sum(x, dim: int):
-    """``x[k].sum(dim)`` of each run (``dim`` of the single run's tensor)."""
-    return _exact(
-        f"sum{dim}",
-        (lambda x: torch.sum(x, dim + 1 if dim >= 0 else dim),),
-        lambda x: torch.stack([torch.sum(x[k], dim) for k in range(len(x))]),
-        x,
-    )
-
-
-def _standardise(a):
-    """Each run's ``(a - a.mean()) / (a.std() + 1e-8)``: a (K, B)."""
-    return _exact(
-        "standardise",
-        (lambda a: (a - a.mean(1, keepdim=True)) / (a.std(1, keepdim=True) + 1e-8),),
-        lambda a: torch.stack([(r - r.mean()) / (r.std() + 1e-8) for r in a]),
-        a,
-    )
-
-
 def _mlp_forward(p: dict, net: str, x: torch.Tensor):
     """:func:`~thesis_rl.rl.ppo.mlp_forward` for K stacked nets: x (K, B, in)."""
     w = [p[f"{net}.{i}.weight"] for i in _LAYERS]
     b = [p[f"{net}.{i}.bias"] for i in _LAYERS]
-    h1 = torch.tanh(_linear(x, w[0], b[0]))  # (K, B, H)
-    h2 = torch.tanh(_linear(h1, w[1], b[1]))
-    return _linear(h2, w[2], b[2]), (h1, h2)  # (K, B, n_out)
+    h1 = torch.tanh(linear(x, w[0], b[0]))  # (K, B, H)
+    h2 = torch.tanh(linear(h1, w[1], b[1]))
+    return linear(h2, w[2], b[2]), (h1, h2)  # (K, B, n_out)
 
 
 def _mlp_backward(p: dict, g: dict, net: str, x, hidden, d_out) -> None:
     """:func:`~thesis_rl.rl.ppo.mlp_backward` for K stacked nets; writes their gradients."""
     w = [p[f"{net}.{i}.weight"] for i in _LAYERS]
     h1, h2 = hidden
-    d2 = _matmul(d_out, w[2]).mul_(1 - h2.square())
-    d1 = _matmul(d2, w[1]).mul_(1 - h1.square())
+    d2 = matmul(d_out, w[2]).mul_(1 - h2.square())
+    d1 = matmul(d2, w[1]).mul_(1 - h1.square())
     for i, d, h_in in ((4, d_out, h2), (2, d2, h1), (0, d1, x)):
-        g[f"{net}.{i}.weight"].copy_(_matmul(d, h_in, transpose_a=True))
-        g[f"{net}.{i}.bias"].copy_(_sum(d, 0))
+        g[f"{net}.{i}.weight"].copy_(matmul(d, h_in, transpose_a=True))
+        g[f"{net}.{i}.bias"].copy_(sum_dim(d, 0))
 
 
 @torch.no_grad()
@@ -179,18 +88,18 @@ def stacked_step(p: dict, g: dict, obs, actions, old_log_probs, advantages, retu
     ``g``; the tensors are (K, B, ...) with one minibatch per run (the caller takes the step)."""
     adv = advantages
     if cfg.normalize_advantages and adv.shape[1] > 1:
-        adv = _standardise(adv)
+        adv = standardise(adv)
     mean, actor_hidden = _mlp_forward(p, "actor", obs)  # (K, B, d_a)
     value, critic_hidden = _mlp_forward(p, "critic", obs)  # (K, B, 1)
     log_std = p["log_std"].unsqueeze(1)  # (K, 1, d_a)
     inv_std = torch.exp(-log_std)
     z = (actions - mean) * inv_std
-    log_probs = -_sum(0.5 * z.square() + log_std + LOG_SQRT_2PI, -1)  # (K, B)
+    log_probs = -sum_dim(0.5 * z.square() + log_std + LOG_SQRT_2PI, -1)  # (K, B)
     ratio = torch.exp(log_probs - old_log_probs)
     unclipped = ratio * adv <= ratio.clamp(1 - cfg.clip_eps, 1 + cfg.clip_eps) * adv
     n = obs.shape[1]
     d_log_prob = (adv * ratio * unclipped).mul_(-1.0 / n)  # (K, B)
-    g["log_std"].copy_(_sum(d_log_prob[..., None] * (z.square() - 1), 0))
+    g["log_std"].copy_(sum_dim(d_log_prob[..., None] * (z.square() - 1), 0))
     g["log_std"].sub_(cfg.entropy_coef)
     _mlp_backward(p, g, "actor", obs, actor_hidden, d_log_prob[..., None] * z * inv_std)
     _mlp_backward(
@@ -237,8 +146,8 @@ class Population:
         ]
         self.opt = StackedAdam([r.opt for r in self.runners])
         self.shapes = {n: q.shape for n, q in self.runners[0].agent.named_parameters()}
-        self.params = _views(self.opt.flat, self.shapes)
-        self.grads = _views(self.opt.grad, self.shapes)
+        self.params = views(self.opt.flat, self.shapes)
+        self.grads = views(self.opt.grad, self.shapes)
 
     @property
     def done(self) -> bool:
@@ -255,7 +164,14 @@ class Population:
             r = self.runners[rows[0]]
             return [r.update(r.collect())]
         batches = self.collect(rows)
-        batches = [self.runners[i].with_extra(b) for i, b in zip(rows, batches)]
+        hooked = [i for i, _ in enumerate(rows) if self.runners[rows[i]].extra_transitions]
+        extras = serve_together(
+            [self.runners[rows[j]].extra_steps(batches[j]) for j in hooked]
+        )  # the hooks' requests (Dyna-PPO's model fits) served for all runs at once
+        answers = dict(zip(hooked, extras))
+        batches = [
+            self.runners[i].join(b, answers.get(j)) for j, (i, b) in enumerate(zip(rows, batches))
+        ]
         stats = self.update(rows, batches)
         return [self.runners[i].record(b, s) for i, b, s in zip(rows, batches, stats)]
 
@@ -341,7 +257,7 @@ class Population:
             return
         flat, grad = self.opt.flat[rows], torch.empty(len(rows), self.opt.flat.shape[1])
         stacked_step(
-            _views(flat, self.shapes), _views(grad, self.shapes), *args, part[..., -1], self.cfg
+            views(flat, self.shapes), views(grad, self.shapes), *args, part[..., -1], self.cfg
         )
         self.opt.step(rows, flat, grad)
 

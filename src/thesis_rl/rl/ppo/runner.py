@@ -65,6 +65,49 @@ class PPOResult:
 
 
 ExtraTransitions = Callable[[ActorCritic, Batch, np.random.Generator], "Batch | None"]
+"""A hook that adds transitions to each update's batch (Dyna-PPO's simulated ones). A hook
+may also have ``steps(agent, batch, rng)``, a generator of the same answer that yields the
+requests it needs served (a model fit): each request has ``serve()`` and a static
+``serve_together(requests)``, so that a population serves its runs' requests at once
+(:func:`serve_together`)."""
+
+
+def hook_steps(hook: ExtraTransitions, agent: ActorCritic, batch: Batch, rng):
+    """``hook``'s generator of requests on ``batch`` (:data:`ExtraTransitions`); for a hook
+    without ``steps``, one that yields nothing and returns the hook's answer."""
+    if hasattr(hook, "steps"):
+        return hook.steps(agent, batch, rng)
+    return _answer(hook, agent, batch, rng)
+
+
+def _answer(hook, agent, batch, rng):
+    return hook(agent, batch, rng)
+    yield  # a generator that yields nothing
+
+
+def serve_together(gens: list) -> list:
+    """Run hook generators (:func:`hook_steps`) in lockstep to their answers: at each round
+    the pending requests of one type are served by that type's ``serve_together``."""
+    out, pending = [None] * len(gens), {}
+    for i, g in enumerate(gens):
+        try:
+            pending[i] = next(g)
+        except StopIteration as stop:
+            out[i] = stop.value
+    while pending:
+        by_type: dict[type, list[int]] = {}
+        for i, q in pending.items():
+            by_type.setdefault(type(q), []).append(i)
+        served = {}
+        for kind, ix in by_type.items():
+            served.update(zip(ix, kind.serve_together([pending[i] for i in ix])))
+        pending = {}
+        for i, value in served.items():
+            try:
+                pending[i] = gens[i].send(value)
+            except StopIteration as stop:
+                out[i] = stop.value
+    return out
 
 
 class Runner:
@@ -166,12 +209,28 @@ class Runner:
 
     def with_extra(self, batch: Batch) -> Batch:
         """``batch`` joined by the hook's transitions, if any."""
+        if self.extra_transitions is None:
+            return self.join(batch, None)
+        gen = self.extra_steps(batch)
+        try:
+            request = next(gen)
+            while True:
+                request = gen.send(request.serve())
+        except StopIteration as stop:
+            return self.join(batch, stop.value)
+
+    def extra_steps(self, batch: Batch):
+        """The hook's generator of requests on ``batch`` (:func:`hook_steps`)."""
         if self._episodes_before is None:
             raise RuntimeError("update() needs the batch of a collect() first")
-        if self.extra_transitions is not None:
-            extra = self.extra_transitions(self.agent, batch, self.rng)
-            if extra is not None and len(extra):
-                batch = concat_batches(batch, extra)
+        return hook_steps(self.extra_transitions, self.agent, batch, self.rng)
+
+    def join(self, batch: Batch, extra: Batch | None) -> Batch:
+        """``batch`` joined by the hook's answer ``extra`` (None or empty: nothing)."""
+        if self._episodes_before is None:
+            raise RuntimeError("update() needs the batch of a collect() first")
+        if extra is not None and len(extra):
+            batch = concat_batches(batch, extra)
         return batch
 
     def record(self, batch: Batch, stats: dict[str, float]) -> dict[str, Any]:
