@@ -231,7 +231,8 @@ class DynaHook:
     simulated :class:`thesis_rl.rl.ppo.Batch` (or ``None``: no model, or skipped).
 
     ``log``: one list per column of ``EPOCH_COLUMNS``, one entry per epoch (``t_fit_s`` and
-    ``t_sim_s`` are wall-clock times); ``diag``: every ``cfg.diagnostics_every`` epochs,
+    ``t_sim_s`` are wall-clock times; in a population ``t_fit_s`` is the whole time of the fit
+    that its runs shared); ``diag``: every ``cfg.diagnostics_every`` epochs,
     calibration pairs and k-step errors; ``model``: the
     :class:`~thesis_rl.rl.dynamics.EnvModel` (``None`` when
     ``model_steps`` is 0); ``epoch``: epochs so far. :meth:`state_dict` and

@@ -107,12 +107,18 @@ class ModelPopulation:
             if (m.cfg, m.obs_dim, m.act_dim) != (first.cfg, first.obs_dim, first.act_dim):
                 raise ValueError("models are fitted together only with one config and shape")
         self.opt = StackedAdam([m.opt for m in self.models])
-        self.shapes = {
+        self.shapes = self.shapes_of(first)
+
+    @staticmethod
+    def shapes_of(model: EnvModel) -> dict[str, torch.Size]:
+        """The named shapes of a model's three networks, in its optimiser's buffer order
+        (``t.``: transition, ``r.``: reward, ``d.``: termination)."""
+        return {
             f"{prefix}.{n}": q.shape
             for prefix, net in (
-                ("t", first.transitions[0]),
-                ("r", first.reward),
-                ("d", first.termination),
+                ("t", model.transitions[0]),
+                ("r", model.reward),
+                ("d", model.termination),
             )
             for n, q in net.named_parameters()
         }
