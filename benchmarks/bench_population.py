@@ -3,8 +3,10 @@
 For K = 1, 4 and 10: aggregate environment steps per CPU-second of PPO (Table 3.2's settings,
 horizon 2048, minibatch 16) on Hopper-v5 and Pendulum-v1, and of Dyna-PPO with the centred ±1σ
 gate on Hopper-v5, each as a population and as K separate single-seed runs, measured in turn
-(so that machine load hits both alike). Both give the same numbers bit for bit (tests/
-test_population.py); this measures only their cost. Also timed here:
+(so that machine load hits both alike); and of Dyna-PPO's model fit alone, K models fitted in
+one batched loop (``thesis_rl.rl.model_population``) against K fitted one by one. Both give
+the same numbers bit for bit (tests/test_population.py, tests/test_model_population.py); this
+measures only their cost. Also timed here:
 
 - the environment-step limit: ``env.step`` alone on a fixed action sequence;
 - the rollout-bound limit of one run: ``env.step`` plus one policy forward per step;
@@ -68,12 +70,17 @@ def env_limit(env_id: str, steps: int = 20_000, policy: bool = False) -> float:
 
 def pair(cfg: ppo.PPOConfig, k: int, dyna: dyna_ppo.DynaPPOConfig | None = None) -> dict:
     """Steps per CPU-second of a population of k and of k separate runs (UPDATES updates each);
-    with ``dyna``, every run has its Dyna-PPO hook (built inside the timed part)."""
+    with ``dyna``, every run has its Dyna-PPO hook (built inside the timed part). The steady
+    state of a long run: the population's one-off choice of batched forms per operand layout
+    (``thesis_rl.core.stacked.exact``) is made in an untimed update first."""
 
     def hook(seed):
         return None if dyna is None else dyna_ppo.make_hook(dyna, seed)
 
     steps = UPDATES * cfg.horizon * k
+    warm = ppo.Population(cfg, range(k), hooks=[hook(s) for s in range(k)])
+    warm.step()  # untimed: a process chooses its batched forms once per layout (core/stacked.py)
+    warm.close()
     t0 = cpu()
     pop = ppo.Population(cfg, range(k), hooks=[hook(s) for s in range(k)])
     for _ in range(UPDATES):
@@ -88,6 +95,39 @@ def pair(cfg: ppo.PPOConfig, k: int, dyna: dyna_ppo.DynaPPOConfig | None = None)
         runner.close()
     t_sep = cpu() - t0
     return {"population": steps / t_pop, "separate": steps / t_sep, "ratio": t_sep / t_pop}
+
+
+def fit_pair(k: int, fits: int = 2, rows: int = 2048) -> dict:
+    """Rows per CPU-second of Dyna-PPO's model fit (Table 3.2's models, Hopper's shapes, one
+    epoch's ``rows`` real transitions, ``fits`` epochs): k models fitted together
+    (``ModelPopulation``) against k fitted one by one. Both give the same numbers bit for bit
+    (tests/test_model_population.py)."""
+    from thesis_rl.rl.dynamics import EnvModel, ModelConfig
+    from thesis_rl.rl.model_population import ModelPopulation
+
+    def data(seed):
+        rng = np.random.default_rng(seed)
+        obs = rng.normal(size=(rows, 11))
+        nxt = obs + 0.1 * rng.normal(size=(rows, 11))
+        return obs, rng.uniform(-1, 1, (rows, 3)), rng.normal(size=rows), nxt, obs[:, 0] > 2.5
+
+    cfg, sets = ModelConfig(), [[data(10 * e + s) for s in range(k)] for e in range(fits)]
+    together = ModelPopulation([EnvModel(11, 3, cfg, s) for s in range(k)])
+    together.fit(sets[0])  # the first fit of each layout chooses its batched forms: untimed
+    t0 = cpu()
+    for ds in sets:
+        together.fit(ds)
+    t_pop = cpu() - t0
+    alone = [EnvModel(11, 3, cfg, s) for s in range(k)]
+    for m, d in zip(alone, sets[0]):
+        m.fit(*d)
+    t0 = cpu()
+    for ds in sets:
+        for m, d in zip(alone, ds):
+            m.fit(*d)
+    t_sep = cpu() - t0
+    n = fits * rows * k
+    return {"population": n / t_pop, "separate": n / t_sep, "ratio": t_sep / t_pop}
 
 
 def main() -> None:
@@ -115,6 +155,7 @@ def main() -> None:
         runs[f"ppo {env_id}"] = {k: pair(cfg, k) for k in SIZES}
     dyna = dyna_ppo.make_config(env_id="Hopper-v5", gate="centred")
     runs["dyna_ppo+gate Hopper-v5"] = {k: pair(dyna.ppo, k, dyna) for k in SIZES}
+    runs["dyna_ppo model fit (rows/CPU-s)"] = {k: fit_pair(k) for k in SIZES}
     out["runs"] = runs
     single = runs["ppo Hopper-v5"][1]["separate"]
     out["single_ppo_fraction_of_rollout_limit"] = (

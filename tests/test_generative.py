@@ -507,3 +507,24 @@ def test_the_balance_trials_tool_writes_a_row_per_reading_and_resumes(tmp_path, 
     assert tool.main(["--steps", "2", "--out", str(out), "--only", "vae_reference"]) == 0
     vae = json.loads(out.read_text())["rows"]["vae_reference"]
     assert vae["mse_ratio"] > 0 and np.isnan(vae["dis_share"])  # a VAE has no discriminator
+
+
+def test_the_balance_trials_tool_runs_on_dsprites_and_refuses_an_unknown_reading(tmp_path):
+    import importlib.util
+    import json
+
+    from thesis_rl.core.results import project_root
+
+    path = project_root() / "tools" / "vaegan_trials.py"
+    spec = importlib.util.spec_from_file_location("vaegan_trials", path)
+    tool = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(tool)
+    out = tmp_path / "trials.json"
+    args = ["--dataset", "dsprites", "--steps", "2", "--score-images", "8", "--out", str(out)]
+    args.append("--only")
+    assert tool.main([*args, "carracing_balance", "vae_reference"]) == 0
+    rows = json.loads(out.read_text())["rows"]
+    assert 0 <= rows["carracing_balance"]["dis_share"] <= 1
+    assert rows["vae_reference"]["mse_ratio"] > 0 and np.isnan(rows["vae_reference"]["dis_share"])
+    with pytest.raises(SystemExit):  # argparse's error: a CarRacing reading on dSprites
+        tool.main([*args, "pixel1"])

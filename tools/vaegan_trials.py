@@ -16,8 +16,8 @@ One row per reading goes to ``--out`` (JSON, written atomically, with the comman
 the commit of the last call; each row keeps the commit it was trained at); a reading already in
 the file is skipped, so an interrupted call resumes.
 
-    python tools/vaegan_trials.py [--steps 1000] [--out data/carracing_models/balance_trials.json]
-        [--only NAME ...]
+    python tools/vaegan_trials.py [--steps 1000] [--dataset carracing|dsprites] [--only NAME ...]
+        [--out data/carracing_models/balance_trials.json | data/dsprites/balance_trials.json]
 """
 
 from __future__ import annotations
@@ -104,6 +104,84 @@ picks another of Table 4.1's models: the VAE reference is what the MSE and speck
 read against)"""
 
 
+DSPRITES_READINGS: dict[str, dict] = {
+    "vae_reference": {"model": "vae"},
+    "carracing_balance": {
+        "pixel_weight": 20.0,
+        "adversarial_weight": 30.0,
+        "instance_noise": 0.3,
+        "margin": 0.0,
+    },
+    "pixel20_gan30_noise0.6_nopause": {
+        "pixel_weight": 20.0,
+        "adversarial_weight": 30.0,
+        "instance_noise": 0.6,
+        "margin": 0.0,
+    },
+    "pixel4_gan30_noise0.6_nopause": {
+        "pixel_weight": 4.0,
+        "adversarial_weight": 30.0,
+        "instance_noise": 0.6,
+        "margin": 0.0,
+    },
+    "pixel20_gan30_noise1_nopause": {
+        "pixel_weight": 20.0,
+        "adversarial_weight": 30.0,
+        "instance_noise": 1.0,
+        "margin": 0.0,
+    },
+}
+"""the same on dSprites (``--dataset dsprites``), from the §4.2 VAE/GAN of
+``thesis_rl.repro.settings`` ("dsprites/vaegan"): with Bernoulli pixels the CarRacing balance
+leaves the discriminator right almost always"""
+
+
+def _gan_activity(model: str, h: dict) -> dict[str, float]:
+    """The discriminator's share of steps and its accuracies over the second half of a
+    training history (NaN for a VAE)."""
+    from thesis_rl.representation import generative as gen
+
+    if model == "vae":
+        return dict.fromkeys(("dis_share", "acc_real", "acc_rec", "acc_gen"), float("nan"))
+    late = slice(len(h["step"]) // 2, None)
+    return {
+        "dis_share": float(gen.update_shares(h)["dis"][late].mean()),
+        **{k: float(np.mean(h[k][late])) for k in ("acc_real", "acc_rec", "acc_gen")},
+    }
+
+
+def trial_dsprites(overrides: dict, steps: int, score_images: int = 500) -> dict[str, float]:
+    """One reading on generated dSprites (seed 0), scored on ``score_images`` images drawn with
+    seed 1 (the model trains on draws from the whole set, as §4.2's does): the measures of the
+    module docstring, the grey images read as three equal channels."""
+    import dataclasses
+
+    import torch
+
+    from thesis_rl.representation import generative as gen
+    from thesis_rl.representation.data import DSprites
+    from thesis_rl.representation.image_quality import summary
+    from thesis_rl.repro.settings import setting
+
+    torch.set_num_threads(1)
+    overrides = dict(overrides)
+    model = overrides.pop("model", "vaegan")
+    base = setting("dsprites/vae_beta1" if model == "vae" else "dsprites/vaegan", "book")
+    cfg = dataclasses.replace(base, total_steps=steps, log_every=25, **overrides)
+    data = DSprites()
+    t0 = time.perf_counter()
+    res = gen.train(cfg, data, seed=0, progress=False)
+    x = data.sample(score_images, np.random.default_rng(1))[0].astype(np.float32)
+    rec = gen.decode(res.model.decoder, gen.encode(res.model.encoder, x))
+    rgb = [np.repeat(a.transpose(0, 2, 3, 1), 3, -1) for a in (x, rec)]
+    scores = summary(*rgb)
+    return {
+        "wall_time_s": time.perf_counter() - t0,
+        **{k: scores[k] for k in ("mse_ratio", "speckle_ratio", "edge_fidelity")},
+        **_gan_activity(model, res.history),
+    }
+
+
 def trial(overrides: dict, steps: int, heldout: Path) -> dict[str, float]:
     """Train one reading and score it (the measures of the module docstring)."""
     import torch
@@ -124,19 +202,10 @@ def trial(overrides: dict, steps: int, heldout: Path) -> dict[str, float]:
     x = to_model_input(test.frames[::5])
     rec = gen.decode(res.model.decoder, gen.encode(res.model.encoder, x))
     scores = summary(x.transpose(0, 2, 3, 1), rec.transpose(0, 2, 3, 1))
-    h = res.history
-    late = slice(len(h["step"]) // 2, None)
-    gan = {"dis_share": float("nan"), "acc_real": float("nan")}
-    gan.update(acc_rec=gan["acc_real"], acc_gen=gan["acc_real"])
-    if model != "vae":
-        gan = {
-            "dis_share": float(gen.update_shares(h)["dis"][late].mean()),
-            **{k: float(np.mean(h[k][late])) for k in ("acc_real", "acc_rec", "acc_gen")},
-        }
     return {
         "wall_time_s": time.perf_counter() - t0,
         **{k: scores[k] for k in ("mse_ratio", "speckle_ratio", "edge_fidelity")},
-        **gan,
+        **_gan_activity(model, res.history),
     }
 
 
@@ -145,17 +214,29 @@ def main(argv: list[str] | None = None) -> int:
 
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--steps", type=int, default=1000)
-    p.add_argument("--out", type=Path, default=ROOT / "data/carracing_models/balance_trials.json")
-    p.add_argument("--only", nargs="*", choices=sorted(READINGS), default=None)
+    p.add_argument("--dataset", choices=("carracing", "dsprites"), default="carracing")
+    p.add_argument("--out", type=Path, default=None)
+    p.add_argument("--only", nargs="*", default=None)
+    p.add_argument("--score-images", type=int, default=500, help="dSprites: images scored")
     args = p.parse_args(argv)
     if args.steps < 2:
         p.error("--steps must be at least 2")
+    readings = READINGS if args.dataset == "carracing" else DSPRITES_READINGS
+    unknown = sorted(set(args.only or ()) - set(readings))
+    if unknown:
+        p.error(f"unknown readings {unknown}; {args.dataset} has {sorted(readings)}")
+    if args.out is None:
+        folder = "carracing_models" if args.dataset == "carracing" else "dsprites"
+        args.out = ROOT / "data" / folder / "balance_trials.json"
     done = json.loads(args.out.read_text()) if args.out.exists() else {"rows": {}}
-    for name in args.only or READINGS:
+    for name in args.only or readings:
         if name in done["rows"]:
             continue
-        row = trial(READINGS[name], args.steps, ROOT / "data/carracing/heldout")
-        done["rows"][name] = {"overrides": READINGS[name], **row, "git_commit": git_commit()}
+        if args.dataset == "carracing":
+            row = trial(readings[name], args.steps, ROOT / "data/carracing/heldout")
+        else:
+            row = trial_dsprites(readings[name], args.steps, args.score_images)
+        done["rows"][name] = {"overrides": readings[name], **row, "git_commit": git_commit()}
         done["meta"] = {
             "command": "python tools/vaegan_trials.py " + " ".join(sys.argv[1:]),
             "steps": args.steps,
