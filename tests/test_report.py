@@ -125,3 +125,30 @@ def test_resume_note_reads_the_run_files_record_of_its_resumes():
     assert resume_note({"resumed_at": [15, 20], "exact_resume": False}) == (
         "resumed not exactly at 15, 20"
     )
+
+
+def test_the_balance_trial_table_marks_the_chosen_reading_and_applies_the_four_targets(tmp_path):
+    import json
+
+    from thesis_rl.repro import balance
+
+    gan = dict(mse_ratio=0.3, speckle_ratio=1.5, edge_fidelity=0.9, dis_share=0.9)
+    rows = {
+        balance.REFERENCE: {"overrides": {"model": "vae"}, "mse_ratio": 0.25},
+        "good": {"overrides": {"a": 1}, **gan, "acc_real": 0.8, "acc_rec": 0.7, "acc_gen": 0.9},
+        "always right": {"overrides": {"a": 2}, **gan, "acc_real": 1, "acc_rec": 1, "acc_gen": 1},
+        "speckled": {
+            "overrides": {"a": 3},
+            **{**gan, "speckle_ratio": 2.5},
+            "acc_real": 0.8,
+            "acc_rec": 0.7,
+            "acc_gen": 0.9,
+        },
+    }
+    path = tmp_path / "trials.json"
+    path.write_text(json.dumps({"rows": rows}))
+    assert balance.load_trials(tmp_path / "none.json") == {}
+    table = balance.trial_table(balance.load_trials(path), chosen={"a": 1})
+    assert list(table.index) == ["good ◀", "always right", "speckled"]
+    assert table["passes"].tolist() == [True, False, False]
+    assert table.loc["good ◀", "MSE ÷ VAE's"] == pytest.approx(1.2)
