@@ -131,6 +131,15 @@ only reading with speckle at most twice the frames' own (1.78) at a pixel error 
 reconstructed 0.93, sampled 0.98), is just above the trial table's bound of 0.95: right most of
 the time, not always. With a pixel term 20 times the feature term, its decoder is driven by the
 pixels and the adversarial term more than by the discriminator's features."""
+DSPRITES_BALANCED_VAEGAN: dict[str, Any] = {**BALANCED_VAEGAN, "instance_noise": 1.0}
+"""The balance of :data:`BALANCED_VAEGAN` on dSprites, with heavier instance noise. With
+Bernoulli pixels the CarRacing weights leave the discriminator right almost always (accuracy
+0.99 / 0.99 / 1.00 on real / reconstructed / sampled images). Chosen on the 500-update trials of
+``tools/vaegan_trials.py --dataset dsprites`` (``data/dsprites/balance_trials.json``, reading
+``pixel20_gan30_noise1_nopause``): the only reading that meets all four targets of
+:mod:`thesis_rl.repro.balance`, at a pixel error 0.99 times the VAE's, its discriminator
+stepping every step and right 0.90 / 0.69 / 1.00 of the time (it always tells prior samples
+from images)."""
 ENCODER_MODELS = ("vae", "vaegan_balanced")
 """The encoders trained several times over for Fig. 4.9: the VAE and the balanced VAE/GAN."""
 ENCODER_SEEDS = (0, 1, 2)
@@ -266,9 +275,9 @@ SETTINGS: dict[str, Setting] = {
         "Algorithm 2 (a second reading: an extra pixel term)",
     ),
     "dsprites/vaegan_balanced": Setting(
-        _lazy(_GEN, "GenerativeConfig", model="vaegan", **BALANCED_VAEGAN),
+        _lazy(_GEN, "GenerativeConfig", model="vaegan", **DSPRITES_BALANCED_VAEGAN),
         Budgets(smoke=_DSPRITES_SMOKE, book=_DSPRITES_BOOK_VAEGAN),
-        "Algorithm 2 with the balance of the CarRacing encoders (BALANCED_VAEGAN)",
+        "Algorithm 2 balanced for dSprites (DSPRITES_BALANCED_VAEGAN)",
     ),
     "dsprites/metrics": Setting(
         _lazy("thesis_rl.representation.disentanglement", "MetricConfig"),
