@@ -1,7 +1,7 @@
 """Batched arithmetic for K networks stacked along a leading dimension, equal to the K
 single-network operations bit for bit.
 
-A population of runs (:mod:`thesis_rl.rl.ppo.population`, :mod:`thesis_rl.rl.model_population`)
+A population of runs (:class:`thesis_rl.rl.ppo.Population`, :mod:`thesis_rl.rl.model_population`)
 keeps each run's parameters in a row of one (K, P) buffer and computes all runs at once. Each
 operation here picks, per operand layout, a batched form that gives exactly the looped
 single-run operation's bits (:func:`exact`), and falls back to the loop where none does.
@@ -16,7 +16,7 @@ import torch
 
 
 def views(flat: torch.Tensor, shapes: dict[str, torch.Size]) -> dict[str, torch.Tensor]:
-    """Named views (K, *shape) into the rows (K, P) of a flat buffer, in parameter order."""
+    """Named views ``(K, *shape)`` into the rows (K, P) of a flat buffer, in parameter order."""
     out, offset = {}, 0
     for name, shape in shapes.items():
         n = math.prod(shape)

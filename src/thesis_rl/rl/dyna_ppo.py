@@ -273,10 +273,10 @@ class DynaHook:
             return stop.value
 
     def steps(self, agent: ppo.ActorCritic, real: ppo.Batch, rng: np.random.Generator):
-        """The epoch of :meth:`__call__` as a generator that yields its model fit as a
+        """The epoch of a call of the hook as a generator that yields its model fit as a
         :class:`~thesis_rl.rl.model_population.FitRequest` and returns the simulated batch,
         so that a population fits its runs' models together
-        (:func:`thesis_rl.rl.ppo.runner.serve_together`)."""
+        (:func:`thesis_rl.rl.ppo.serve_together`)."""
         log = self.log
         self.epoch += 1
         obs = real.obs.numpy().astype(np.float64)

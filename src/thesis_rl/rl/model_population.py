@@ -1,12 +1,13 @@
 """K runs' Chapter 3 models fitted together: one batched minibatch step for K
-:class:`~thesis_rl.rl.dynamics.EnvModel` s, each run equal to its own :meth:`EnvModel.fit` bit for
-bit.
+:class:`~thesis_rl.rl.dynamics.EnvModel` s, each run equal to its own
+:meth:`~thesis_rl.rl.dynamics.EnvModel.fit` bit for bit.
 
 Dyna-PPO (Algorithm 1 l. 13) fits its transition, reward and termination models on every
 epoch's real transitions: about 80 minibatch steps of 128 rows each, for three small networks.
-Alone, each step is a few dozen tiny matrix products and their overhead; for K runs stacked
-along a leading dimension (as :mod:`thesis_rl.rl.ppo.population` stacks PPO's networks) one
-batched product does K runs' work.
+For K runs stacked along a leading dimension (as :class:`thesis_rl.rl.ppo.Population` stacks
+PPO's networks) one batched product does K runs' work. That saves the calls' overhead, not
+their arithmetic, which at 128 rows is most of a step: at K = 10 the batched fit runs about 1.3
+to 1.5 times as fast as ten fits one by one (``benchmarks/bench_population.py``).
 
 Every run keeps what is its own: its data, normalisers, held-out split, generators (so its
 minibatch order, latent noise and dropout masks are its separate run's draws) and its
@@ -94,8 +95,9 @@ def _mlp(p: dict, net: str, x: torch.Tensor, layers: int) -> torch.Tensor:
 
 # ============================================================================ the fit
 class ModelPopulation:
-    """K :class:`EnvModel` s of one configuration (MC-dropout, one transition model each),
-    their three models' parameters the rows of one :class:`StackedAdam`. Each model keeps
+    """K :class:`~thesis_rl.rl.dynamics.EnvModel` s of one configuration (MC-dropout, one
+    transition model each), their three models' parameters the rows of one
+    :class:`~thesis_rl.core.optim.StackedAdam`. Each model keeps
     working on its own (its parameters are views of its row)."""
 
     def __init__(self, models: Sequence[EnvModel]):
@@ -124,8 +126,8 @@ class ModelPopulation:
         }
 
     def fit(self, data: Sequence[tuple[np.ndarray, ...]]) -> list[dict[str, float]]:
-        """:meth:`EnvModel.fit` of each model on its own ``(obs, act, rewards, next_obs,
-        terminated)``, in one batched loop."""
+        """:meth:`~thesis_rl.rl.dynamics.EnvModel.fit` of each model on its own ``(obs, act,
+        rewards, next_obs, terminated)``, in one batched loop."""
         models, cfg = self.models, self.models[0].cfg
         fits = [m.fit_data(*d) for m, d in zip(models, data)]
         losses: list[list[float]] = [[] for _ in models]
@@ -208,14 +210,16 @@ class ModelPopulation:
 
 # ============================================================================ a hook's request
 class FitRequest:
-    """A hook's request to fit ``model`` on ``data`` (the arguments of :meth:`EnvModel.fit`):
-    :meth:`serve` alone, :meth:`serve_together` for several runs at once. ``seconds`` is the
-    wall time of the fit that served it (a population's shared fit: the whole fit's)."""
+    """A hook's request to fit ``model`` on ``data`` (the arguments of
+    :meth:`~thesis_rl.rl.dynamics.EnvModel.fit`): :meth:`serve` alone, :meth:`serve_together`
+    for several runs at once. ``seconds`` is the wall time of the fit that served it (a
+    population's shared fit: the whole fit's)."""
 
     def __init__(self, model: EnvModel, data: tuple[np.ndarray, ...]):
         self.model, self.data, self.seconds = model, data, 0.0
 
     def serve(self) -> dict[str, float]:
+        """The model's own fit."""
         t0 = time.perf_counter()
         out = self.model.fit(*self.data)
         self.seconds = time.perf_counter() - t0

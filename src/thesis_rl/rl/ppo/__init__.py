@@ -113,8 +113,10 @@ from thesis_rl.rl.ppo.runner import (
     PPOResult,
     Runner,
     final_return,
+    hook_steps,
     random_policy_returns,
     returns_per_window,
+    serve_together,
     train,
 )
 
@@ -139,6 +141,7 @@ __all__ = [
     "gae",
     "gaussian_entropy",
     "gaussian_log_prob",
+    "hook_steps",
     "label_batch",
     "make_env",
     "mlp",
@@ -149,6 +152,7 @@ __all__ = [
     "ppo_update",
     "random_policy_returns",
     "returns_per_window",
+    "serve_together",
     "train",
     "train_population",
 ]

@@ -25,7 +25,7 @@ move (:class:`~thesis_rl.core.optim.StackedAdam`).
 
 A hook with ``steps`` (Dyna-PPO's :class:`~thesis_rl.rl.dyna_ppo.DynaHook`) yields the requests
 it needs served; a population serves its runs' requests together
-(:func:`~thesis_rl.rl.ppo.runner.serve_together`), so their model fits are one batched loop
+(:func:`~thesis_rl.rl.ppo.serve_together`), so their model fits are one batched loop
 (:mod:`thesis_rl.rl.model_population`).
 """
 

@@ -73,7 +73,7 @@ requests it needs served (a model fit): each request has ``serve()`` and a stati
 
 
 def hook_steps(hook: ExtraTransitions, agent: ActorCritic, batch: Batch, rng):
-    """``hook``'s generator of requests on ``batch`` (:data:`ExtraTransitions`); for a hook
+    """``hook``'s generator of requests on ``batch`` (an ``ExtraTransitions`` hook); for a hook
     without ``steps``, one that yields nothing and returns the hook's answer."""
     if hasattr(hook, "steps"):
         return hook.steps(agent, batch, rng)
