@@ -264,13 +264,7 @@ class DynaHook:
     def __call__(
         self, agent: ppo.ActorCritic, real: ppo.Batch, rng: np.random.Generator
     ) -> ppo.Batch | None:
-        gen = self.steps(agent, real, rng)
-        try:
-            request = next(gen)
-            while True:
-                request = gen.send(request.serve())
-        except StopIteration as stop:
-            return stop.value
+        return ppo.serve_alone(self.steps(agent, real, rng))
 
     def steps(self, agent: ppo.ActorCritic, real: ppo.Batch, rng: np.random.Generator):
         """The epoch of a call of the hook as a generator that yields its model fit as a

@@ -116,6 +116,7 @@ from thesis_rl.rl.ppo.runner import (
     hook_steps,
     random_policy_returns,
     returns_per_window,
+    serve_alone,
     serve_together,
     train,
 )
@@ -152,6 +153,7 @@ __all__ = [
     "ppo_update",
     "random_policy_returns",
     "returns_per_window",
+    "serve_alone",
     "serve_together",
     "train",
     "train_population",

@@ -85,6 +85,17 @@ def _answer(hook, agent, batch, rng):
     yield  # a generator that yields nothing
 
 
+def serve_alone(gen):
+    """Run one hook generator (:func:`hook_steps`) to its answer, serving each request on its
+    own (``request.serve()``)."""
+    try:
+        request = next(gen)
+        while True:
+            request = gen.send(request.serve())
+    except StopIteration as stop:
+        return stop.value
+
+
 def serve_together(gens: list) -> list:
     """Run hook generators (:func:`hook_steps`) in lockstep to their answers: at each round
     the pending requests of one type are served by that type's ``serve_together``."""
@@ -211,13 +222,7 @@ class Runner:
         """``batch`` joined by the hook's transitions, if any."""
         if self.extra_transitions is None:
             return self.join(batch, None)
-        gen = self.extra_steps(batch)
-        try:
-            request = next(gen)
-            while True:
-                request = gen.send(request.serve())
-        except StopIteration as stop:
-            return self.join(batch, stop.value)
+        return self.join(batch, serve_alone(self.extra_steps(batch)))
 
     def extra_steps(self, batch: Batch):
         """The hook's generator of requests on ``batch`` (:func:`hook_steps`)."""
