@@ -138,6 +138,11 @@ def test_a_metric_run_takes_the_sizes_its_variant_names(tmp_path):
     params = {"scale": "smoke", "models": [stem], "higgins_train": 48, "variant": "x"}
     runners.run_dsprites_metrics(params, 0, out)
     assert load_run(out).meta["config"]["higgins_train"] == 48
+    assert "vae_beta1_smoke_s0" in set(load_run(out).table["representation"])
+    # a mapping names the models itself (the balanced VAE/GAN under its variant's name)
+    runners.run_dsprites_metrics({"scale": "smoke", "models": {"mine": stem}}, 0, out)
+    assert load_run(out).meta["models"] == [stem]
+    assert "mine" in set(load_run(out).table["representation"])
     assert experiments.get("dsprites_metrics").default_seeds("paper", "dlib_sizes") == (0, 1)
 
 

@@ -358,13 +358,15 @@ def test_the_first_recipe_vaegan_fails_the_collapse_check(probe):
         assert_not_collapsed(c)
 
 
-@pytest.mark.parametrize("name", ["vae_beta1", "vae_beta4", "vaegan", "vaegan_pixel"])
+@pytest.mark.parametrize(
+    "name", ["vae_beta1", "vae_beta4", "vaegan", "vaegan_pixel", "vaegan_balanced"]
+)
 def test_stored_models_are_not_collapsed(probe, name):
     """Every stored dSprites model of Chapter 4.1 must pass the collapse check (the first-recipe
     VAE/GAN above fails it)."""
     stem = STORE / f"{name}_book_s0"  # the registry's name (thesis-rl run dsprites --scale book)
-    if name == "vaegan_pixel" and not stem.with_suffix(".json").exists():
-        pytest.skip("no stored run of the optional pixel-term reading")
+    if name in ("vaegan_pixel", "vaegan_balanced") and not stem.with_suffix(".json").exists():
+        pytest.skip(f"no stored run of the optional {name} reading")
     assert_not_collapsed(collapse_check(load_trained(stem), probe))
 
 

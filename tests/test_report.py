@@ -152,3 +152,33 @@ def test_the_balance_trial_table_marks_the_chosen_reading_and_applies_the_four_t
     assert list(table.index) == ["good ◀", "always right", "speckled"]
     assert table["passes"].tolist() == [True, False, False]
     assert table.loc["good ◀", "MSE ÷ VAE's"] == pytest.approx(1.2)
+
+
+def test_the_ranked_dsprites_vaegan_is_the_balanced_one_where_it_is_scored():
+    from thesis_rl.repro import balance
+
+    assert balance.ranked_vaegan(["vae_beta1", "vaegan", "vaegan_balanced"]) == "vaegan_balanced"
+    assert balance.ranked_vaegan(["vae_beta1", "vaegan", "noise"]) == "vaegan"
+    with pytest.raises(ValueError, match="no VAE/GAN"):
+        balance.ranked_vaegan(["vae_beta1", "vae_beta4"])
+
+
+def test_gan_activity_reads_the_second_half_of_a_history():
+    from thesis_rl.repro import balance
+
+    # 4 rows logged every 10 steps; the discriminator stepped in 10, 0, 5 and 10 of them
+    h = {
+        "step": [9, 19, 29, 39],
+        "dis_updates": [10, 10, 15, 25],
+        "dec_updates": [10, 20, 30, 40],
+        "acc_real": [1.0, 1.0, 0.6, 0.8],
+        "acc_rec": [1.0, 1.0, 0.5, 0.7],
+        "acc_gen": [1.0, 1.0, 1.0, 1.0],
+    }
+    out = balance.gan_activity(h)
+    assert out["dis_share"] == pytest.approx(0.75)  # (0.5 + 1.0) / 2
+    assert out["acc_real"] == pytest.approx(0.7) and out["acc_gen"] == 1.0
+    old = {"step": [0, 50], "update_dis": [1.0, 0.0], "update_dec": [1.0, 1.0]}
+    assert balance.gan_activity(old)["dis_share"] == 0.0 and np.isnan(
+        balance.gan_activity(old)["acc_rec"]
+    )

@@ -60,3 +60,27 @@ def test_the_stored_metric_scores_are_one_registry_run_per_metric_seed():
         assert run.meta["command"].startswith("python -m thesis_rl.disentanglement")
         lo, hi = run.meta["split_from"]["seeds"]
         assert lo <= t.seed < hi
+
+
+def test_the_balanced_dsprites_vaegan_is_stored_with_its_metric_scores_or_not_at_all():
+    """The balanced VAE/GAN (``thesis-rl run dsprites --variant vaegan_balanced``) is the one the
+    dSprites page ranks once stored; then its ten metric seeds must be stored too, each scoring
+    it under its variant's name with the page's metric sizes."""
+    (model,) = experiments.tasks("dsprites", "book", out_dir=DATA, variants=["vaegan_balanced"])
+    scored = experiments.tasks(
+        "dsprites_metrics", "book", out_dir=DATA, variants=["balanced_vaegan"]
+    )
+    if not is_done(model):
+        assert not any(is_done(t) for t in scored), "metric scores of a model not stored"
+        pytest.skip("the balanced dSprites VAE/GAN is not stored yet")
+    run = load_run(model.out)
+    assert GenerativeConfig.from_dict(run.meta["config"]) == setting(
+        "dsprites/vaegan_balanced", "book"
+    )
+    assert [t.seed for t in scored] == list(range(10))
+    wanted = dataclasses.asdict(setting("dsprites/metrics", "book"))
+    for t in scored:
+        assert is_done(t), f"{t.out} is not stored"
+        r = load_run(t.out)
+        assert r.meta["config"] == wanted and r.meta["seed"] == t.seed
+        assert "vaegan_balanced" in set(r.table["representation"])

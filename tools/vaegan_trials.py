@@ -137,17 +137,12 @@ leaves the discriminator right almost always"""
 
 
 def _gan_activity(model: str, h: dict) -> dict[str, float]:
-    """The discriminator's share of steps and its accuracies over the second half of a
-    training history (NaN for a VAE)."""
-    from thesis_rl.representation import generative as gen
+    """:func:`thesis_rl.repro.balance.gan_activity` (NaN for a VAE)."""
+    from thesis_rl.repro import balance
 
     if model == "vae":
         return dict.fromkeys(("dis_share", "acc_real", "acc_rec", "acc_gen"), float("nan"))
-    late = slice(len(h["step"]) // 2, None)
-    return {
-        "dis_share": float(gen.update_shares(h)["dis"][late].mean()),
-        **{k: float(np.mean(h[k][late])) for k in ("acc_real", "acc_rec", "acc_gen")},
-    }
+    return balance.gan_activity(h)
 
 
 def trial_dsprites(overrides: dict, steps: int, score_images: int = 500) -> dict[str, float]:
@@ -160,7 +155,7 @@ def trial_dsprites(overrides: dict, steps: int, score_images: int = 500) -> dict
 
     from thesis_rl.representation import generative as gen
     from thesis_rl.representation.data import DSprites
-    from thesis_rl.representation.image_quality import summary
+    from thesis_rl.repro import balance
     from thesis_rl.repro.settings import setting
 
     torch.set_num_threads(1)
@@ -172,12 +167,9 @@ def trial_dsprites(overrides: dict, steps: int, score_images: int = 500) -> dict
     t0 = time.perf_counter()
     res = gen.train(cfg, data, seed=0, progress=False)
     x = data.sample(score_images, np.random.default_rng(1))[0].astype(np.float32)
-    rec = gen.decode(res.model.decoder, gen.encode(res.model.encoder, x))
-    rgb = [np.repeat(a.transpose(0, 2, 3, 1), 3, -1) for a in (x, rec)]
-    scores = summary(*rgb)
     return {
         "wall_time_s": time.perf_counter() - t0,
-        **{k: scores[k] for k in ("mse_ratio", "speckle_ratio", "edge_fidelity")},
+        **balance.reconstruction_scores(res.model, x),
         **_gan_activity(model, res.history),
     }
 

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import json
 import os
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from typing import Any
 
 import numpy as np
@@ -71,3 +71,47 @@ def trial_table(
     out = pd.DataFrame.from_dict(table, orient="index")
     out.index.name = "reading (changes from Algorithm 2)"
     return out
+
+
+def gan_activity(history: Mapping[str, Any]) -> dict[str, float]:
+    """A VAE/GAN's discriminator over the second half of its training ``history``: its share of
+    steps (:func:`thesis_rl.representation.generative.update_shares`) and its mean accuracy on
+    real, reconstructed and sampled images (NaN where the history did not log them), as the
+    columns ``dis_share``, ``acc_real``, ``acc_rec`` and ``acc_gen`` of a trials row."""
+    from thesis_rl.representation import generative as gen
+
+    late = slice(len(history["step"]) // 2, None)
+    out = {"dis_share": float(gen.update_shares(history)["dis"][late].mean())}
+    for k in ("acc_real", "acc_rec", "acc_gen"):
+        out[k] = float(np.mean(np.asarray(history[k], float)[late])) if k in history else np.nan
+    return out
+
+
+def reconstruction_scores(model: Any, images: np.ndarray) -> dict[str, float]:
+    """The image columns of a trials row (``mse_ratio``, ``speckle_ratio``, ``edge_fidelity``;
+    :func:`thesis_rl.representation.image_quality.summary`) of ``model``'s reconstructions of
+    ``images`` (N, C, 64, 64) in [0, 1] from their posterior means. Grey images (C = 1) are
+    read as three equal channels."""
+    from thesis_rl.representation import generative as gen
+    from thesis_rl.representation.image_quality import summary
+
+    rec = gen.decode(model.decoder, gen.encode(model.encoder, images))
+    rgb = [np.repeat(a.transpose(0, 2, 3, 1), 3 // a.shape[1], -1) for a in (images, rec)]
+    scores = summary(*rgb)
+    return {k: scores[k] for k in ("mse_ratio", "speckle_ratio", "edge_fidelity")}
+
+
+def ranked_vaegan(representations: Iterable[str]) -> str:
+    """Which of the scored dSprites VAE/GANs the verdicts rank: the first of
+    :data:`thesis_rl.repro.settings.DSPRITES_RANKED_VAEGAN` among ``representations`` (the
+    names in a metric score table). A :class:`ValueError` names them where neither is."""
+    from thesis_rl.repro.settings import DSPRITES_RANKED_VAEGAN
+
+    names = set(representations)
+    for name in DSPRITES_RANKED_VAEGAN:
+        if name in names:
+            return name
+    raise ValueError(
+        f"no VAE/GAN among the scored representations {sorted(names)}; "
+        f"expected one of {DSPRITES_RANKED_VAEGAN}"
+    )

@@ -223,10 +223,17 @@ REGISTRY: dict[str, Experiment] = {
             "longer_vaes": {
                 "models": [f"data/dsprites/{m}_paper_s0" for m in ("vae_beta1", "vae_beta4")]
             },
+            # the VAE/GAN whose discriminator plays (settings.DSPRITES_BALANCED_VAEGAN)
+            "balanced_vaegan": {
+                "models": {"vaegan_balanced": "data/dsprites/vaegan_balanced_book_s0"}
+            },
             # the Higgins metric at sizes near disentanglement_lib's (10,000 and 5,000 points)
             "dlib_sizes": {
                 "models": [
-                    *(f"data/dsprites/{m}_book_s0" for m in ("vae_beta1", "vae_beta4", "vaegan")),
+                    *(
+                        f"data/dsprites/{m}_book_s0"
+                        for m in ("vae_beta1", "vae_beta4", "vaegan", "vaegan_balanced")
+                    ),
                     *(f"data/dsprites/{m}_paper_s0" for m in ("vae_beta1", "vae_beta4")),
                 ],
                 **({"higgins_train": 10_000, "higgins_eval": 5_000} if scale != "smoke" else {}),

@@ -191,7 +191,8 @@ def run_dsprites_metrics(params: Mapping[str, Any], seed: int, out: Path) -> Non
     """The four disentanglement metrics (§4.4) of the stored dSprites models and the sanity
     encoders for one metric seed: one row per representation, each model named by its variant
     (:data:`SCORED_DSPRITES`); the Higgins classifier's curves go to the run file's meta.
-    ``params["models"]`` may name other model stems (each then named by its file name)."""
+    ``params["models"]`` may name other model stems: a list (each then named by its file name)
+    or a mapping from names to stems."""
     import torch
 
     from thesis_rl.core.results import project_root
@@ -201,7 +202,9 @@ def run_dsprites_metrics(params: Mapping[str, Any], seed: int, out: Path) -> Non
     from thesis_rl.repro.experiments import run_file
 
     torch.set_num_threads(1)
-    if params.get("models"):  # stems relative to the checkout, or absolute
+    if isinstance(params.get("models"), Mapping):  # stems relative to the checkout, or absolute
+        named = {str(k): str(s) for k, s in params["models"].items()}
+    elif params.get("models"):
         named = {Path(s).name: str(s) for s in params["models"]}
     else:
         store = project_root() / "data" / "dsprites"

@@ -140,6 +140,12 @@ Bernoulli pixels the CarRacing weights leave the discriminator right almost alwa
 :mod:`thesis_rl.repro.balance`, at a pixel error 0.99 times the VAE's, its discriminator
 stepping every step and right 0.90 / 0.69 / 1.00 of the time (it always tells prior samples
 from images)."""
+DSPRITES_RANKED_VAEGAN = ("vaegan_balanced", "vaegan")
+"""The dSprites VAE/GAN that the verdicts of Fig. 4.11 and §4.4 rank, by its name in the metric
+scores (its ``dsprites`` variant), first choice first: the balanced one
+(:data:`DSPRITES_BALANCED_VAEGAN`, scored by the ``dsprites_metrics`` variant
+``balanced_vaegan``) wherever it is scored, else Algorithm 2 as printed, whose discriminator
+steps in about 1 % of its steps. The other is a second reading."""
 ENCODER_MODELS = ("vae", "vaegan_balanced")
 """The encoders trained several times over for Fig. 4.9: the VAE and the balanced VAE/GAN."""
 ENCODER_SEEDS = (0, 1, 2)
