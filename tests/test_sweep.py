@@ -4,6 +4,8 @@ Skip finished, redo corrupt, report failures, refuse bad names.
 """
 
 import json
+import os
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -158,3 +160,46 @@ def test_parallel_workers_give_the_same_numbers_as_one_process(tmp_path):
         assert (
             rb.meta["command"] == ra.meta["command"]
         )  # provenance names the command, not the worker
+
+
+def test_a_local_worker_ends_when_its_sweep_process_is_killed(tmp_path):
+    """Killing the process of a ``--workers N`` sweep (SIGKILL: no clean-up runs) must not
+    leave its workers training on."""
+    import signal
+    import subprocess
+    import textwrap
+    import time
+
+    script = tmp_path / "parent.py"
+    script.write_text(
+        textwrap.dedent(
+            """
+            import os, sys, time
+            from thesis_rl.repro.sweep import local_pool
+
+            if __name__ == "__main__":
+                pool = local_pool(1)
+                print(pool.submit(os.getpid).result(), flush=True)
+                pool.submit(time.sleep, 120)
+                time.sleep(120)
+            """
+        )
+    )
+    parent = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True)
+    try:
+        worker = int(parent.stdout.readline())
+        os.kill(worker, 0)  # alive while its parent is
+        parent.send_signal(signal.SIGKILL)
+        parent.wait(10)
+        deadline = time.monotonic() + 15
+        while time.monotonic() < deadline:
+            try:
+                os.kill(worker, 0)
+            except ProcessLookupError:
+                break
+            time.sleep(0.2)
+        else:
+            os.kill(worker, signal.SIGKILL)
+            pytest.fail("the worker outlived its killed parent")
+    finally:
+        parent.kill()

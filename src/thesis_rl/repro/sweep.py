@@ -28,6 +28,7 @@ import dataclasses
 import importlib
 import os
 import sys
+import time
 import traceback
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -214,9 +215,7 @@ def run_sweep(
             _record(report, *_run_task_safe(t))
             bar.update()
     else:
-        import multiprocessing as mp
-
-        with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
+        with local_pool(workers) as pool:
             futures = [pool.submit(_run_task_safe, t) for t in todo]
             for fut in as_completed(futures):
                 out, err = fut.result()
@@ -225,6 +224,34 @@ def run_sweep(
                 bar.set_postfix_str(Path(out).stem)
     bar.close()
     return report
+
+
+def _die_with_parent(parent: int, every: float = 0.5) -> None:
+    """Worker initializer of :func:`local_pool`: a daemon thread that ends the worker once its
+    parent (the sweep's process, pid ``parent``) is gone, so that killing a sweep leaves no
+    worker training on. What a run checkpointed is kept; it resumes from there."""
+    import threading
+
+    def watch() -> None:
+        while True:
+            time.sleep(every)
+            if os.getppid() != parent:
+                os._exit(1)
+
+    threading.Thread(target=watch, daemon=True, name="die-with-parent").start()
+
+
+def local_pool(workers: int) -> ProcessPoolExecutor:
+    """The local backend's pool: ``workers`` spawned processes, each ending with its parent
+    (:func:`_die_with_parent`), as killing ``thesis-rl run --workers N`` should."""
+    import multiprocessing as mp
+
+    return ProcessPoolExecutor(
+        max_workers=workers,
+        mp_context=mp.get_context("spawn"),
+        initializer=_die_with_parent,
+        initargs=(os.getpid(),),
+    )
 
 
 def _run_ray(
