@@ -87,6 +87,27 @@ def test_requests_are_served_together_and_models_move_between_populations():
     assert all(same_model(a, b) for a, b in zip(alone, shared))
 
 
+def test_a_served_population_lives_as_long_as_its_models():
+    """serve_together keeps each group's population for the next fit, and no longer than the
+    models: a finished run's models are freed."""
+    import gc
+    import weakref
+
+    cfg = CONFIGS["table 3.2"]
+    models = [dyn.EnvModel(OBS, ACT, cfg, s) for s in range(2)]
+    for epoch in range(2):
+        FitRequest.serve_together(
+            [FitRequest(m, data(epoch + i, 120)) for i, m in enumerate(models)]
+        )
+        if epoch == 0:
+            first = models[0]._fit_population
+    assert models[1]._fit_population is first  # built once, reused
+    refs = [weakref.ref(m) for m in models]
+    del models, first
+    gc.collect()
+    assert all(r() is None for r in refs)
+
+
 def test_models_that_cannot_share_a_fit_are_refused():
     cfg = CONFIGS["table 3.2"]
     with pytest.raises(ValueError, match="one config"):

@@ -249,17 +249,20 @@ class FitRequest:
         return out
 
 
-_POPULATIONS: dict[tuple[int, ...], ModelPopulation] = {}
-
-
 def _population(models: list[EnvModel]) -> ModelPopulation:
     """The :class:`ModelPopulation` of these models, built once: building one moves every
-    model's buffers into its stack."""
-    key = tuple(id(m) for m in models)
-    pop = _POPULATIONS.get(key)
-    moved = pop is not None and any(  # another population has taken a model's buffers since
-        m.opt.flat.data_ptr() != pop.opt.flat[i].data_ptr() for i, m in enumerate(models)
+    model's buffers into its stack. Each model holds its population (``_fit_population``), so
+    it lives as long as they do, and no longer."""
+    pop = getattr(models[0], "_fit_population", None)
+    same = (
+        pop is not None
+        and len(pop.models) == len(models)
+        and all(a is b for a, b in zip(pop.models, models, strict=True))
+        # no other population has taken a model's buffers since
+        and all(m.opt.flat.data_ptr() == pop.opt.flat[i].data_ptr() for i, m in enumerate(models))
     )
-    if pop is None or moved:
-        pop = _POPULATIONS[key] = ModelPopulation(models)
+    if not same:
+        pop = ModelPopulation(models)
+        for m in models:
+            m._fit_population = pop
     return pop
