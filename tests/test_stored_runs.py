@@ -84,3 +84,13 @@ def test_the_balanced_dsprites_vaegan_is_stored_with_its_metric_scores_or_not_at
         r = load_run(t.out)
         assert r.meta["config"] == wanted and r.meta["seed"] == t.seed
         assert "vaegan_balanced" in set(r.table["representation"])
+
+
+def test_the_dsprites_page_reads_every_metric_variant_but_disentanglement_lib_s_sizes():
+    variants = set(experiments.get("dsprites_metrics").variants("book"))
+    assert set(experiments.DSPRITES_PAGE_METRICS) == variants - {"dlib_sizes"}
+    runs = experiments.stored_runs(
+        "dsprites_metrics", "book", DATA / "dsprites_metrics", variants=["stored_models"]
+    )
+    assert [r.meta["seed"] for r in runs] == list(range(10))
+    assert experiments.stored_runs("dsprites_metrics", "book", DATA / "nowhere") == []

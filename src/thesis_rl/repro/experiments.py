@@ -379,6 +379,30 @@ def tasks(
     ]
 
 
+def stored_runs(
+    name: str,
+    scale: str,
+    folder: str | os.PathLike,
+    variants: Sequence[str] | None = None,
+    required_columns: tuple[str, ...] = (),
+) -> list:
+    """The run files of :func:`tasks` (``name``, ``scale``, ``variants``) that are stored in
+    ``folder``, loaded in the plan's order (:func:`thesis_rl.core.results.load_run`, which
+    names a corrupt file); a run not stored is left out."""
+    from thesis_rl.core.results import load_run
+
+    return [
+        load_run(t.out, required_columns=required_columns)
+        for t in tasks(name, scale, variants=variants, folder=folder)
+        if Path(t.out).exists()
+    ]
+
+
+DSPRITES_PAGE_METRICS = ("stored_models", "longer_vaes", "balanced_vaegan")
+"""The ``dsprites_metrics`` variants scored at the dSprites page's metric sizes (``dlib_sizes``,
+at disentanglement_lib's, is read on its own)."""
+
+
 POPULATION_TASK = "thesis_rl.repro.runners:run_population"
 """The run function of a group task made by :func:`populations`."""
 
