@@ -243,7 +243,7 @@ def _die_with_parent(parent: int, every: float = 0.5) -> None:
 
 def local_pool(workers: int) -> ProcessPoolExecutor:
     """The local backend's pool: ``workers`` spawned processes, each ending with its parent
-    (:func:`_die_with_parent`), as killing ``thesis-rl run --workers N`` should."""
+    (``_die_with_parent``), as killing ``thesis-rl run --workers N`` should."""
     import multiprocessing as mp
 
     return ProcessPoolExecutor(
