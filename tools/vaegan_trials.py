@@ -180,8 +180,8 @@ def trial(overrides: dict, steps: int, heldout: Path) -> dict[str, float]:
 
     from thesis_rl.representation import generative as gen
     from thesis_rl.representation.carracing import to_model_input
-    from thesis_rl.representation.image_quality import summary
     from thesis_rl.representation.latent import FrameDataset, carracing_model_config
+    from thesis_rl.repro import balance
 
     torch.set_num_threads(1)
     train = FrameDataset(heldout, holdout=10, train=True)
@@ -192,11 +192,9 @@ def trial(overrides: dict, steps: int, heldout: Path) -> dict[str, float]:
     t0 = time.perf_counter()
     res = gen.train(cfg, train, seed=0, progress=False)
     x = to_model_input(test.frames[::5])
-    rec = gen.decode(res.model.decoder, gen.encode(res.model.encoder, x))
-    scores = summary(x.transpose(0, 2, 3, 1), rec.transpose(0, 2, 3, 1))
     return {
         "wall_time_s": time.perf_counter() - t0,
-        **{k: scores[k] for k in ("mse_ratio", "speckle_ratio", "edge_fidelity")},
+        **balance.reconstruction_scores(res.model, x),
         **_gan_activity(model, res.history),
     }
 

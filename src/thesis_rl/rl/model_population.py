@@ -256,8 +256,7 @@ def _population(models: list[EnvModel]) -> ModelPopulation:
     pop = getattr(models[0], "_fit_population", None)
     same = (
         pop is not None
-        and len(pop.models) == len(models)
-        and all(a is b for a, b in zip(pop.models, models, strict=True))
+        and pop.models == models  # the same models (EnvModel compares by identity)
         # no other population has taken a model's buffers since
         and all(m.opt.flat.data_ptr() == pop.opt.flat[i].data_ptr() for i, m in enumerate(models))
     )
