@@ -10,9 +10,16 @@ measures only their cost. Also timed here:
 
 - the environment-step limit: ``env.step`` alone on a fixed action sequence;
 - the rollout-bound limit of one run: ``env.step`` plus one policy forward per step;
-- single-seed PPO as a fraction of that limit.
+- single-seed PPO as a fraction of that limit;
+- the update's floor: one minibatch step (gradient and Adam, timed apart) per run, for one run
+  on its own (``ppo_step``) and for K = 1, 10 and 20 stacked runs (``stacked_step`` and
+  ``StackedAdam``). Per run, what a stack still costs is arithmetic that grows with K (Adam
+  sweeps the K × P buffers several times), so these figures bound the ratio a population can
+  reach, whatever its overheads.
 
-    python benchmarks/bench_population.py [--quick]
+    python benchmarks/bench_population.py [--quick | --floor]
+
+``--floor`` times the update's floor only (seconds) and writes ``population_floor.json``.
 
 Writes ``benchmarks/results/population.json`` (``population_quick.json`` with ``--quick``) and
 prints a table.
@@ -130,7 +137,90 @@ def fit_pair(k: int, fits: int = 2, rows: int = 2048) -> dict:
     return {"population": n / t_pop, "separate": n / t_sep, "ratio": t_sep / t_pop}
 
 
+def update_floor(env_id: str, sizes=(1, 10, 20), steps: int = 300) -> dict:
+    """Microseconds per run of one minibatch step (Table 3.2's minibatch of 16) on random rows:
+    ``separate`` is one run's :func:`~thesis_rl.rl.ppo.ppo_step` (gradient and Adam together);
+    for each K, ``gradient`` is :func:`~thesis_rl.rl.ppo.population.stacked_step` and ``adam``
+    the :class:`~thesis_rl.core.optim.StackedAdam` step of K stacked runs, each divided by K.
+    ``ceiling`` is ``separate`` over the stack's sum: the most an update can gain by stacking."""
+    from thesis_rl.rl.ppo.core import ppo_step
+    from thesis_rl.rl.ppo.population import stacked_step
+
+    cfg = dataclasses.replace(ppo.PPOConfig(total_steps=10**6), env_id=env_id)
+    env = ppo.make_env(env_id)
+    d_s, d_a = env.observation_space.shape[0], env.action_space.shape[0]
+    env.close()
+    mb, gen = cfg.minibatch_size, torch.Generator().manual_seed(0)
+
+    def rows(*lead):
+        return torch.randn(*lead, mb, d_s + d_a + 3, generator=gen)
+
+    def split(part):
+        return (
+            part[..., :d_s],
+            part[..., d_s : d_s + d_a],
+            part[..., -3],
+            part[..., -2],
+            part[..., -1],
+        )
+
+    def timed(fn) -> float:
+        for _ in range(20):
+            fn()
+        t0 = cpu()
+        for _ in range(steps):
+            fn()
+        return (cpu() - t0) / steps * 1e6
+
+    runner = ppo.Runner(cfg, 0)
+    one = split(rows())
+    out = {"separate": timed(lambda: ppo_step(runner.agent, runner.opt, *one, cfg))}
+    runner.close()
+    for k in sizes:
+        pop = ppo.Population(cfg, range(k))
+        args = split(rows(k))
+        grad = timed(lambda p=pop, a=args: stacked_step(p.params, p.grads, *a, cfg)) / k
+        adam = timed(pop.opt.step) / k
+        pop.close()
+        out[k] = {"gradient": grad, "adam": adam, "ceiling": out["separate"] / (grad + adam)}
+    return out
+
+
+def floor_main() -> None:
+    torch.set_num_threads(1)
+    out = {
+        "format": "thesis-rl-bench-population-floor",
+        "versions": package_versions(),
+        "cpu_count": os.cpu_count(),
+        "load_avg_at_start": list(os.getloadavg()),
+        "unit": "CPU microseconds per run of one minibatch step",
+        "floor": {e: update_floor(e) for e in ("Hopper-v5", "Pendulum-v1")},
+        "load_avg_at_end": None,
+    }
+    out["load_avg_at_end"] = list(os.getloadavg())
+    atomic_write_text(
+        ROOT / "benchmarks" / "results" / "population_floor.json", json.dumps(out, indent=1)
+    )
+    print_floor(out["floor"])
+
+
+def print_floor(floor: dict) -> None:
+    head = f"{'minibatch step':14s} {'K':>3s} {'gradient':>9s} {'adam':>6s} {'ceiling':>8s}"
+    print(head + "  (µs per run)")
+    for env_id, f in floor.items():
+        print(f"{env_id:14s} {'sep':>3s} {f['separate']:9.0f}")
+        for k, r in f.items():
+            if k != "separate":
+                print(
+                    f"{env_id:14s} {k:3d} {r['gradient']:9.0f} {r['adam']:6.0f} "
+                    f"{r['ceiling']:7.2f}x"
+                )
+
+
 def main() -> None:
+    if "--floor" in sys.argv:
+        floor_main()
+        return
     torch.set_num_threads(1)
     out = {
         "format": "thesis-rl-bench-population",
@@ -157,6 +247,7 @@ def main() -> None:
     runs["dyna_ppo+gate Hopper-v5"] = {k: pair(dyna.ppo, k, dyna) for k in SIZES}
     runs["dyna_ppo model fit (rows/CPU-s)"] = {k: fit_pair(k) for k in SIZES}
     out["runs"] = runs
+    out["update_floor"] = {e: update_floor(e) for e in ("Hopper-v5", "Pendulum-v1")}
     single = runs["ppo Hopper-v5"][1]["separate"]
     out["single_ppo_fraction_of_rollout_limit"] = (
         single / limits["Hopper-v5"]["env_step_and_policy"]
@@ -171,6 +262,7 @@ def main() -> None:
             print(
                 f"{name:26s} {k:3d} {r['population']:11.0f} {r['separate']:9.0f} {r['ratio']:6.2f}"
             )
+    print_floor(out["update_floor"])
     for env_id, lim in limits.items():
         print(
             f"{env_id}: env.step limit {lim['env_step']:.0f}/s, with the policy forward "
