@@ -59,9 +59,21 @@ _GRAD_FORMS = (
 )
 
 
-def _grads(g, x, w, b):
+def _grads(g, x, w, b, need_dx: bool = True):
     """(dx, dw, db) of each run's ``F.linear``: batched forms chosen against autograd of the
-    single run's layer (:func:`thesis_rl.core.stacked.exact_many`)."""
+    single run's layer (:func:`thesis_rl.core.stacked.exact_many`). With ``need_dx`` false (a
+    first layer, whose input needs no gradient) dx is not computed and comes back as None."""
+    if not need_dx:
+        dw, db = exact_many(
+            "linear_grads_wb",
+            _GRAD_FORMS[1:],
+            lambda g, x, w, b: _single_grads(x, w, b, g)[1:],
+            g,
+            x,
+            w,
+            b,
+        )
+        return None, dw, db
     return exact_many(
         "linear_grads", _GRAD_FORMS, lambda g, x, w, b: _single_grads(x, w, b, g), g, x, w, b
     )
@@ -80,8 +92,7 @@ class _Linear(torch.autograd.Function):
     @staticmethod
     def backward(ctx, g):
         x, w, b = ctx.saved_tensors
-        dx, dw, db = _grads(g.contiguous(), x, w, b)
-        return dx if ctx.needs_input_grad[0] else None, dw, db
+        return _grads(g.contiguous(), x, w, b, need_dx=ctx.needs_input_grad[0])
 
 
 def _mlp(p: dict, net: str, x: torch.Tensor, layers: int) -> torch.Tensor:
