@@ -25,7 +25,7 @@ import dataclasses
 import os
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from thesis_rl.core.scale import SCALES, check_scale
 from thesis_rl.repro.settings import (
@@ -52,6 +52,9 @@ from thesis_rl.repro.settings import (
     setting,
 )
 from thesis_rl.repro.sweep import Task
+
+if TYPE_CHECKING:
+    from thesis_rl.core.results import Run
 
 Variants = Callable[[str], dict[str, dict[str, Any]]]
 
@@ -385,7 +388,7 @@ def stored_runs(
     folder: str | os.PathLike,
     variants: Sequence[str] | None = None,
     required_columns: tuple[str, ...] = (),
-) -> list:
+) -> list[Run]:
     """The run files of :func:`tasks` (``name``, ``scale``, ``variants``) that are stored in
     ``folder``, loaded in the plan's order (:func:`thesis_rl.core.results.load_run`, which
     names a corrupt file); a run not stored is left out."""
