@@ -43,6 +43,8 @@ sys.path.insert(0, str(ROOT / "src"))
 from thesis_rl.core.results import atomic_write_text, package_versions  # noqa: E402
 from thesis_rl.rl import dyna_ppo, ppo  # noqa: E402
 
+if set(sys.argv[1:]) - {"--quick", "--floor"} and __name__ == "__main__":
+    sys.exit(__doc__)
 QUICK = "--quick" in sys.argv
 SIZES = (1, 4) if QUICK else (1, 4, 10)
 UPDATES = 1 if QUICK else 2

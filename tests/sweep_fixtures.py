@@ -25,3 +25,19 @@ def count(params, seed, out):
 def writes_nothing(params, seed, out):
     """Finishes without writing its run file (a bug the sweep must report, not count as done)."""
     Path(params["log"]).touch()
+
+
+def threads(params, seed, out):
+    """Write a run file holding the torch and BLAS thread counts the run was given."""
+    import torch
+    from threadpoolctl import threadpool_info
+
+    blas = [i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"]
+    save_run(
+        out,
+        {"torch": [torch.get_num_threads()], "blas": [max(blas, default=1)]},
+        config=dict(params),
+        seed=seed,
+        scale="smoke",
+        command="sweep_fixtures.threads",
+    )

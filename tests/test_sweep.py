@@ -203,3 +203,13 @@ def test_a_local_worker_ends_when_its_sweep_process_is_killed(tmp_path):
             pytest.fail("the worker outlived its killed parent")
     finally:
         parent.kill()
+
+
+def test_a_worker_runs_on_one_torch_and_one_blas_thread(tmp_path):
+    """An idle OpenBLAS thread spins: a run gets one BLAS thread as well as one torch thread,
+    whatever the machine's core count (the worker starts with the library defaults)."""
+    task = Task("sweep_fixtures:threads", 0, {}, tmp_path / "threads.json")
+    report = run_sweep([task], workers=1, progress=False)
+    assert not report.failed
+    table = load_run(task.out).table
+    assert list(table["torch"]) == [1] and list(table["blas"]) == [1]

@@ -57,7 +57,10 @@ def limit_threads(n: int = 1) -> None:
     One frame at a time gains nothing from threads, and processes that each start one BLAS
     thread per core spin against one another: on this book's 2-core machine, two CarRacing
     agents running side by side took about 28 ms per decision each (9 ms alone) until each
-    was limited to one thread (9-11 ms each). CarRacing's rollout workers and the command-line
+    was limited to one thread (9-11 ms each). An idle OpenBLAS thread also spins: NumPy's
+    frame downsampling (one matrix product a decision) cost 2.2 ms of CPU a frame with two
+    BLAS threads and 0.5 ms with one, with the same bits. Every run of ``thesis-rl run``
+    (:func:`thesis_rl.repro.sweep.run_task`), CarRacing's rollout workers and the command-line
     runs of :mod:`thesis_rl.representation.latent` call this
     (``thesis_rl.representation.carracing.limit_threads`` is this function); a notebook that runs
     one agent at a time need not.

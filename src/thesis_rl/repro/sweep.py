@@ -83,10 +83,11 @@ def is_done(task: Task) -> bool:
 
 
 def run_task(task: Task) -> str:
-    """Run one task in this process (one torch thread) and return its run-file path."""
-    import torch
+    """Run one task in this process (one torch thread, one BLAS thread) and return its
+    run-file path."""
+    from thesis_rl.core.seeding import limit_threads
 
-    torch.set_num_threads(1)
+    limit_threads(1)
     resolve(task.experiment)(dict(task.params), int(task.seed), Path(task.out))
     if not is_done(task):
         raise RuntimeError(
