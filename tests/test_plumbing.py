@@ -585,3 +585,21 @@ def test_a_checks_badge_reads_passes_or_fails(tmp_path):
     page = scorecard.html(tmp_path)
     assert ">passes</span>" in page and ">fails</span>" in page
     assert ">reproduced</span>" in page  # the thesis claim keeps the verdict's own word
+
+
+def test_a_population_run_counts_its_share_of_the_core(tmp_path):
+    """K runs of a population share one process: each counts a K-th of its wall time."""
+    kw = dict(config={}, seed=0, scale="smoke", wall_time_s=600.0)
+    alone = results.save_run(tmp_path / "alone.json", {"x": [1]}, **kw)
+    pooled = results.save_run(
+        tmp_path / "pooled.json",
+        {"x": [1]},
+        **kw,
+        extra={"runner": {"mode": "population", "size": 4}},
+    )
+    unknown = results.save_run(
+        tmp_path / "unknown.json", {"x": [1]}, config={}, seed=0, scale="smoke"
+    )
+    assert results.load_run(alone).cpu_share_s == 600.0
+    assert results.load_run(pooled).cpu_share_s == 150.0
+    assert results.load_run(unknown).cpu_share_s is None

@@ -203,6 +203,19 @@ class Run:
 
         return pd.DataFrame(self.table)
 
+    @property
+    def cpu_share_s(self) -> float | None:
+        """Seconds of one core that this run took: its ``wall_time_s`` (None if not recorded),
+        divided by the population's size where a population produced it (``runner`` meta
+        ``{"mode": "population", "size": K}``). The K runs of a population share one
+        process on one core, and each records that process's elapsed time."""
+        wall = self.meta.get("wall_time_s")
+        if wall is None:
+            return None
+        runner = self.meta.get("runner") or {}
+        size = runner.get("size", 1) if runner.get("mode") == "population" else 1
+        return float(wall) / int(size)
+
 
 def save_run(
     path: str | os.PathLike,
