@@ -63,20 +63,17 @@ def _grads(g, x, w, b, need_dx: bool = True):
     """(dx, dw, db) of each run's ``F.linear``: batched forms chosen against autograd of the
     single run's layer (:func:`thesis_rl.core.stacked.exact_many`). With ``need_dx`` false (a
     first layer, whose input needs no gradient) dx is not computed and comes back as None."""
-    if not need_dx:
-        dw, db = exact_many(
-            "linear_grads_wb",
-            _GRAD_FORMS[1:],
-            lambda g, x, w, b: _single_grads(x, w, b, g)[1:],
-            g,
-            x,
-            w,
-            b,
-        )
-        return None, dw, db
-    return exact_many(
-        "linear_grads", _GRAD_FORMS, lambda g, x, w, b: _single_grads(x, w, b, g), g, x, w, b
+    skip = 0 if need_dx else 1
+    out = exact_many(
+        "linear_grads" if need_dx else "linear_grads_wb",
+        _GRAD_FORMS[skip:],
+        lambda g, x, w, b: _single_grads(x, w, b, g)[skip:],
+        g,
+        x,
+        w,
+        b,
     )
+    return out if need_dx else (None, *out)
 
 
 class _Linear(torch.autograd.Function):
