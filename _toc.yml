@@ -26,4 +26,5 @@ parts:
     chapters:
       - file: book/references
       - file: book/api
+      - file: book/running
       - file: book/exec_status
