@@ -41,3 +41,33 @@ def threads(params, seed, out):
         scale="smoke",
         command="sweep_fixtures.threads",
     )
+
+
+def slow(params, seed, out):
+    """:func:`count`, after touching ``params['started']`` and sleeping ``params['sleep']`` s
+    (a run that a second process can find in progress)."""
+    import time
+
+    Path(params["started"]).touch()
+    time.sleep(float(params["sleep"]))
+    count(params, seed, out)
+
+
+def with_weights(params, seed, out):
+    """:func:`count`, plus a model's weights ``<stem>.pt`` that the run file names, with their
+    checksum (as a trained encoder's run file does)."""
+    from thesis_rl.core.results import file_sha256
+
+    with open(params["log"], "a") as fh:
+        fh.write(f"{seed}\n")
+    weights = Path(out).with_suffix(".pt")
+    weights.write_bytes(bytes([seed]) * 64)
+    save_run(
+        out,
+        {"x": [seed]},
+        config=dict(params),
+        seed=seed,
+        scale="smoke",
+        command="sweep_fixtures.with_weights",
+        extra={"weights": weights.name, "weights_sha256": file_sha256(weights)},
+    )

@@ -39,6 +39,8 @@ from typing import Any
 
 import numpy as np
 
+from thesis_rl.core.schema import RUN_FILE_MAX_BYTES, InvalidFile, check, read_json
+
 FORMAT = "thesis-rl-run"
 VERSION = 1
 _TRACKED_PACKAGES = (
@@ -53,8 +55,9 @@ _TRACKED_PACKAGES = (
 )
 
 
-class RunFileError(ValueError):
-    """A run file is missing, truncated, corrupt or of the wrong format."""
+class RunFileError(InvalidFile):
+    """A run file is missing, truncated, corrupt, of the wrong format or does not fit its schema
+    (:data:`thesis_rl.core.schema.RUN_FILE`)."""
 
 
 # ----------------------------------------------------------------------------- atomic writes
@@ -82,11 +85,20 @@ def remove_stale_temporaries(path: str | os.PathLike) -> list[Path]:
     return removed
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
     """Write ``data`` to ``path`` via a temporary file and ``os.replace`` (atomic on POSIX).
 
     The temporary file is ``.<name>.<pid>.<random>.tmp`` in the same folder; temporaries of
-    writers that were killed before they could clean up are removed first."""
+    writers that were killed before they could clean up are removed first. The file gets the
+    permissions of any new file under the process's umask (``mkstemp`` alone would make it
+    0600). A write that fails (a full disk) raises ``OSError`` naming ``path``, and leaves the
+    file that was there before as it was."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     remove_stale_temporaries(path)
@@ -94,11 +106,18 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
         prefix=f".{path.name}.{os.getpid()}.", suffix=".tmp", dir=path.parent
     )
     try:
+        os.fchmod(fd, 0o666 & ~_umask())
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, path)
+    except OSError as exc:
+        Path(tmp).unlink(missing_ok=True)
+        raise OSError(
+            exc.errno,
+            f"cannot write {path} ({exc.strerror or exc}); the file that was there is unchanged",
+        ) from exc
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
@@ -154,6 +173,37 @@ def git_commit(cwd: str | os.PathLike | None = None) -> str | None:
 _START_COMMIT = git_commit()
 """The commit when this process imported the result store, that is, of the code it runs: a long
 run saves its file several commits later, and ``git_commit`` at save time names the later one."""
+
+
+def _portable_arg(arg: str, root: Path) -> str:
+    """``arg`` with a path inside the checkout (alone or as ``--flag=PATH``) made relative."""
+    flag, eq, value = arg.partition("=") if arg.startswith("-") else ("", "", arg)
+    if value.startswith("/"):
+        try:
+            value = Path(value).resolve().relative_to(root).as_posix()
+        except ValueError:
+            pass  # outside the checkout: kept as given
+    return f"{flag}{eq}{value}"
+
+
+def portable_command(argv: list[str] | None = None) -> str:
+    """The command line that ran this process, as a reader can type it in their own checkout:
+    the ``thesis-rl`` script by its name rather than the path of a virtual environment's copy, a
+    module run with ``python -m`` by its module name, and paths inside the checkout relative."""
+    argv = list(sys.argv if argv is None else argv)
+    if not argv:
+        return ""
+    root = project_root().resolve()
+    head = Path(argv[0])
+    if head.name == "thesis-rl":
+        first = "thesis-rl"
+    elif head.suffix == ".py" and "thesis_rl" in head.parts:
+        parts = head.with_suffix("").parts
+        module = ".".join(parts[parts.index("thesis_rl") :]).removesuffix(".__main__")
+        first = f"python -m {module}"
+    else:
+        first = _portable_arg(argv[0], root)
+    return " ".join([first, *(_portable_arg(a, root) for a in argv[1:])])
 
 
 def _jsonable(obj: Any) -> Any:
@@ -246,7 +296,7 @@ def save_run(
             "config": config,
             "seed": seed,
             "scale": scale,
-            "command": command if command is not None else " ".join(sys.argv),
+            "command": command if command is not None else portable_command(),
             "versions": package_versions(),
             "git_commit": git_commit(),
             "git_commit_at_start": _START_COMMIT,
@@ -265,31 +315,38 @@ def save_run(
     return atomic_write_text(path, json.dumps(doc, indent=1, sort_keys=True))
 
 
-def load_run(path: str | os.PathLike, *, required_columns: tuple[str, ...] = ()) -> Run:
-    """Load and validate a run file; any problem raises :class:`RunFileError` naming the file."""
-    path = Path(path)
+def _read_run_file(path: Path) -> dict[str, Any]:
+    """The run file at ``path`` read within bounds and validated against
+    :data:`thesis_rl.core.schema.RUN_FILE`; :class:`RunFileError` naming it otherwise."""
     if not path.is_file():
         raise RunFileError(
             f"{path}: no such run file (produce it with the command named in the chapter)"
         )
     try:
-        doc = json.loads(path.read_text(encoding="utf-8"))
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise RunFileError(
-            f"{path}: not valid JSON, the file is truncated or corrupt ({exc})"
-        ) from exc
-    if not isinstance(doc, dict) or doc.get("format") != FORMAT:
-        raise RunFileError(f"{path}: not a thesis-rl run file (missing format marker {FORMAT!r})")
-    if doc.get("version") != VERSION:
-        raise RunFileError(
-            f"{path}: run-file version {doc.get('version')!r}, this library reads {VERSION}"
-        )
-    for key in ("meta", "table", "sha256"):
-        if key not in doc:
-            raise RunFileError(f"{path}: missing section {key!r}")
+        doc = read_json(path, max_bytes=RUN_FILE_MAX_BYTES, what="run file")
+        if not isinstance(doc, dict) or doc.get("format") != FORMAT:
+            raise RunFileError(
+                f"{path}: not a thesis-rl run file (missing format marker {FORMAT!r})"
+            )
+        if doc.get("version") != VERSION:
+            raise RunFileError(
+                f"{path}: run-file version {doc.get('version')!r}, this library reads {VERSION}"
+            )
+        return check(doc, "run", path, "run file")
+    except RunFileError:
+        raise
+    except InvalidFile as exc:
+        raise RunFileError(str(exc)) from None
+
+
+def load_run(path: str | os.PathLike, *, required_columns: tuple[str, ...] = ()) -> Run:
+    """Load and validate a run file; any problem raises :class:`RunFileError` naming the file.
+
+    The file is read within bounds and checked against its schema
+    (:mod:`thesis_rl.core.schema`), then its checksum and column lengths are checked."""
+    path = Path(path)
+    doc = _read_run_file(path)
     meta, cols = doc["meta"], doc["table"]
-    if not isinstance(cols, dict) or not all(isinstance(v, list) for v in cols.values()):
-        raise RunFileError(f"{path}: table must map column names to lists")
     if _checksum(meta, cols) != doc["sha256"]:
         raise RunFileError(
             f"{path}: checksum mismatch, the file was modified or corrupted after it was written"
@@ -302,6 +359,38 @@ def load_run(path: str | os.PathLike, *, required_columns: tuple[str, ...] = ())
         raise RunFileError(f"{path}: missing required column(s) {missing}; has {sorted(cols)}")
     table = {k: np.asarray([_restore_float(x) for x in v]) for k, v in cols.items()}
     return Run(meta=meta, table=table, path=path)
+
+
+def file_sha256(path: str | os.PathLike) -> str:
+    """The SHA-256 of a file's bytes (of a model's weights, for its run file's
+    ``weights_sha256``)."""
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def artefacts(run: Run) -> dict[Path, str | None]:
+    """The files beside a run file that belong to it: its ``weights`` (a model's ``.pt``),
+    each with its recorded SHA-256 (``None`` where the run file predates the checksum)."""
+    name = run.meta.get("weights")
+    if not name or run.path is None:
+        return {}
+    return {run.path.parent / name: run.meta.get("weights_sha256")}
+
+
+def check_artefacts(run: Run) -> None:
+    """:class:`RunFileError` naming the file if one of :func:`artefacts` is missing or does not
+    match its checksum: the run file alone is not the finished run."""
+    for path, sha in artefacts(run).items():
+        if not path.is_file():
+            raise RunFileError(f"{path}: missing, though its run file {run.path} names it")
+        if sha is not None and file_sha256(path) != sha:
+            raise RunFileError(
+                f"{path}: checksum mismatch with its run file {run.path}; the weights were "
+                "changed or damaged after they were written"
+            )
 
 
 def read_meta(path: str | os.PathLike) -> dict[str, Any]:
@@ -320,13 +409,7 @@ def read_meta(path: str | os.PathLike) -> dict[str, Any]:
 
 @functools.lru_cache(maxsize=4096)
 def _meta(path: str, mtime_ns: int, size: int) -> dict[str, Any]:
-    try:
-        doc = json.loads(Path(path).read_text(encoding="utf-8"))
-    except (OSError, json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise RunFileError(f"{path}: not a readable run file ({exc})") from exc
-    if not isinstance(doc, dict) or doc.get("format") != FORMAT or "meta" not in doc:
-        raise RunFileError(f"{path}: not a thesis-rl run file (missing format marker {FORMAT!r})")
-    return doc["meta"]
+    return _read_run_file(Path(path))["meta"]
 
 
 # ----------------------------------------------------------------------------- checkpoints

@@ -39,7 +39,8 @@ from pathlib import Path
 from typing import Any, Literal
 
 from thesis_rl.core.results import RunFileError, atomic_write_text, project_root, read_meta
-from thesis_rl.core.scale import check_scale
+from thesis_rl.core.scale import check_scale, get_scale
+from thesis_rl.core.schema import CLAIM_MAX_BYTES, ID_PATTERN, InvalidFile, check, read_json
 from thesis_rl.core.stats import Estimate
 
 Kind = Literal["magnitude", "ordering", "shape", "check"]
@@ -114,8 +115,13 @@ class Claim:
     runs: Any = ()  # run files (paths under the project root) -> their git commit ("" unknown)
 
     def __post_init__(self) -> None:
-        if not self.id or any(c.isspace() for c in self.id):
-            raise ValueError(f"claim id must be a non-empty string without spaces, got {self.id!r}")
+        import re
+
+        if not isinstance(self.id, str) or not re.fullmatch(ID_PATTERN, self.id):
+            raise ValueError(
+                f"claim id must be lower-case letters, digits, '_', '.' and '-' (it names the "
+                f"record's file), got {self.id!r}"
+            )
         if self.kind not in KINDS:
             raise ValueError(f"claim kind must be one of {KINDS}, got {self.kind!r}")
         if self.direction not in (1, -1):
@@ -314,6 +320,32 @@ def _with_commits(runs: dict[str, str]) -> dict[str, str]:
     return out
 
 
+BUILD_MARK = ".build"
+"""A file in a claims folder naming the scale of the build that wrote it (``scale=book``)."""
+
+
+def _mark_build(directory: Path) -> None:
+    text = f"scale={get_scale()}\n"
+    mark = directory / BUILD_MARK
+    try:
+        if mark.read_text(encoding="utf-8") == text:
+            return
+    except OSError:
+        pass
+    atomic_write_text(mark, text)
+
+
+def build_scale(directory: str | os.PathLike) -> str | None:
+    """The scale of the build that wrote the records in ``directory`` (``$THESIS_RL_SCALE``
+    when they were recorded), or ``None`` where it was not recorded."""
+    try:
+        text = (Path(directory) / BUILD_MARK).read_text(encoding="utf-8").strip()
+    except OSError:
+        return None
+    scale = text.removeprefix("scale=")
+    return scale if text.startswith("scale=") and scale in ("smoke", "book", "paper") else None
+
+
 def record(claim: Claim, directory: str | os.PathLike | None = None) -> Path:
     """Write ``claim`` (with its computed verdict) to the registry; return the file path.
 
@@ -332,6 +364,7 @@ def record(claim: Claim, directory: str | os.PathLike | None = None) -> Path:
     doc["runs_needed"] = runs_needed_text(claim)
     doc["detectable"] = detectable(claim)
     doc["depends_on_reading"] = claim.depends_on_reading
+    _mark_build(directory)
     return atomic_write_text(
         directory / f"{claim.id}.json", json.dumps(doc, indent=1, sort_keys=True)
     )
@@ -349,8 +382,18 @@ def checks_of(records: list[Claim]) -> dict[str, Claim]:
 
 
 def _load(path: Path) -> Claim:
+    """The record at ``path``, read within bounds and checked against
+    :data:`thesis_rl.core.schema.CLAIM_RECORD`; ``ValueError`` naming the file otherwise."""
     try:
-        doc: dict[str, Any] = json.loads(path.read_text(encoding="utf-8"))
+        doc: dict[str, Any] = check(
+            read_json(path, max_bytes=CLAIM_MAX_BYTES, what="claim record"),
+            "claim",
+            path,
+            "claim record",
+        )
+    except InvalidFile as exc:
+        raise InvalidFile(f"{exc}; re-run the chapter that writes it") from None
+    try:
         for derived in (
             "verdict",
             "verdict_label",
@@ -366,7 +409,7 @@ def _load(path: Path) -> Claim:
         doc["checks"] = tuple(doc.get("checks", ()))
         doc["runs"] = dict(doc.get("runs", {}))
         return Claim(**doc)
-    except (json.JSONDecodeError, KeyError, TypeError, AttributeError, ValueError) as exc:
-        raise ValueError(
+    except (KeyError, TypeError, ValueError) as exc:
+        raise InvalidFile(
             f"{path}: not a valid claim record ({exc}); re-run the chapter that writes it"
         ) from exc

@@ -29,14 +29,20 @@ EXIT_USAGE, EXIT_FAILED = 2, 1
 
 
 def parse_seeds(text: str) -> tuple[int, ...]:
-    """``"0-4"`` -> (0, 1, 2, 3, 4); ``"0,3,7"``; ``"0-2,9"``; ``"5"``. Ranges include both ends."""
-    seeds: list[int] = []
+    """``"0-4"`` -> (0, 1, 2, 3, 4); ``"0,3,7"``; ``"0-2,9"``; ``"5"``. Ranges include both ends.
+
+    Seeds lie in 0 .. 2**32 - 1 (what NumPy and gymnasium seed with), and one call names at
+    most :data:`~thesis_rl.repro.sweep.MAX_TASKS` of them, checked before any is listed."""
+    from thesis_rl.core.schema import SEED_LIMIT
+    from thesis_rl.repro.sweep import MAX_TASKS
+
+    bounds: list[tuple[int, int]] = []
     for part in text.split(","):
         part = part.strip()
         lo, sep, hi = part.partition("-")
         try:
-            a = int(lo)
-            b = int(hi) if sep else a
+            a = int(lo) if len(lo) <= 20 else SEED_LIMIT
+            b = (int(hi) if len(hi) <= 20 else SEED_LIMIT) if sep else a
         except ValueError:
             raise argparse.ArgumentTypeError(
                 f"invalid seeds {text!r}: use N, A-B (inclusive) or a comma list "
@@ -44,7 +50,17 @@ def parse_seeds(text: str) -> tuple[int, ...]:
             ) from None
         if a < 0 or b < a:
             raise argparse.ArgumentTypeError(f"invalid seed range {part!r}: need 0 <= A <= B")
-        seeds.extend(range(a, b + 1))
+        if b >= SEED_LIMIT:
+            raise argparse.ArgumentTypeError(
+                f"invalid seed {part!r}: seeds go from 0 to 2**32 - 1 = {SEED_LIMIT - 1}"
+            )
+        bounds.append((a, b))
+    count = sum(b - a + 1 for a, b in bounds)
+    if count > MAX_TASKS:
+        raise argparse.ArgumentTypeError(
+            f"seeds {text!r} name {count:,} seeds; one call runs at most {MAX_TASKS:,}"
+        )
+    seeds = [s for a, b in bounds for s in range(a, b + 1)]
     if len(set(seeds)) != len(seeds):
         raise argparse.ArgumentTypeError(f"seeds {text!r} name a seed twice")
     return tuple(seeds)
@@ -106,6 +122,26 @@ def _grid_arguments(p: argparse.ArgumentParser) -> None:
         help="print the runs and whether each is done; run nothing",
     )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--wait",
+        action="store_true",
+        help="wait for a run that another process is doing, instead of skipping it",
+    )
+
+
+def version_text() -> str:
+    """``thesis-rl 0.1.0 (commit abc1234)``: the package's version, and the checkout's commit
+    where it runs from one."""
+    from importlib import metadata
+
+    from thesis_rl.core.results import git_commit
+
+    try:
+        version = metadata.version("thesis-rl")
+    except metadata.PackageNotFoundError:
+        version = "unknown"
+    commit = git_commit()
+    return f"thesis-rl {version}" + (f" (commit {commit[:12]})" if commit else "")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -114,6 +150,7 @@ def build_parser() -> argparse.ArgumentParser:
         description=__doc__.split("\n")[0],
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
+    parser.add_argument("--version", action="version", version=version_text())
     sub = parser.add_subparsers(dest="command", required=True, metavar="{list,run,sweep,claims}")
     p_list = sub.add_parser("list", help="the experiments, their variants and default seeds")
     p_list.add_argument("--scale", choices=SCALES, default=None)
@@ -216,11 +253,17 @@ def _run_grid(tasks, args, backend: str = "local", address: str | None = None) -
             f"as {len(tasks)} processes (populations of up to {args.population})", file=sys.stderr
         )
     report = run_sweep(
-        tasks, workers=args.workers, progress=not args.quiet, backend=backend, address=address
+        tasks,
+        workers=args.workers,
+        progress=not args.quiet,
+        backend=backend,
+        address=address,
+        wait=getattr(args, "wait", False),
     )
+    busy = f", busy elsewhere {len(report.busy)}" if report.busy else ""
     print(
         f"finished {len(report.finished)}, skipped {len(report.done_before)}, "
-        f"failed {len(report.failed)}"
+        f"failed {len(report.failed)}{busy}"
     )
     for out, err in sorted(report.failed.items()):
         last = err.strip().splitlines()[-1] if err.strip() else "unknown error"
@@ -246,7 +289,14 @@ def cmd_sweep(args) -> int:
     )
 
 
+def _newest_record(d: Path) -> float:
+    return max((p.stat().st_mtime for p in d.glob("*.json")), default=0.0)
+
+
 def _claims_dir(arg: str | None) -> Path:
+    """The claims folder to read: ``--dir``, else ``$THESIS_RL_CLAIMS_DIR``, else of the folders
+    that builds write (``./_claims``, ``build/claims`` of ``make test``, ``_build/claims/<key>/``
+    of ``make book``) the one whose newest record is the most recent."""
     from thesis_rl.core.results import project_root
     from thesis_rl.repro.claims import ENV_VAR
 
@@ -254,15 +304,29 @@ def _claims_dir(arg: str | None) -> Path:
         return Path(arg)
     if os.environ.get(ENV_VAR):
         return Path(os.environ[ENV_VAR])
-    candidates = [Path.cwd() / "_claims", Path.cwd() / "build" / "claims"]
-    for build in (Path.cwd() / "_build" / "claims", project_root() / "_build" / "claims"):
-        # the book build keys its records by library version: _build/claims/<key>/; newest first
-        keyed = [d for d in build.glob("*/") if any(d.glob("*.json"))] if build.is_dir() else []
-        candidates += [build, *sorted(keyed, key=lambda d: d.stat().st_mtime, reverse=True)]
-    for d in candidates:
-        if d.is_dir() and any(d.glob("*.json")):
-            return d
-    return Path.cwd() / "_claims"
+    candidates = []
+    for base in dict.fromkeys((Path.cwd(), project_root())):
+        candidates += [base / "_claims", base / "build" / "claims", base / "_build" / "claims"]
+        keyed = base / "_build" / "claims"
+        candidates += [d for d in keyed.glob("*/")] if keyed.is_dir() else []
+    found = [d for d in candidates if d.is_dir() and any(d.glob("*.json"))]
+    if not found:
+        return Path.cwd() / "_claims"
+    return max(found, key=_newest_record)
+
+
+def _build_line(directory: Path, recs) -> str:
+    """The first line of ``thesis-rl claims``: which build's records it read."""
+    import time as _time
+    from collections import Counter
+
+    from thesis_rl.repro.claims import build_scale
+
+    scale = build_scale(directory)
+    when = _time.strftime("%Y-%m-%d %H:%M", _time.localtime(_newest_record(directory)))
+    runs = ", ".join(f"{n} at {s}" for s, n in sorted(Counter(c.scale for c in recs).items()))
+    built = f"a {scale}-scale build" if scale else "a build of unrecorded scale"
+    return f"claims of {built}, written {when}, from {directory} (their runs: {runs})"
 
 
 def cmd_claims(args) -> int:
@@ -280,6 +344,7 @@ def cmd_claims(args) -> int:
             file=sys.stderr,
         )
         return EXIT_FAILED
+    print(_build_line(directory, recs), file=sys.stderr if args.format != "table" else sys.stdout)
     if args.format != "table":
         from thesis_rl.repro import scorecard
 
@@ -297,10 +362,7 @@ def cmd_claims(args) -> int:
     )
     checks = claims.checks_of(recs)
     counts = Counter(claims.verdict(c, checks) for c in recs)
-    print(
-        f"{len(recs)} claims from {directory}: "
-        + ", ".join(f"{n} {v}" for v, n in sorted(counts.items()))
-    )
+    print(f"{len(recs)} claims: " + ", ".join(f"{n} {v}" for v, n in sorted(counts.items())))
     chapter = None
     for c in recs:
         ch = c.id.split(".")[0]
@@ -337,6 +399,11 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)  # bad flags: argparse prints usage and exits with 2
     try:
         return COMMANDS[args.command](args)
+    except BrokenPipeError:
+        # the reader stopped reading (`thesis-rl list | head -3`): stop quietly, as cat does
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 0
     except MissingDependency as exc:
         print(f"thesis-rl: {exc}", file=sys.stderr)
         return EXIT_USAGE

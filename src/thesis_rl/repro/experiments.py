@@ -28,6 +28,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from thesis_rl.core.scale import SCALES, check_scale
+from thesis_rl.core.schema import SEED_LIMIT
 from thesis_rl.repro.settings import (
     ARMS,
     DECIDING_ARMS,
@@ -51,7 +52,7 @@ from thesis_rl.repro.settings import (
     names,
     setting,
 )
-from thesis_rl.repro.sweep import Task
+from thesis_rl.repro.sweep import MAX_TASKS, Task
 
 if TYPE_CHECKING:
     from thesis_rl.core.results import Run
@@ -79,6 +80,9 @@ class Experiment:
     population: str | None = None
     """``"module:function"`` run as ``fn(params, seeds, outs)``: several seeds of one variant in
     one process (``thesis-rl run --population K``), each run equal to its separate run"""
+    output_mb: float = 30.0
+    """about how much disk one run needs at most, its checkpoint and model included (the sweep
+    checks the free disk against it before it starts)"""
 
     def default_seeds(self, scale: str, variant: str) -> tuple[int, ...]:
         if self.variant_seeds is not None:
@@ -180,6 +184,7 @@ REGISTRY: dict[str, Experiment] = {
         "tabular Dyna-Q on the Dyna maze, n = 0, 5, 50 planning steps",
         dyna_maze_variants,
         {"smoke": (0, 1), "book": tuple(range(10)), "paper": tuple(range(30))},
+        output_mb=1,
     ),
     "ppo": Experiment(
         "thesis_rl.repro.runners:run_ppo",
@@ -244,6 +249,7 @@ REGISTRY: dict[str, Experiment] = {
         },
         {"smoke": (0, 1), "book": tuple(range(10)), "paper": tuple(range(10))},
         variant_seeds=dsprites_metrics_seeds,
+        output_mb=5,
     ),
     "carracing_rollouts": Experiment(
         "thesis_rl.repro.runners:run_carracing_rollouts",
@@ -251,6 +257,7 @@ REGISTRY: dict[str, Experiment] = {
         "random-policy CarRacing-v3 rollouts (64 x 64 frames, car state) for the encoders",
         lambda scale: {"random_policy": {}},
         {"smoke": (0,), "book": (0,), "paper": (0,)},
+        output_mb=1000,
     ),
     "carracing_models": Experiment(
         "thesis_rl.repro.runners:run_carracing_model",
@@ -305,6 +312,7 @@ REGISTRY: dict[str, Experiment] = {
         "static vs entropy-adaptive learning rates on the flipping bandit",
         lambda scale: {"fig5_3": {}},
         {"smoke": (0,), "book": (0,), "paper": (0,)},
+        output_mb=1,
     ),
     "changing_maze": Experiment(
         "thesis_rl.repro.runners:run_changing_maze",
@@ -312,6 +320,7 @@ REGISTRY: dict[str, Experiment] = {
         "Dyna-Q, Dyna-Q+ and the entropy-adaptive rate on the blocking and shortcut mazes",
         lambda scale: {task: {"task": task} for task in names("maze")},
         {"smoke": (0,), "book": (0,), "paper": (0,)},
+        output_mb=2,
     ),
 }
 """Experiment name -> :class:`Experiment`."""
@@ -367,8 +376,15 @@ def tasks(
         )
     given = None if seeds is None else tuple(seeds)
     for s in given or ():
-        if not isinstance(s, int) or isinstance(s, bool) or s < 0:
-            raise ValueError(f"seeds must be non-negative integers, got {s!r}")
+        if not isinstance(s, int) or isinstance(s, bool) or not 0 <= s < SEED_LIMIT:
+            raise ValueError(f"seeds must be integers from 0 to 2**32 - 1, got {s!r}")
+    per_variant = (
+        len(given) if given is not None else max(len(exp.default_seeds(scale, v)) for v in chosen)
+    )
+    if per_variant * len(chosen) > MAX_TASKS:
+        raise ValueError(
+            f"{per_variant * len(chosen):,} runs of {name!r} in one call; at most {MAX_TASKS:,}"
+        )
     where = Path(folder) if folder is not None else Path(out_dir) / name
     return [
         Task(
@@ -376,6 +392,7 @@ def tasks(
             int(s),
             {**table[v], "variant": v, "scale": scale, "experiment": name},
             run_file(where, v, scale, s),
+            exp.output_mb,
         )
         for v in chosen
         for s in (given if given is not None else exp.default_seeds(scale, v))

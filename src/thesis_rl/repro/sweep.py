@@ -35,7 +35,11 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Any
 
-from thesis_rl.core.results import RunFileError, load_run
+from thesis_rl.core.results import RunFileError, check_artefacts, load_run
+
+MAX_TASKS = 10_000
+"""The most runs one call plans: more is a typing slip (``--seeds 0-50000000``), refused before
+anything is planned."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -49,7 +53,10 @@ class Task:
     params: Mapping[str, Any]
     """JSON-able keyword parameters of the experiment"""
     out: str | os.PathLike
-    """the run file the experiment writes (its existence marks the task done)"""
+    """the run file the experiment writes (it and the files it names mark the task done)"""
+    expected_mb: float = 1.0
+    """about how much disk the run needs (run file, checkpoint, model), checked before it
+    starts"""
 
     @property
     def name(self) -> str:
@@ -74,31 +81,92 @@ def resolve(experiment: str) -> Callable[..., Any]:
 
 
 def is_done(task: Task) -> bool:
-    """True if the task's run file exists and validates (a corrupt one counts as not done)."""
+    """True if the task's run file exists and validates, and every file it names (a model's
+    weights, with their checksum) is there and matches: a corrupt run file, or one whose weights
+    are gone, counts as not done."""
     try:
-        load_run(task.out)
+        check_artefacts(load_run(task.out))
     except RunFileError:
         return False
     return True
 
 
-def run_task(task: Task) -> str:
+def checkpoints(task: Task) -> list[Path]:
+    """Where a task's run checkpoints: ``<run file>.ckpt`` (PPO, Dyna-PPO, dSprites) or
+    ``<stem>.ckpt`` (a CarRacing model)."""
+    out = Path(task.out)
+    return [Path(f"{out}.ckpt"), out.with_suffix(".ckpt")]
+
+
+def remove_finished_checkpoints(task: Task) -> list[Path]:
+    """Delete the checkpoints of a task that is done (a run killed between writing its run file
+    and removing its checkpoint, or a population member finished before its population was
+    resumed with fewer members); returns what it removed."""
+    if not is_done(task):
+        return []
+    removed = [p for p in checkpoints(task) if p.is_file()]
+    for p in removed:
+        p.unlink(missing_ok=True)
+    return removed
+
+
+class TaskBusy(RuntimeError):
+    """Another process holds the task's lock: it is running that task now."""
+
+
+def lock_path(out: str | os.PathLike) -> Path:
+    """The lock file of the run that writes ``out``: ``.<name>.lock`` beside it."""
+    out = Path(out)
+    return out.with_name(f".{out.name}.lock")
+
+
+def _outs(task: Task) -> list[Path]:
+    """Every run file a task writes (a population's group task writes several)."""
+    return [Path(o) for o in task.params.get("outs", [task.out])]
+
+
+def run_task(task: Task, wait: bool = False) -> str:
     """Run one task in this process (one torch thread, one BLAS thread) and return its
-    run-file path."""
+    run-file path.
+
+    The task holds a lock on each of its run files while it runs (``filelock``), so two
+    processes never do the same run: a second one raises :class:`TaskBusy` at once, or with
+    ``wait`` waits for the first and then finds the task done."""
+    from filelock import FileLock, Timeout
+
     from thesis_rl.core.seeding import limit_threads
 
-    limit_threads(1)
-    resolve(task.experiment)(dict(task.params), int(task.seed), Path(task.out))
-    if not is_done(task):
-        raise RuntimeError(
-            f"{task.experiment} finished without writing a valid run file {task.out}"
-        )
-    return str(task.out)
-
-
-def _run_task_safe(task: Task) -> tuple[str, str | None]:
+    locks = [FileLock(lock_path(o)) for o in _outs(task)]
+    held = []
     try:
-        return run_task(task), None
+        for lock in locks:
+            try:
+                lock.acquire(timeout=-1 if wait else 0)
+            except Timeout:
+                raise TaskBusy(
+                    f"{task.out}: another process is running this run now; skipped "
+                    "(--wait waits for it)"
+                ) from None
+            held.append(lock)
+        if all(is_done(dataclasses.replace(task, out=o)) for o in _outs(task)):
+            return str(task.out)  # finished by the process we waited for
+        limit_threads(1)
+        resolve(task.experiment)(dict(task.params), int(task.seed), Path(task.out))
+        if not is_done(task):
+            raise RuntimeError(
+                f"{task.experiment} finished without writing a valid run file {task.out}"
+            )
+        return str(task.out)
+    finally:
+        for lock in reversed(held):
+            lock.release()
+
+
+def _run_task_safe(task: Task, wait: bool = False) -> tuple[str, str | None]:
+    try:
+        return run_task(task, wait), None
+    except TaskBusy as exc:
+        return str(task.out), f"BUSY {exc}"
     except Exception:  # reported by the parent; one failed run must not stop the grid
         return str(task.out), traceback.format_exc()
 
@@ -119,12 +187,39 @@ def check_writable(tasks: Sequence[Task]) -> None:
             ) from exc
 
 
+def check_space(tasks: Sequence[Task]) -> None:
+    """``OSError`` before any work if a task's folder lacks the disk its runs need (their
+    ``expected_mb`` added up per folder), so that a full disk fails here and not at the save."""
+    import shutil
+
+    need: dict[Path, float] = {}
+    for t in tasks:
+        folder = Path(t.out).parent
+        need[folder] = need.get(folder, 0.0) + float(t.expected_mb)
+    for folder, mb in sorted(need.items()):
+        free = shutil.disk_usage(folder).free / 2**20
+        if free < mb:
+            raise OSError(
+                f"not enough disk for the runs in {folder}: {free:,.0f} MB free, they need "
+                f"about {mb:,.0f} MB; free some space or choose another --out-dir "
+                "(nothing was run)"
+            )
+
+
 def set_aside_corrupt(task: Task) -> Path | None:
     """Move a task's existing but unreadable run file to ``<name>.corrupt`` (``.corrupt.1``, ... if
-    taken) so that the rerun does not overwrite the evidence; returns the new path, or ``None``."""
+    taken) so that the rerun does not overwrite the evidence; returns the new path, or ``None``.
+
+    A run file that validates but whose weights are missing stays where it is: the rerun
+    trains the model again (from its checkpoint, if any) and writes both."""
     path = Path(task.out)
-    if not path.exists() or is_done(task):
+    if not path.exists():
         return None
+    try:
+        load_run(path)
+        return None
+    except RunFileError:
+        pass
     aside = path.with_name(path.name + ".corrupt")
     n = 0
     while aside.exists():
@@ -141,6 +236,8 @@ class SweepReport:
     failed: dict[str, str]
     set_aside: dict[str, str] = dataclasses.field(default_factory=dict)
     """corrupt run files found before the sweep: run file -> where it was moved"""
+    busy: list[str] = dataclasses.field(default_factory=list)
+    """runs skipped because another process was running them"""
 
     def raise_for_failures(self) -> None:
         if self.failed:
@@ -155,7 +252,10 @@ BACKENDS = ("local", "ray")
 
 
 def _record(report: SweepReport, out: str, err: str | None) -> None:
-    if err:
+    if err and err.startswith("BUSY "):
+        report.busy.append(out)
+        print(err.removeprefix("BUSY "), file=sys.stderr)
+    elif err:
         report.failed[out] = err
     else:
         report.finished.append(out)
@@ -168,6 +268,7 @@ def run_sweep(
     progress: bool = True,
     backend: str = "local",
     address: str | None = None,
+    wait: bool = False,
 ) -> SweepReport:
     """Run every task that is not done yet, ``workers`` processes at a time (default: all cores).
 
@@ -176,6 +277,9 @@ def run_sweep(
     task reruns. A failing task is reported and the others go on.
     ``backend="ray"`` runs them as Ray tasks, on the cluster at ``address`` if given (e.g.
     ``"auto"`` or ``"ray://head:10001"``), else on a local Ray instance with ``workers`` CPUs.
+    The free disk is checked against the runs' needs first (:func:`check_space`); the
+    checkpoints of finished runs are removed; a run that another process is doing is skipped
+    (reported in ``busy``), or waited for with ``wait``.
     """
     if backend not in BACKENDS:
         raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
@@ -185,6 +289,8 @@ def run_sweep(
         not isinstance(workers, int) or isinstance(workers, bool) or workers < 1
     ):
         raise ValueError(f"workers must be a positive integer, got {workers!r}")
+    if len(tasks) > MAX_TASKS:
+        raise ValueError(f"{len(tasks):,} runs in one call; at most {MAX_TASKS:,}")
     for t in tasks:
         resolve(t.experiment)  # fail fast on a bad name, before any work starts
     names = [str(t.out) for t in tasks]
@@ -192,6 +298,11 @@ def run_sweep(
         raise ValueError("two tasks write the same run file")
     check_writable(tasks)
     todo = [t for t in tasks if not is_done(t)]
+    for t in tasks:
+        if t not in todo:
+            for p in remove_finished_checkpoints(t):
+                print(f"{p}: checkpoint of a finished run removed", file=sys.stderr)
+    check_space(todo)
     report = SweepReport(
         done_before=[str(t.out) for t in tasks if t not in todo], finished=[], failed={}
     )
@@ -210,14 +321,14 @@ def run_sweep(
 
     bar = tqdm(total=len(todo), desc="runs", disable=not progress, file=sys.stderr)
     if backend == "ray":
-        _run_ray(todo, workers, address, report, bar)
+        _run_ray(todo, workers, address, report, bar, wait)
     elif workers == 1:
         for t in todo:
-            _record(report, *_run_task_safe(t))
+            _record(report, *_run_task_safe(t, wait))
             bar.update()
     else:
         with local_pool(workers) as pool:
-            futures = [pool.submit(_run_task_safe, t) for t in todo]
+            futures = [pool.submit(_run_task_safe, t, wait) for t in todo]
             for fut in as_completed(futures):
                 out, err = fut.result()
                 _record(report, out, err)
@@ -256,7 +367,12 @@ def local_pool(workers: int) -> ProcessPoolExecutor:
 
 
 def _run_ray(
-    todo: Sequence[Task], workers: int, address: str | None, report: SweepReport, bar
+    todo: Sequence[Task],
+    workers: int,
+    address: str | None,
+    report: SweepReport,
+    bar,
+    wait: bool = False,
 ) -> None:
     """The Ray backend: one ``num_cpus=1`` Ray task per run, results collected as they finish."""
     from thesis_rl.core.optional import require
@@ -279,7 +395,7 @@ def _run_ray(
         ray.init(address=address, **kw)
     try:
         remote = ray.remote(num_cpus=1, max_retries=0)(_run_task_safe)
-        refs = {remote.remote(t): t for t in todo}
+        refs = {remote.remote(t, wait): t for t in todo}
         pending = list(refs)
         while pending:
             ready, pending = ray.wait(pending, num_returns=1)
