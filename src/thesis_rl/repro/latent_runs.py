@@ -12,13 +12,13 @@ from __future__ import annotations
 
 import dataclasses
 import os
-import sys
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from thesis_rl.core.results import portable_command
 from thesis_rl.representation import generative as gen
 from thesis_rl.representation.carracing import CarRacingConfig
 from thesis_rl.representation.latent import (
@@ -535,6 +535,6 @@ def train_model(
         checkpoint_every=checkpoint_every,
         progress=progress,
         scale=scale,
-        command=command or " ".join(sys.argv),
+        command=command or portable_command(),
         heldout=heldout,
     )

@@ -97,7 +97,14 @@ def run_ppo(params: Mapping[str, Any], seed: int, out: Path) -> None:
     from thesis_rl.rl import ppo
 
     cfg = _ppo_config(params)
-    ppo.train(cfg, seed, run_path=out, checkpoint_path=f"{out}.ckpt", scale=params["scale"])
+    ppo.train(
+        cfg,
+        seed,
+        run_path=out,
+        checkpoint_path=f"{out}.ckpt",
+        scale=params["scale"],
+        command=_command("ppo", params, seed),
+    )
     _finish_checkpoint(out)
 
 
@@ -123,6 +130,7 @@ def run_ppo_population(params: Mapping[str, Any], seeds: list[int], outs: list[P
         checkpoint_paths=[f"{o}.ckpt" for o in outs],
         scale=params["scale"],
         progress=False,
+        commands=[_command("ppo", params, s) for s in seeds],
     )
     for out in outs:
         _finish_checkpoint(out)

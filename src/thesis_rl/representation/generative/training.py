@@ -12,7 +12,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from thesis_rl.core.results import load_checkpoint, save_checkpoint
+from thesis_rl.core.results import load_checkpoint, portable_command, save_checkpoint
 from thesis_rl.representation.generative.model import (
     GenerativeConfig,
     Model,
@@ -275,8 +275,6 @@ def train(
         net.eval()
     result = TrainResult(m, history, time.perf_counter() - t0, resumed_at, exact)
     if run_path is not None:
-        import sys
-
         from thesis_rl.core.scale import get_scale
 
         stem = str(run_path)[: -len(".json")] if str(run_path).endswith(".json") else str(run_path)
@@ -285,7 +283,7 @@ def train(
             stem,
             seed=seed,
             scale=get_scale(scale),
-            command=command if command is not None else " ".join(sys.argv),
+            command=command if command is not None else portable_command(),
         )
     return result
 
@@ -298,14 +296,14 @@ def save_trained(
     its meta also names the weights file, lists the steps at which training resumed from a
     checkpoint, ``resumed_at`` ([] for a run never interrupted), and says whether every resume
     was exact, ``exact_resume``)."""
-    from thesis_rl.core.results import save_run
+    from thesis_rl.core.results import file_sha256, save_run
 
     m = result.model
 
     def half(net: nn.Module) -> dict[str, torch.Tensor]:  # float16 halves the file
         return {k: v.half() if v.is_floating_point() else v for k, v in net.state_dict().items()}
 
-    save_checkpoint(
+    weights = save_checkpoint(
         f"{stem}.pt",
         {
             "cfg": dataclasses.asdict(m.cfg),
@@ -324,6 +322,7 @@ def save_trained(
         command=command,
         extra={
             "weights": f"{os.path.basename(stem)}.pt",
+            "weights_sha256": file_sha256(weights),
             "resumed_at": [int(s) for s in result.resumed_at],
             "exact_resume": bool(result.exact_resume),
         },

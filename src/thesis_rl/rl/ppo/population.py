@@ -276,12 +276,14 @@ def train_population(
     progress: bool | None = None,
     scale: str | None = None,
     env_fn: Callable[[], object] | None = None,
+    commands: Sequence[str | None] | None = None,
 ) -> list[PPOResult]:
     """:func:`~thesis_rl.rl.ppo.train` for K seeds in one :class:`Population`.
 
     One run file and one checkpoint per seed, in the formats :func:`train` writes (a run's
     checkpoint resumes it here or in a separate process, exactly). Every seed checkpoints
-    every ``cfg.checkpoint_every`` updates and after its last.
+    every ``cfg.checkpoint_every`` updates and after its last. ``commands``: the command line
+    each run file records (default: this process's).
     """
     from tqdm import tqdm
 
@@ -318,6 +320,7 @@ def train_population(
     bar.close()
     pop.close()
     results = [r.result() for r in pop.runners]
-    for res, path in zip(results, run_paths or []):
-        save_result(path, res, scale, runner={"mode": "population", "size": k})
+    cmds = list(commands) if commands is not None else [None] * k
+    for res, path, cmd in zip(results, run_paths or [], cmds):
+        save_result(path, res, scale, runner={"mode": "population", "size": k}, command=cmd)
     return results

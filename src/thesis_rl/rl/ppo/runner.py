@@ -368,6 +368,7 @@ def train(
     progress: bool | None = None,
     scale: str | None = None,
     env_fn: Callable[[], object] | None = None,
+    command: str | None = None,
 ) -> PPOResult:
     """Train PPO on ``cfg.env_id`` for ``cfg.total_steps`` environment steps (a :class:`Runner`
     loop).
@@ -382,8 +383,10 @@ def train(
     after which the run was resumed, [] if none) and ``exact_resume``. ``checkpoint_path`` saves
     every ``cfg.checkpoint_every`` updates (and after the last) and resumes from an existing
     checkpoint, exactly: a resumed run gives the numbers of an uninterrupted one (all but the
-    wall-clock times). ``progress``: a tqdm bar (default: only on a terminal and not at smoke
-    scale). Single-threaded torch for repeatability.
+    wall-clock times). ``command`` is the command line the run file records (default: this
+    process's, :func:`thesis_rl.core.results.portable_command`). ``progress``: a tqdm bar
+    (default: only on a terminal and not at smoke scale). Single-threaded torch for
+    repeatability.
     """
     from tqdm import tqdm
 
@@ -415,12 +418,17 @@ def train(
     runner.close()
     result = runner.result()
     if run_path is not None:
-        save_result(run_path, result, scale, runner={"mode": "single", "size": 1})
+        save_result(run_path, result, scale, runner={"mode": "single", "size": 1}, command=command)
     return result
 
 
 def save_result(
-    run_path: str | Path, result: PPOResult, scale: str, *, runner: dict[str, Any]
+    run_path: str | Path,
+    result: PPOResult,
+    scale: str,
+    *,
+    runner: dict[str, Any],
+    command: str | None = None,
 ) -> None:
     """The run file of a PPO run (:func:`thesis_rl.core.results.save_run`): the curve, and in
     its meta the episodes, ``resumed_at``, ``exact_resume`` and which ``runner`` produced it
@@ -434,6 +442,7 @@ def save_result(
         seed=result.seed,
         scale=scale,
         wall_time_s=result.wall_time_s,
+        command=command,
         extra={
             "episodes": result.episodes,
             "resumed_at": result.resumed_at,
