@@ -24,7 +24,7 @@ CLAIMS_DIR := $(CURDIR)/build/claims
 # Chapters are the MyST notebooks under book/ (plain pages carry no jupytext header).
 CHAPTERS := $(shell grep -l "format_name: myst" book/*.md 2>/dev/null)
 
-.PHONY: help venv lint test book check chromium bench clean check-python check-ray lab check-lab
+.PHONY: help venv lint test book check chromium bench clean check-python check-ray lab check-lab readme-figure
 
 help:
 	@echo "make book   - create .venv if needed and build the HTML book at THESIS_RL_SCALE (default: book)"
@@ -37,6 +37,7 @@ help:
 	@echo "make lab    - install the 'lab' extra (JupyterLab + jupytext) and open the chapters book/*.md as notebooks;"
 	@echo "              LAB_ARGS=--no-browser passes flags to jupyter lab (THESIS_RL_SCALE=smoke make lab: fast runs)"
 	@echo "make check-lab - install the 'lab' extra; test a chapter opened and saved through JupyterLab, and run headless"
+	@echo "make readme-figure - after make book: the README's picture of the preface's verdicts, from headless Chromium"
 
 venv: $(STAMP)
 
@@ -157,6 +158,11 @@ chromium:
 	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
 	    apt-get update && DEBIAN_FRONTEND=noninteractive apt-get install -y chromium chromium-driver; \
 	  else echo "make check needs Debian's chromium and chromium-driver: sudo apt-get install chromium chromium-driver"; exit 2; fi; fi
+
+# The README's picture of the preface's "Does the thesis hold?", taken of the last make book (at book
+# scale) in the browser check's headless Chromium, with its sidecar (tools/readme_figure.py).
+readme-figure: $(STAMP) chromium
+	$(BIN)/python tools/readme_figure.py
 
 bench: $(BENCH_STAMP)
 	# the reference test that needs the benchmark-only peer (skipped by make test, where it is absent)
