@@ -29,4 +29,9 @@ plotting, validation, optional); the reproduction machinery (claims, scorecard, 
 registry, sweeps, the ``thesis-rl`` command line) is in :mod:`thesis_rl.repro`.
 """
 
+# MKL's reproducible code path for every process of the library, before its first matrix
+# product (thesis_rl.core.seeding.reproducible_blas): a run's bits then do not depend on where
+# in memory its tensors lie, so a population equals its separate runs on AVX-512 CPUs too.
+from thesis_rl.core import seeding as _seeding  # noqa: E402, F401
+
 __version__ = "0.1.0"

@@ -6,15 +6,51 @@ environment's reset and action-space RNGs. It returns a fresh
 ``numpy.random.Generator`` that library code should thread through
 explicitly instead of touching global state. ``limit_threads(n)`` sets the thread
 count that CPU runs are repeatable for, and keeps parallel processes from spinning
-against each other's BLAS threads.
+against each other's BLAS threads. Importing this module fixes the code path of torch's
+matrix library for the process (:func:`reproducible_blas`), so that a run's numbers do not
+depend on where in memory its tensors lie.
 """
 
 from __future__ import annotations
 
+import os
 import random
 from typing import Any
 
 import numpy as np
+
+MKL_BRANCH = "AVX2"
+"""The code path (``MKL_CBWR``) torch's MKL takes in every process of this library, unless
+the environment names another (:func:`reproducible_blas`)."""
+
+
+def reproducible_blas() -> None:
+    """Put torch's MKL in conditional numerical reproducibility mode (``MKL_CBWR``,
+    :data:`MKL_BRANCH`) unless the environment sets a mode already.
+
+    Without it MKL picks its kernels by CPU and, on AVX-512 CPUs, by the memory alignment of
+    the operands: on an AMD EPYC (AVX-512), ``addmm`` of a (43, 16) and a (16, 1)
+    operand (torch 2.13) gave other bits for 208 of the 256 combinations of the two
+    operands' offsets modulo 16 floats (64 bytes), and with ``MKL_CBWR=AVX2`` for none. A run's
+    parameters are views at fixed offsets of one flat buffer, but a population's runs are
+    rows of a (K, P) stack (:class:`thesis_rl.core.optim.StackedAdam`), each at another
+    offset, so the same product of the same numbers differed between a run and its
+    population (a reward model's output, a PPO policy mean), and
+    ``thesis_rl.rl.ppo.Population`` and ``thesis_rl.rl.model_population`` were no longer
+    their separate runs bit for bit (the same tests had passed without it on an AVX2-only
+    CPU). The mode is MKL's AVX2 path, which Intel documents as giving the same bits on every
+    CPU that has AVX2.
+
+    MKL reads ``MKL_CBWR`` once, at its first call in the process (not at ``import torch``),
+    so this runs when this module is first imported, which importing :mod:`thesis_rl` does
+    (and ``thesis_rl.rl.ppo.core``, :mod:`thesis_rl.core.stacked` and
+    :mod:`thesis_rl.rl.model_population`, for readers who load a file by path). A process
+    that multiplied torch matrices before importing the library keeps MKL's default mode.
+    """
+    os.environ.setdefault("MKL_CBWR", MKL_BRANCH)
+
+
+reproducible_blas()
 
 
 def seed_everything(

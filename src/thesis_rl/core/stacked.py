@@ -14,6 +14,8 @@ from collections.abc import Callable
 
 import torch
 
+import thesis_rl.core.seeding  # noqa: F401  (MKL_CBWR: seeding.reproducible_blas)
+
 
 def views(flat: torch.Tensor, shapes: dict[str, torch.Size]) -> dict[str, torch.Tensor]:
     """Named views ``(K, *shape)`` into the rows (K, P) of a flat buffer, in parameter order."""
@@ -42,7 +44,10 @@ def exact(name: str, forms: tuple[Callable, ...], looped: Callable, *operands: t
     random operands of that layout, and the choice is kept. A kernel is a fixed function of the
     layout; two kernels that sum in different orders disagree on most random inputs, so sixteen
     agreements leave a chance of about 2^-16 or less that a mismatch goes unseen (and the tests
-    compare whole runs).
+    compare whole runs). The trials' operands are fresh tensors, aligned as the allocator
+    aligns them, while a run's lie at any offset of its buffers; that a kernel's bits do not
+    depend on the alignment is MKL's reproducible mode
+    (:func:`thesis_rl.core.seeding.reproducible_blas`, which importing this module sets).
     """
     return exact_many(name, (forms,), lambda *ops: (looped(*ops),), *operands)[0]
 

@@ -16,7 +16,10 @@ gives its separate run's numbers **bit for bit**, whole curves included; the tes
 K = 1, for K = 3 on Pendulum and Hopper, for runs with unequal batches, and for a run in
 populations of different sizes. A BLAS that rounds a batched product differently would make the
 runs equal only to float32 rounding; the run file records which runner produced each run
-(``runner``: ``{"mode": "population", "size": K}``).
+(``runner``: ``{"mode": "population", "size": K}``). MKL does, on an AVX-512 CPU, unless it runs
+in its reproducible mode (``MKL_CBWR``, :func:`thesis_rl.core.seeding.reproducible_blas`, set
+when this package is imported): there its bits depend on the operands' memory alignment, which
+differs between a run's own buffer and its row of the population's stack.
 
 Runs whose batches differ in size (Dyna-PPO's simulated transitions) are masked, not truncated:
 at each minibatch index the runs whose minibatch has the same size step together, and a run
