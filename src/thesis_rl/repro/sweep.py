@@ -115,9 +115,16 @@ class TaskBusy(RuntimeError):
 
 
 def lock_path(out: str | os.PathLike) -> Path:
-    """The lock file of the run that writes ``out``: ``.<name>.lock`` beside it."""
-    out = Path(out)
-    return out.with_name(f".{out.name}.lock")
+    """The lock file of the run that writes ``out``: in ``<temp dir>/thesis-rl-locks/``, named
+    by a hash of ``out``'s absolute path, so that run folders hold only runs. It serialises the
+    processes of one machine (on a cluster, the Ray backend gives each run to one worker)."""
+    import hashlib
+    import tempfile
+
+    key = hashlib.sha256(str(Path(out).resolve()).encode("utf-8")).hexdigest()[:32]
+    folder = Path(tempfile.gettempdir()) / "thesis-rl-locks"
+    folder.mkdir(parents=True, exist_ok=True)
+    return folder / f"{key}.lock"
 
 
 def _outs(task: Task) -> list[Path]:
