@@ -93,3 +93,39 @@ def test_bad_rules_are_refused():
         DynaPPOConfig(rejection="maybe")
     with pytest.raises(ValueError, match="gate_share"):
         DynaPPOConfig(gate_share=1.5)
+
+
+# ----------------------------------------------------------------------------- matched random
+def test_the_matched_random_control_keeps_as_many_as_its_gate_within_the_rounds_slots():
+    from thesis_rl.rl.simulation import matched_random
+
+    rng = np.random.default_rng(0)
+    verdict = np.array([True, False, True, False, False, True, False, False])
+    picks = np.stack([matched_random(verdict, 6, rng) for _ in range(2000)])
+    assert (picks.sum(1) == 3).all() and not picks[:, 6:].any()
+    assert np.allclose(picks[:, :6].mean(0), 0.5, atol=0.05)  # uniform over the slots
+    assert not matched_random(np.zeros(4, bool), 4, rng).any()
+
+
+@pytest.mark.parametrize("rejection", ["drop", "resimulate"])
+def test_the_matched_control_keeps_what_its_gate_keeps_but_not_the_same_ones(rejection):
+    cfg, agent, model, obs = tiny(rejection=rejection, max_rejections=50, steps=64)
+    cfg = dataclasses.replace(cfg, parallel_rollouts=8)
+    # a gate that keeps about half, by content: the first coordinate above its median
+    ungated = run(cfg, agent, model, obs, lambda x, s: np.ones(len(x), bool))
+    t = float(np.median(ungated.batch.next_obs.numpy()[:, 0]))
+    gate = lambda x, s: x[:, 0] > t  # noqa: E731
+    plain = run(cfg, agent, model, obs, gate)
+    matched = run(dataclasses.replace(cfg, gate_matched=True), agent, model, obs, gate)
+    assert plain.batch is not None and matched.batch is not None
+    if rejection == "drop":  # the same N candidates, and as many kept as the gate keeps
+        assert matched.candidates == plain.candidates == cfg.model_steps
+        assert 0 < len(matched.batch) < cfg.model_steps
+    assert (plain.batch.next_obs.numpy()[:, 0] > t).all()
+    # chance, not content, picks the kept states: some lie where the gate rejects
+    assert (matched.batch.next_obs.numpy()[:, 0] <= t).any()
+
+
+def test_matching_a_gate_that_does_not_select_is_refused():
+    with pytest.raises(ValueError, match="no selection to match"):
+        dataclasses.replace(make_config(env_id="Pendulum-v1"), gate="none", gate_matched=True)

@@ -34,6 +34,7 @@ from thesis_rl.repro.settings import (
     DECIDING_ARMS,
     DECIDING_CONVERGENCE_ARMS,
     DECIDING_GATE_ARMS,
+    DECIDING_MATCHED_ARMS,
     DECIDING_SEEDS,
     DECIDING_STEPS,
     ENCODER_MODELS,
@@ -144,6 +145,7 @@ def _deciding_parts() -> list[tuple[str, str, tuple[str, ...]]]:
     main = [(env, env, DECIDING_ARMS) for env in ("Hopper-v5", "Pendulum-v1", "Swimmer-v5")]
     return main + [
         ("Hopper-v5/gates", "Hopper-v5", DECIDING_GATE_ARMS),
+        ("Hopper-v5/matched", "Hopper-v5", DECIDING_MATCHED_ARMS),
         ("Hopper-v5/convergence", "Hopper-v5", DECIDING_CONVERGENCE_ARMS),
     ]
 

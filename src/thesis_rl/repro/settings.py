@@ -466,6 +466,21 @@ ARMS: dict[str, dict[str, Any]] = {
     "res_variance": {"gate": "variance", "gate_k": 1.0, **PRIMARY_MODEL},
     "res_calibrated": {"gate": "calibrated", "gate_share": 0.9, **PRIMARY_MODEL},
     "res_random": {"gate": "random", **PRIMARY_MODEL},
+    # the matched random controls of the readings that keep simulations: the same gate decides
+    # how many candidates each round keeps and when an epoch is skipped, chance decides which
+    "res_ci_drop_matched": {
+        "gate": "centred",
+        "gate_k": 1.0,
+        "rejection": "drop",
+        "gate_matched": True,
+        **PRIMARY_MODEL,
+    },
+    "res_calibrated_matched": {
+        "gate": "calibrated",
+        "gate_share": 0.9,
+        "gate_matched": True,
+        **PRIMARY_MODEL,
+    },
     # the model-step sweep of §3.3.2, with the ±1σ gate (N = 128 is "dyna_ci")
     **{f"ci_n{n}": {"gate": "centred", "gate_k": 1.0, "model_steps": n} for n in (16, 32, 64, 256)},
 }
@@ -505,6 +520,10 @@ DECIDING_ARMS = ("ppo", "dyna", "dyna_ci", "dyna_res", "dyna_ci_res")
 model (:data:`PRIMARY_MODEL`), seeds paired across arms."""
 DECIDING_GATE_ARMS = ("res_ci_drop", "res_variance", "res_calibrated", "res_random")
 """The gate's readings on the primary model (Hopper)."""
+DECIDING_MATCHED_ARMS = ("res_ci_drop_matched", "res_calibrated_matched")
+"""The matched random controls of the two gate readings that keep simulations (Algorithm 1's
+drop rule, the data-calibrated box), each differing from its reading only in which candidates
+are kept (Hopper, the readings' seeds)."""
 DECIDING_CONVERGENCE_ARMS = ("ppo", "dyna_res", "dyna_ci_res")
 """The three primary arms run to 1M steps on Hopper (Fig. 3.5's "all three converge")."""
 DECIDING_STEPS = {
@@ -512,6 +531,7 @@ DECIDING_STEPS = {
     "Pendulum-v1": 100_000,
     "Swimmer-v5": 200_000,
     "Hopper-v5/gates": 300_000,
+    "Hopper-v5/matched": 300_000,
     "Hopper-v5/convergence": 1_000_000,
 }
 """Environment steps per run of each part of the deciding grid (ours: the thesis gives no
@@ -522,6 +542,7 @@ DECIDING_SEEDS = {
     "Pendulum-v1": tuple(range(10)),
     "Swimmer-v5": tuple(range(5)),
     "Hopper-v5/gates": tuple(range(5)),
+    "Hopper-v5/matched": tuple(range(5)),
     "Hopper-v5/convergence": tuple(range(3)),
 }
 """Seeds per part, sized by power, not by the thesis's five: on Hopper 10 paired seeds detect

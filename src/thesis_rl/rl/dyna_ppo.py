@@ -105,6 +105,10 @@ class DynaPPOConfig:
     "drop" (Algorithm 1: N candidates, a rejected one is dropped)."""
     gate_share: float = 0.9
     """The share of the epoch's real next states the "calibrated" gate lets through (ours)."""
+    gate_matched: bool = False
+    """Run the gate's matched random control instead (ours): each round, the gate decides how
+    many candidates are kept and when the epoch is skipped, and which ones are kept is drawn at
+    random (:func:`thesis_rl.rl.simulation.matched_random`)."""
 
     def __post_init__(self) -> None:
         check_field_types(self)  # a wrong type is a ValueError naming the field
@@ -132,6 +136,11 @@ class DynaPPOConfig:
             raise ValueError(
                 f"DynaPPOConfig.gate must be one of {tuple(GATES)} (thesis_rl.rl.gates), "
                 f"got {self.gate!r}"
+            )
+        if self.gate_matched and self.gate in ("none", "random"):
+            raise ValueError(
+                f"DynaPPOConfig.gate_matched matches a gate that selects; gate {self.gate!r} "
+                "has no selection to match"
             )
         if not self.gate_k > 0:
             raise ValueError(
@@ -353,7 +362,8 @@ class DynaHook:
             row["sim_skipped"] = True
             row["t_sim_s"] = time.perf_counter() - t1
             return None
-        measure_bias = cfg.gate not in ("none", "random")  # the random gate draws from the run
+        # the random gates draw from the run
+        measure_bias = cfg.gate not in ("none", "random") and not cfg.gate_matched
         if measure_bias and cfg.diagnostics_every and self.epoch % cfg.diagnostics_every == 0:
             states = obs[np.random.default_rng(self.epoch).choice(len(obs), min(32, len(obs)))]
             q = acceptance_by_action(

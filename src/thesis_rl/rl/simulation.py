@@ -36,6 +36,19 @@ def spearman(x: np.ndarray, y: np.ndarray) -> float:
     return float(spearmanr(x, y).statistic)
 
 
+def matched_random(verdict: np.ndarray, slots: int, rng: np.random.Generator) -> np.ndarray:
+    """The matched random control of a gate's ``verdict`` (P,) on one round of candidates: as
+    many candidates kept as the gate keeps, drawn uniformly from the round's first ``slots``
+    without looking at them. Matched on the count *kept*, so it keeps simulations exactly when
+    the gate does (a random gate matched on an acceptance rate instead falls under the skip
+    rule and keeps nothing)."""
+    out = np.zeros_like(verdict, dtype=bool)
+    n = int(verdict.sum())
+    if n:
+        out[rng.choice(slots, size=n, replace=False)] = True
+    return out
+
+
 @dataclasses.dataclass
 class SimResult:
     batch: ppo.Batch | None
@@ -68,12 +81,16 @@ def simulate(
     """Generate ``cfg.model_steps`` accepted simulated transitions (§3.2.4), or skip (after R
     rejections).
 
-    ``accept_fn(next_obs, spread) -> (P,) bool`` is the gate. Segments end at a predicted
+    ``accept_fn(next_obs, spread) -> (P,) bool`` is the gate. With ``cfg.gate_matched`` the
+    run is the gate's matched random control (:func:`matched_random`): the gate still decides,
+    round by round, how many candidates are kept and when the epoch is skipped, but which ones
+    are kept is drawn at random. Segments end at a predicted
     termination (no bootstrap) or, for the rollouts still running when N is reached, with a cut
     that bootstraps from V(ŝ'), exactly as a horizon cut of a real rollout.
     """
     n_target, n_par = cfg.model_steps, cfg.parallel_rollouts
     drop = getattr(cfg, "rejection", "resimulate") == "drop"
+    matched = bool(getattr(cfg, "gate_matched", False))
     gen = model.gen
     state = torch.as_tensor(
         starts[rng.integers(0, len(starts), n_par)], dtype=torch.float32
@@ -91,16 +108,15 @@ def simulate(
             )  # (P, d_a), the unclipped sample
         a_model = torch.as_tensor(scale_actions(act.numpy(), low, high), dtype=torch.float32)
         next_obs, spread, reward, p_term = model.predict(state, a_model)
-        accept = np.asarray(accept_fn(next_obs.numpy(), spread.numpy()), dtype=bool)  # (P,)
-        if drop:  # N candidates in all: the last round may use only some of the slots
-            accept[min(n_par, n_target - candidates) :] = False
-            candidates += min(n_par, n_target - candidates)
-        else:
-            candidates += n_par
+        verdict = np.asarray(accept_fn(next_obs.numpy(), spread.numpy()), dtype=bool)  # (P,)
+        slots = min(n_par, n_target - candidates) if drop else n_par
+        verdict[slots:] = False  # drop: N candidates in all, the last round may use fewer slots
+        candidates += slots
+        accept = matched_random(verdict, slots, rng) if matched else verdict
         idx = np.flatnonzero(accept)[: n_target - kept]  # never keep more than N
         accepted_total += int(accept.sum())
-        fails[accept] = 0
-        fails[~accept] += 1
+        fails[verdict] = 0  # the gate's verdicts decide the skip, matched or not
+        fails[~verdict] += 1
         if not drop and (fails >= cfg.max_rejections).any():
             return SimResult(
                 None, candidates, accepted_total, skipped=True, discarded=accepted_total
