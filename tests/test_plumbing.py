@@ -464,7 +464,7 @@ def test_runs_needed_scales_with_the_ci_width_to_the_nearer_of_0_and_the_thesis(
     assert claims.runs_needed_text(claim(1.0, -1.0, 3.0, 5)) == "about 20 runs"
 
 
-def test_the_books_interval_is_student_t_below_10_runs_and_bootstrap_from_10():
+def test_the_books_interval_is_student_t_below_30_runs_and_bca_from_30():
     from scipy import stats as sps
 
     from thesis_rl.core import stats
@@ -474,13 +474,43 @@ def test_the_books_interval_is_student_t_below_10_runs_and_bootstrap_from_10():
     lo, hi = sps.t.interval(0.95, 4, loc=x.mean(), scale=sps.sem(x))
     assert e.method == "t" and np.isclose(e.low, lo) and np.isclose(e.high, hi)
     assert e.low < stats.bootstrap_ci(x).low  # the bootstrap over five values is narrower
-    assert stats.ci(np.arange(10.0)).method == "bootstrap"
+    assert stats.ci(np.arange(10.0)).method == "t"  # 10 runs: still Student-t
+    assert stats.ci(np.arange(29.0)).method == "t"
     assert stats.ci(x, np.median).method == "bootstrap"  # t is for means only
     d = stats.ci_diff(x, x[::-1], paired=True)
     assert d.method == "t" and np.isclose(d.low, stats.t_interval(x - x[::-1]).low)
     welch = stats.ci_diff(x, x + 1.0)
-    assert welch.method == "t" and np.isclose(welch.value, -1.0) and welch.low < -1 < welch.high
-    assert stats.ci_diff(np.arange(12.0), np.arange(12.0) + 1, paired=True).method == "bootstrap"
+    assert welch.method == "welch" and np.isclose(welch.value, -1.0) and welch.low < -1 < welch.high
+    # from 30 runs, scipy's BCa bootstrap
+    y = np.random.default_rng(0).exponential(size=40)
+    bca = stats.ci(y)
+    ref = sps.bootstrap(
+        (y,), np.mean, method="BCa", n_resamples=10_000, random_state=np.random.default_rng(0)
+    ).confidence_interval
+    assert bca.method == "bca" and np.isclose(bca.low, ref.low) and np.isclose(bca.high, ref.high)
+    assert stats.ci_diff(y, y[::-1], paired=True).method == "bca"
+    assert stats.ci_diff(y, y + 1.0).method == "bca"
+    assert stats.ci(np.arange(40.0), np.median).method == "bca"
+    same = stats.ci(np.ones(30))  # identical runs: no interval of noise to draw
+    assert same.method == "constant" and same.low == same.high == 1.0
+    assert stats.interval_kind(bca) == "BCa bootstrap" and stats.interval_kind(e) == "Student-t"
+
+
+def test_the_t_interval_keeps_its_coverage_where_the_percentile_bootstrap_does_not():
+    """REPRODUCTION.md's reason for the rule: at n = 10 a percentile bootstrap covers about
+    91 % of the time where it claims 95 %; the t-interval keeps its 95 %."""
+    from thesis_rl.core import stats
+
+    rng = np.random.default_rng(1)
+    hits_t = hits_boot = 0
+    trials = 400
+    for i in range(trials):
+        x = rng.normal(size=10)
+        e, b = stats.ci(x), stats.bootstrap_ci(x, n_boot=2000, seed=i)
+        hits_t += e.low <= 0 <= e.high
+        hits_boot += b.low <= 0 <= b.high
+    assert hits_t / trials > 0.925  # about 0.95
+    assert hits_boot / trials < hits_t / trials
 
 
 def test_detectable_effect_matches_the_paired_t_test_power_tables():
@@ -544,7 +574,7 @@ def test_the_nested_difference_of_two_arms_is_wider_than_welchs_when_encoders_di
     want = np.mean([g.mean() for g in a]) - np.mean([g.mean() for g in b])
     assert nested.value == pytest.approx(want) and nested.n == 10
     assert plain.value == pytest.approx(np.concatenate(a).mean() - np.concatenate(b).mean())
-    assert nested.method == "hierarchical bootstrap" and plain.method == "t"
+    assert nested.method == "hierarchical bootstrap" and plain.method == "welch"
     # a run-level interval sees 10 runs where there are 3 encoders; the nested one does not
     flat = stats.bootstrap_diff(np.concatenate(a), np.concatenate(b))
     assert (nested.high - nested.low) > 1.5 * (flat.high - flat.low)

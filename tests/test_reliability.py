@@ -353,3 +353,17 @@ def test_no_stored_run_file_names_a_path_of_another_machine():
         env={**os.environ, "PYTHONPATH": str(ROOT / "src")},
     )
     assert proc.returncode == 0, proc.stdout
+
+
+def test_an_arm_equal_to_its_baseline_by_construction_says_why(tmp_path):
+    from thesis_rl.repro import scorecard
+
+    why = "the gate admitted no simulation: this arm is PPO, seed for seed"
+    same = _claim(ours=Estimate(0.0, 0.0, 0.0, 10, "t"), identical=why)
+    claims.record(same, tmp_path)
+    (back,) = claims.load_all(tmp_path)
+    assert back.identical == why
+    assert why.split(":")[0] in scorecard.claim_line(back, {})
+    assert scorecard.table(tmp_path)["equal by construction"].tolist() == [why]
+    with pytest.raises(ValueError, match="zero width"):
+        _claim(identical=why)  # an interval of noise cannot be equal by construction

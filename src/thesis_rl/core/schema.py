@@ -194,6 +194,7 @@ CLAIM_RECORD: dict[str, Any] = {
         "page": _TEXT,
         "section": _TEXT,
         "runs": {"type": "object", "additionalProperties": {"type": "string"}},
+        "identical": _TEXT,
         # derived when recorded, recomputed when read
         "verdict": {"type": "string"},
         "verdict_label": {"type": "string"},

@@ -42,7 +42,7 @@ def reproducible_blas() -> None:
     CPU that has AVX2.
 
     MKL reads ``MKL_CBWR`` once, at its first call in the process (not at ``import torch``),
-    so this runs when this module is first imported, which importing :mod:`thesis_rl` does
+    so this runs when this module is first imported, which importing ``thesis_rl`` does
     (and ``thesis_rl.rl.ppo.core``, :mod:`thesis_rl.core.stacked` and
     :mod:`thesis_rl.rl.model_population`, for readers who load a file by path). A process
     that multiplied torch matrices before importing the library keeps MKL's default mode.

@@ -1,8 +1,10 @@
 """Statistics for claims: confidence intervals, the interquartile mean and detectable effects.
 
 Following ``REPRODUCTION.md``: every "our number" comes with a 95 % CI across independent
-runs/seeds, :func:`ci` and :func:`ci_diff`: the Student-t interval below 10 runs (a percentile
-bootstrap over 3-5 values is far too narrow), the percentile bootstrap from 10. With few seeds
+runs/seeds, :func:`ci` and :func:`ci_diff`: the Student-t interval of the (paired) differences
+below 30 runs (a percentile bootstrap over 3-5 values is far too narrow, and at 10 runs it
+covers about 91 % where it claims 95 %), the BCa bootstrap (``scipy.stats.bootstrap``) from 30.
+:func:`interval_kind` names an estimate's interval in words. With few seeds
 the IQM (Agarwal et al. 2021) is reported beside the mean. :func:`detectable_effect` is the
 smallest effect a comparison of n paired runs can detect (80 % power, α = 0.05).
 """
@@ -121,8 +123,68 @@ def t_interval(samples: np.ndarray, *, confidence: float = 0.95) -> Estimate:
     return Estimate(m, m - half, m + half, int(x.size))
 
 
-T_BELOW = 10
-"""Below this many runs the book's intervals are Student-t intervals (``REPRODUCTION.md``)."""
+T_BELOW = 30
+"""Below this many runs the book's intervals of a mean are Student-t intervals, from it BCa
+bootstraps (``REPRODUCTION.md``)."""
+
+INTERVAL_WORDS = {
+    "t": "Student-t",
+    "welch": "Welch's t",
+    "bca": "BCa bootstrap",
+    "bootstrap": "percentile bootstrap",
+    "constant": "no spread",
+    "t over groups": "Student-t over groups",
+    "hierarchical bootstrap": "hierarchical bootstrap",
+}
+""":attr:`Estimate.method` in words, as the book says which interval a number carries."""
+
+
+def interval_kind(e: Estimate) -> str:
+    """The kind of ``e``'s interval in words ("Student-t", "BCa bootstrap", ...); "" where the
+    estimate does not record it."""
+    return INTERVAL_WORDS.get(e.method, e.method)
+
+
+def bca_ci(
+    samples: np.ndarray,
+    statistic: Callable[[np.ndarray], float] = np.mean,
+    *,
+    n_boot: int = 10_000,
+    confidence: float = 0.95,
+    seed: int = 0,
+) -> Estimate:
+    """The bias-corrected and accelerated bootstrap CI of ``statistic`` over the first axis of
+    ``samples`` (``scipy.stats.bootstrap``, ``method="BCa"``), for 30 runs and more. Samples
+    without spread give the point itself (``method="constant"``): no interval of noise can be
+    drawn from identical values."""
+    from scipy.stats import bootstrap
+
+    x = np.asarray(samples, dtype=float)
+    if x.ndim == 0 or x.shape[0] < 2:
+        raise ValueError("bca_ci needs at least two samples")
+    _check_confidence(confidence)
+    point = float(statistic(x))
+    if np.ptp(x, axis=0).max() == 0:
+        return Estimate(point, point, point, int(x.shape[0]), "constant")
+    if statistic is np.mean and x.ndim == 1:
+        stat, vectorized = (lambda v, axis=-1: np.mean(v, axis=axis)), True
+    else:
+        stat, vectorized = (lambda v: statistic(v)), False
+    res = bootstrap(
+        (x,),
+        stat,
+        n_resamples=n_boot,
+        confidence_level=confidence,
+        method="BCa",
+        vectorized=vectorized,
+        axis=0,
+        random_state=np.random.default_rng(seed),
+    )
+    lo, hi = float(res.confidence_interval.low), float(res.confidence_interval.high)
+    if not (np.isfinite(lo) and np.isfinite(hi)):  # a degenerate jackknife: percentile instead
+        e = bootstrap_ci(x, statistic, n_boot=n_boot, confidence=confidence, seed=seed)
+        return dataclasses.replace(e, method="bootstrap")
+    return Estimate(point, min(lo, point), max(hi, point), int(x.shape[0]), "bca")
 
 
 def ci(
@@ -137,13 +199,17 @@ def ci(
 
     For the mean of fewer than :data:`T_BELOW` runs, the Student-t interval (a percentile
     bootstrap over 3-5 values is far too narrow: with 3 runs it spans only the observed
-    extremes); otherwise, and for any other statistic, the percentile bootstrap of
-    :func:`bootstrap_ci`. ``Estimate.method`` says which.
+    extremes; at 10 it covers about 91 %); from :data:`T_BELOW` runs, the BCa bootstrap of
+    :func:`bca_ci`. Another statistic gets the percentile bootstrap of :func:`bootstrap_ci`
+    below :data:`T_BELOW` runs and BCa from it. ``Estimate.method`` says which.
     """
     x = np.asarray(samples, dtype=float)
-    if statistic is np.mean and x.ndim == 1 and 2 <= x.shape[0] < T_BELOW:
+    n = x.shape[0] if x.ndim else 0
+    if statistic is np.mean and x.ndim == 1 and 2 <= n < T_BELOW:
         e = t_interval(x, confidence=confidence)
         return dataclasses.replace(e, method="t")
+    if n >= T_BELOW:
+        return bca_ci(x, statistic, n_boot=n_boot, confidence=confidence, seed=seed)
     e = bootstrap_ci(x, statistic, n_boot=n_boot, confidence=confidence, seed=seed)
     return dataclasses.replace(e, method="bootstrap")
 
@@ -160,8 +226,16 @@ def ci_diff(
 ) -> Estimate:
     """The book's interval of ``statistic(a) - statistic(b)``: for means of fewer than
     :data:`T_BELOW` runs the Student-t interval of the paired differences (``paired``) or
-    Welch's interval (unpaired); otherwise :func:`bootstrap_diff`."""
+    Welch's interval (unpaired); from :data:`T_BELOW` runs the BCa bootstrap (of the paired
+    differences, or of the two groups resampled on their own); another statistic below
+    :data:`T_BELOW` runs, :func:`bootstrap_diff`."""
     a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    if a.ndim == 1 and b.ndim == 1 and min(len(a), len(b)) >= T_BELOW:
+        if paired:
+            if a.shape != b.shape:
+                raise ValueError(f"paired samples need equal shapes, got {a.shape} and {b.shape}")
+            return bca_ci(a - b, statistic, n_boot=n_boot, confidence=confidence, seed=seed)
+        return _bca_diff(a, b, statistic, n_boot=n_boot, confidence=confidence, seed=seed)
     if statistic is np.mean and a.ndim == 1 and b.ndim == 1 and min(len(a), len(b)) < T_BELOW:
         if paired:
             if a.shape != b.shape:
@@ -174,6 +248,30 @@ def ci_diff(
         a, b, statistic, paired=paired, n_boot=n_boot, confidence=confidence, seed=seed
     )
     return dataclasses.replace(e, method="bootstrap")
+
+
+def _bca_diff(a, b, statistic, *, n_boot: int, confidence: float, seed: int) -> Estimate:
+    """BCa bootstrap of ``statistic(a) - statistic(b)``, the groups resampled independently."""
+    from scipy.stats import bootstrap
+
+    point = float(statistic(a) - statistic(b))
+    n = int(min(len(a), len(b)))
+    if np.ptp(a) == 0 and np.ptp(b) == 0:
+        return Estimate(point, point, point, n, "constant")
+    res = bootstrap(
+        (a, b),
+        lambda x, y: statistic(x) - statistic(y),
+        n_resamples=n_boot,
+        confidence_level=confidence,
+        method="BCa",
+        vectorized=False,
+        random_state=np.random.default_rng(seed),
+    )
+    lo, hi = float(res.confidence_interval.low), float(res.confidence_interval.high)
+    if not (np.isfinite(lo) and np.isfinite(hi)):
+        e = bootstrap_diff(a, b, statistic, n_boot=n_boot, confidence=confidence, seed=seed)
+        return dataclasses.replace(e, method="bootstrap")
+    return Estimate(point, min(lo, point), max(hi, point), n, "bca")
 
 
 def detectable_effect(sd: float, n: int, *, alpha: float = 0.05, power: float = 0.8) -> float:
@@ -305,7 +403,7 @@ def welch_t_diff(a: np.ndarray, b: np.ndarray, *, confidence: float = 0.95) -> E
     _check_confidence(confidence)
     res = ttest_ind(a, b, equal_var=False).confidence_interval(confidence)
     m = float(a.mean() - b.mean())
-    return Estimate(m, float(res.low), float(res.high), int(min(a.size, b.size)), "t")
+    return Estimate(m, float(res.low), float(res.high), int(min(a.size, b.size)), "welch")
 
 
 def t_over_groups(groups: list, *, confidence: float = 0.95) -> Estimate:

@@ -113,6 +113,7 @@ class Claim:
     page: str = ""  # the book page that measured it (docname); record() fills it from the build
     section: str = ""  # a MyST label on that page, for a link to the section
     runs: Any = ()  # run files (paths under the project root) -> their git commit ("" unknown)
+    identical: str = ""  # why the arm equals its baseline by construction, in words, where it does
 
     def __post_init__(self) -> None:
         import re
@@ -136,6 +137,11 @@ class Claim:
         object.__setattr__(self, "other_readings", tuple(self.other_readings))
         object.__setattr__(self, "checks", tuple(self.checks))
         object.__setattr__(self, "runs", _run_map(self.runs))
+        if self.identical and self.ours.low != self.ours.high:
+            raise ValueError(
+                f"{self.id}: a claim whose arm equals its baseline by construction has an "
+                f"interval of zero width, not {self.ours}"
+            )
         if self.kind == "check" and self.checks:
             raise ValueError(f"{self.id}: a check does not rest on other checks")
         if not all(isinstance(r, Reading) for r in self.other_readings):

@@ -333,6 +333,7 @@ def cmd_claims(args) -> int:
     import json
     import textwrap
 
+    from thesis_rl.core import stats
     from thesis_rl.repro import claims
 
     directory = _claims_dir(args.dir)
@@ -373,10 +374,17 @@ def cmd_claims(args) -> int:
         thesis = f"thesis {c.thesis_value:g}{unit}; " if c.thesis_value is not None else ""
         print(f"{c.id}  [{claims.verdict(c, checks).upper()}]  ({c.source}, {c.scale} scale)")
         print(textwrap.fill(c.statement, width, initial_indent="    ", subsequent_indent="    "))
+        kind = stats.interval_kind(c.ours)
         print(
             f"    {thesis}ours {c.ours.value:.4g}{unit} "
-            f"[{c.ours.low:.4g}, {c.ours.high:.4g}], n = {c.ours.n}"
+            f"[{c.ours.low:.4g}, {c.ours.high:.4g}], n = {c.ours.n}" + (f", {kind}" if kind else "")
         )
+        if c.identical:
+            print(
+                textwrap.fill(
+                    c.identical, width, initial_indent="    = ", subsequent_indent="      "
+                )
+            )
         print(
             textwrap.fill(
                 claims.verdict_label(c, checks),

@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from thesis_rl.core.results import atomic_write_text
-from thesis_rl.core.stats import Estimate
+from thesis_rl.core.stats import Estimate, interval_kind
 from thesis_rl.repro.claims import (
     CHECK_FAILED,
     INCONCLUSIVE,
@@ -48,6 +48,8 @@ def _row(c: Claim, checks: dict[str, Claim]) -> dict[str, Any]:
         "thesis value": "" if c.thesis_value is None else f"{c.thesis_value:g}{unit}",
         "ours (95 % CI)": f"{c.ours.value:.3g} [{c.ours.low:.3g}, {c.ours.high:.3g}]{unit}",
         "n": c.ours.n,
+        "interval": interval_kind(c.ours),
+        "equal by construction": c.identical,
         "scale": c.scale,
         "verdict": verdict_label(c, checks),
         "depends on the reading": c.depends_on_reading,
@@ -72,8 +74,10 @@ def table(directory: str | os.PathLike | None = None):
             "thesis value",
             "ours (95 % CI)",
             "n",
+            "interval",
             "scale",
             "verdict",
+            "equal by construction",
             "depends on the reading",
             "runs needed",
         ],
@@ -184,7 +188,11 @@ def _badge(v: str, check: bool = False) -> str:
 
 
 def _fmt(e: Estimate, unit: str) -> str:
-    return f"{e.value:.3g}{unit} <small>[{e.low:.3g}, {e.high:.3g}], n&nbsp;=&nbsp;{e.n}</small>"
+    kind = interval_kind(e)
+    kind = f", {kind}" if kind else ""
+    return (
+        f"{e.value:.3g}{unit} <small>[{e.low:.3g}, {e.high:.3g}], n&nbsp;=&nbsp;{e.n}{kind}</small>"
+    )
 
 
 def _seed_text(seeds: list[int]) -> str:
@@ -337,7 +345,9 @@ def claim_line(c: Claim, checks: dict[str, Claim], here: str = "book/06b_scoreca
         f"<details class='sc-claim' data-chapter='{esc(c.id.split('.')[0])}' "
         f"data-verdict='{esc(v)}' data-kind='{esc(c.kind)}'>"
         f"<summary><span class='sc-v'>{_badge(v, check=c.kind == 'check')}{tags}</span>"
-        f"<span class='sc-s'>{esc(c.statement)} <small>{esc(c.source)}</small></span>"
+        f"<span class='sc-s'>{esc(c.statement)} <small>{esc(c.source)}</small>"
+        + (f"<br><small class='sc-why'>{esc(c.identical)}</small>" if c.identical else "")
+        + "</span>"
         f"<span class='sc-n'><span class='sc-num'>{thesis_num}</span>"
         f"<span class='sc-num'><small>ours</small> {_fmt(c.ours, unit)}</span></span></summary>"
         + _details(c, checks, here, esc)
