@@ -149,7 +149,9 @@ class Claim:
 
     def reading_verdict(self, reading: Reading) -> str:
         """The verdict the same rule gives under another reading of the claim."""
-        return verdict(dataclasses.replace(self, ours=reading.ours, other_readings=(), checks=()))
+        return verdict(
+            dataclasses.replace(self, ours=reading.ours, other_readings=(), checks=(), identical="")
+        )
 
     @property
     def verdict(self) -> str:
