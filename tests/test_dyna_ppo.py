@@ -266,6 +266,45 @@ def test_validity_averages_seeds_and_scores_the_model_against_copying_the_state(
     np.testing.assert_allclose(beats, [0.75, -0.5])  # 1 - 0.1/0.4, 1 - 0.6/0.4
 
 
+def test_same_as_base_counts_seeds_equal_to_ppo_and_the_simulations_kept():
+    ppo = _run(real_reward_sum=[1.0, 2.0, 3.0])
+    skips = _run(real_reward_sum=[1.0, 2.0, 3.0], sim_kept=[0, 0, 0], sim_skipped=[1, 1, 1])
+    keeps = _run(real_reward_sum=[1.0, 2.5, 3.0], sim_kept=[0, 128, 0], sim_skipped=[1, 0, 1])
+    runs = {("ppo", "E", 0): ppo, ("ppo", "E", 1): ppo, ("g", "E", 0): skips}
+    runs |= {("g", "E", 1): keeps, ("g", "E", 2): skips}  # seed 2 has no PPO run
+    s = dyna_grid.same_as_base(runs, "E", "g")
+    assert s == {
+        "seeds": 3,
+        "kept": 128,
+        "skipped": pytest.approx(8 / 9),
+        "identical": 1,
+        "paired": 2,
+    }
+    with pytest.raises(KeyError, match="no runs"):
+        dyna_grid.same_as_base(runs, "E", "missing")
+
+
+def test_error_ratios_are_per_seed_means_after_the_first_epochs():
+    n = 10
+    a = _run(
+        update=np.arange(n),
+        err1_model=np.r_[np.full(5, 9.0), np.full(5, 1.0)],
+        err1_linear=np.full(n, 2.0),
+        err5_model=np.full(n, 1.0),
+        err5_linear=np.full(n, 4.0),
+    )
+    b = _run(
+        update=np.arange(n),
+        err1_model=np.full(n, 3.0),
+        err1_linear=np.full(n, 2.0),
+        err5_model=np.full(n, 1.0),
+        err5_linear=np.full(n, 4.0),
+    )
+    runs = {("m", "E", 0): a, ("m", "E", 1): b}
+    np.testing.assert_allclose(dyna_grid.error_ratios(runs, "m", "E"), [0.5, 1.5])
+    np.testing.assert_allclose(dyna_grid.error_ratios(runs, "m", "E", k=5), [0.25, 0.25])
+
+
 def test_early_late_gaps_shrink_when_the_late_epochs_agree():
     base = _run(real_reward_sum=[100.0] * 6)
     arm = _run(real_reward_sum=[120, 120, 110, 110, 100, 100])

@@ -237,6 +237,49 @@ def gate_summary(runs: dict, arm: str, env_id: str) -> dict[str, float]:
     }
 
 
+def same_as_base(runs: dict, env_id: str, arm: str, base: str = "ppo") -> dict[str, Any]:
+    """Whether a gated arm is its ``base`` by construction: a gate that skips every epoch's
+    simulations leaves each epoch pure PPO, so its run is PPO's, seed for seed.
+
+    Keys: ``seeds``; ``kept``, the simulated transitions kept for training, summed over seeds
+    and epochs (``sim_kept``); ``skipped``, the share of epochs skipped (``sim_skipped``);
+    ``identical``, how many seeds have the epoch reward sums of ``base``'s run of the same seed,
+    bit for bit; ``paired``, how many seeds ``base`` has of them."""
+    group = by_seed(runs, arm, env_id)
+    if not group:
+        raise KeyError(f"no runs of {arm!r} on {env_id!r}")
+    paired = [s for s in group if (base, env_id, s) in runs]
+    same = sum(
+        np.array_equal(
+            group[s].table["real_reward_sum"], runs[(base, env_id, s)].table["real_reward_sum"]
+        )
+        for s in paired
+    )
+    return {
+        "seeds": len(group),
+        "kept": int(sum(np.sum(r.table["sim_kept"]) for r in group.values())),
+        "skipped": float(np.mean(np.concatenate([r.table["sim_skipped"] for r in group.values()]))),
+        "identical": int(same),
+        "paired": len(paired),
+    }
+
+
+def error_ratios(
+    runs: dict, arm: str, env_id: str, baseline: str = "linear", k: int = 1, skip: int = 5
+) -> np.ndarray:
+    """Per seed of (``arm``, ``env_id``): the model's ``k``-step error over ``baseline``'s
+    (``err<k>_model`` / ``err<k>_<baseline>``), averaged over the epochs after the first
+    ``skip``; below 1 where the model predicts better."""
+    out = []
+    for r in by_seed(runs, arm, env_id).values():
+        n = len(r.table["update"])
+        ratio = np.asarray(r.table[f"err{k}_model"], float) / np.asarray(
+            r.table[f"err{k}_{baseline}"], float
+        )
+        out.append(float(np.nanmean(ratio[min(skip, n // 2) :])))
+    return np.asarray(out)
+
+
 def validity(runs: dict, arm: str, env_id: str, skip: int = 5) -> tuple[Any, np.ndarray]:
     """The validity check inside a grid: :func:`model_check_table` averaged over the seeds of
     (``arm``, ``env_id``), and per seed the mean of :func:`beats_copy` (1 - model / copy-state
@@ -276,6 +319,7 @@ __all__ = [
     "acceptance",
     "beats_copy",
     "early_late_gaps",
+    "error_ratios",
     "gate_summary",
     "grid_tasks",
     "improvement_ratio",
@@ -286,6 +330,7 @@ __all__ = [
     "run_experiment",
     "run_file",
     "run_population",
+    "same_as_base",
     "seeds_of",
     "validity",
 ]
