@@ -110,6 +110,20 @@ def test_interval_text_formats_all_three_numbers():
     assert report.interval_text(None, missing="—") == "—"
 
 
+def test_interval_text_names_the_interval_where_asked():
+    t = Estimate(1.0, 0.5, 1.5, 5, "t")
+    assert report.interval_text(t, ".1f", show_kind=True) == "1.0 [0.5, 1.5] (Student-t)"
+    bca = Estimate(1.0, 0.5, 1.5, 30, "bca")
+    assert (
+        report.interval_text(bca, ".1f", show_kind=True, show_n=True)
+        == "1.0 [0.5, 1.5] (BCa bootstrap, n = 30)"
+    )
+    # an estimate that does not record its interval gets no empty note
+    assert report.interval_text(Estimate(1.0, 0.5, 1.5, 5), ".1f", show_kind=True) == (
+        "1.0 [0.5, 1.5]"
+    )
+
+
 def test_estimate_fields_name_the_interval_ends():
     fields = report.estimate_fields("gap", Estimate(np.float64(1.0), 0.5, 2.0, 3))
     assert fields == {"gap": 1.0, "gap_lo": 0.5, "gap_hi": 2.0}

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from thesis_rl.core.stats import Estimate
+from thesis_rl.core.stats import Estimate, interval_kind
 
 Column = str | Callable[[Mapping[str, np.ndarray]], np.ndarray]
 """A column name of a run's table, or a function of the table that returns one value per
@@ -228,6 +228,7 @@ def interval_text(
     *,
     unit: str = "",
     show_n: bool = False,
+    show_kind: bool = False,
     missing: str = "not stored yet",
 ) -> str:
     """An estimate as text: ``value [low, high]``, each number formatted with ``spec``.
@@ -242,6 +243,9 @@ def interval_text(
         Text after the value, such as ``" %"``.
     show_n
         Append the number of values, as ``(n = 5)``.
+    show_kind
+        Name the interval (:func:`thesis_rl.core.stats.interval_kind`), as
+        ``(Student-t)`` or, with ``show_n``, ``(Student-t, n = 5)``.
     missing
         The text for a missing estimate.
 
@@ -253,7 +257,9 @@ def interval_text(
     if e is None:
         return missing
     text = f"{e.value:{spec}}{unit} [{e.low:{spec}}, {e.high:{spec}}]"
-    return text + (f" (n = {e.n})" if show_n else "")
+    notes = [interval_kind(e)] if show_kind and interval_kind(e) else []
+    notes += [f"n = {e.n}"] if show_n else []
+    return text + (f" ({', '.join(notes)})" if notes else "")
 
 
 def estimate_fields(name: str, e: Estimate) -> dict[str, float]:
