@@ -166,7 +166,10 @@ def test_killed_and_resumed_run_equals_the_uninterrupted_run(tmp_path, case):
     meta = {k: v for k, v in got.meta.items() if k != "resumed_at"}
     _assert_same(meta, {k: v for k, v in want.meta.items() if k != "resumed_at"}, note)
     a, b = load_checkpoint(ckpt), load_checkpoint(ref_ckpt)
-    assert a["resumed_at"] == [done] and b["resumed_at"] == []
+    # killed after its last checkpoint (before the run file): the rerun has no update left to
+    # train, so the checkpoint on disk is still the killed process's own
+    last = done == b["update"]
+    assert a["resumed_at"] == ([] if last else [done]) and b["resumed_at"] == [], note
     a.pop("resumed_at"), b.pop("resumed_at")
     _assert_same(a, b, f"{note}: final checkpoint")
 
