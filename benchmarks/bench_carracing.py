@@ -1,29 +1,43 @@
-"""CarRacing decisions per second: the render-skipping env against gymnasium's env with a plain
-repeat.
+"""CarRacing decisions per second: gymnasium's env, today's render-skipping env and the culled
+renderer, in one run; and the culled renderer's identity check over whole episodes.
 
-Both run ``CarRacing-v3`` with action repeat 8 (Table 4.1) on the same seeds and the
+All run ``CarRacing-v3`` with action repeat 8 (Table 4.1) on the same seeds and the
 same actions (the smoothed random policy of ``thesis_rl.representation.carracing``):
 
 - ``reference``: ``gym.make("CarRacing-v3")`` wrapped in ``ActionRepeat(8)``, which
   draws the 96 x 96 state pixels on every one of the 8 frames;
-- ``render_skip``: ``make_env()``, which draws only the frame the agent sees.
+- ``render_skip``: ``make_env(CarRacingConfig(renderer="gymnasium"))``, which draws only the
+  frame the agent sees, with gymnasium's drawing code (the library's env before the culled
+  renderer);
+- ``culled``: ``make_env()``, which draws that frame with
+  :mod:`thesis_rl.representation.carracing.render` (the same pixels);
+- ``no_frames``: ``make_env(CarRacingConfig(frames=False))``, physics only: the floor.
 
-Each repeat times ``--decisions`` decisions of each variant, alternating which goes first,
-so that a change of load on the shared machine hits both alike; the per-repeat ratio
-render_skip / reference gives the median and its spread (min, max and a bootstrap 95 %
-CI of the median over repeats). A third timing, collection, gives rollouts per second of
+Each repeat times ``--decisions`` decisions of each variant, rotating which goes first,
+so that a change of load on the shared machine hits all alike; the per-repeat ratios
+culled / render_skip (the headline), render_skip / reference and culled / reference give the
+median and its spread (min, max and a bootstrap 95 % CI of the median over repeats). A further
+timing, collection, gives rollouts per second of
 :func:`thesis_rl.representation.carracing.rollout` (one process, whole 125-decision episodes unless
 ``--quick``), to size the 2,000-rollout collection of §4.3.1. Env construction and reset
 (track generation) are timed apart from stepping. The summary goes to
-``benchmarks/results/carracing.json`` (``carracing_quick.json``) with the load average
-before and after, and is printed.
+``benchmarks/results/carracing.json`` (``carracing_quick.json``; ``carracing_<part>.json`` for
+one part) with the load average before and after, and is printed.
 
-A fourth part, ``policies``, says what the random policies of §4.3.1 do: for the uniform
+``policies`` says what the random policies of §4.3.1 do: for the uniform
 and the smoothed policy, the statistics of :func:`thesis_rl.representation.carracing.rollout_stats`
 (mean speed, fraction of frames on the road, distance from the start, ...) over whole episodes.
 
-    python benchmarks/bench_carracing.py [--quick] [--part all|speed|policies] [--repeats R] \
-        [--decisions D]
+``identity`` (not in ``all``: it takes minutes) runs
+:func:`thesis_rl.representation.carracing.identity.compare_episode` over whole episodes: the
+smoothed random policy, the scripted
+:class:`~thesis_rl.representation.carracing.identity.TrackFollower` (which drives like a trained
+agent), a slower follower that finishes the lap (time limit 2,000
+frames), and an episode that leaves the playfield; every frame of gymnasium's env against the
+culled renderer's, and every decision's frame of today's env and the culled one.
+
+    python benchmarks/bench_carracing.py [--quick] [--part all|speed|policies|identity] \
+        [--repeats R] [--decisions D]
 """
 
 from __future__ import annotations
@@ -55,12 +69,25 @@ from thesis_rl.representation.carracing import (  # noqa: E402
     rollout,
     rollout_stats,
 )
+from thesis_rl.representation.carracing.identity import (  # noqa: E402
+    TrackFollower,
+    compare_episode,
+)
+
+VARIANTS = {
+    "reference": None,  # gymnasium's env, plain repeat
+    "render_skip": CarRacingConfig(renderer="gymnasium"),
+    "culled": CarRacingConfig(),
+    "no_frames": CarRacingConfig(frames=False),
+}
+RATIOS = (("culled", "render_skip"), ("render_skip", "reference"), ("culled", "reference"))
 
 
 def time_decisions(variant: str, seed: int, decisions: int) -> tuple[float, float]:
     """(decisions per second of stepping, seconds of make + reset) for one episode segment."""
     t0 = time.perf_counter()
-    env = make_env() if variant == "render_skip" else ActionRepeat(gym.make("CarRacing-v3"), 8)
+    cfg = VARIANTS[variant]
+    env = ActionRepeat(gym.make("CarRacing-v3"), 8) if cfg is None else make_env(cfg)
     env.reset(seed=seed)
     setup = time.perf_counter() - t0
     actions = RandomPolicy().actions(decisions, np.random.default_rng(seed))
@@ -75,19 +102,31 @@ def time_decisions(variant: str, seed: int, decisions: int) -> tuple[float, floa
     return rate, setup
 
 
+def _ratio_summary(ratios: list[float]) -> dict:
+    ci = bootstrap_ci(np.asarray(ratios), statistic=np.median, seed=0)
+    return {
+        "median": statistics.median(ratios),
+        "min": min(ratios),
+        "max": max(ratios),
+        "ci95_of_median": [ci.low, ci.high],
+        "all": ratios,
+    }
+
+
 def speed(repeats: int, decisions: int, collect_n: int, quick: bool) -> dict:
-    rates: dict[str, list[float]] = {"reference": [], "render_skip": []}
-    setups: dict[str, list[float]] = {"reference": [], "render_skip": []}
-    ratios = []
+    names = list(VARIANTS)
+    rates: dict[str, list[float]] = {k: [] for k in names}
+    setups: dict[str, list[float]] = {k: [] for k in names}
+    ratios: dict[str, list[float]] = {f"{a}_over_{b}": [] for a, b in RATIOS}
     for r in range(repeats):
-        order = ("reference", "render_skip") if r % 2 == 0 else ("render_skip", "reference")
+        order = names[r % len(names) :] + names[: r % len(names)]  # rotate who goes first
         got = {}
         for variant in order:
             got[variant], setup = time_decisions(variant, seed=100 + r, decisions=decisions)
             rates[variant].append(got[variant])
             setups[variant].append(setup)
-        ratios.append(got["render_skip"] / got["reference"])
-    ci = bootstrap_ci(np.asarray(ratios), statistic=np.median, seed=0)
+        for a, b in RATIOS:
+            ratios[f"{a}_over_{b}"].append(got[a] / got[b])
     t0, c0 = time.perf_counter(), time.process_time()
     n_decisions = sum(
         len(rollout(1000 + i, CarRacingConfig(), max_decisions=20 if quick else None)["actions"])
@@ -98,13 +137,7 @@ def speed(repeats: int, decisions: int, collect_n: int, quick: bool) -> dict:
         "decisions_per_s": {k: statistics.median(v) for k, v in rates.items()},
         "decisions_per_s_all": rates,
         "make_and_reset_s": {k: statistics.median(v) for k, v in setups.items()},
-        "ratio_render_skip_over_reference": {
-            "median": statistics.median(ratios),
-            "min": min(ratios),
-            "max": max(ratios),
-            "ci95_of_median": [ci.low, ci.high],
-            "all": ratios,
-        },
+        **{f"ratio_{k}": _ratio_summary(v) for k, v in ratios.items()},
         "collection": {
             "rollouts": collect_n,
             "decisions": n_decisions,
@@ -119,17 +152,82 @@ def speed(repeats: int, decisions: int, collect_n: int, quick: bool) -> dict:
     }
     for k, v in out["decisions_per_s"].items():
         print(f"{k:<12} {v:8.1f} decisions/s   (make + reset {out['make_and_reset_s'][k]:.2f} s)")
-    q = out["ratio_render_skip_over_reference"]
-    print(
-        f"render_skip / reference: median {q['median']:.2f}x  "
-        f"(min {q['min']:.2f}, max {q['max']:.2f}, "
-        f"95% CI of median {ci.low:.2f}-{ci.high:.2f}, {repeats} interleaved repeats)"
-    )
+    for k in ratios:
+        q = out[f"ratio_{k}"]
+        print(
+            f"{k.replace('_over_', ' / '):<24} median {q['median']:.2f}x  "
+            f"(min {q['min']:.2f}, max {q['max']:.2f}, 95% CI of median "
+            f"{q['ci95_of_median'][0]:.2f}-{q['ci95_of_median'][1]:.2f}, "
+            f"{repeats} interleaved repeats)"
+        )
     c = out["collection"]
     print(
         f"collection: {c['rollouts_per_s_one_process']:.3f} rollouts/s, "
         f"{c['decisions_per_s_one_process']:.1f} decisions/s in one process "
         f"({c['decisions']} decisions, {c['cpu_s_per_rollout']:.1f} CPU s per rollout)"
+    )
+    return out
+
+
+def _off_the_playfield(env) -> None:
+    """Translate the car beyond the game-over boundary (PLAYFIELD + 1), the same in every env."""
+    car = env.unwrapped.car
+    dx = 2000 / 6.0 + 1.0 - car.hull.position[0]
+    for body in [car.hull, *car.wheels]:
+        body.position = (body.position[0] + dx, body.position[1])
+
+
+def identity(quick: bool) -> dict:
+    """The culled renderer against gymnasium's env and today's over whole episodes (module
+    docstring)."""
+    n_random, n_follow, n_lap = (2, 1, 1) if quick else (12, 8, 4)
+    lap_driver = TrackFollower(lookahead=5, speed=35.0)  # visits every tile, so it ends the lap
+    runs = (
+        [dict(seed=s, policy="random") for s in range(n_random)]
+        + [dict(seed=100 + s, policy="follow") for s in range(n_follow)]
+        + [
+            dict(seed=200 + s, policy="follow", follower=lap_driver, max_episode_steps=2000)
+            for s in range(n_lap)
+        ]
+        + [dict(seed=300, policy="random", before_steps=_off_the_playfield)]
+    )
+    if quick:
+        for r in runs:
+            r["max_decisions"] = 20
+    episodes, t0 = [], time.perf_counter()
+    for spec in runs:
+        r = compare_episode(**spec)
+        r["max_episode_steps"] = spec.get("max_episode_steps", 1000)
+        episodes.append(r)
+        print(
+            f"seed {r['seed']:>3} {r['policy']:<6} {r['decisions']:>3} decisions "
+            f"{r['frames_compared']:>4} frames  end {r['end']:<13} return {r['return']:7.1f}  "
+            f"tiles recoloured {r['tiles_recoloured']:>3}  "
+            f"{'identical' if r['identical'] else 'DIFFERENT ' + str(r['mismatches'])}",
+            flush=True,
+        )
+    total = {
+        k: sum(e[k] for e in episodes)
+        for k in ("decisions", "frames_compared", "decision_frames_compared", "zoom_frames")
+    }
+    out = {
+        "identical": all(e["identical"] for e in episodes),
+        "episodes": len(episodes),
+        "by_policy": {p: sum(e["policy"] == p for e in episodes) for p in ("random", "follow")},
+        "ends": {
+            k: sum(e["end"] == k for e in episodes) for k in ("truncated", "lap", "off_playfield")
+        },
+        **total,
+        "tiles_recoloured": sum(e["tiles_recoloured"] for e in episodes),
+        "wall_s": time.perf_counter() - t0,
+        "per_episode": episodes,
+    }
+    print(
+        f"identity: {'all identical' if out['identical'] else 'DIFFERENCES'} over "
+        f"{out['episodes']} episodes ({out['by_policy']}; ends {out['ends']}): "
+        f"{total['frames_compared']} frames of every physics step and "
+        f"{total['decision_frames_compared']} decision frames compared, "
+        f"{total['zoom_frames']} of them zooming in, {out['tiles_recoloured']} tiles recoloured"
     )
     return out
 
@@ -164,7 +262,7 @@ def policies(n: int, quick: bool) -> dict:
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--part", choices=("all", "speed", "policies"), default="all")
+    ap.add_argument("--part", choices=("all", "speed", "policies", "identity"), default="all")
     ap.add_argument("--repeats", type=int, default=None)
     ap.add_argument("--decisions", type=int, default=None)
     args = ap.parse_args()
@@ -180,6 +278,8 @@ def main() -> None:
         summary["speed"] = speed(repeats, decisions, collect_n, args.quick)
     if args.part in ("all", "policies"):
         summary["policies"] = policies(policy_n, args.quick)
+    if args.part == "identity":
+        summary["identity"] = identity(args.quick)
     summary.update(
         loadavg_after=os.getloadavg(), versions=package_versions(), command=" ".join(sys.argv)
     )

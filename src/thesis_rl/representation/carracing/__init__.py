@@ -20,6 +20,13 @@ What is here, top to bottom:
   the simulation and writes nothing it reads back, so skipping it changes no
   physics, reward or termination; the test suite checks that observations,
   rewards, terminations and truncations are identical to the reference.
+- :mod:`~thesis_rl.representation.carracing.render` -- the frame the agent sees, drawn with
+  gymnasium's own pygame calls on gymnasium's own floats but with one NumPy transform of all
+  polygons and a cull of the off-screen ones (``CarRacingConfig(renderer="culled")``, the
+  default; ``"gymnasium"`` keeps gymnasium's drawing). Bit-identical frames, checked by
+  :func:`~thesis_rl.representation.carracing.identity.compare_episode` over whole episodes.
+  ``CarRacingConfig(frames=False)`` draws no frame at all (every observation is the black
+  :data:`BLANK_FRAME`), for the arms that read none.
 - :func:`preprocess` / :func:`to_model_input` -- 96 x 96 x 3 uint8 frames to
   64 x 64 x 3 uint8 (stored) and to (N, 3, 64, 64) float32 in [0, 1] (models).
 - :func:`car_state` -- ground-truth variables of the simulation for each frame
@@ -43,6 +50,7 @@ information, and the score printed in the bar cannot leak into the codes.
 from thesis_rl.representation.carracing.env import (
     ACTION_HIGH,
     ACTION_LOW,
+    BLANK_FRAME,
     CURVE_LOOKAHEAD_TILES,
     CURVE_THRESHOLD,
     ENV_ID,
@@ -78,6 +86,7 @@ from thesis_rl.representation.carracing.rollouts import (
 __all__ = [
     "ACTION_HIGH",
     "ACTION_LOW",
+    "BLANK_FRAME",
     "ActionRepeat",
     "CURVE_LOOKAHEAD_TILES",
     "CURVE_THRESHOLD",

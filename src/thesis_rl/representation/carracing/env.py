@@ -50,6 +50,12 @@ class CarRacingConfig:
     render_skip: bool = True
     """draw the state pixels only for the frame the agent sees (identical results, several times
     faster)"""
+    renderer: Literal["culled", "gymnasium"] = "culled"
+    """who draws a frame: 'culled' (:mod:`~thesis_rl.representation.carracing.render`, gymnasium's
+    pixels bit for bit, faster) or 'gymnasium' (its own per-polygon Python)"""
+    frames: bool = True
+    """draw the state frames; False for arms that read none (the ground-truth state, a blind
+    agent): every observation is then the black :data:`BLANK_FRAME` and nothing is drawn"""
 
     def __post_init__(self) -> None:
         check_field_types(self)  # a wrong type is a ValueError naming the field
@@ -59,6 +65,8 @@ class CarRacingConfig:
             raise ValueError(f"image_size must be in [8, {FRAME_SIZE}], got {self.image_size}")
         if self.indicator not in ("mask", "crop"):
             raise ValueError(f"indicator must be 'mask' or 'crop', got {self.indicator!r}")
+        if self.renderer not in ("culled", "gymnasium"):
+            raise ValueError(f"renderer must be 'culled' or 'gymnasium', got {self.renderer!r}")
         if self.max_episode_steps < 1:
             raise ValueError(f"max_episode_steps must be >= 1, got {self.max_episode_steps}")
 
@@ -74,6 +82,13 @@ def _gym():
 
 
 gym, _CarRacing = _gym()
+# after the Box2D check above, which says what to install when gymnasium[box2d] is missing
+from thesis_rl.representation.carracing.render import draw_state_frame  # noqa: E402
+
+BLANK_FRAME = np.zeros((FRAME_SIZE, FRAME_SIZE, 3), dtype=np.uint8)
+BLANK_FRAME.flags.writeable = False
+"""the observation of an env that draws no frames (``CarRacingConfig(frames=False)``): all black,
+read-only"""
 
 
 class ActionRepeat(gym.Wrapper):
@@ -101,7 +116,8 @@ class ActionRepeat(gym.Wrapper):
 
 
 class RenderSkipCarRacing(_CarRacing):
-    """Gymnasium's ``CarRacing`` whose per-step drawing of the state pixels can be switched off.
+    """Gymnasium's ``CarRacing`` whose per-step drawing of the state pixels can be switched off,
+    drawn faster, or not drawn at all.
 
     While ``skip_state_pixels`` is true, ``step()`` does its physics, rewards and
     terminations as usual but does not draw the 96 x 96 frame (its observation is then
@@ -109,18 +125,41 @@ class RenderSkipCarRacing(_CarRacing):
     printed in the indicator bar is the one at drawing time, inside ``step()`` before
     the -0.1 of that frame; it is remembered, so that :meth:`state_pixels` can draw the
     skipped frame afterwards exactly as ``step()`` would have.
+
+    ``renderer`` says who draws a frame: ``"culled"``
+    (:func:`thesis_rl.representation.carracing.render.draw_state_frame`, gymnasium's pixels
+    bit for bit, a fraction of its time) or ``"gymnasium"`` (its own ``_render``). With
+    ``draw_frames`` false no frame is ever drawn: every observation is :data:`BLANK_FRAME`.
+    :func:`make_env` sets both from :class:`CarRacingConfig`; an env built directly draws as
+    gymnasium does.
     """
 
     def __init__(self, *args: Any, **kwargs: Any):
         super().__init__(*args, **kwargs)
         self.skip_state_pixels = False
+        self.renderer: Literal["culled", "gymnasium"] = "gymnasium"
+        self.draw_frames = True
         self._score_at_step: float | None = None
+        self._culled_vertices: np.ndarray | None = None  # the track's polygons, for "culled"
+
+    def reset(self, *args: Any, **kwargs: Any):
+        self._culled_vertices = None  # a new track
+        return super().reset(*args, **kwargs)
 
     def _render(self, mode: str):
-        if mode == "state_pixels" and self.skip_state_pixels:
+        if mode != "state_pixels":
+            return super()._render(mode)
+        if not self.draw_frames:
+            return BLANK_FRAME
+        if self.skip_state_pixels:
             self._score_at_step = self.reward  # what the skipped frame would have printed
             return None
-        return super()._render(mode)
+        return self._draw_state_pixels()
+
+    def _draw_state_pixels(self) -> np.ndarray | None:
+        if self.renderer == "culled":
+            return draw_state_frame(self)
+        return super()._render("state_pixels")
 
     def state_pixels(self) -> np.ndarray:
         """The frame of the last ``step()``, drawn now if it was skipped."""
@@ -128,7 +167,7 @@ class RenderSkipCarRacing(_CarRacing):
             return self.state
         score, self.reward = self.reward, self._score_at_step
         try:
-            self.state = super()._render("state_pixels")
+            self.state = self._draw_state_pixels()
         finally:
             self.reward = score
         return self.state
@@ -165,19 +204,24 @@ class RenderSkipActionRepeat(ActionRepeat):
 
 
 def make_env(cfg: CarRacingConfig = CarRacingConfig()) -> gym.Env:
-    """``CarRacing-v3`` with the action repeat of ``cfg`` (render-skipping if ``cfg.render_skip``).
+    """``CarRacing-v3`` with the action repeat of ``cfg``: render-skipping if ``cfg.render_skip``,
+    its frames drawn by ``cfg.renderer``, or none drawn if not ``cfg.frames``.
 
     The inner env is built by ``gym.make`` from gymnasium's own spec (same time limit and
-    order enforcing), only its class swapped for :class:`RenderSkipCarRacing` when render
-    skipping is on; gymnasium's passive env checker, which only inspects the first call,
-    is left out there because the first frame it would see is a skipped one (``None``).
+    order enforcing), only its class swapped for :class:`RenderSkipCarRacing` unless the config
+    asks for gymnasium's env as it is (``render_skip=False, renderer="gymnasium"``);
+    gymnasium's passive env checker, which only inspects the first call,
+    is left out there because the first frame it would see may be a skipped one (``None``).
     """
     spec = gym.spec(ENV_ID)
-    if cfg.render_skip:
-        spec = dataclasses.replace(spec, entry_point=RenderSkipCarRacing)
-        env = gym.make(spec, max_episode_steps=cfg.max_episode_steps, disable_env_checker=True)
-        return RenderSkipActionRepeat(env, cfg.action_repeat)
-    return ActionRepeat(gym.make(spec, max_episode_steps=cfg.max_episode_steps), cfg.action_repeat)
+    if not cfg.render_skip and cfg.renderer == "gymnasium" and cfg.frames:
+        env = gym.make(spec, max_episode_steps=cfg.max_episode_steps)
+        return ActionRepeat(env, cfg.action_repeat)
+    spec = dataclasses.replace(spec, entry_point=RenderSkipCarRacing)
+    env = gym.make(spec, max_episode_steps=cfg.max_episode_steps, disable_env_checker=True)
+    env.unwrapped.renderer, env.unwrapped.draw_frames = cfg.renderer, cfg.frames
+    wrapper = RenderSkipActionRepeat if cfg.render_skip else ActionRepeat
+    return wrapper(env, cfg.action_repeat)
 
 
 def check_action(action: Any) -> np.ndarray:
