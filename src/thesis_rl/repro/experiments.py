@@ -215,6 +215,16 @@ REGISTRY: dict[str, Experiment] = {
         variant_seeds=ch3_grid_seeds,
         population="thesis_rl.repro.runners:run_dyna_ppo_population",
     ),
+    "ch3_shrinkage": Experiment(
+        "thesis_rl.repro.runners:run_ch3_shrinkage",
+        "§3.2.4, §3.3.1 (why the ±1σ gate keeps nothing from a model that works)",
+        "the ±1σ gate's acceptance and skipped epochs against the one-step error of the primary "
+        "model's predictions shrunk toward the epoch's mean, on the grid's seed-0 dyna_ci_res "
+        "runs replayed (Hopper, Pendulum, Swimmer)",
+        lambda scale: {"dyna_ci_res": {"envs": ["Hopper-v5", "Pendulum-v1", "Swimmer-v5"]}},
+        {"smoke": (0,), "book": (0,), "paper": (0,)},
+        output_mb=1,
+    ),
     "dsprites": Experiment(
         "thesis_rl.repro.runners:run_dsprites",
         "Ch. 4 (Eq. 4.1-4.4, Alg. 2)",

@@ -164,6 +164,49 @@ def run_dyna_ppo_population(params: Mapping[str, Any], seeds: list[int], outs: l
     dyna_grid.run_population(params, seeds, outs)
 
 
+def run_ch3_shrinkage(params: Mapping[str, Any], seed: int, out: Path) -> None:
+    """The ±1σ gate's λ curve (:mod:`thesis_rl.rl.shrinkage`) on each of ``params["envs"]``:
+    the grid's run of ``arm`` (the primary model with the ±1σ gate) replayed for ``seed`` with
+    a :class:`~thesis_rl.rl.shrinkage.ShrinkageProbe`, at ``paper`` scale for the deciding
+    grid's budget (:data:`~thesis_rl.repro.settings.DECIDING_STEPS`), else the chapter's live
+    run's, as ``ch3_grid``; one row per (env, λ). The replayed runs' per-epoch columns go to the
+    meta."""
+    import numpy as np
+
+    from thesis_rl.repro.settings import ARMS, DECIDING_STEPS
+    from thesis_rl.rl import dyna_ppo, gates, ppo, shrinkage
+
+    scale = params["scale"]
+    s = setting("ch3_shrinkage", scale)
+    live = {k: v for k, v in setting("dyna_ppo/live", scale).items() if k != "env_id"}
+    t0 = time.perf_counter()
+    table: dict[str, list] = {}
+    replayed = {}
+    for env_id in params["envs"]:
+        budget = {"total_steps": DECIDING_STEPS[env_id]} if scale == "paper" else live
+        cfg = dyna_ppo.make_config(**{**ARMS[s["arm"]], "env_id": env_id, **budget})
+        probe = shrinkage.ShrinkageProbe(dyna_ppo.make_hook(cfg, seed))
+        ppo.train(cfg.ppo, seed, extra_transitions=probe, progress=False, scale=scale)
+        curve = shrinkage.lambda_curve(
+            probe.epochs,
+            probe.lambdas,
+            n_keep=cfg.model_steps,
+            max_rejections=cfg.max_rejections,
+            draws=int(s["mc_draws"]),
+            skip=int(s["skip"]),
+            seed=seed,
+        )
+        obs_dim = probe.hook.check.obs_dim
+        curve["gaussian_pass"] = np.full(len(probe.lambdas), gates.gaussian_all_dims(1.0, obs_dim))
+        curve["dims"] = np.full(len(probe.lambdas), obs_dim)
+        for k, v in {"env": [env_id] * len(probe.lambdas), **curve}.items():
+            table.setdefault(k, []).extend(list(v))
+        keep = ("real_reward_sum", "sim_skipped", "pilot_accept_k1", "err1_model", "onestep_error")
+        replayed[env_id] = {k: list(map(float, probe.hook.log[k])) for k in keep}
+    cfg_out = {**s, "envs": list(params["envs"]), "lambdas": list(shrinkage.LAMBDAS)}
+    _save("ch3_shrinkage", out, table, cfg_out, params, seed, t0, extra={"replayed": replayed})
+
+
 # ----------------------------------------------------------------------------- Chapter 4
 def run_dsprites(params: Mapping[str, Any], seed: int, out: Path) -> None:
     """Train one generative model on generated dSprites (Eq. 4.1-4.4, Algorithm 2); ``out`` is

@@ -259,6 +259,11 @@ SETTINGS: dict[str, Setting] = {
         Budgets(smoke=dict(steps=256), book={}),
         "§3.2.4 (random-policy states for the gates' reference rates)",
     ),
+    "ch3_shrinkage": Setting(  # Monte Carlo chains per epoch; the first `skip` epochs left out
+        lambda: dict(arm="dyna_ci_res", mc_draws=200, skip=5),
+        Budgets(smoke=dict(mc_draws=20, skip=0), book={}),
+        "§3.2.4, §3.3.1 (the ±1σ gate against one-step error; the deciding grid's budgets)",
+    ),
     # ---------------------------------------------------------------- Chapter 4: dSprites
     "dsprites/vae_beta1": Setting(
         _lazy(_GEN, "GenerativeConfig", model="vae", beta=1.0),
@@ -466,25 +471,14 @@ ARMS: dict[str, dict[str, Any]] = {
     "res_variance": {"gate": "variance", "gate_k": 1.0, **PRIMARY_MODEL},
     "res_calibrated": {"gate": "calibrated", "gate_share": 0.9, **PRIMARY_MODEL},
     "res_random": {"gate": "random", **PRIMARY_MODEL},
-    # the matched random controls of the readings that keep simulations: the same gate decides
-    # how many candidates each round keeps and when an epoch is skipped, chance decides which
-    "res_ci_drop_matched": {
-        "gate": "centred",
-        "gate_k": 1.0,
-        "rejection": "drop",
-        "gate_matched": True,
-        **PRIMARY_MODEL,
-    },
-    "res_calibrated_matched": {
-        "gate": "calibrated",
-        "gate_share": 0.9,
-        "gate_matched": True,
-        **PRIMARY_MODEL,
-    },
     # the model-step sweep of §3.3.2, with the ±1σ gate (N = 128 is "dyna_ci")
     **{f"ci_n{n}": {"gate": "centred", "gate_k": 1.0, "model_steps": n} for n in (16, 32, 64, 256)},
 }
 """Named settings of the stored grid: the arm name is the first part of every run file's name."""
+# the matched random controls of the readings that keep simulations: the same gate decides how
+# many candidates each round keeps and when an epoch is skipped, chance decides which
+for _reading in ("res_ci_drop", "res_calibrated"):
+    ARMS[f"{_reading}_matched"] = {**ARMS[_reading], "gate_matched": True}
 
 TABLE31_ARMS = ("ppo", "dyna", "dyna_ci")
 TABLE31_ENVS = ("Pendulum-v1", "Hopper-v5", "Swimmer-v5")
