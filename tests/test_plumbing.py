@@ -491,6 +491,9 @@ def test_the_books_interval_is_student_t_below_30_runs_and_bca_from_30():
     assert stats.ci_diff(y, y[::-1], paired=True).method == "bca"
     assert stats.ci_diff(y, y + 1.0).method == "bca"
     assert stats.ci(np.arange(40.0), np.median).method == "bca"
+    rows = np.stack([y, 2 * y + 1], axis=1)  # a statistic of whole rows (a ratio of means)
+    ratio = stats.ci(rows, lambda r: r[:, 1].mean() / r[:, 0].mean())
+    assert ratio.method == "bca" and ratio.low < ratio.value < ratio.high
     same = stats.ci(np.ones(30))  # identical runs: no interval of noise to draw
     assert same.method == "constant" and same.low == same.high == 1.0
     assert stats.interval_kind(bca) == "BCa bootstrap" and stats.interval_kind(e) == "Student-t"

@@ -167,11 +167,11 @@ def bca_ci(
     if np.ptp(x, axis=0).max() == 0:
         return Estimate(point, point, point, int(x.shape[0]), "constant")
     if statistic is np.mean and x.ndim == 1:
-        stat, vectorized = (lambda v, axis=-1: np.mean(v, axis=axis)), True
-    else:
-        stat, vectorized = (lambda v: statistic(v)), False
+        data, stat, vectorized = x, (lambda v, axis=-1: np.mean(v, axis=axis)), True
+    else:  # resample the runs by index, so that a statistic sees whole rows of ``samples``
+        data, stat, vectorized = np.arange(x.shape[0]), (lambda i: statistic(x[i])), False
     res = bootstrap(
-        (x,),
+        (data,),
         stat,
         n_resamples=n_boot,
         confidence_level=confidence,
