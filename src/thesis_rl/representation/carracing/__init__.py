@@ -26,7 +26,7 @@ What is here, top to bottom:
   default; ``"gymnasium"`` keeps gymnasium's drawing). Bit-identical frames, checked by
   :func:`~thesis_rl.representation.carracing.identity.compare_episode` over whole episodes.
   ``CarRacingConfig(frames=False)`` draws no frame at all (every observation is the black
-  :data:`BLANK_FRAME`), for the arms that read none.
+  ``BLANK_FRAME``), for the arms that read none.
 - :func:`preprocess` / :func:`to_model_input` -- 96 x 96 x 3 uint8 frames to
   64 x 64 x 3 uint8 (stored) and to (N, 3, 64, 64) float32 in [0, 1] (models).
 - :func:`car_state` -- ground-truth variables of the simulation for each frame

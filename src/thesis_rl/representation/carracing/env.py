@@ -55,7 +55,7 @@ class CarRacingConfig:
     pixels bit for bit, faster) or 'gymnasium' (its own per-polygon Python)"""
     frames: bool = True
     """draw the state frames; False for arms that read none (the ground-truth state, a blind
-    agent): every observation is then the black :data:`BLANK_FRAME` and nothing is drawn"""
+    agent): every observation is then the black ``BLANK_FRAME`` and nothing is drawn"""
 
     def __post_init__(self) -> None:
         check_field_types(self)  # a wrong type is a ValueError naming the field
@@ -129,7 +129,7 @@ class RenderSkipCarRacing(_CarRacing):
     ``renderer`` says who draws a frame: ``"culled"``
     (:func:`thesis_rl.representation.carracing.render.draw_state_frame`, gymnasium's pixels
     bit for bit, a fraction of its time) or ``"gymnasium"`` (its own ``_render``). With
-    ``draw_frames`` false no frame is ever drawn: every observation is :data:`BLANK_FRAME`.
+    ``draw_frames`` false no frame is ever drawn: every observation is ``BLANK_FRAME``.
     :func:`make_env` sets both from :class:`CarRacingConfig`; an env built directly draws as
     gymnasium does.
     """
