@@ -186,7 +186,7 @@ class ShrinkageProbe:
         return serve_alone(self.steps(agent, real, rng))
 
     def steps(self, agent, real, rng):
-        """The hook's epoch (:meth:`DynaHook.steps`), measured first."""
+        """The hook's epoch (``DynaHook.steps``), measured first."""
         model = self.hook.model
         if model is not None and model.fitted:
             self.epochs.append(self.measure(model, real, self.hook.epoch + 1, agent))
@@ -242,7 +242,7 @@ def lambda_curve(
     skip: int = 5,
     seed: int = 0,
 ) -> dict[str, np.ndarray]:
-    """The λ curve of a run's measured ``epochs`` (:attr:`ShrinkageProbe.epochs`) after the
+    """The λ curve of a run's measured ``epochs`` (``ShrinkageProbe.epochs``) after the
     first ``skip`` epochs, means over epochs per λ: the one-step error, the acceptance, the
     skipped share by replaying candidates (``skipped_share``, :func:`replayed_skips`; NaN
     without candidates), by independent draws (``skipped_share_iid``, :func:`skipped_share`)

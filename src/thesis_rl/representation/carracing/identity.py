@@ -89,7 +89,7 @@ def compare_episode(
     """One episode through the four envs of the module docstring; what was compared and what
     differed.
 
-    ``policy``: the smoothed :class:`RandomPolicy` (``"random"``, seeded by ``seed``) or
+    ``policy``: the smoothed ``RandomPolicy`` (``"random"``, seeded by ``seed``) or
     ``follower`` (``"follow"``), which acts on the reference env's frame. ``before_steps(env)``,
     if given, is applied to each env after its reset (the same change in
     each, e.g. moving the car off the playfield). Returns ``identical`` (bool), ``mismatches``
