@@ -42,10 +42,9 @@ def reproducible_blas() -> None:
     CPU that has AVX2.
 
     MKL reads ``MKL_CBWR`` once, at its first call in the process (not at ``import torch``),
-    so this runs when this module is first imported, which importing ``thesis_rl`` does
-    (and ``thesis_rl.rl.ppo.core``, :mod:`thesis_rl.core.stacked` and
-    :mod:`thesis_rl.rl.model_population`, for readers who load a file by path). A process
-    that multiplied torch matrices before importing the library keeps MKL's default mode.
+    so this runs when this module is first imported, which importing any part of
+    ``thesis_rl`` does (the package's ``__init__`` imports it). A process that multiplied
+    torch matrices before importing the library keeps MKL's default mode.
     """
     os.environ.setdefault("MKL_CBWR", MKL_BRANCH)
 

@@ -14,8 +14,6 @@ from collections.abc import Callable
 
 import torch
 
-import thesis_rl.core.seeding  # noqa: F401  (MKL_CBWR: seeding.reproducible_blas)
-
 
 def views(flat: torch.Tensor, shapes: dict[str, torch.Size]) -> dict[str, torch.Tensor]:
     """Named views ``(K, *shape)`` into the rows (K, P) of a flat buffer, in parameter order."""
@@ -47,7 +45,7 @@ def exact(name: str, forms: tuple[Callable, ...], looped: Callable, *operands: t
     compare whole runs). The trials' operands are fresh tensors, aligned as the allocator
     aligns them, while a run's lie at any offset of its buffers; that a kernel's bits do not
     depend on the alignment is MKL's reproducible mode
-    (:func:`thesis_rl.core.seeding.reproducible_blas`, which importing this module sets).
+    (:func:`thesis_rl.core.seeding.reproducible_blas`, which importing the library sets).
     """
     return exact_many(name, (forms,), lambda *ops: (looped(*ops),), *operands)[0]
 

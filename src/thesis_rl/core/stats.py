@@ -157,8 +157,6 @@ def bca_ci(
     ``samples`` (``scipy.stats.bootstrap``, ``method="BCa"``), for 30 runs and more. Samples
     without spread give the point itself (``method="constant"``): no interval of noise can be
     drawn from identical values."""
-    from scipy.stats import bootstrap
-
     x = np.asarray(samples, dtype=float)
     if x.ndim == 0 or x.shape[0] < 2:
         raise ValueError("bca_ci needs at least two samples")
@@ -170,8 +168,40 @@ def bca_ci(
         data, stat, vectorized = x, (lambda v, axis=-1: np.mean(v, axis=axis)), True
     else:  # resample the runs by index, so that a statistic sees whole rows of ``samples``
         data, stat, vectorized = np.arange(x.shape[0]), (lambda i: statistic(x[i])), False
-    res = bootstrap(
+    return _scipy_bca(
         (data,),
+        stat,
+        point,
+        int(x.shape[0]),
+        vectorized=vectorized,
+        fallback=lambda: bootstrap_ci(
+            x, statistic, n_boot=n_boot, confidence=confidence, seed=seed
+        ),
+        n_boot=n_boot,
+        confidence=confidence,
+        seed=seed,
+    )
+
+
+def _scipy_bca(
+    data: tuple,
+    stat: Callable,
+    point: float,
+    n: int,
+    *,
+    vectorized: bool,
+    fallback: Callable[[], Estimate],
+    n_boot: int,
+    confidence: float,
+    seed: int,
+) -> Estimate:
+    """``scipy.stats.bootstrap(data, stat, method="BCa")`` as an :class:`Estimate` around
+    ``point`` (its bounds widened to include it); where the jackknife is degenerate (infinite
+    bounds), the percentile interval of ``fallback()`` instead."""
+    from scipy.stats import bootstrap
+
+    res = bootstrap(
+        data,
         stat,
         n_resamples=n_boot,
         confidence_level=confidence,
@@ -181,10 +211,9 @@ def bca_ci(
         random_state=np.random.default_rng(seed),
     )
     lo, hi = float(res.confidence_interval.low), float(res.confidence_interval.high)
-    if not (np.isfinite(lo) and np.isfinite(hi)):  # a degenerate jackknife: percentile instead
-        e = bootstrap_ci(x, statistic, n_boot=n_boot, confidence=confidence, seed=seed)
-        return dataclasses.replace(e, method="bootstrap")
-    return Estimate(point, min(lo, point), max(hi, point), int(x.shape[0]), "bca")
+    if not (np.isfinite(lo) and np.isfinite(hi)):
+        return dataclasses.replace(fallback(), method="bootstrap")
+    return Estimate(point, min(lo, point), max(hi, point), n, "bca")
 
 
 def ci(
@@ -252,26 +281,23 @@ def ci_diff(
 
 def _bca_diff(a, b, statistic, *, n_boot: int, confidence: float, seed: int) -> Estimate:
     """BCa bootstrap of ``statistic(a) - statistic(b)``, the groups resampled independently."""
-    from scipy.stats import bootstrap
-
     point = float(statistic(a) - statistic(b))
     n = int(min(len(a), len(b)))
     if np.ptp(a) == 0 and np.ptp(b) == 0:
         return Estimate(point, point, point, n, "constant")
-    res = bootstrap(
+    return _scipy_bca(
         (a, b),
         lambda x, y: statistic(x) - statistic(y),
-        n_resamples=n_boot,
-        confidence_level=confidence,
-        method="BCa",
+        point,
+        n,
         vectorized=False,
-        random_state=np.random.default_rng(seed),
+        fallback=lambda: bootstrap_diff(
+            a, b, statistic, n_boot=n_boot, confidence=confidence, seed=seed
+        ),
+        n_boot=n_boot,
+        confidence=confidence,
+        seed=seed,
     )
-    lo, hi = float(res.confidence_interval.low), float(res.confidence_interval.high)
-    if not (np.isfinite(lo) and np.isfinite(hi)):
-        e = bootstrap_diff(a, b, statistic, n_boot=n_boot, confidence=confidence, seed=seed)
-        return dataclasses.replace(e, method="bootstrap")
-    return Estimate(point, min(lo, point), max(hi, point), n, "bca")
 
 
 def detectable_effect(sd: float, n: int, *, alpha: float = 0.05, power: float = 0.8) -> float:

@@ -102,8 +102,10 @@ def remove_finished_checkpoints(task: Task) -> list[Path]:
     """Delete the checkpoints of a task that is done (a run killed between writing its run file
     and removing its checkpoint, or a population member finished before its population was
     resumed with fewer members); returns what it removed."""
-    if not is_done(task):
-        return []
+    return _remove_checkpoints(task) if is_done(task) else []
+
+
+def _remove_checkpoints(task: Task) -> list[Path]:
     removed = [p for p in checkpoints(task) if p.is_file()]
     for p in removed:
         p.unlink(missing_ok=True)
@@ -304,14 +306,14 @@ def run_sweep(
     if len(set(names)) != len(names):
         raise ValueError("two tasks write the same run file")
     check_writable(tasks)
-    todo = [t for t in tasks if not is_done(t)]
-    for t in tasks:
-        if t not in todo:
-            for p in remove_finished_checkpoints(t):
-                print(f"{p}: checkpoint of a finished run removed", file=sys.stderr)
+    done = [is_done(t) for t in tasks]  # once: it reads every run file and hashes its weights
+    todo = [t for t, d in zip(tasks, done) if not d]
+    for t in (t for t, d in zip(tasks, done) if d):
+        for p in _remove_checkpoints(t):
+            print(f"{p}: checkpoint of a finished run removed", file=sys.stderr)
     check_space(todo)
     report = SweepReport(
-        done_before=[str(t.out) for t in tasks if t not in todo], finished=[], failed={}
+        done_before=[str(t.out) for t, d in zip(tasks, done) if d], finished=[], failed={}
     )
     for t in todo:
         aside = set_aside_corrupt(t)

@@ -32,7 +32,6 @@ import numpy as np
 import torch
 from torch.nn import functional as F
 
-import thesis_rl.core.seeding  # noqa: F401  (MKL_CBWR: seeding.reproducible_blas)
 from thesis_rl.core.optim import StackedAdam
 from thesis_rl.core.stacked import exact_many, linear, views
 from thesis_rl.rl.dynamics import EnvModel, FitData

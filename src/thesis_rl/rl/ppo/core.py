@@ -11,7 +11,6 @@ import numpy as np
 import torch
 from torch import nn
 
-import thesis_rl.core.seeding  # noqa: F401  (MKL_CBWR: seeding.reproducible_blas)
 from thesis_rl.core.optim import FlatAdam
 from thesis_rl.core.validation import check_field_types
 
