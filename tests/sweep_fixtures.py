@@ -3,7 +3,7 @@
 import os
 from pathlib import Path
 
-from thesis_rl.core.results import save_run
+from thesis_rl.core.results import run_stem, save_run
 
 
 def count(params, seed, out):
@@ -60,7 +60,7 @@ def with_weights(params, seed, out):
 
     with open(params["log"], "a") as fh:
         fh.write(f"{seed}\n")
-    weights = Path(out).with_suffix(".pt")
+    weights = Path(f"{run_stem(out)}.pt")
     weights.write_bytes(bytes([seed]) * 64)
     save_run(
         out,

@@ -63,7 +63,7 @@ def test_an_unwritable_out_dir_is_refused_before_any_run(tmp_path, capsys):
     args = ["run", "dyna_maze", "--scale", "smoke", "--seeds", "0", "--out-dir", str(blocker)]
     assert cli.main(args) == 2
     assert "cannot write run files" in capsys.readouterr().err
-    assert not list(tmp_path.rglob("*.json"))
+    assert not list(tmp_path.rglob("*.json*"))
 
 
 NEEDS = {"ch4_fig49": "ch4_encoders"}  # experiment -> the experiment whose runs it reads
@@ -123,7 +123,7 @@ def test_a_reading_of_an_arm_files_its_runs_under_its_own_name(tmp_path):
     assert {k: sorted(v) for k, v in grid.items()} == {"vae": [0], "vae_beta": [0]}
     (group,) = latent_runs.encoder_groups(grid["vae"], last=1)  # the one smoke encoder
     assert group.shape == (1,) and np.isfinite(group).all()
-    shutil.copy(store / "vae_smoke_s0.json", store / "vae_beta_smoke_s0.json")
+    shutil.copy(store / "vae_smoke_s0.json.gz", store / "vae_beta_smoke_s0.json.gz")
     with pytest.raises(RunFileError, match="policy"):  # a Gaussian run under the Beta's name
         latent_runs.load_grid(store, {"vae_beta": (0,)}, "smoke")
 
@@ -199,14 +199,14 @@ def test_run_writes_every_variant_and_seed_and_resumes(tmp_path, capsys):
         "1",
     ]
     assert cli.main(argv) == 0
-    files = sorted((tmp_path / "dyna_maze").glob("*.json"))
+    files = sorted((tmp_path / "dyna_maze").glob("*.json*"))
     assert [f.name for f in files] == sorted(
-        f"n{n}_smoke_s{s}.json" for n in (0, 5, 50) for s in (0, 1)
+        f"n{n}_smoke_s{s}.json.gz" for n in (0, 5, 50) for s in (0, 1)
     )
     run = load_run(tmp_path / "dyna_maze" / "n50_smoke_s1.json")
     assert run.meta["seed"] == 1 and run.meta["config"]["planning_steps"] == 50
     assert run.meta["command"] == "thesis-rl run dyna_maze --scale smoke --seeds 1 --variant n50"
-    (tmp_path / "dyna_maze" / "n0_smoke_s0.json").unlink()  # as if the first run had been killed
+    (tmp_path / "dyna_maze" / "n0_smoke_s0.json.gz").unlink()  # as if the first run had been killed
     capsys.readouterr()
     assert cli.main(argv + ["--quiet"]) == 0
     assert "finished 1, skipped 5, failed 0" in capsys.readouterr().out
@@ -238,12 +238,12 @@ def test_sweep_runs_a_grid_of_experiments_and_seeds(tmp_path):
         )
         == 0
     )
-    names = sorted(str(p.relative_to(tmp_path)) for p in tmp_path.rglob("*.json"))
+    names = sorted(str(p.relative_to(tmp_path)) for p in tmp_path.rglob("*.json*"))
     assert names == [
-        "bandit/fig5_3_smoke_s0.json",
-        "bandit/fig5_3_smoke_s1.json",
-        "dyna_maze/n5_smoke_s0.json",
-        "dyna_maze/n5_smoke_s1.json",
+        "bandit/fig5_3_smoke_s0.json.gz",
+        "bandit/fig5_3_smoke_s1.json.gz",
+        "dyna_maze/n5_smoke_s0.json.gz",
+        "dyna_maze/n5_smoke_s1.json.gz",
     ]
     bandit = load_run(tmp_path / "bandit" / "fig5_3_smoke_s1.json")
     assert set(bandit.table["scheme"]) == {
@@ -369,7 +369,7 @@ def test_population_runs_write_the_separate_runs_files(tmp_path, capsys):
         if k != "wall_time_s":
             assert np.array_equal(np.asarray(a.table[k], float), np.asarray(b.table[k], float))
     assert sorted(p.name for p in (pop / "ppo").iterdir()) == [
-        f"pendulum_smoke_s{s}.json" for s in range(3)
+        f"pendulum_smoke_s{s}.json.gz" for s in range(3)
     ]  # no checkpoint left behind
 
 

@@ -246,3 +246,9 @@ def test_latent_ppo_every_arm_lays_out(arm):
     assert layout_problems(fig) == []
     if arm == "state":
         assert "5-d" in labels(fig) and "conv" not in labels(fig)
+
+
+def test_latent_ppo_lays_out_the_driving_state():
+    fig = latent_ppo_diagram(LatentRLConfig(arm="state", state="driving"))
+    assert layout_problems(fig) == []
+    assert "lateral_offset" in labels(fig) and "12-d" in labels(fig)

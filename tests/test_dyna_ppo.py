@@ -345,7 +345,7 @@ def test_same_seed_same_dyna_ppo_curve_and_other_seed_differs():
 @pytest.mark.parametrize("gate", ["uncertainty", "ensemble", "random", "literal"])
 def test_every_gate_runs(gate, tmp_path):
     cfg = dyna_ppo.make_config(**{**SMALL, "gate": gate, "model_ensemble_size": 2})
-    out = tmp_path / "run.json"
+    out = tmp_path / "run.json.gz"
     res = dyna_ppo.train(cfg, 0, scale="smoke", run_path=out)
     assert out.exists() and len(res.curve["sim_kept"]) == 2
     assert res.curve["sim_skipped"][0] == (

@@ -27,6 +27,8 @@ import numpy as np
 import pytest
 import torch
 
+from thesis_rl.core import results
+
 WALL_CLOCK = {"wall_time_s", "t_fit_s", "t_sim_s", "created_unix", "command", "elapsed"}
 """fields that differ between two runs of the same numbers: times and the command line"""
 
@@ -73,12 +75,12 @@ def run_case(case: str, out: Path) -> tuple[Path, Path]:
     if case in PPO_CASES:
         from thesis_rl.rl import ppo
 
-        run, ckpt = out / "run.json", out / "run.ckpt"
+        run, ckpt = out / "run.json.gz", out / "run.ckpt"
         ppo.train(_ppo_config(case), 0, run_path=run, checkpoint_path=ckpt, scale="smoke")
     elif case == "dyna":
         from thesis_rl.rl import dyna_ppo
 
-        run, ckpt = out / "run.json", out / "run.ckpt"
+        run, ckpt = out / "run.json.gz", out / "run.ckpt"
         cfg = dyna_ppo.make_config(**DYNA)
         dyna_ppo.train(cfg, 0, run_path=run, checkpoint_path=ckpt, scale="smoke", command="test")
     elif case == "latent":
@@ -86,7 +88,7 @@ def run_case(case: str, out: Path) -> tuple[Path, Path]:
         from thesis_rl.repro import latent_runs
 
         run = latent_runs.run_path(out, LATENT["arm"], 0, "smoke")
-        ckpt = Path(f"{run}.ckpt")
+        ckpt = results.checkpoint_of(run)
         from thesis_rl.core.scale import replace_fields
 
         cfg = replace_fields(L.LatentRLConfig(), LATENT)
@@ -177,8 +179,9 @@ def test_killed_and_resumed_run_equals_the_uninterrupted_run(tmp_path, case):
 def run_case_paths(case: str) -> tuple[Path, Path]:
     """The names of the run file and checkpoint of ``case`` (in any folder)."""
     if case == "latent":
-        return Path(f"{LATENT['arm']}_smoke_s0.json"), Path(f"{LATENT['arm']}_smoke_s0.json.ckpt")
-    return Path("run.json"), Path("run.ckpt")
+        arm = LATENT["arm"]
+        return Path(f"{arm}_smoke_s0.json.gz"), Path(f"{arm}_smoke_s0.json.ckpt")
+    return Path("run.json.gz"), Path("run.ckpt")
 
 
 def test_replay_that_does_not_reproduce_the_episode_is_an_error():

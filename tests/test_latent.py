@@ -14,6 +14,7 @@ from thesis_rl.representation import carracing as cr
 from thesis_rl.representation import generative as gen
 from thesis_rl.representation import latent as L
 from thesis_rl.repro import latent_runs
+from thesis_rl.repro.settings import LATENT_ARMS
 from thesis_rl.rl import ppo
 
 torch.set_num_threads(1)
@@ -201,12 +202,16 @@ def test_a_flat_stored_config_maps_to_the_composed_form():
 def test_the_stored_fig_4_9_runs_count_as_the_registry_s_book_config():
     from thesis_rl.repro.settings import setting
 
-    expected = {a: setting(f"carracing_ppo/{a}", "book") for a in L.ARMS}
+    expected = {a: setting(f"carracing_ppo/{a}", "book") for a in LATENT_ARMS}
     runs = latent_runs.load_arm_runs(
-        project_root() / "data" / "carracing_ppo", L.ARMS, (0, 1, 2), scale="book", cfg=expected
+        project_root() / "data" / "carracing_ppo",
+        LATENT_ARMS,
+        (0, 1, 2),
+        scale="book",
+        cfg=expected,
     )
-    assert {a: sorted(r) for a, r in runs.items()} == {a: [0, 1, 2] for a in L.ARMS}
-    for a in L.ARMS:  # flat on disk, the registry's composed config once read
+    assert {a: sorted(r) for a, r in runs.items()} == {a: [0, 1, 2] for a in LATENT_ARMS}
+    for a in LATENT_ARMS:  # flat on disk, the registry's composed config once read
         assert "decisions" in runs[a][0].meta["config"]
         assert latent_runs.stored_config(runs[a][0]) == expected[a]
 

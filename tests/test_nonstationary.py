@@ -215,7 +215,7 @@ def test_the_registry_run_writes_a_valid_run_file_and_resumes(tmp_path):
     from thesis_rl.repro import runners
     from thesis_rl.repro.settings import setting
 
-    out = tmp_path / "blocking_smoke_s0.json"
+    out = tmp_path / "blocking_smoke_s0.json.gz"
     runners.run_changing_maze({"task": "blocking", "scale": "smoke"}, 0, out)
     run = load_run(out, required_columns=("agent", "run", "reward_after_change"))
     assert len(run.table["agent"]) == len(ns.AGENTS) * setting("maze/blocking", "smoke").runs

@@ -2,6 +2,7 @@
 
 import csv
 import dataclasses
+import gzip
 import json
 
 import numpy as np
@@ -94,16 +95,41 @@ def test_read_meta_is_cached_per_file_version_and_rejects_other_files(tmp_path):
 
 def test_truncated_run_file_is_a_clear_error(tmp_path):
     path = results.save_run(tmp_path / "r.json", {"x": [1, 2]}, config=Cfg(), seed=0, scale="book")
-    path.write_text(path.read_text()[:40])
-    with pytest.raises(results.RunFileError, match="r.json.*truncated or corrupt"):
+    assert path.name == "r.json.gz"  # stored compressed, whichever suffix it was given
+    text = gzip.decompress(path.read_bytes()).decode()
+    path.write_bytes(path.read_bytes()[:40])  # a truncated gzip stream
+    with pytest.raises(results.RunFileError, match="r.json.gz.*truncated or corrupt"):
         results.load_run(path)
+    path.write_bytes(results.compressed(text[:40]))  # whole gzip, truncated JSON
+    with pytest.raises(results.RunFileError, match="r.json.gz.*truncated or corrupt"):
+        results.load_run(tmp_path / "r.json")  # the plain name finds the compressed file
+    plain = tmp_path / "p.json"  # a plain file of the layout before compression
+    plain.write_text(text[:40])
+    with pytest.raises(results.RunFileError, match="p.json.*truncated or corrupt"):
+        results.load_run(plain)
+
+
+def test_run_files_are_compressed_reproducibly_and_plain_ones_still_read(tmp_path):
+    a = results.save_run(
+        tmp_path / "a.json.gz", {"x": [1.5, 2]}, config=Cfg(), seed=0, scale="book"
+    )
+    doc = json.loads(gzip.decompress(a.read_bytes()))
+    again = results.write_run_document(tmp_path / "b.json", doc)
+    assert again.read_bytes() == a.read_bytes()  # no time or name in the gzip header
+    plain = tmp_path / "c.json"
+    plain.write_text(json.dumps(doc))
+    run = results.load_run(tmp_path / "c.json.gz")  # either name finds the stored file
+    assert run.path == plain and list(run.table["x"]) == [1.5, 2]
+    assert results.find_runs(tmp_path) == [a, again, plain]
+    results.write_run_document(plain, doc)  # the compressed copy replaces the plain one
+    assert not plain.exists() and results.run_exists(plain)
 
 
 def test_edited_run_file_fails_its_checksum(tmp_path):
     path = results.save_run(tmp_path / "r.json", {"x": [1, 2]}, config=Cfg(), seed=0, scale="book")
-    doc = json.loads(path.read_text())
+    doc = json.loads(gzip.decompress(path.read_bytes()))
     doc["table"]["x"][0] = 99
-    path.write_text(json.dumps(doc))
+    path.write_bytes(results.compressed(json.dumps(doc)))
     with pytest.raises(results.RunFileError, match="checksum"):
         results.load_run(path)
 
@@ -121,7 +147,7 @@ def test_unequal_columns_rejected_before_writing(tmp_path):
         results.save_run(
             tmp_path / "r.json", {"x": [1], "y": [1, 2]}, config=Cfg(), seed=0, scale="book"
         )
-    assert not (tmp_path / "r.json").exists()
+    assert not (tmp_path / "r.json").exists() and not results.run_exists(tmp_path / "r.json")
 
 
 def test_failed_atomic_write_keeps_the_old_file(tmp_path, monkeypatch):

@@ -7,6 +7,7 @@ before any work; the command line ends quietly in a pipe and reports its version
 the umask; run files record portable commands.
 """
 
+import gzip
 import json
 import os
 import subprocess
@@ -28,7 +29,7 @@ ROOT = TESTS.parent
 
 def _task(tmp_path, fn="count", seed=0, **params):
     log = tmp_path / "log.txt"
-    return Task(f"sweep_fixtures:{fn}", seed, {"log": str(log), **params}, tmp_path / "r.json")
+    return Task(f"sweep_fixtures:{fn}", seed, {"log": str(log), **params}, tmp_path / "r.json.gz")
 
 
 def _ran(tmp_path) -> int:
@@ -42,10 +43,10 @@ def _run_file(tmp_path, name="r.json") -> Path:
 
 def _rewrite(path: Path, edit) -> None:
     """Apply ``edit`` to the run file's document and store it with a *valid* checksum."""
-    doc = json.loads(path.read_text())
+    doc = json.loads(gzip.decompress(path.read_bytes()))
     edit(doc)
     doc["sha256"] = results._checksum(doc["meta"], doc["table"])
-    path.write_text(json.dumps(doc))
+    path.write_bytes(results.compressed(json.dumps(doc)))
 
 
 # ----------------------------------------------------------------------------- done = usable
@@ -53,7 +54,7 @@ def test_a_run_whose_weights_were_deleted_is_not_done_and_runs_again(tmp_path):
     task = _task(tmp_path, "with_weights")
     assert not run_sweep([task], workers=1, progress=False).failed
     assert is_done(task) and _ran(tmp_path) == 1
-    Path(task.out).with_suffix(".pt").unlink()  # the .json kept, the .pt gone
+    Path(f"{results.run_stem(task.out)}.pt").unlink()  # the run file kept, the .pt gone
     assert not is_done(task)
     report = run_sweep([task], workers=1, progress=False)
     assert report.finished == [str(task.out)] and not report.set_aside  # rerun, json not moved
@@ -63,7 +64,7 @@ def test_a_run_whose_weights_were_deleted_is_not_done_and_runs_again(tmp_path):
 def test_weights_that_do_not_match_their_checksum_are_not_done(tmp_path):
     task = _task(tmp_path, "with_weights")
     run_sweep([task], workers=1, progress=False)
-    Path(task.out).with_suffix(".pt").write_bytes(b"damaged")
+    Path(f"{results.run_stem(task.out)}.pt").write_bytes(b"damaged")
     with pytest.raises(RunFileError, match=r"r\.pt: checksum mismatch"):
         results.check_artefacts(load_run(task.out))
     assert not is_done(task)
@@ -73,7 +74,7 @@ def test_a_finished_runs_leftover_checkpoint_is_removed(tmp_path):
     # a population member that finished before its population was resumed with fewer members
     task = _task(tmp_path)
     run_sweep([task], workers=1, progress=False)
-    ckpt = Path(f"{task.out}.ckpt")
+    ckpt = results.checkpoint_of(task.out)
     ckpt.write_bytes(b"x" * 1000)
     run_sweep([task], workers=1, progress=False)
     assert not ckpt.exists() and _ran(tmp_path) == 1
@@ -84,12 +85,16 @@ def _hostile_run_files(tmp_path):
     deep = tmp_path / "deep.json"
     deep.write_text("[" * 200_000 + "]" * 200_000)
     huge_int = _run_file(tmp_path, "huge_int.json")
-    text = huge_int.read_text().replace('"seed": 0', '"seed": ' + "9" * 5000)
-    huge_int.write_text(text)
+    text = gzip.decompress(huge_int.read_bytes()).decode()
+    huge_int.write_bytes(results.compressed(text.replace('"seed": 0', '"seed": ' + "9" * 5000)))
     big = tmp_path / "big.json"
     with open(big, "wb") as fh:
         fh.truncate(schema.RUN_FILE_MAX_BYTES + 1)
-    cases = {"deep": deep, "huge_int": huge_int, "big": big}
+    bomb = tmp_path / "bomb.json.gz"  # 128 kB that inflate beyond the bound
+    bomb.write_bytes(gzip.compress(b" " * (schema.RUN_FILE_MAX_BYTES + 1), mtime=0))
+    not_gzip = tmp_path / "not_gzip.json.gz"
+    not_gzip.write_text('{"format": "thesis-rl-run"}')
+    cases = {"deep": deep, "huge_int": huge_int, "big": big, "bomb": bomb, "not_gzip": not_gzip}
     edits = {
         "meta_list": lambda d: d.__setitem__("meta", [1, 2]),
         "text_in_numbers": lambda d: d["table"]["x"].__setitem__(1, "oops"),
@@ -140,9 +145,11 @@ def test_what_the_library_writes_fits_the_schema(tmp_path):
 def test_every_stored_run_file_fits_the_schema():
     stored = [
         p
-        for p in sorted((ROOT / "data").rglob("*.json"))
-        if json.loads(p.read_text()).get("format") == results.FORMAT
+        for p in sorted((ROOT / "data").rglob("*.json.gz"))
+        if json.loads(gzip.decompress(p.read_bytes())).get("format") == results.FORMAT
     ]
+    plain = [p for p in (ROOT / "data").rglob("*.json") if "thesis-rl-run" in p.read_text()]
+    assert not plain, f"run files stored uncompressed (tools/compress_runs.py): {plain}"
     assert len(stored) > 300
     for path in stored:
         run = load_run(path)

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from thesis_rl.core.results import load_checkpoint, load_run, project_root
+from thesis_rl.core.results import load_checkpoint, load_run, project_root, run_stem
 from thesis_rl.representation import latent
 from thesis_rl.representation.generative import GenerativeConfig
 from thesis_rl.repro import experiments
@@ -32,14 +32,14 @@ def test_a_stored_model_is_the_registry_s_book_run(experiment, prefix, variant):
     # the stored files predate the field names learning_rate, minibatch_size, total_steps
     assert "steps" in run.meta["config"]
     assert GenerativeConfig.from_dict(run.meta["config"]) == wanted
-    weights = load_checkpoint(Path(task.out).with_suffix(".pt"))
+    weights = load_checkpoint(f"{run_stem(task.out)}.pt")
     assert GenerativeConfig.from_dict(weights["cfg"]) == wanted and weights["seed"] == task.seed
 
 
 def test_the_arms_read_the_stored_carracing_models():
     for model, stem in latent.MODEL_STEMS.items():
         (task,) = experiments.tasks("carracing_models", "book", out_dir=DATA, variants=[model])
-        assert project_root() / f"{stem}.json" == Path(task.out)
+        assert project_root() / f"{stem}.json.gz" == Path(task.out)
 
 
 def test_the_stored_metric_scores_are_one_registry_run_per_metric_seed():

@@ -3,6 +3,7 @@
 Skip finished, redo corrupt, report failures, refuse bad names.
 """
 
+import gzip
 import json
 import os
 import sys
@@ -11,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from thesis_rl.core.results import load_run
+from thesis_rl.core.results import compressed, load_run
 from thesis_rl.repro import experiments
 from thesis_rl.repro.sweep import Task, is_done, resolve, run_sweep
 
@@ -21,7 +22,8 @@ COUNT = "sweep_fixtures:count"
 def _grid(tmp_path, seeds=(0, 1, 2), **params):
     log = tmp_path / "log.txt"
     return [
-        Task(COUNT, s, {"log": str(log), **params}, tmp_path / "runs" / f"s{s}.json") for s in seeds
+        Task(COUNT, s, {"log": str(log), **params}, tmp_path / "runs" / f"s{s}.json.gz")
+        for s in seeds
     ], log
 
 
@@ -43,16 +45,14 @@ def test_a_corrupt_run_file_is_run_again(tmp_path):
     tasks, log = _grid(tmp_path)
     run_sweep(tasks, workers=1, progress=False)
     bad = Path(tasks[1].out)
-    bad.write_text(bad.read_text()[:40])  # truncated, as by a crash in a non-atomic writer
+    bad.write_bytes(bad.read_bytes()[:40])  # truncated, as by a crash in a non-atomic writer
     assert not is_done(tasks[1])
     report = run_sweep(tasks, workers=1, progress=False)
     assert report.finished == [str(bad)] and len(report.done_before) == 2
     assert load_run(bad).table["x"].tolist() == [1, 2]
-    doc = json.loads(
-        Path(tasks[2].out).read_text()
-    )  # an edited file fails its checksum: also redone
-    doc["table"]["x"][0] = 99
-    Path(tasks[2].out).write_text(json.dumps(doc))
+    doc = json.loads(gzip.decompress(Path(tasks[2].out).read_bytes()))
+    doc["table"]["x"][0] = 99  # an edited file fails its checksum: also redone
+    Path(tasks[2].out).write_bytes(compressed(json.dumps(doc)))
     assert run_sweep(tasks, workers=1, progress=False).finished == [str(tasks[2].out)]
     assert sorted(_runs(log)) == [0, 1, 1, 2, 2]
 
@@ -61,16 +61,16 @@ def test_a_corrupt_run_file_is_reported_and_kept_aside(tmp_path, capsys):
     tasks, log = _grid(tmp_path)
     run_sweep(tasks, workers=1, progress=False)
     bad = Path(tasks[0].out)
-    broken = bad.read_text()[:40]
-    bad.write_text(broken)
+    broken = bad.read_bytes()[:40]
+    bad.write_bytes(broken)
     report = run_sweep(tasks, workers=1, progress=False)
     aside = bad.with_name(bad.name + ".corrupt")
     assert report.set_aside == {str(bad): str(aside)}
-    assert aside.read_text() == broken  # the evidence is kept, not overwritten
+    assert aside.read_bytes() == broken  # the evidence is kept, not overwritten
     assert is_done(tasks[0]) and "corrupt run file moved to" in capsys.readouterr().err
-    bad.write_text(broken)  # a second corrupt file does not overwrite the first one aside
+    bad.write_bytes(broken)  # a second corrupt file does not overwrite the first one aside
     run_sweep(tasks, workers=1, progress=False)
-    assert aside.exists() and bad.with_name(bad.name + ".corrupt.1").read_text() == broken
+    assert aside.exists() and bad.with_name(bad.name + ".corrupt.1").read_bytes() == broken
 
 
 def test_an_unwritable_output_folder_fails_before_any_run(tmp_path):

@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import sys
 import time
 from pathlib import Path
@@ -74,7 +73,7 @@ def _registry_command(path: Path, meta: dict[str, Any]) -> str | None:
 
 def mend(path: Path) -> dict[str, Any] | None:
     """The mended document of the run file at ``path``, or ``None`` if it needs nothing."""
-    doc = json.loads(path.read_text(encoding="utf-8"))
+    doc = results._read_run_file(path)
     meta = doc["meta"]
     changes: list[dict[str, Any]] = []
     command = meta.get("command", "")
@@ -84,7 +83,7 @@ def mend(path: Path) -> dict[str, Any] | None:
         meta["command"] = new
     name = meta.get("weights")
     if name:
-        stem_pt = path.with_suffix(".pt")
+        stem_pt = Path(results.run_stem(path) + ".pt")
         if not (path.parent / name).is_file() and stem_pt.is_file():
             changes.append({"field": "weights", "was": name, "now": stem_pt.name})
             meta["weights"] = name = stem_pt.name
@@ -110,7 +109,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--check", action="store_true", help="report, change nothing")
     args = parser.parse_args(argv)
     todo = 0
-    for path in sorted(Path(args.data).rglob("*.json")):
+    data = Path(args.data)
+    for path in sorted({p for pattern in ("*.json", "*.json.gz") for p in data.rglob(pattern)}):
         try:
             results.load_run(path)
         except results.RunFileError:
@@ -122,8 +122,7 @@ def main(argv: list[str] | None = None) -> int:
         fields = ", ".join(c["field"] for c in doc["meta"]["mended"][-1]["changes"])
         print(f"{'needs mending' if args.check else 'mended'}: {path} ({fields})")
         if not args.check:
-            results.atomic_write_text(path, json.dumps(doc, indent=1, sort_keys=True))
-            results.load_run(path)  # the mended file validates
+            results.load_run(results.write_run_document(path, doc))  # it validates
     print(f"{todo} run file(s) {'need mending' if args.check else 'mended'}")
     return 1 if args.check and todo else 0
 

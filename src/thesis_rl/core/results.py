@@ -1,12 +1,14 @@
 """The result store: a run's metrics and metadata in one validated, atomically written file.
 
-A *run file* is JSON with three parts::
+A *run file* is gzip-compressed JSON, ``<stem>.json.gz``, with three parts::
 
     {"format": "thesis-rl-run", "version": 1,
      "meta":  {config, seed, scale, command, versions, git_commit, wall_time_s, ...},
      "table": {"column": [values, ...], ...},     # tidy: one row per step/episode
      "sha256": "<hash of the canonical meta+table>"}
 
+Every reader takes a run file by either name, ``<stem>.json`` or ``<stem>.json.gz``, and reads
+the one that is stored (:func:`stored_path`; files written before compression are plain JSON).
 Writes go to a temporary file in the same folder and are renamed into place,
 so a crash never leaves a half-written file under the real name. Loading
 checks the format, the column lengths and the checksum: a truncated, edited
@@ -39,6 +41,16 @@ from typing import Any
 
 import numpy as np
 
+from thesis_rl.core.runfiles import (  # noqa: F401  (where a run file is stored: read from here)
+    RUN_SUFFIX,
+    checkpoint_of,
+    compressed,
+    find_runs,
+    run_exists,
+    run_name,
+    run_stem,
+    stored_path,
+)
 from thesis_rl.core.schema import RUN_FILE_MAX_BYTES, InvalidFile, check, read_json
 
 FORMAT = "thesis-rl-run"
@@ -278,7 +290,9 @@ def save_run(
     command: str | None = None,
     extra: Mapping[str, Any] | None = None,
 ) -> Path:
-    """Write a run file atomically and return its path.
+    """Write a run file atomically, gzip-compressed as ``<stem>.json.gz`` whichever suffix
+    ``path`` has, and return the path written; a plain ``<stem>.json`` of an earlier write is
+    removed once the compressed file is in place.
 
     ``table`` maps column names to equal-length sequences (a tidy table, e.g.
     one row per episode). ``config`` is typically the frozen config dataclass.
@@ -312,12 +326,23 @@ def save_run(
         "table": cols,
         "sha256": _checksum(meta, cols),
     }
-    return atomic_write_text(path, json.dumps(doc, indent=1, sort_keys=True))
+    return write_run_document(path, doc)
+
+
+def write_run_document(path: str | os.PathLike, doc: Mapping[str, Any]) -> Path:
+    """Store a whole run-file document (``format`` ... ``sha256``, as :func:`save_run` builds it
+    or a tool mends it) atomically at ``<stem>.json.gz``, removing a plain ``<stem>.json``
+    once it is in place; returns the path written."""
+    stem = run_stem(path)
+    written = atomic_write_bytes(stem + RUN_SUFFIX, compressed(json.dumps(doc, sort_keys=True)))
+    Path(stem + ".json").unlink(missing_ok=True)
+    return written
 
 
 def _read_run_file(path: Path) -> dict[str, Any]:
     """The run file at ``path`` read within bounds and validated against
     :data:`thesis_rl.core.schema.RUN_FILE`; :class:`RunFileError` naming it otherwise."""
+    path = stored_path(path)
     if not path.is_file():
         raise RunFileError(
             f"{path}: no such run file (produce it with the command named in the chapter)"
@@ -343,8 +368,10 @@ def load_run(path: str | os.PathLike, *, required_columns: tuple[str, ...] = ())
     """Load and validate a run file; any problem raises :class:`RunFileError` naming the file.
 
     The file is read within bounds and checked against its schema
-    (:mod:`thesis_rl.core.schema`), then its checksum and column lengths are checked."""
-    path = Path(path)
+    (:mod:`thesis_rl.core.schema`), then its checksum and column lengths are checked. ``path``
+    may name the file with either suffix (:func:`stored_path`); the run's ``path`` is the file
+    read."""
+    path = stored_path(path)
     doc = _read_run_file(path)
     meta, cols = doc["meta"], doc["table"]
     if _checksum(meta, cols) != doc["sha256"]:
@@ -399,7 +426,7 @@ def read_meta(path: str | os.PathLike) -> dict[str, Any]:
 
     A file that is not a run file raises :class:`RunFileError`; use :func:`load_run` for the
     numbers, which it validates."""
-    path = Path(path)
+    path = stored_path(path)
     try:
         st = path.stat()
     except OSError as exc:

@@ -57,22 +57,47 @@ def _finite_float(text: str) -> float:
     return value
 
 
-def read_json(path: str | os.PathLike, *, max_bytes: int, what: str) -> Any:
-    """The JSON document at ``path``, read within bounds; :class:`InvalidFile` naming the file
-    (``what``: "run file", "claim record") for a missing, oversized, undecodable, too deeply
-    nested or non-standard one."""
-    path = Path(path)
-    try:
-        size = path.stat().st_size
-    except OSError as exc:
-        raise InvalidFile(f"{path}: no such {what} ({exc.strerror or exc})") from exc
+def _read_bounded(path: Path, max_bytes: int, what: str) -> bytes:
+    """The bytes of ``path``, or of what it decompresses to when its name ends in ``.gz``, read
+    only up to ``max_bytes``: a larger file, or a small one that inflates beyond the bound (a
+    gzip bomb), is an :class:`InvalidFile` before it fills the memory."""
+    import gzip
+    import zlib
+
+    size = path.stat().st_size
     if size > max_bytes:
         raise InvalidFile(
             f"{path}: {size / 2**20:.1f} MiB, larger than a {what} may be "
             f"({max_bytes / 2**20:.0f} MiB); not read"
         )
+    if not path.name.endswith(".gz"):
+        return path.read_bytes()
     try:
-        text = path.read_bytes().decode("utf-8")
+        with gzip.open(path, "rb") as fh:
+            data = fh.read(max_bytes + 1)
+    except (gzip.BadGzipFile, EOFError, zlib.error) as exc:
+        raise InvalidFile(
+            f"{path}: not a valid gzip file, the {what} is truncated or corrupt ({exc})"
+        ) from None
+    if len(data) > max_bytes:
+        raise InvalidFile(
+            f"{path}: decompresses to more than a {what} may be "
+            f"({max_bytes / 2**20:.0f} MiB); not read"
+        )
+    return data
+
+
+def read_json(path: str | os.PathLike, *, max_bytes: int, what: str) -> Any:
+    """The JSON document at ``path`` (gzip-compressed where its name ends in ``.gz``), read within
+    bounds; :class:`InvalidFile` naming the file (``what``: "run file", "claim record") for a
+    missing, oversized, undecodable, too deeply nested or non-standard one."""
+    path = Path(path)
+    try:
+        raw = _read_bounded(path, max_bytes, what)
+    except OSError as exc:
+        raise InvalidFile(f"{path}: no such {what} ({exc.strerror or exc})") from exc
+    try:
+        text = raw.decode("utf-8")
         return json.loads(text, parse_constant=_refuse_constant, parse_float=_finite_float)
     except RecursionError:
         raise InvalidFile(f"{path}: nested too deeply to be a {what}") from None
@@ -87,8 +112,6 @@ def read_json(path: str | os.PathLike, *, max_bytes: int, what: str) -> Any:
         if "integer string conversion" in reason:
             reason = "an integer with too many digits"
         raise InvalidFile(f"{path}: not a valid {what} ({reason})") from None
-    except OSError as exc:
-        raise InvalidFile(f"{path}: cannot read the {what} ({exc.strerror or exc})") from exc
 
 
 # ----------------------------------------------------------------------------- the schemas

@@ -46,18 +46,28 @@ from typing import Any, Literal
 import numpy as np
 import torch
 
-from thesis_rl.core.results import load_checkpoint
+from thesis_rl.core.results import load_checkpoint, stored_path
 from thesis_rl.core.validation import check_field_types
 from thesis_rl.representation import carracing as cr
 from thesis_rl.representation import generative as gen
+from thesis_rl.representation.latent_controls import (  # noqa: F401  (read from here too)
+    STATE_SCALES,
+    BlindEncoder,
+    DrivingStateEncoder,
+    StateEncoder,
+)
 from thesis_rl.rl.ppo import PPOConfig
 
 LATENT_DIM = 16
 """size of the codes z (Table 4.1, "Latent dimension")"""
 STACK = 4
 """codes concatenated into one observation (Table 4.1, "Image stacking"; Fig. 4.7)"""
-ARMS = ("vae", "vaegan", "random", "state")
-"""the encoders PPO is trained on: the thesis's two (Fig. 4.9) and our two controls"""
+ARMS = ("vae", "vaegan", "vae_pixel", "random", "state", "blind")
+"""the encoders PPO is trained on: the thesis's two (Fig. 4.9), the pixel-weighted VAE, and our
+controls (:mod:`thesis_rl.representation.latent_controls`): an untrained encoder, the
+ground-truth state and a blind agent"""
+PIXEL_ARMS = ("vae", "vaegan", "vae_pixel")
+"""the arms whose codes come from a stored, trained model"""
 
 
 # ============================================================================ codes
@@ -144,14 +154,14 @@ def load_encoder(stem: str | os.PathLike, latent_dim: int = LATENT_DIM) -> Pixel
     """The frozen encoder of a stored model.
 
     The model is the one stored by :func:`thesis_rl.representation.generative.save_trained` at
-    ``stem``. ``stem`` names ``<stem>.pt`` (weights) and ``<stem>.json`` (provenance). A missing
+    ``stem``. ``stem`` names ``<stem>.pt`` (weights) and ``<stem>.json.gz`` (provenance). A missing
     file is a ``FileNotFoundError``; a model that cannot code CarRacing frames (not 3 channels,
     e.g. a dSprites model, or a latent size other than ``latent_dim``) or whose weights do not fit
     its own configuration is a ``ValueError`` naming the file.
     """
     stem = Path(stem)
-    for suffix in (".pt", ".json"):
-        if not stem.with_name(stem.name + suffix).is_file():
+    for suffix in (".pt", ".json.gz"):
+        if not stored_path(stem.with_name(stem.name + suffix)).is_file():
             raise FileNotFoundError(
                 f"{stem}{suffix}: no such file; train the model first with "
                 "`thesis-rl run carracing_models --scale book --out-dir data`"
@@ -190,42 +200,6 @@ def random_encoder(seed: int, latent_dim: int = LATENT_DIM) -> PixelEncoder:
         torch.manual_seed(int(seed))
         enc = gen.Encoder(latent_dim, channels=3)
     return PixelEncoder(enc, f"random (seed {seed})")
-
-
-STATE_SCALES: dict[str, float] = {
-    "speed": 50.0,
-    "angular_velocity": 5.0,
-    "heading_error": float(np.pi),
-    "curvature_ahead": float(np.pi),
-    "wheels_on_road": 4.0,
-}
-"""ground-truth variables of the state control and the fixed scales they are divided by (ours:
-about unit range for a driving car; heading and curvature in units of pi, wheels as a fraction
-of 4)"""
-
-
-class StateEncoder:
-    """The ground-truth control (ours): the simulation's state instead of a code of the frame.
-
-    The variables of :data:`STATE_SCALES` (from
-    :func:`thesis_rl.representation.carracing.car_state`), each divided by its scale: a (5,)
-    float32 vector. :meth:`encode` reads the env; :meth:`encode_states` reads the arrays stored
-    in a rollout shard, so probes can use the same vectors.
-    """
-
-    name = "state"
-    dim = len(STATE_SCALES)
-
-    def encode(self, frame: np.ndarray, env: Any) -> np.ndarray:
-        """The scaled state (5,) float32 of the env's current frame (``frame`` is unused)."""
-        s = cr.car_state(env)
-        return np.array([s[k] / v for k, v in STATE_SCALES.items()], np.float32)
-
-    def encode_states(self, data: Mapping[str, np.ndarray]) -> np.ndarray:
-        """A rollout's stored state arrays (each (T+1,)) -> (T+1, 5) float32."""
-        return np.stack(
-            [np.asarray(data[k], np.float32) / v for k, v in STATE_SCALES.items()], axis=1
-        )
 
 
 # ========================================================================== the agent's observation
@@ -298,7 +272,12 @@ def make_latent_env(
 
     The env has action repeat 8 and is seen ``stack`` codes deep. The action space is
     CarRacing's: steer [-1, 1], gas [0, 1], brake [0, 1] (PPO clips its Gaussian samples to it).
+    An encoder that reads no frame (``reads_frames = False``: the state, the blind agent) gets
+    an env that draws none (``CarRacingConfig(frames=False)``: the same physics, rewards and
+    ends, a black frame).
     """
+    if not getattr(encoder, "reads_frames", True):
+        cfg = dataclasses.replace(cfg, frames=False)
     return LatentObservation(cr.make_env(cfg), encoder, stack, cfg.image_size, cfg.indicator)
 
 
@@ -358,15 +337,20 @@ class LatentRLConfig:
     (:func:`thesis_rl.core.scale.replace_fields`, e.g. ``{"ppo.total_steps": 100_000}``).
     """
 
-    arm: Literal["vae", "vaegan", "random", "state"] = "vaegan"
-    """which codes the agent sees: the thesis's 'vae' and 'vaegan' (Fig. 4.9), or our controls
-    'random', 'state'"""
+    arm: Literal["vae", "vaegan", "vae_pixel", "random", "state", "blind"] = "vaegan"
+    """which codes the agent sees: the thesis's 'vae' and 'vaegan' (Fig. 4.9), the pixel-weighted
+    VAE 'vae_pixel', or our controls 'random', 'state', 'blind' (:data:`ARMS`)"""
+    state: Literal["car", "driving"] = "car"
+    """what the 'state' arm reads: 'car', the probes' five variables (:class:`StateEncoder`, the
+    stored runs), or 'driving', what a driver needs (:class:`DrivingStateEncoder`)"""
     stack: int = STACK
     """codes per observation (Table 4.1, "Image stacking")"""
     latent_dim: int = LATENT_DIM
     """size of each code of the vae, vaegan and random arms (Table 4.1)"""
     calibration_decisions: int = 100
-    """decisions of the rollout whose frames standardise the codes (ours, see ``arm_encoder``)"""
+    """decisions of each rollout whose frames standardise the codes (ours, see ``arm_encoder``)"""
+    calibration_rollouts: int = 1
+    """random-policy rollouts (each on its own track) whose frames standardise the codes"""
     standardise: Literal["random", "all"] = "random"
     """whose codes are standardised over that rollout: 'random', only the untrained encoder's
     (the stored Fig. 4.9 runs; the thesis feeds its trained codes raw), or 'all', every pixel
@@ -383,6 +367,10 @@ class LatentRLConfig:
             raise ValueError(f"arm must be one of {ARMS}, got {self.arm!r}")
         if self.standardise not in ("random", "all"):
             raise ValueError(f"standardise must be 'random' or 'all', got {self.standardise!r}")
+        if self.state not in ("car", "driving"):
+            raise ValueError(f"state must be 'car' or 'driving', got {self.state!r}")
+        if self.calibration_rollouts < 1:
+            raise ValueError(f"calibration_rollouts must be >= 1, got {self.calibration_rollouts}")
         if min(self.stack, self.latent_dim, self.calibration_decisions) < 1:
             raise ValueError(
                 f"stack, latent_dim and calibration_decisions must be >= 1, got {self.stack}, "
@@ -422,13 +410,20 @@ def arm_encoder(
     latent_dim: int = LATENT_DIM,
     calibration_decisions: int = 100,
     standardise: str = "random",
-) -> PixelEncoder | StateEncoder:
+    *,
+    calibration_rollouts: int = 1,
+    state: str = "car",
+) -> PixelEncoder | StateEncoder | DrivingStateEncoder | BlindEncoder:
     """The encoder of an arm.
 
-    A stored model (vae, vaegan), a random one seeded by the run (random), or the state.
+    A stored model (vae, vaegan, vae_pixel), a random one seeded by the run (random), the state
+    (``state``: 'car' or 'driving', :class:`LatentRLConfig`'s field) or the blind agent's
+    constant (``latent_dim`` zeros).
 
     The random arm's codes are standardised per dimension (mean 0, std 1) over the frames of one
-    random-policy rollout of ``calibration_decisions`` decisions (:data:`CALIBRATION_SEED`): an
+    random-policy rollout of ``calibration_decisions`` decisions (:data:`CALIBRATION_SEED`; with
+    ``calibration_rollouts`` = k > 1, the first ``calibration_decisions`` of each of k rollouts
+    on k tracks, seeds CALIBRATION_SEED + 1000 j + seed): an
     untrained encoder's raw codes differ between frames by a few hundredths only, while a VAE's
     posterior means have about unit spread (the N(0, I) prior); PPO, which does not normalise
     its inputs, would otherwise see an almost constant observation. With ``standardise="random"``
@@ -438,9 +433,12 @@ def arm_encoder(
         raise ValueError(f"standardise must be 'random' or 'all', got {standardise!r}")
 
     def calibration_frames() -> np.ndarray:
-        return cr.rollout(CALIBRATION_SEED + seed, max_decisions=calibration_decisions)["frames"]
+        seeds = [CALIBRATION_SEED + 1000 * j + seed for j in range(calibration_rollouts)]
+        return np.concatenate(
+            [cr.rollout(s, max_decisions=calibration_decisions)["frames"] for s in seeds]
+        )
 
-    if arm in ("vae", "vaegan"):
+    if arm in PIXEL_ARMS:
         if arm not in stems:
             raise ValueError(
                 f"no stored model given for arm {arm!r}; pass stems={{'{arm}': 'path/stem'}}"
@@ -450,7 +448,11 @@ def arm_encoder(
     if arm == "random":
         return random_encoder(seed, latent_dim).standardised(calibration_frames())
     if arm == "state":
-        return StateEncoder()
+        if state not in ("car", "driving"):
+            raise ValueError(f"state must be 'car' or 'driving', got {state!r}")
+        return StateEncoder() if state == "car" else DrivingStateEncoder()
+    if arm == "blind":
+        return BlindEncoder(latent_dim)
     raise ValueError(f"arm must be one of {ARMS}, got {arm!r}")
 
 

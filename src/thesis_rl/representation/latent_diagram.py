@@ -15,6 +15,7 @@ from matplotlib.figure import Figure
 from thesis_rl.core.diagrams import arrow, box, canvas, layer_stack, note
 from thesis_rl.representation import carracing as cr
 from thesis_rl.representation import generative as gen
+from thesis_rl.representation.carracing.driving import DRIVING_SCALES
 from thesis_rl.representation.generative.diagram import layer_label, network_layers
 from thesis_rl.representation.latent import STATE_SCALES, LatentRLConfig
 from thesis_rl.rl.ppo import ActorCritic
@@ -22,6 +23,7 @@ from thesis_rl.rl.ppo import ActorCritic
 ENCODER_TITLES = {
     "vae": "VAE encoder\n(frozen)",
     "vaegan": "VAE/GAN encoder\n(frozen)",
+    "vae_pixel": "pixel-weighted VAE\nencoder (frozen)",
     "random": "untrained encoder\n(frozen, random)",
 }
 """the encoder card's title for each arm that codes pixels"""
@@ -55,8 +57,9 @@ def latent_ppo_diagram(config: LatentRLConfig | None = None) -> Figure:
         raise TypeError(f"config must be a LatentRLConfig, got {type(cfg).__name__}")
     env_cfg, size = cfg.env, cfg.env.image_size
     act_dim = len(cr.ACTION_LOW)
-    pixels = cfg.arm != "state"
-    code_dim = cfg.latent_dim if pixels else len(STATE_SCALES)
+    pixels = cfg.arm in ENCODER_TITLES
+    state_names = list(STATE_SCALES if cfg.state == "car" else DRIVING_SCALES)
+    code_dim = len(state_names) if cfg.arm == "state" else cfg.latent_dim
     obs_dim = cfg.stack * code_dim
     agent = ActorCritic(obs_dim, act_dim, cfg.ppo.hidden_size)
     fig, ax = canvas(4.2)
@@ -91,7 +94,9 @@ def latent_ppo_diagram(config: LatentRLConfig | None = None) -> Figure:
             ax,
             (2.38, 3.05),
             (1.62, 1.4),
-            "ground-truth state\n(a control, not a code)\n" + "\n".join(STATE_SCALES),
+            "ground-truth state\n(a control, not a code)\n" + "\n".join(state_names)
+            if cfg.arm == "state"
+            else f"blind agent\n(a control:\n{code_dim} zeros,\nwhatever the road)",
             role="frozen",
             dashed=True,
             fontsize=8,

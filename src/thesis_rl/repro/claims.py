@@ -38,7 +38,14 @@ import os
 from pathlib import Path
 from typing import Any, Literal
 
-from thesis_rl.core.results import RunFileError, atomic_write_text, project_root, read_meta
+from thesis_rl.core.results import (
+    RunFileError,
+    atomic_write_text,
+    project_root,
+    read_meta,
+    run_stem,
+    stored_path,
+)
 from thesis_rl.core.scale import check_scale, get_scale
 from thesis_rl.core.schema import CLAIM_MAX_BYTES, ID_PATTERN, InvalidFile, check, read_json
 from thesis_rl.core.stats import Estimate
@@ -305,6 +312,9 @@ def _run_map(runs: Any) -> dict[str, str]:
     out = {}
     for path, commit in pairs:
         p = Path(path)
+        full = p if p.is_absolute() else project_root() / p
+        if run_stem(p) != str(p) and stored_path(full).exists():
+            p = p.with_name(stored_path(full).name)  # the run file as stored (.json.gz)
         if p.is_absolute():
             try:
                 p = p.resolve().relative_to(root)

@@ -1,7 +1,7 @@
 """Chapter 3's stored grid (§3.3): its arms, sweep tasks and run files, and Table 3.1's statistics.
 
 The algorithm is :mod:`thesis_rl.rl.dyna_ppo`; this module only names the runs the chapter reads
-(``data/dyna_ppo/<arm>__<env>_paper_s<seed>.json``), builds them as :mod:`thesis_rl.repro.sweep`
+(``data/dyna_ppo/<arm>__<env>_paper_s<seed>.json.gz``), builds them as :mod:`thesis_rl.repro.sweep`
 tasks and computes Table 3.1's improvement ratio, the acceptance rates and Fig. 3.5's episode grid.
 """
 
@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from thesis_rl.core.results import checkpoint_of, find_runs
 from thesis_rl.repro.experiments import parse_run_file, tasks
 from thesis_rl.repro.experiments import run_file as _named
 from thesis_rl.repro.report import by_seed
@@ -45,9 +46,9 @@ def run_file(store: str | Path, arm: str, env_id: str, seed: int, scale: str = "
 def run_experiment(params: dict[str, Any], seed: int, out: str | Path) -> None:
     """One run of the grid (the :mod:`thesis_rl.repro.sweep` experiment signature): ``params`` are
     :func:`thesis_rl.rl.dyna_ppo.make_config` keywords plus ``variant`` and ``scale``; the run file
-    goes to ``out``, its checkpoint to ``<out>.ckpt``."""
+    goes to ``out``, its checkpoint to ``<stem>.json.ckpt``."""
     cfg, scale, cmd = _config(params, [seed], out)
-    ckpt = Path(f"{out}.ckpt")
+    ckpt = checkpoint_of(out)
     train(cfg, seed, run_path=out, checkpoint_path=ckpt, progress=False, scale=scale, command=cmd)
     ckpt.unlink(missing_ok=True)  # the run file now holds everything
 
@@ -56,7 +57,7 @@ def run_population(params: dict[str, Any], seeds: list[int], outs: list[str | Pa
     """:func:`run_experiment` for several seeds of one arm in one process
     (:func:`thesis_rl.rl.dyna_ppo.train_population`); the same run files and checkpoints."""
     cfg, scale, _ = _config(params, seeds, outs[0])
-    ckpts = [Path(f"{o}.ckpt") for o in outs]
+    ckpts = [checkpoint_of(o) for o in outs]
     cmds = [_config(params, [s], o)[2] for s, o in zip(seeds, outs)]
     train_population(
         cfg,
@@ -107,7 +108,7 @@ def load_grid(store: str | Path | None = None) -> dict[tuple[str, str, int], Any
 
     store = Path(store) if store is not None else project_root() / STORE
     runs = {}
-    for path in sorted(store.glob("*__*_s*.json")):
+    for path in find_runs(store, "*__*_s*"):
         variant, _, seed = parse_run_file(path)
         arm, env_id = variant.split("__")
         runs[(arm, env_id, seed)] = load_run(path)
@@ -122,7 +123,7 @@ def load_deciding(store: str | Path | None = None) -> dict[tuple[str, str, int],
 
     store = Path(store) if store is not None else project_root() / DECIDING_STORE
     runs = {}
-    for path in sorted(store.glob("*__*_s*.json")):
+    for path in find_runs(store, "*__*_s*"):
         variant, _, seed = parse_run_file(path)
         arm, env_id, *part = variant.split("__")
         runs[(arm, env_id + "".join(f"/{x}" for x in part), seed)] = load_run(path)

@@ -29,6 +29,7 @@ from typing import TYPE_CHECKING, Any
 
 from thesis_rl.core.scale import SCALES, check_scale
 from thesis_rl.core.schema import SEED_LIMIT
+from thesis_rl.repro.recipes import HEALTH_DECISIONS, HEALTH_READINGS
 from thesis_rl.repro.settings import (
     ARMS,
     DECIDING_ARMS,
@@ -232,6 +233,15 @@ REGISTRY: dict[str, Experiment] = {
         dsprites_variants,
         {"smoke": (0,), "book": (0,), "paper": (0,)},
     ),
+    "dsprites_locatello": Experiment(
+        "thesis_rl.repro.runners:run_dsprites_locatello",
+        "§4.4 (the known result first)",
+        "VAE, beta-VAE (4, 16) on generated dSprites with Locatello et al.'s recipe, MIG against "
+        "steps",
+        lambda scale: {name: {"setting": name} for name in names("dsprites_locatello")},
+        {"smoke": (0,), "book": (0, 1, 2), "paper": (0, 1, 2)},
+        output_mb=5,
+    ),
     "dsprites_metrics": Experiment(
         "thesis_rl.repro.runners:run_dsprites_metrics",
         "§4.4 (Fig. 4.11)",
@@ -311,6 +321,23 @@ REGISTRY: dict[str, Experiment] = {
         {"smoke": (0,), "book": (0,), "paper": (0,)},
         variant_seeds=lambda scale, arm: FIG49_SEEDS[arm] if scale == "paper" else (0,),
     ),
+    "ch4_health": Experiment(
+        "thesis_rl.repro.runners:run_carracing_ppo",
+        "§4.3.2 (Fig. 4.9's PPO, diagnosed)",
+        "the first PPO updates of each arm, and of the readings that change one suspect (the "
+        "codes' calibration, the learning rate), for clip fraction and approx-KL",
+        lambda scale: {
+            name: {
+                "arm": arm,
+                **({"encoders": "ch4_encoders", "standardise": "all"} if arm != "blind" else {}),
+                **change,
+                **({"ppo.total_steps": HEALTH_DECISIONS} if scale != "smoke" else {}),
+            }
+            for name, arm, change in HEALTH_READINGS
+        },
+        {"smoke": (0,), "book": (0,), "paper": (0,)},
+        output_mb=5,
+    ),
     "carracing_ppo": Experiment(
         "thesis_rl.repro.runners:run_carracing_ppo",
         "§4.3.2 (Fig. 4.9)",
@@ -352,17 +379,20 @@ def get(name: str) -> Experiment:
 
 
 def run_file(folder: str | os.PathLike, variant: str, scale: str, seed: int) -> Path:
-    """The one naming scheme of run files: ``<folder>/<variant>_<scale>_s<seed>.json``."""
-    return Path(folder) / f"{variant}_{check_scale(scale)}_s{int(seed)}.json"
+    """The one naming scheme of run files: ``<folder>/<variant>_<scale>_s<seed>.json.gz``."""
+    return Path(folder) / f"{variant}_{check_scale(scale)}_s{int(seed)}.json.gz"
 
 
 def parse_run_file(path: str | os.PathLike) -> tuple[str, str, int]:
-    """``(variant, scale, seed)`` from a :func:`run_file` name; ``ValueError`` for another name."""
-    stem = Path(path).name.removesuffix(".json")
+    """``(variant, scale, seed)`` from a :func:`run_file` name (or its plain ``.json`` form);
+    ``ValueError`` for another name."""
+    name = Path(path).name
+    stem = name.removesuffix(".gz").removesuffix(".json") if name.endswith(".json.gz") else ""
+    stem = stem or name.removesuffix(".json")
     head, sep, seed = stem.rpartition("_s")
     variant, _, scale = head.rpartition("_")
     if not sep or not seed.isdigit() or scale not in SCALES or not variant:
-        raise ValueError(f"{path}: not a run-file name <variant>_<scale>_s<seed>.json")
+        raise ValueError(f"{path}: not a run-file name <variant>_<scale>_s<seed>.json.gz")
     return variant, scale, int(seed)
 
 

@@ -136,11 +136,13 @@ def hyperparameter_table(cfg: LatentRLConfig, fields: Sequence[str]):
 
 
 def run_path(out: str | os.PathLike, arm: str, seed: int, scale: str) -> Path:
-    """The run file of one (arm, seed) at ``scale`` in ``out``:
-    :func:`thesis_rl.repro.experiments.run_file`, ``<out>/<arm>_<scale>_s<seed>.json``."""
+    """The run file of one (arm, seed) at ``scale`` in ``out`` (the one stored, of either
+    suffix, :func:`thesis_rl.core.results.stored_path`):
+    :func:`thesis_rl.repro.experiments.run_file`, ``<out>/<arm>_<scale>_s<seed>.json.gz``."""
+    from thesis_rl.core.results import stored_path
     from thesis_rl.repro.experiments import run_file
 
-    return run_file(out, arm, scale, seed)
+    return stored_path(run_file(out, arm, scale, seed))  # a plain .json stored earlier, too
 
 
 def run_arm(
@@ -167,11 +169,11 @@ def run_arm(
     (:func:`stored_config`: a flat config of the runs stored before composition counts as its
     composed form, :func:`from_flat`) is loaded, not rerun; one with another configuration is an
     error (delete it or choose another ``out``). An interrupted run resumes from
-    ``<run file>.ckpt``, exactly (:func:`thesis_rl.rl.ppo.train`): it gives the numbers of a run
+    ``<stem>.json.ckpt``, exactly (:func:`thesis_rl.rl.ppo.train`): it gives the numbers of a run
     never interrupted, and its run file lists the updates after which it resumed under
     ``meta["resumed_at"]`` (with ``meta["exact_resume"]``; see :func:`resume_points`).
     """
-    from thesis_rl.core.results import RunFileError, load_run, save_run
+    from thesis_rl.core.results import RunFileError, checkpoint_of, load_run, run_exists, save_run
     from thesis_rl.core.scale import get_scale
     from thesis_rl.repro.settings import setting
     from thesis_rl.rl.ppo import train
@@ -181,8 +183,8 @@ def run_arm(
     if cfg.arm != arm:
         raise ValueError(f"cfg.arm is {cfg.arm!r} but arm is {arm!r}")
     path = run_path(out, name or arm, seed, scale)
-    ckpt = Path(f"{path}.ckpt")
-    if path.exists():
+    ckpt = checkpoint_of(path)
+    if run_exists(path):
         run = load_run(path, required_columns=("end_step", "return", "length"))
         if stored_config(run, path) != cfg or run.meta.get("seed") != seed:
             raise RunFileError(
@@ -190,8 +192,9 @@ def run_arm(
                 "another out"
             )
         return run
+    calibration = dict(calibration_rollouts=cfg.calibration_rollouts, state=cfg.state)
     encoder = arm_encoder(
-        arm, seed, stems, cfg.latent_dim, cfg.calibration_decisions, cfg.standardise
+        arm, seed, stems, cfg.latent_dim, cfg.calibration_decisions, cfg.standardise, **calibration
     )
     result = train(
         cfg.ppo_for_arm(),
@@ -377,7 +380,7 @@ def encoder_summary(
     from thesis_rl.representation.carracing import to_model_input
 
     model = gen.load_trained(stem)
-    h = load_run(f"{stem}.json").table
+    h = load_run(f"{stem}.json.gz").table
     x = to_model_input(np.concatenate([r["frames"][::stride] for r in rollouts]))
     rec = gen.decode(model.decoder, gen.encode(model.encoder, x))
     out: dict[str, Any] = iq.summary(x.transpose(0, 2, 3, 1), rec.transpose(0, 2, 3, 1))
@@ -434,7 +437,7 @@ def resume_points(out: str | os.PathLike) -> dict[str, list[int]]:
     """
     import json
 
-    from thesis_rl.core.results import RunFileError, load_run
+    from thesis_rl.core.results import RunFileError, find_runs, load_run, run_stem
 
     out = Path(out)
     labels: dict[str, Any] = {}
@@ -444,12 +447,13 @@ def resume_points(out: str | os.PathLike) -> dict[str, list[int]]:
         except (json.JSONDecodeError, KeyError, TypeError) as exc:
             raise RunFileError(f"{out / RESUMES_FILE}: not a resume record ({exc})") from exc
     found: dict[str, list[int]] = {}
-    for path in sorted(out.glob("*_s*.json")):
+    for path in find_runs(out, "*_s*"):
         meta = load_run(path).meta
+        stem, plain = Path(run_stem(path)).name, Path(run_stem(path)).name + ".json"
         if "resumed_at" in meta:
-            found[path.stem] = [int(u) for u in meta["resumed_at"]]
-        elif path.name in labels:
-            found[path.stem] = [int(u) for u in labels[path.name]["resumed_at"]]
+            found[stem] = [int(u) for u in meta["resumed_at"]]
+        elif plain in labels:  # the record names the files as they were stored, uncompressed
+            found[stem] = [int(u) for u in labels[plain]["resumed_at"]]
     return found
 
 
@@ -505,12 +509,12 @@ def train_model(
     **overrides: Any,
 ) -> gen.TrainResult:
     """Train ``model`` for ``total_steps`` updates on the training frames of ``rollouts``; store
-    it at ``out`` (``.pt`` + ``.json``). ``overrides`` replaces fields of the Table 4.1
+    it at ``out`` (``.pt`` + ``.json.gz``). ``overrides`` replaces fields of the Table 4.1
     configuration (:func:`~thesis_rl.representation.latent.carracing_model_config`).
 
     Resumable, exactly (:func:`thesis_rl.representation.generative.train`): ``<out>.ckpt`` is
     saved every ``checkpoint_every`` steps and picked up by a rerun of the same command, which
-    then gives the weights and history of a run never interrupted; ``<out>.json`` lists the
+    then gives the weights and history of a run never interrupted; ``<out>.json.gz`` lists the
     steps at which training resumed under ``meta["resumed_at"]``. A checkpoint of other frames
     (e.g. after more rollouts were collected into ``rollouts``) is refused. With ``holdout``
     rollouts, every ``HELDOUT_STRIDE``-th of their frames scores each history row (its
@@ -530,7 +534,7 @@ def train_model(
         cfg,
         data,
         seed=seed,
-        run_path=f"{out}.json",
+        run_path=f"{out}.json.gz",
         checkpoint_path=f"{out}.ckpt",
         checkpoint_every=checkpoint_every,
         progress=progress,

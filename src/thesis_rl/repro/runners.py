@@ -3,8 +3,9 @@
 Each is called as ``fn(params, seed, out)`` by :mod:`thesis_rl.repro.sweep` (in a worker process or
 a Ray task): ``params`` are the variant's parameters plus ``variant`` and ``scale``; the function
 reads its configuration from :data:`thesis_rl.repro.settings.SETTINGS` (any other config field in
-``params`` overrides it) and writes the run file ``out``. Long runs checkpoint to ``<out>.ckpt`` and
-resume from it exactly; the checkpoint is removed once the run file is written.
+``params`` overrides it) and writes the run file ``out``. Long runs checkpoint to
+``<stem>.json.ckpt`` and resume from it exactly; the checkpoint is removed once the run file is
+written.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
+from thesis_rl.core.results import checkpoint_of, run_stem
 from thesis_rl.repro.settings import ENCODER_OF_ARM, setting
 
 
@@ -43,11 +45,11 @@ def _with_overrides(cfg: Any, params: Mapping[str, Any]) -> Any:
 
 
 def _finish_checkpoint(out: Path) -> None:
-    Path(f"{out}.ckpt").unlink(missing_ok=True)  # the run file now holds everything
+    checkpoint_of(out).unlink(missing_ok=True)  # the run file now holds everything
 
 
 def _stem(out: Path) -> str:
-    return str(out)[: -len(".json")] if str(out).endswith(".json") else str(out)
+    return run_stem(out)
 
 
 def _save(
@@ -93,7 +95,8 @@ def run_dyna_maze(params: Mapping[str, Any], seed: int, out: Path) -> None:
 
 def run_ppo(params: Mapping[str, Any], seed: int, out: Path) -> None:
     """PPO with Table 3.2's hyperparameters on ``env_id`` (other ``PPOConfig`` fields in ``params``
-    override the scale's budget); checkpoints to ``<out>.ckpt`` and resumes from it exactly."""
+    override the scale's budget); checkpoints to ``<stem>.json.ckpt`` and resumes from it
+    exactly."""
     from thesis_rl.rl import ppo
 
     cfg = _ppo_config(params)
@@ -101,7 +104,7 @@ def run_ppo(params: Mapping[str, Any], seed: int, out: Path) -> None:
         cfg,
         seed,
         run_path=out,
-        checkpoint_path=f"{out}.ckpt",
+        checkpoint_path=checkpoint_of(out),
         scale=params["scale"],
         command=_command("ppo", params, seed),
     )
@@ -127,7 +130,7 @@ def run_ppo_population(params: Mapping[str, Any], seeds: list[int], outs: list[P
         cfg,
         seeds,
         run_paths=outs,
-        checkpoint_paths=[f"{o}.ckpt" for o in outs],
+        checkpoint_paths=[checkpoint_of(o) for o in outs],
         scale=params["scale"],
         progress=False,
         commands=[_command("ppo", params, s) for s in seeds],
@@ -210,14 +213,70 @@ def run_ch3_shrinkage(params: Mapping[str, Any], seed: int, out: Path) -> None:
 # ----------------------------------------------------------------------------- Chapter 4
 def run_dsprites(params: Mapping[str, Any], seed: int, out: Path) -> None:
     """Train one generative model on generated dSprites (Eq. 4.1-4.4, Algorithm 2); ``out`` is
-    ``<stem>.json`` and the weights go to ``<stem>.pt``
+    ``<stem>.json.gz`` and the weights go to ``<stem>.pt``
     (:func:`thesis_rl.representation.generative.save_trained`)."""
+    _train_dsprites(f"dsprites/{params['setting']}", "dsprites", params, seed, out)
+
+
+def run_dsprites_locatello(params: Mapping[str, Any], seed: int, out: Path) -> None:
+    """Train one model of the known-result check (Locatello et al.'s recipe,
+    :data:`~thesis_rl.repro.settings.LOCATELLO_DSPRITES`), recording its MIG against steps
+    (:data:`~thesis_rl.repro.settings.MIG_TRACE`, into the run file's ``meta.evaluations``). As
+    it goes, ``<stem>.progress.json.gz`` holds the curve so far: a run file of its own, marked
+    unfinished, which the chapter reads while the run is not done."""
+    from thesis_rl.core.results import save_run
+    from thesis_rl.core.scale import get_scale
+    from thesis_rl.representation.data import DSprites
+    from thesis_rl.representation.known_result import mig_trace
+    from thesis_rl.repro.settings import MIG_TRACE
+
+    trace = {**MIG_TRACE, **params.get("trace", {})}
+    cfg = _with_overrides(
+        setting(f"dsprites_locatello/{params['setting']}", params["scale"]), params
+    )
+    if get_scale(params["scale"]) == "smoke":
+        trace = {**trace, "every": 1, "samples": 64}
+    progress = Path(f"{_stem(out)}.progress.json.gz")
+
+    def store(evaluations: dict) -> None:
+        save_run(
+            progress,
+            evaluations,
+            config={"total_steps": cfg.total_steps, "trace": trace, "setting": params["setting"]},
+            seed=seed,
+            scale=params["scale"],
+            command=_command("dsprites_locatello", params, seed),
+            extra={"finished": False, "done_steps": int(evaluations["step"][-1])},
+        )
+
+    score = mig_trace(DSprites(), trace["samples"], trace["bins"], trace["seed"])
+    params = {"checkpoint_every": 1000, **params}  # a checkpoint every ~80 s of a 300k-step run
+    _train_dsprites(
+        cfg,
+        "dsprites_locatello",
+        params,
+        seed,
+        out,
+        evaluate=score,
+        evaluate_every=trace["every"],
+        on_evaluation=store,
+    )
+    for done in (progress, Path(f"{_stem(out)}.progress.json")):  # a plain one of older code
+        done.unlink(missing_ok=True)  # the run file holds the whole curve now
+
+
+def _train_dsprites(
+    cfg: Any, name: str, params: Mapping[str, Any], seed: int, out: Path, **hooks: Any
+) -> None:
+    """Train the dSprites model of setting ``cfg`` (a name of SETTINGS, or the config itself)
+    on one thread, checkpointing every ``params["checkpoint_every"]`` updates (100)."""
     import torch
 
     from thesis_rl.representation import generative as gen
     from thesis_rl.representation.data import DSprites
 
-    cfg = _with_overrides(setting(f"dsprites/{params['setting']}", params["scale"]), params)
+    if isinstance(cfg, str):
+        cfg = _with_overrides(setting(cfg, params["scale"]), params)
     torch.set_num_threads(1)
     every = int(params.get("checkpoint_every", 100))
     gen.train(
@@ -225,10 +284,11 @@ def run_dsprites(params: Mapping[str, Any], seed: int, out: Path) -> None:
         DSprites(),
         seed=seed,
         run_path=out,
-        checkpoint_path=f"{out}.ckpt",
+        checkpoint_path=checkpoint_of(out),
         checkpoint_every=every,
         scale=params["scale"],
-        command=_command("dsprites", params, seed),
+        command=_command(name, params, seed),
+        **hooks,
     )
     _finish_checkpoint(out)
 
@@ -418,14 +478,14 @@ def run_bandit(params: Mapping[str, Any], seed: int, out: Path) -> None:
 
 def run_changing_maze(params: Mapping[str, Any], seed: int, out: Path) -> None:
     """S&B Figs 8.4/8.5 with Dyna-Q, Dyna-Q+ and the entropy-adaptive step size (§5.1); runs i use
-    seed + i. Checkpoints after every (agent, run) to ``<out>.ckpt``."""
+    seed + i. Checkpoints after every (agent, run) to ``<stem>.json.ckpt``."""
     from thesis_rl.rl import nonstationary as ns
 
     cfg = dataclasses.replace(setting(f"maze/{params['task']}", params["scale"]), seed=seed)
     ns.train(
         cfg,
         run_path=out,
-        checkpoint_path=f"{out}.ckpt",
+        checkpoint_path=checkpoint_of(out),
         progress=False,
         scale=params["scale"],
         command=_command("changing_maze", params, seed),

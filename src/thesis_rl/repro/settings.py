@@ -19,6 +19,13 @@ from collections.abc import Callable, Mapping
 from typing import Any
 
 from thesis_rl.core.scale import Budgets, get_scale, scaled
+from thesis_rl.repro.recipes import (  # noqa: F401  (the settings' recipes, read from here too)
+    BALANCED_VAEGAN,
+    DSPRITES_BALANCED_VAEGAN,
+    LOCATELLO_DSPRITES,
+    MIG_TRACE,
+    PIXEL_WEIGHTED_VAE,
+)
 
 
 # ============================================================================ settings
@@ -62,10 +69,9 @@ def _maze(task: str) -> Callable[[], Any]:
     return make
 
 
-PPO_ENVS = ("Pendulum-v1", "Hopper-v5", "Swimmer-v5")
-"""The environments of §3.3.2 (and of the PPO chapter)."""
+PPO_ENVS = ("Pendulum-v1", "Hopper-v5", "Swimmer-v5")  # §3.3.2's (and the PPO chapter's)
 LATENT_ARMS = ("vae", "vaegan", "random", "state")
-"""Fig. 4.9's encoder arms (:data:`thesis_rl.representation.latent.ARMS`)."""
+"""Fig. 4.9's stored encoder arms (of :data:`thesis_rl.representation.latent.ARMS`)."""
 _TABULAR = Budgets(smoke=dict(runs=2), book=dict(runs=10), paper={})
 _DSPRITES_SMOKE = dict(total_steps=3, minibatch_size=8, log_every=1)
 # The thesis gives no dSprites training length. Our "paper" budget is five passes over the
@@ -114,40 +120,15 @@ class CarRacingPage:
 
 
 # -------------------------------------------------------- Chapter 4: the encoders that decide
-BALANCED_VAEGAN: dict[str, Any] = dict(
-    pixel_weight=20.0,
-    adversarial_weight=30.0,
-    instance_noise=0.3,
-    margin=0.0,
-)
-"""What the balanced VAE/GAN adds to §4.3.1's (Table 4.1's) VAE/GAN so that its discriminator
-stays in the game and its reconstructions carry no per-pixel noise: a pixel term (as many VAE/GAN
-implementations add), the decoder's GAN term of Larsen et al. (2016), and instance noise on the
-discriminator's inputs (Sonderby et al. 2017) in place of Larsen et al.'s pausing rule (margin 0:
-every network steps every step). Chosen on the 1,000-update trials of ``tools/vaegan_trials.py``
-(``data/carracing_models/balance_trials.json``, reading ``pixel20_gan30_noise0.3_nopause``): the
-only reading with speckle at most twice the frames' own (1.78) at a pixel error below the VAE's
-(0.71 times), its discriminator stepping in every step. Its mean accuracy, 0.96 (real 0.96,
-reconstructed 0.93, sampled 0.98), is just above the trial table's bound of 0.95: right most of
-the time, not always. With a pixel term 20 times the feature term, its decoder is driven by the
-pixels and the adversarial term more than by the discriminator's features."""
-DSPRITES_BALANCED_VAEGAN: dict[str, Any] = {**BALANCED_VAEGAN, "instance_noise": 1.0}
-"""The balance of :data:`BALANCED_VAEGAN` on dSprites, with heavier instance noise. With
-Bernoulli pixels the CarRacing weights leave the discriminator right almost always (accuracy
-0.99 / 0.99 / 1.00 on real / reconstructed / sampled images). Chosen on the 500-update trials of
-``tools/vaegan_trials.py --dataset dsprites`` (``data/dsprites/balance_trials.json``, reading
-``pixel20_gan30_noise1_nopause``): the only reading that meets all four targets of
-:mod:`thesis_rl.repro.balance`, at a pixel error 0.99 times the VAE's, its discriminator
-stepping every step and right 0.90 / 0.69 / 1.00 of the time (it always tells prior samples
-from images)."""
 DSPRITES_RANKED_VAEGAN = ("vaegan_balanced", "vaegan")
 """The dSprites VAE/GAN that the verdicts of Fig. 4.11 and §4.4 rank, by its name in the metric
 scores (its ``dsprites`` variant), first choice first: the balanced one
 (:data:`DSPRITES_BALANCED_VAEGAN`, scored by the ``dsprites_metrics`` variant
 ``balanced_vaegan``) wherever it is scored, else Algorithm 2 as printed, whose discriminator
 steps in about 1 % of its steps. The other is a second reading."""
-ENCODER_MODELS = ("vae", "vaegan_balanced")
-"""The encoders trained several times over for Fig. 4.9: the VAE and the balanced VAE/GAN."""
+ENCODER_MODELS = ("vae", "vaegan_balanced", "vae_pixel")
+"""The encoders trained several times over: Fig. 4.9's VAE and balanced VAE/GAN, and the control
+:data:`PIXEL_WEIGHTED_VAE`."""
 ENCODER_SEEDS = (0, 1, 2)
 """Training seeds per encoder type: three, so that "VAE against VAE/GAN" is not "this network
 against that one"."""
@@ -290,6 +271,14 @@ SETTINGS: dict[str, Setting] = {
         Budgets(smoke=_DSPRITES_SMOKE, book=_DSPRITES_BOOK_VAEGAN),
         "Algorithm 2 balanced for dSprites (DSPRITES_BALANCED_VAEGAN)",
     ),
+    **{
+        f"dsprites_locatello/{name}": Setting(
+            _lazy(_GEN, "GenerativeConfig", model="vae", beta=beta, **LOCATELLO_DSPRITES),
+            Budgets(smoke=_DSPRITES_SMOKE, book={}),  # book: the stored paper-scale runs
+            "§4.4 (the known result first: Locatello et al.'s recipe, LOCATELLO_DSPRITES)",
+        )
+        for name, beta in (("vae", 1.0), ("beta4", 4.0), ("beta16", 16.0))
+    },
     "dsprites/metrics": Setting(
         _lazy("thesis_rl.representation.disentanglement", "MetricConfig"),
         Budgets(
@@ -350,6 +339,17 @@ SETTINGS: dict[str, Setting] = {
         ),
         "§4.3.1 (Table 4.1; a VAE/GAN whose three networks train)",
     ),
+    "carracing/vae_pixel": Setting(
+        _lazy(
+            _CARRACING_MODELS,
+            "carracing_model_config",
+            model="vae",
+            total_steps=470_000,
+            **PIXEL_WEIGHTED_VAE,
+        ),
+        Budgets(smoke=_DSPRITES_SMOKE, book=dict(total_steps=4000)),
+        "§4.3.1 (the control: the balanced VAE/GAN's pixel-to-KL weights, no discriminator)",
+    ),
     **{
         f"carracing_ppo/{arm}": Setting(
             _lazy(_CARRACING_MODELS, "LatentRLConfig", arm=arm),
@@ -367,7 +367,7 @@ SETTINGS: dict[str, Setting] = {
             ),
             "§4.3.2 (Fig. 4.9, Table 4.1)",
         )
-        for arm in LATENT_ARMS
+        for arm in (*LATENT_ARMS, "vae_pixel", "blind")
     },
     "carracing/page": Setting(
         CarRacingPage,

@@ -35,7 +35,15 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Any
 
-from thesis_rl.core.results import RunFileError, check_artefacts, load_run
+from thesis_rl.core.results import (
+    RunFileError,
+    check_artefacts,
+    checkpoint_of,
+    load_run,
+    run_name,
+    run_stem,
+    stored_path,
+)
 
 MAX_TASKS = 10_000
 """The most runs one call plans: more is a typing slip (``--seeds 0-50000000``), refused before
@@ -60,7 +68,7 @@ class Task:
 
     @property
     def name(self) -> str:
-        return Path(self.out).stem
+        return run_name(self.out)
 
 
 def resolve(experiment: str) -> Callable[..., Any]:
@@ -92,10 +100,9 @@ def is_done(task: Task) -> bool:
 
 
 def checkpoints(task: Task) -> list[Path]:
-    """Where a task's run checkpoints: ``<run file>.ckpt`` (PPO, Dyna-PPO, dSprites) or
+    """Where a task's run checkpoints: ``<stem>.json.ckpt`` (PPO, Dyna-PPO, dSprites) or
     ``<stem>.ckpt`` (a CarRacing model)."""
-    out = Path(task.out)
-    return [Path(f"{out}.ckpt"), out.with_suffix(".ckpt")]
+    return [checkpoint_of(task.out), Path(run_stem(task.out) + ".ckpt")]
 
 
 def remove_finished_checkpoints(task: Task) -> list[Path]:
@@ -221,7 +228,7 @@ def set_aside_corrupt(task: Task) -> Path | None:
 
     A run file that validates but whose weights are missing stays where it is: the rerun
     trains the model again (from its checkpoint, if any) and writes both."""
-    path = Path(task.out)
+    path = stored_path(task.out)
     if not path.exists():
         return None
     try:
@@ -342,7 +349,7 @@ def run_sweep(
                 out, err = fut.result()
                 _record(report, out, err)
                 bar.update()
-                bar.set_postfix_str(Path(out).stem)
+                bar.set_postfix_str(run_name(out))
     bar.close()
     return report
 
@@ -414,7 +421,7 @@ def _run_ray(
                 out, err = str(refs[ready[0]].out), traceback.format_exc()
             _record(report, out, err)
             bar.update()
-            bar.set_postfix_str(Path(out).stem)
+            bar.set_postfix_str(run_name(out))
     finally:
         if started:
             ray.shutdown()

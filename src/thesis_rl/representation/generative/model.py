@@ -76,6 +76,10 @@ class GenerativeConfig:
     bf16: bool = True
     """run the networks' forward and backward passes in bfloat16 on the CPU (torch.autocast; about
     2x faster where the CPU has bfloat16 units); weights, optimiser and losses stay float32"""
+    batchnorm: bool = True
+    """batch normalisation after the encoder's and the decoder's hidden convolutions and the
+    discriminator's (the thesis's networks, as DCGAN); False drops it everywhere, as the networks
+    of Locatello et al. (2019), whose dSprites recipe the known-result check follows"""
     log_every: int = 50
     """steps between history entries"""
 
@@ -174,11 +178,13 @@ def _down(c_in: int, c_out: int, norm: bool = True) -> nn.Sequential:
 class Encoder(nn.Module):
     """q(z|x): image (N, C, 64, 64) -> mu, log sigma^2 (N, d)."""
 
-    def __init__(self, latent_dim: int, channels: int = 1):
+    def __init__(self, latent_dim: int, channels: int = 1, batchnorm: bool = True):
         super().__init__()
         self.channels = channels
         w = (channels,) + WIDTHS
-        self.conv = nn.Sequential(*[_down(w[i], w[i + 1]) for i in range(4)])  # (N, 64, 4, 4)
+        self.conv = nn.Sequential(
+            *[_down(w[i], w[i + 1], norm=batchnorm) for i in range(4)]
+        )  # (N, 64, 4, 4)
         self.head = nn.Sequential(
             nn.Flatten(), nn.Linear(64 * 16, 256), nn.ReLU(), nn.Linear(256, 2 * latent_dim)
         )
@@ -192,7 +198,7 @@ class Encoder(nn.Module):
 class Decoder(nn.Module):
     """p(x|z), the VAE/GAN generator: z (N, d) -> image logits (N, C, 64, 64)."""
 
-    def __init__(self, latent_dim: int, channels: int = 1):
+    def __init__(self, latent_dim: int, channels: int = 1, batchnorm: bool = True):
         super().__init__()
         self.latent_dim = latent_dim
         self.fc = nn.Sequential(
@@ -203,7 +209,8 @@ class Decoder(nn.Module):
         for i in range(4):
             blocks.append(nn.ConvTranspose2d(w[i], w[i + 1], 4, 2, 1))
             if i < 3:
-                blocks += [nn.BatchNorm2d(w[i + 1]), nn.ReLU()]
+                blocks += [nn.BatchNorm2d(w[i + 1])] if batchnorm else []
+                blocks.append(nn.ReLU())
         self.deconv = nn.Sequential(*blocks)
 
     def forward(self, z: torch.Tensor) -> torch.Tensor:
@@ -220,12 +227,12 @@ class Discriminator(nn.Module):
     f is the output of conv block ``feature_layer`` (1..4: 32 x 32 x 32, 16 x 16 x 32, 8 x 8 x 64,
     4 x 4 x 64)."""
 
-    def __init__(self, channels: int = 1, feature_layer: int = 4):
+    def __init__(self, channels: int = 1, feature_layer: int = 4, batchnorm: bool = True):
         super().__init__()
         self.channels, self.feature_layer = channels, feature_layer
         w = (channels,) + WIDTHS
         self.conv = nn.Sequential(
-            *[_down(w[i], w[i + 1], norm=i > 0) for i in range(4)]
+            *[_down(w[i], w[i + 1], norm=batchnorm and i > 0) for i in range(4)]
         )  # DCGAN: no BN first
         self.head = nn.Sequential(nn.Linear(64 * 16, 256), nn.ReLU(), nn.Linear(256, 1))
 
@@ -293,8 +300,10 @@ class Model:
 
 def build(cfg: GenerativeConfig) -> Model:
     """Fresh networks and Adam optimisers (learning rate of Table 4.1) for ``cfg``."""
-    enc, dec = Encoder(cfg.latent_dim, cfg.channels), Decoder(cfg.latent_dim, cfg.channels)
-    dis = Discriminator(cfg.channels, cfg.feature_layer) if cfg.model == "vaegan" else None
+    bn = cfg.batchnorm
+    enc = Encoder(cfg.latent_dim, cfg.channels, bn)
+    dec = Decoder(cfg.latent_dim, cfg.channels, bn)
+    dis = Discriminator(cfg.channels, cfg.feature_layer, bn) if cfg.model == "vaegan" else None
     m = Model(cfg, enc, dec, dis)
     if cfg.channels_last:
         for net in m.networks().values():

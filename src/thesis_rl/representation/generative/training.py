@@ -6,13 +6,14 @@ from __future__ import annotations
 import dataclasses
 import os
 import time
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
 import torch
 from torch import nn
 
-from thesis_rl.core.results import load_checkpoint, portable_command, save_checkpoint
+from thesis_rl.core.results import load_checkpoint, portable_command, run_stem, save_checkpoint
 from thesis_rl.representation.generative.model import (
     GenerativeConfig,
     Model,
@@ -38,6 +39,12 @@ class TrainResult:
     wall_time_s: float
     resumed_at: list[int] = field(default_factory=list)
     exact_resume: bool = True
+    evaluations: dict[str, list[float]] = field(default_factory=dict)
+    """what ``train``'s ``evaluate`` returned, by column, with the updates done so far in
+    ``step`` ({} when nothing was evaluated)"""
+    evaluation_config: dict = field(default_factory=dict)
+    """the ``config`` attribute of ``train``'s ``evaluate`` (its sizes and seed), where it has
+    one"""
 
 
 def _batch(data, n: int, rng: np.random.Generator) -> np.ndarray:
@@ -117,6 +124,9 @@ def train(
     scale: str | None = None,
     command: str | None = None,
     heldout: np.ndarray | None = None,
+    evaluate: Callable[[Model], Mapping[str, float]] | None = None,
+    evaluate_every: int = 0,
+    on_evaluation: Callable[[dict[str, list[float]]], None] | None = None,
 ) -> TrainResult:
     """Train ``cfg.model`` for ``cfg.total_steps`` updates on ``data`` (an array (N, C, 64, 64) or a
     dataset with ``sample(n, rng)``); resumes from ``checkpoint_path`` if it exists and saves to it
@@ -146,7 +156,15 @@ def train(
     both models, so that :func:`plateau` judges a VAE and a VAE/GAN alike; it draws no random
     numbers and leaves the batch-norm statistics alone, so it changes nothing in the training.
 
-    ``run_path`` (``<stem>.json``) stores the trained model with :func:`save_trained` (the
+    ``evaluate(model)`` (with ``evaluate_every`` > 0) scores the model before the first update
+    and after every ``evaluate_every`` updates and the last, into the result's ``evaluations``
+    (a column ``step`` of updates done, and one per key it returns): a disentanglement score
+    against steps, say. It runs under ``torch.no_grad`` with the networks in eval mode and must
+    draw from no generator the training uses (its own seeded one), so that it too changes
+    nothing in the training; its rows are checkpointed with the run. ``on_evaluation``, if
+    given, sees every column so far after each row (to store a long run's progress as it goes).
+
+    ``run_path`` (``<stem>.json.gz``) stores the trained model with :func:`save_trained` (the
     weights at ``<stem>.pt``), labelled with ``scale`` and ``command``; the keywords
     ``run_path``, ``checkpoint_path``, ``progress`` and ``scale`` are those of every ``train``
     of the library (:func:`thesis_rl.rl.ppo.train`)."""
@@ -162,6 +180,7 @@ def train(
     resumed_at: list[int] = []
     exact = True
     start, t0 = 0, time.perf_counter()
+    evaluations: dict[str, list[float]] = {}
     activity = {"steps": 0.0, "dis": 0.0, "dec": 0.0}  # VAE/GAN steps, and which networks stepped
     caller_threads = threads = torch.get_num_threads()
     state = load_checkpoint(checkpoint_path) if checkpoint_path else None
@@ -197,6 +216,7 @@ def train(
             m.optimisers[k].load_state_dict(state["opts"][k])
         _set_rng_states(rng, state)
         start, history = state["step"], state["history"]
+        evaluations = state.get("evaluations", {})
         activity = dict(state.get("activity", activity))
         resumed_at = [*state.get("resumed_at", []), start]
         exact = bool(state.get("exact_resume", "threads" in state))  # an older layout: unknown
@@ -219,9 +239,32 @@ def train(
                 stacklevel=2,
             )
             torch.set_num_threads(threads)
+    if evaluate_every < 0:
+        raise ValueError(f"evaluate_every must be >= 0, got {evaluate_every}")
+
+    def score(done: int) -> None:
+        if evaluate is None or not evaluate_every:
+            return
+        for net in m.networks().values():
+            net.eval()
+        with torch.no_grad():
+            row = {"step": float(done), **{k: float(v) for k, v in evaluate(m).items()}}
+        for net in m.networks().values():
+            net.train()
+        for k, v in row.items():
+            evaluations.setdefault(k, []).append(v)
+        if on_evaluation is not None:
+            on_evaluation(evaluations)
+
     step_fn = vaegan_step if cfg.model == "vaegan" else vae_step
     for net in m.networks().values():
         net.train()
+    done = evaluations.get("step", [])
+    if done and done[-1] == start < cfg.total_steps and start % max(evaluate_every, 1):
+        # the final row of a shorter run, which a run of these steps does not evaluate
+        evaluations = {k: v[:-1] for k, v in evaluations.items()}
+    if start == 0 and cfg.total_steps:
+        score(0)
     show = progress if progress is not None else (os.isatty(2) and cfg.total_steps >= 500)
     try:
         for step in tqdm(
@@ -250,6 +293,8 @@ def train(
                 for k, v in row.items():
                     history.setdefault(k, []).append(v)
             last_step = step == cfg.total_steps - 1
+            if evaluate_every and ((step + 1) % evaluate_every == 0 or last_step):
+                score(step + 1)
             if checkpoint_path and ((step + 1) % checkpoint_every == 0 or last_step):
                 save_checkpoint(
                     checkpoint_path,
@@ -267,17 +312,20 @@ def train(
                         "resumed_at": resumed_at,
                         "exact_resume": exact,
                         "activity": dict(activity),
+                        "evaluations": evaluations,
                     },
                 )
     finally:
         torch.set_num_threads(caller_threads)
     for net in m.networks().values():
         net.eval()
-    result = TrainResult(m, history, time.perf_counter() - t0, resumed_at, exact)
+    result = TrainResult(m, history, time.perf_counter() - t0, resumed_at, exact, evaluations)
+    if evaluations and isinstance(getattr(evaluate, "config", None), Mapping):
+        result.evaluation_config = dict(evaluate.config)
     if run_path is not None:
         from thesis_rl.core.scale import get_scale
 
-        stem = str(run_path)[: -len(".json")] if str(run_path).endswith(".json") else str(run_path)
+        stem = run_stem(run_path)
         save_trained(
             result,
             stem,
@@ -292,7 +340,7 @@ def save_trained(
     result: TrainResult, stem: str | os.PathLike, *, seed: int, scale: str, command: str
 ) -> None:
     """Store a trained model for the chapter: ``<stem>.pt`` (encoder + decoder weights) and
-    ``<stem>.json`` (loss history and provenance, via :func:`thesis_rl.core.results.save_run`;
+    ``<stem>.json.gz`` (loss history and provenance, via :func:`thesis_rl.core.results.save_run`;
     its meta also names the weights file, lists the steps at which training resumed from a
     checkpoint, ``resumed_at`` ([] for a run never interrupted), and says whether every resume
     was exact, ``exact_resume``)."""
@@ -313,7 +361,7 @@ def save_trained(
         },
     )
     save_run(
-        f"{stem}.json",
+        f"{stem}.json.gz",
         result.history,
         config=m.cfg,
         seed=seed,
@@ -325,6 +373,8 @@ def save_trained(
             "weights_sha256": file_sha256(weights),
             "resumed_at": [int(s) for s in result.resumed_at],
             "exact_resume": bool(result.exact_resume),
+            **({"evaluations": result.evaluations} if result.evaluations else {}),
+            **({"evaluation_config": result.evaluation_config} if result.evaluation_config else {}),
         },
     )
 
@@ -337,11 +387,11 @@ def load_trained(stem: str | os.PathLike) -> Model:
     ``ValueError`` naming the file and the field."""
     from thesis_rl.core.results import RunFileError, load_run
 
-    load_run(f"{stem}.json")  # validates provenance and checksum
+    load_run(f"{stem}.json.gz")  # validates provenance and checksum (a plain .json too)
     state = load_checkpoint(f"{stem}.pt")
     if state is None:
         raise RunFileError(
-            f"{stem}.pt: no such weights file (regenerate with the command in {stem}.json)"
+            f"{stem}.pt: no such weights file (regenerate with the command in {stem}.json.gz)"
         )
     try:
         cfg = GenerativeConfig.from_dict(state["cfg"])

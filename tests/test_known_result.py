@@ -1,0 +1,118 @@
+"""The dSprites known-result machinery: Locatello et al.'s networks (no batch norm), MIG recorded
+against steps as a run trains (and resumed exactly), the sanity check, and the pixel-weighted VAE
+control's setting."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+import torch
+from torch import nn
+
+from thesis_rl.representation import generative as gen
+from thesis_rl.representation.data import DSprites
+from thesis_rl.representation.known_result import MIG_FLOOR, known_result_check, mig_trace
+from thesis_rl.repro.settings import BALANCED_VAEGAN, LOCATELLO_DSPRITES, setting
+
+SMALL = dict(model="vae", beta=16.0, minibatch_size=8, batchnorm=False, bf16=False, log_every=2)
+
+
+def _norms(model) -> int:
+    return sum(
+        isinstance(m, nn.BatchNorm2d) for n in model.networks().values() for m in n.modules()
+    )
+
+
+def test_the_locatello_networks_have_no_batch_norm_and_the_book_s_do():
+    assert _norms(gen.build(gen.GenerativeConfig(**SMALL))) == 0
+    assert _norms(gen.build(gen.GenerativeConfig(model="vaegan", batchnorm=False))) == 0
+    assert _norms(gen.build(gen.GenerativeConfig())) == 7  # 4 encoder + 3 decoder layers
+    cfg = setting("dsprites_locatello/beta16", "paper")
+    assert (cfg.minibatch_size, cfg.learning_rate, cfg.total_steps) == (64, 1e-4, 300_000)
+    assert not cfg.batchnorm and not cfg.bf16 and cfg.beta == 16.0
+    assert {k: getattr(cfg, k) for k in LOCATELLO_DSPRITES} == LOCATELLO_DSPRITES
+
+
+def test_mig_is_recorded_against_steps_and_a_resumed_run_records_the_same(tmp_path):
+    cfg = gen.GenerativeConfig(**SMALL, total_steps=8)
+    score = mig_trace(DSprites(), samples=128, seed=1)
+    seen = []
+    whole = gen.train(
+        cfg,
+        DSprites(),
+        seed=2,
+        evaluate=score,
+        evaluate_every=3,
+        on_evaluation=seen.append,
+        progress=False,
+    )
+    ev = whole.evaluations
+    assert ev["step"] == [0.0, 3.0, 6.0, 8.0]  # before the first update, every 3, and the last
+    assert set(ev) >= {"mig", "mig_x", "mig_shape"} and all(0 <= m <= 1 for m in ev["mig"])
+    assert len(seen) == 4 and whole.evaluation_config == {"samples": 128, "bins": 20, "seed": 1}
+    ckpt = tmp_path / "c.ckpt"
+    short = dataclasses.replace(cfg, total_steps=4)  # a shorter run, extended: its last row goes
+    gen.train(
+        short,
+        DSprites(),
+        seed=2,
+        evaluate=score,
+        evaluate_every=3,
+        checkpoint_path=ckpt,
+        checkpoint_every=2,
+        progress=False,
+    )
+    longer = gen.train(
+        cfg,
+        DSprites(),
+        seed=2,
+        evaluate=score,
+        evaluate_every=3,
+        checkpoint_path=ckpt,
+        checkpoint_every=2,
+        progress=False,
+    )
+    assert longer.evaluations == ev and longer.history == whole.history
+    for a, b in zip(
+        whole.model.encoder.state_dict().values(), longer.model.encoder.state_dict().values()
+    ):
+        assert torch.equal(a, b)
+    # the evaluation draws from none of the training's generators
+    plain = gen.train(cfg, DSprites(), seed=2, progress=False)
+    assert plain.history == whole.history and plain.evaluations == {}
+
+
+def test_a_bad_trace_is_refused():
+    with pytest.raises(ValueError, match="samples and bins"):
+        mig_trace(DSprites(), samples=1)
+    with pytest.raises(ValueError, match="evaluate_every"):
+        gen.train(gen.GenerativeConfig(**SMALL, total_steps=1), DSprites(), evaluate_every=-1)
+
+
+def test_the_known_result_check_says_which_part_fails():
+    ok = known_result_check({"beta16": [0.2, 0.25, 0.22], "vae": [0.05, 0.07, 0.06]})
+    assert ok["passed"] and ok["difference"]["low"] > 0 and ok["difference"]["kind"] == "welch"
+    low = known_result_check({"beta16": [0.06, 0.05, 0.07], "vae": [0.01, 0.02, 0.015]})
+    assert not low["passed"] and f"< {MIG_FLOOR}" in low["reason"]
+    tie = known_result_check({"beta16": [0.12, 0.3, 0.11], "vae": [0.2, 0.1, 0.25]})
+    assert not tie["passed"] and "reaches 0" in tie["reason"]
+    one = known_result_check({"beta16": [0.3], "vae": [0.05]})
+    assert not one["passed"] and "fewer than 2" in one["reason"]
+    assert known_result_check({"vae": [0.1]})["reason"] == "no beta16 run has finished"
+
+
+def test_the_pixel_weighted_vae_weighs_pixels_as_the_balanced_vaegan_and_has_no_discriminator():
+    cfg = setting("carracing/vae_pixel", "paper")
+    vaegan = setting("carracing/vaegan_balanced", "paper")
+    assert cfg.model == "vae" and cfg.beta == pytest.approx(1 / BALANCED_VAEGAN["pixel_weight"])
+    assert vaegan.pixel_weight / vaegan.beta == pytest.approx(1 / cfg.beta)  # 20 : 1 both
+    assert gen.build(cfg).discriminator is None
+    plain = setting("carracing/vae", "paper")
+    differs = {k for k, v in dataclasses.asdict(cfg).items() if dataclasses.asdict(plain)[k] != v}
+    assert differs == {"beta"}  # the one factor: the KL weight against the pixels
+    x = torch.rand(4, 3, 64, 64)
+    m = gen.build(dataclasses.replace(cfg, minibatch_size=4))
+    logs = gen.vae_step(m, x)
+    assert np.isclose(logs["loss"], logs["recon"] + cfg.beta * logs["kl"], rtol=1e-5)
