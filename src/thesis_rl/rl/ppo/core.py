@@ -528,7 +528,9 @@ def update_rows(batch: Batch, cfg: PPOConfig) -> tuple[torch.Tensor, torch.Tenso
 def update_diagnostics(
     agent: ActorCritic, batch: Batch, ret: torch.Tensor, cfg: PPOConfig
 ) -> dict[str, float]:
-    """After an update, on its whole batch: approximate KL, clip fraction, value loss, mean σ."""
+    """After an update, on its whole batch: approximate KL, clip fraction, value loss, mean σ,
+    and the scale of the inputs the policy saw (the root mean square and the largest magnitude
+    of the batch's observations), which sets how far one gradient step moves the policy."""
     log_ratio = policy_log_prob(agent, batch.obs, batch.actions) - batch.log_probs
     ratio = log_ratio.exp()
     return {
@@ -536,4 +538,6 @@ def update_diagnostics(
         "clip_fraction": float(((ratio - 1).abs() > cfg.clip_eps).float().mean()),
         "value_loss": float((ret - agent.value(batch.obs)).square().mean()),
         "policy_std": policy_std(agent, batch.obs),
+        "obs_rms": float(batch.obs.square().mean().sqrt()),
+        "obs_max": float(batch.obs.abs().max()),
     }

@@ -38,6 +38,8 @@ CURVE_COLUMNS = (
     "clip_fraction",
     "value_loss",
     "policy_std",
+    "obs_rms",
+    "obs_max",
 )
 """The per-update learning curve of a run (one row per update)."""
 
