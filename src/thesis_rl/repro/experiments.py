@@ -29,7 +29,12 @@ from typing import TYPE_CHECKING, Any
 
 from thesis_rl.core.scale import SCALES, check_scale
 from thesis_rl.core.schema import SEED_LIMIT
-from thesis_rl.repro.recipes import HEALTH_DECISIONS, HEALTH_READINGS
+from thesis_rl.repro.recipes import (
+    BUDGET_DECISIONS,
+    BUDGET_READINGS,
+    HEALTH_DECISIONS,
+    HEALTH_READINGS,
+)
 from thesis_rl.repro.settings import (
     ARMS,
     DECIDING_ARMS,
@@ -337,6 +342,22 @@ REGISTRY: dict[str, Experiment] = {
         },
         {"smoke": (0,), "book": (0,), "paper": (0,)},
         output_mb=5,
+    ),
+    "ch4_budget": Experiment(
+        "thesis_rl.repro.runners:run_carracing_ppo",
+        "§4.3.2 (Fig. 4.9's budget, from the ground truth's learning curve)",
+        "the driving state, the blind agent and the state under a Beta policy, each 1M "
+        "decisions, for the plateau and the task check",
+        lambda scale: {
+            name: {
+                "arm": arm,
+                **change,
+                **({"ppo.total_steps": BUDGET_DECISIONS} if scale != "smoke" else {}),
+            }
+            for name, arm, change in BUDGET_READINGS
+        },
+        {"smoke": (0,), "book": (0,), "paper": (0,)},
+        output_mb=10,
     ),
     "carracing_ppo": Experiment(
         "thesis_rl.repro.runners:run_carracing_ppo",

@@ -50,6 +50,17 @@ grid ran it (codes standardised over 100 decisions of one random-policy rollout)
 suspect changed at a time: the codes standardised over 10 rollouts, on 10 tracks (input scale),
 and Adam's learning rate at 3e-4 instead of Table 4.1's 1e-3; the state as the probes read it and
 as a driver needs it (:mod:`thesis_rl.representation.carracing.driving`); the blind agent."""
+BUDGET_DECISIONS = 1_000_000
+"""PPO decisions of each run that finds Fig. 4.9's budget: ten times the stored grid's, long
+enough to see where the ground-truth arm's learning curve levels off (the thesis gives none)."""
+BUDGET_READINGS: tuple[tuple[str, str, dict[str, Any]], ...] = (
+    ("state_driving", "state", {"state": "driving"}),
+    ("blind", "blind", {}),
+    ("state_driving_beta", "state", {"state": "driving", "ppo.policy": "beta"}),
+)
+"""The runs that find the budget, as (name, arm, what it changes): the driving state under
+Table 4.1's PPO, the blind agent it must beat, and the same state under the Beta policy of
+public CarRacing PPO implementations."""
 LOCATELLO_DSPRITES: dict[str, Any] = dict(
     minibatch_size=64,
     learning_rate=1e-4,
