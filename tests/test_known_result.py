@@ -74,7 +74,12 @@ def test_mig_is_recorded_against_steps_and_a_resumed_run_records_the_same(tmp_pa
         checkpoint_every=2,
         progress=False,
     )
-    assert longer.evaluations == ev and longer.history == whole.history
+
+    def timeless(e):
+        return {k: v for k, v in e.items() if k != "wall_time_s"}
+
+    assert timeless(longer.evaluations) == timeless(ev) and longer.history == whole.history
+    assert len(longer.evaluations["wall_time_s"]) == 4
     for a, b in zip(
         whole.model.encoder.state_dict().values(), longer.model.encoder.state_dict().values()
     ):
@@ -82,6 +87,32 @@ def test_mig_is_recorded_against_steps_and_a_resumed_run_records_the_same(tmp_pa
     # the evaluation draws from none of the training's generators
     plain = gen.train(cfg, DSprites(), seed=2, progress=False)
     assert plain.history == whole.history and plain.evaluations == {}
+    old = tmp_path / "old.ckpt"  # a checkpoint from before the wall time was recorded
+    gen.train(
+        short,
+        DSprites(),
+        seed=2,
+        evaluate=score,
+        evaluate_every=3,
+        checkpoint_path=old,
+        checkpoint_every=2,
+        progress=False,
+    )
+    state = torch.load(old, weights_only=False)
+    state["evaluations"].pop("wall_time_s")
+    torch.save(state, old)
+    resumed = gen.train(
+        cfg,
+        DSprites(),
+        seed=2,
+        evaluate=score,
+        evaluate_every=3,
+        checkpoint_path=old,
+        checkpoint_every=2,
+        progress=False,
+    )
+    wall = resumed.evaluations["wall_time_s"]
+    assert np.isnan(wall[:2]).all() and np.isfinite(wall[2:]).all()
 
 
 def test_a_bad_trace_is_refused():

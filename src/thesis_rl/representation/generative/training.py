@@ -158,7 +158,8 @@ def train(
 
     ``evaluate(model)`` (with ``evaluate_every`` > 0) scores the model before the first update
     and after every ``evaluate_every`` updates and the last, into the result's ``evaluations``
-    (a column ``step`` of updates done, and one per key it returns): a disentanglement score
+    (a column ``step`` of updates done, ``wall_time_s`` of training so far, and one per key it
+    returns): a disentanglement score
     against steps, say. It runs under ``torch.no_grad`` with the networks in eval mode and must
     draw from no generator the training uses (its own seeded one), so that it too changes
     nothing in the training; its rows are checkpointed with the run. ``on_evaluation``, if
@@ -249,10 +250,12 @@ def train(
             net.eval()
         with torch.no_grad():
             row = {"step": float(done), **{k: float(v) for k, v in evaluate(m).items()}}
+        row["wall_time_s"] = time.perf_counter() - t0  # of training so far, over every resume
         for net in m.networks().values():
             net.train()
-        for k, v in row.items():
-            evaluations.setdefault(k, []).append(v)
+        rows = len(evaluations.get("step", []))
+        for k, v in row.items():  # a column new to a resumed run reads NaN on the rows before
+            evaluations.setdefault(k, [float("nan")] * rows).append(v)
         if on_evaluation is not None:
             on_evaluation(evaluations)
 
