@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from thesis_rl.core.results import RunFileError, load_run
+from thesis_rl.core.results import RunFileError, checkpoint_of, load_run
 from thesis_rl.core.stats import Estimate
 from thesis_rl.repro import claims, cli, experiments, latent_runs, settings, sweep
 
@@ -66,7 +66,7 @@ def test_an_unwritable_out_dir_is_refused_before_any_run(tmp_path, capsys):
     assert not list(tmp_path.rglob("*.json*"))
 
 
-NEEDS = {"ch4_fig49": "ch4_encoders"}  # experiment -> the experiment whose runs it reads
+NEEDS = {"ch4_fig49": "ch4_encoders", "ch4_health": "ch4_encoders"}  # reads the runs of
 
 
 def _smoke_run(name: str, out: Path, *extra: str) -> list[str]:
@@ -97,7 +97,7 @@ def test_every_experiment_runs_at_smoke_scale(name, tmp_path):
     assert cli.main(args) == 0
     (task,) = experiments.tasks(name, "smoke", (0,), tmp_path, [variant])
     assert sweep.is_done(task)
-    assert not Path(f"{task.out}.ckpt").exists()  # a finished run leaves no checkpoint
+    assert not checkpoint_of(task.out).exists()  # a finished run leaves no checkpoint
 
 
 def test_a_reading_of_an_arm_files_its_runs_under_its_own_name(tmp_path):

@@ -147,3 +147,32 @@ def test_the_pixel_weighted_vae_weighs_pixels_as_the_balanced_vaegan_and_has_no_
     m = gen.build(dataclasses.replace(cfg, minibatch_size=4))
     logs = gen.vae_step(m, x)
     assert np.isclose(logs["loss"], logs["recon"] + cfg.beta * logs["kl"], rtol=1e-5)
+
+
+def test_the_chapter_reads_finished_runs_and_runs_still_training(tmp_path):
+    from thesis_rl.core.results import save_run
+    from thesis_rl.repro import dsprites_runs, runners
+
+    store = tmp_path / "dsprites_locatello"
+    runners.run_dsprites_locatello(
+        {"setting": "vae", "scale": "smoke", "variant": "vae"}, 0, store / "vae_smoke_s0.json.gz"
+    )
+    assert not list(store.glob("*.progress.*"))  # the progress record goes once the run is done
+    save_run(
+        store / "beta16_smoke_s1.progress.json.gz",
+        {"step": [0, 1], "mig": [0.01, 0.02], "wall_time_s": [float("nan"), 2.0]},
+        config={},
+        seed=1,
+        scale="smoke",
+    )
+    traces = dsprites_runs.load_traces(store, "smoke")
+    assert [(t.name, t.seed, t.finished) for t in traces] == [
+        ("vae", 0, True),
+        ("beta16", 1, False),
+    ]
+    done, going = traces
+    assert list(done.steps) == [0, 1, 2, 3] and done.total_steps == 3
+    assert going.done_steps == 1 and going.seconds_per_step == 2.0
+    text = dsprites_runs.trace_text(traces)
+    assert "still training (2 updates to go" in text and "not judged" in text
+    assert "No run" in dsprites_runs.trace_text([])

@@ -42,6 +42,24 @@ def test_the_table_averages_updates_and_flags_overshooting():
     assert table.loc["vae", "clip_fraction"] == 0.6 and not table.loc["vae", "healthy"]
     assert table.loc["state", "healthy"] and table.loc["state", "obs_max"] == 0.3 * 3
     assert table.loc["vae", "changes"] == "nothing" and table.loc["vae", "updates"] == 2
+    pooled = ppo_health.health_table({"grid vae": [_run([0.5]), _run([0.7, 0.9])]})
+    assert pooled.loc["grid vae", "runs"] == 2 and pooled.loc["grid vae", "updates"] == 3
+    assert np.isclose(pooled.loc["grid vae", "clip_fraction"], 0.7)
     old = _run([0.2])
     del old.meta["curve"]["obs_rms"]  # a curve from before the input scale was recorded
     assert np.isnan(ppo_health.health_table({"vae": old}).loc["vae", "obs_rms"])
+
+
+def test_the_finding_follows_the_numbers():
+    def table(vae_rms, calib_rms, lr_clip):
+        runs = {name: _run([0.3]) for name, _, _ in HEALTH_READINGS}
+        runs["vae"], runs["vae_calib10"] = _run([0.34], vae_rms), _run([0.32], calib_rms)
+        runs["vae_lr3e-4"] = _run([lr_clip], vae_rms)
+        return ppo_health.health_table(runs)
+
+    text = ppo_health.health_text(table(3.0, 1.5, 0.16))
+    assert "was a defect" in text and "not a defect" in text
+    text = ppo_health.health_text(table(1.5, 1.5, 0.33))
+    assert "about the spread of ten" in text and "inconclusive" in text
+    partial = ppo_health.health_table({"vae": _run([0.3])})
+    assert "not all stored" in ppo_health.health_text(partial)

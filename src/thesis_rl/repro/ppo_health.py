@@ -41,7 +41,9 @@ def load_health(folder: str | os.PathLike, scale: str = "paper") -> dict[str, An
 
 
 def health_table(runs: dict[str, Any]):
-    """One row per stored reading: its arm and what it changes, the updates run, each
+    """One row per stored reading (a run, or a list of runs whose updates are pooled): its arm
+    and what it changes (readings of :data:`~thesis_rl.repro.recipes.HEALTH_READINGS`; another
+    name, such as a grid arm's, shows its runs' arm), the updates run, each
     :data:`HEALTH_COLUMNS` averaged over the updates (``obs_max``: the largest), and whether the
     clip fraction is healthy (:data:`CLIP_HEALTHY`). A curve from before the input scale was
     recorded shows NaN there."""
@@ -49,17 +51,21 @@ def health_table(runs: dict[str, Any]):
 
     readings = {name: (arm, change) for name, arm, change in HEALTH_READINGS}
     rows = {}
-    for name, run in runs.items():
-        arm, change = readings[name]
-        curve = run.meta["curve"]
-        n = len(curve["update"])
+    for name, group in runs.items():
+        group = group if isinstance(group, (list, tuple)) else [group]
+        curves = [r.meta["curve"] for r in group]
+        arm, change = readings.get(name, (_arm_of(group[0]), {}))
+        n = sum(len(c["update"]) for c in curves)
         stats = {}
         for col in HEALTH_COLUMNS:
-            values = np.asarray(curve.get(col, [np.nan] * n), float)
+            values = np.concatenate(
+                [np.asarray(c.get(col, [np.nan] * len(c["update"])), float) for c in curves]
+            )
             stats[col] = float(values.max() if col == "obs_max" else values.mean())
         rows[name] = {
             "arm": arm,
             "changes": ", ".join(f"{k} = {v}" for k, v in change.items()) or "nothing",
+            "runs": len(group),
             "updates": n,
             **stats,
             "healthy": bool(stats["clip_fraction"] <= CLIP_HEALTHY),
@@ -67,3 +73,56 @@ def health_table(runs: dict[str, Any]):
     table = pd.DataFrame.from_dict(rows, orient="index")
     table.index.name = "reading"
     return table
+
+
+def _arm_of(run: Any) -> str:
+    return str((run.meta.get("config") or {}).get("arm", "?"))
+
+
+def health_text(table) -> str:
+    """What the health check found, in sentences built from :func:`health_table`'s numbers (a
+    table without every reading of :data:`~thesis_rl.repro.recipes.HEALTH_READINGS` says which
+    are missing)."""
+    missing = [name for name, _, _ in HEALTH_READINGS if name not in table.index]
+    if missing:
+        return f"The health check's runs are not all stored yet (missing: {', '.join(missing)})."
+    r = table.to_dict(orient="index")
+
+    def clip(name: str) -> str:
+        return f"{r[name]['clip_fraction']:.2f}"
+
+    def rms(name: str) -> str:
+        return f"{r[name]['obs_rms']:.2f}"
+
+    lr_ratio = r["vae_lr3e-4"]["clip_fraction"] / r["vae"]["clip_fraction"]
+    shrink = r["vae"]["obs_rms"] / r["vae_calib10"]["obs_rms"]
+    calib_moves = abs(r["vae"]["clip_fraction"] - r["vae_calib10"]["clip_fraction"])
+    calibration = (
+        f"So the calibration on one rollout was a defect: meant to give codes of unit spread, "
+        f"it gave the VAE's {shrink:.1f} times the spread of ten rollouts, and a grid that "
+        f"decides must standardise over more (LatentRLConfig.calibration_rollouts; the "
+        f"stored grid above did not). "
+        if shrink > 1.25
+        else "The calibration on one rollout gave codes of about the spread of ten. "
+    )
+    rate = (
+        f"The rest of the over-stepping is Table 4.1's learning rate acting on inputs of unit "
+        f"scale, not a defect: Table 4.1 stays the primary reading, and each arm's clip "
+        f"fraction is reported beside its return (above {CLIP_HEALTHY} is flagged)."
+        if lr_ratio < 0.75 and calib_moves < 0.1
+        else "Neither suspect alone accounts for the clip fraction; the check is inconclusive."
+    )
+    return (
+        f"Standardising the VAE's codes over ten tracks brings their root mean square from "
+        f"{rms('vae')} to {rms('vae_calib10')} (the largest from {r['vae']['obs_max']:.0f} to "
+        f"{r['vae_calib10']['obs_max']:.0f}), and moves its clip fraction only from "
+        f"{clip('vae')} to {clip('vae_calib10')}; the VAE/GAN's goes from {clip('vaegan')} to "
+        f"{clip('vaegan_calib10')}. Lowering the learning rate to 3e-4 takes the VAE's to "
+        f"{clip('vae_lr3e-4')} ({lr_ratio:.2f} times; approx-KL {r['vae']['approx_kl']:.4f} to "
+        f"{r['vae_lr3e-4']['approx_kl']:.4f}). Across arms the clip fraction follows the "
+        f"inputs' scale: {clip('state')} on the probes' five state variables (RMS "
+        f"{rms('state')}), {clip('state_driving')} on the driving state (RMS "
+        f"{rms('state_driving')}), {clip('blind')} for the blind agent, whose input is constant. "
+        + calibration
+        + rate
+    )

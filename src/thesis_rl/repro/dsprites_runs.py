@@ -1,0 +1,109 @@
+"""The dSprites known-result runs (``thesis-rl run dsprites_locatello``) as the chapter reads
+them: each model's MIG against steps, from its finished run file or, while it trains, from the
+progress record it keeps beside it (``<stem>.progress.json.gz``), marked unfinished."""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+
+import numpy as np
+
+from thesis_rl.repro.settings import names, setting
+
+
+@dataclasses.dataclass(frozen=True)
+class Trace:
+    """One model's MIG against steps."""
+
+    name: str
+    seed: int
+    steps: np.ndarray
+    mig: np.ndarray
+    total_steps: int
+    finished: bool
+    wall_time_s: float | None
+    path: str
+
+    @property
+    def done_steps(self) -> int:
+        return int(self.steps[-1]) if len(self.steps) else 0
+
+    @property
+    def seconds_per_step(self) -> float | None:
+        """Seconds of one core per update so far (None where not recorded)."""
+        if not self.wall_time_s or not self.done_steps:
+            return None
+        return self.wall_time_s / self.done_steps
+
+
+def load_traces(folder: str | os.PathLike, scale: str = "paper") -> list[Trace]:
+    """Every stored trace in ``folder``, finished or not, for the models of
+    :data:`~thesis_rl.repro.settings.SETTINGS` ``dsprites_locatello/*`` and seeds 0-9."""
+    from thesis_rl.core.results import load_run, run_exists, run_stem
+    from thesis_rl.repro.experiments import run_file
+
+    out = []
+    for name in names("dsprites_locatello"):
+        total = setting(f"dsprites_locatello/{name}", scale).total_steps
+        for seed in range(10):
+            path = run_file(folder, name, scale, seed)
+            progress = f"{run_stem(path)}.progress.json.gz"
+            if run_exists(path):
+                run = load_run(path)
+                ev = run.meta["evaluations"]
+                steps, mig, finished = ev["step"], ev["mig"], True
+                wall = run.meta.get("wall_time_s")
+            elif run_exists(progress):
+                run = load_run(progress, required_columns=("step", "mig"))
+                steps, mig, finished = run.table["step"], run.table["mig"], False
+                clock = np.asarray(run.table.get("wall_time_s", [np.nan]), float)
+                wall = float(clock[-1]) if np.isfinite(clock[-1]) else None
+            else:
+                continue
+            out.append(
+                Trace(
+                    name,
+                    seed,
+                    np.asarray(steps, float),
+                    np.asarray(mig, float),
+                    total,
+                    finished,
+                    wall,
+                    str(run.path),
+                )
+            )
+    return out
+
+
+def trace_text(traces: list[Trace]) -> str:
+    """Where each traced model stands, in sentences: its MIG at its last evaluation, how far it
+    has trained, and what finishing would cost at its own pace."""
+    if not traces:
+        return "No run of Locatello et al.'s recipe is stored yet."
+    parts = []
+    for t in traces:
+        head = f"{t.name} (seed {t.seed}) reached a MIG of {t.mig[-1]:.3f} at"
+        if t.finished:
+            parts.append(f"{head} the end of its {t.total_steps:,} updates.")
+            continue
+        left = t.total_steps - t.done_steps
+        pace = t.seconds_per_step
+        cost = (
+            f", about {left * pace / 3600:.1f} more CPU-hours at its pace here "
+            f"({pace:.3f} s an update)"
+            if pace
+            else ""
+        )
+        parts.append(
+            f"{head} {t.done_steps:,} of its {t.total_steps:,} updates; it is still training "
+            f"({left:,} updates to go{cost})."
+        )
+    unfinished = [t for t in traces if not t.finished]
+    verdict = (
+        " Until the runs finish, with at least two seeds of the beta-VAE and of the VAE, the "
+        "known result is not judged on them."
+        if unfinished or len(traces) < 4
+        else ""
+    )
+    return " ".join(parts) + verdict
