@@ -320,3 +320,16 @@ def test_kl_per_dimension_sums_to_the_vae_kl_and_ignored_dimensions_score_zero()
     with torch.no_grad():
         mu, logvar = enc.eval()(torch.from_numpy(cr.to_model_input(frames)))
     assert kl.sum() == pytest.approx(float(kl_divergence(mu, logvar).mean()), rel=1e-5)
+
+
+def test_best_readers_names_the_best_representation_of_each_row():
+    from thesis_rl.representation.latent_probes import best_readers
+
+    text = best_readers(
+        {
+            "VAE": {"curve, k-NN": 0.7, "speed R²": 0.4},
+            "thumbnail": {"curve, k-NN": 0.9, "speed R²": float("nan")},
+        }
+    )
+    assert text == "curve, k-NN: thumbnail (0.90); speed R²: VAE (0.40)"
+    assert best_readers({}) == "no probe was scored"
