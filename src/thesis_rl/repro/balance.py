@@ -115,3 +115,50 @@ def ranked_vaegan(representations: Iterable[str]) -> str:
         f"no VAE/GAN among the scored representations {sorted(names)}; "
         f"expected one of {DSPRITES_RANKED_VAEGAN}"
     )
+
+
+D_BAND = (0.55, 0.95)
+"""The discriminator check's band (ours): over the last fifth of training, a discriminator in
+the game tells real from fake frames (balanced accuracy) better than chance and worse than
+always."""
+LATE = 0.2
+"""The share of training, by logged steps, that the discriminator check reads."""
+
+
+def discriminator_check(history: Mapping[str, Any], band=D_BAND, late: float = LATE) -> dict:
+    """Is the VAE/GAN's discriminator in the game over the last ``late`` of its ``history``?
+
+    Its balanced accuracy, the mean of its accuracy on real frames and on fake ones (half
+    reconstructed, half sampled), each measured on the step's fresh batch before the step, must
+    lie inside ``band``; and it must have stepped in at least :data:`ACTIVE_SHARE` of those
+    steps (a frozen discriminator fails whatever its accuracy). ``margin``, positive when it
+    passes, is the distance to the band's nearer edge (negative outside it, and -1 when the
+    discriminator did not step enough); ``reason`` says why it fails."""
+    from thesis_rl.representation import generative as gen
+
+    missing = [k for k in ("acc_real", "acc_rec", "acc_gen") if k not in history]
+    if missing:
+        raise ValueError(f"the history has no {missing} columns: not a VAE/GAN's that logs them")
+    steps = np.asarray(history["step"], float)
+    sel = steps >= steps[-1] - late * (steps[-1] - steps[0])
+    acc = {
+        k: float(np.mean(np.asarray(history[k], float)[sel]))
+        for k in ("acc_real", "acc_rec", "acc_gen")
+    }
+    balanced = 0.5 * (acc["acc_real"] + 0.5 * (acc["acc_rec"] + acc["acc_gen"]))
+    stepped = float(np.asarray(gen.update_shares(history)["dis"], float)[sel].mean())
+    margin = min(balanced - band[0], band[1] - balanced)
+    out = {**acc, "balanced": balanced, "stepped": stepped}
+    if stepped < ACTIVE_SHARE:
+        return {
+            **out,
+            "margin": -1.0,
+            "passed": False,
+            "reason": f"it stepped in {stepped:.0%} of the late steps",
+        }
+    reason = (
+        "passed"
+        if margin > 0
+        else (f"balanced accuracy {balanced:.3f} outside [{band[0]}, {band[1]}]")
+    )
+    return {**out, "margin": float(margin), "passed": bool(margin > 0), "reason": reason}
