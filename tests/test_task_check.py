@@ -32,11 +32,11 @@ def test_state_must_beat_blind_and_the_budget_is_read_from_the_curve():
     gap = task_check.beats_blind([600.0, 620.0, 640.0], [-50.0, -40.0, -60.0])
     assert gap.low > 0
     assert task_check.beats_blind([600.0], []) is None
-    flat = _run(np.r_[np.linspace(0, 500, 400), np.full(400, 500.0)])
+    flat = _run(np.r_[np.linspace(0, 500, 400), np.full(1600, 500.0)])
     level = task_check.plateau_decisions(flat)
-    assert 125 * 350 < level < 125 * 520  # where the ramp meets the flat part
+    assert 125 * 400 < level < 125 * 800  # once the 400-episode window has left the ramp
     assert task_check.plateau_decisions(_run([1.0] * 10)) is None
     text = task_check.budget_text({"state_driving": flat, "blind": _run(np.full(800, -50.0))})
     assert "the driving state ends at a mean return of 500" in text and "the blind agent" in text
-    assert "within 5 %" in text
+    assert "within 5 % of its level" in text
     assert "not stored" in task_check.budget_text({})

@@ -78,19 +78,20 @@ def load_budget(folder, scale: str = "paper") -> dict[str, Any]:
     return out
 
 
-def plateau_decisions(run: Any, window: int = 100, within: float = 0.05) -> int | None:
-    """The first decision at which ``run``'s trailing mean return over ``window`` episodes comes
-    within ``within`` (5 %) of its final trailing mean, and stays there; None with fewer than
-    ``2 window`` episodes."""
+def plateau_decisions(run: Any, window: int = 400, within: float = 0.05) -> int | None:
+    """The first decision from which ``run``'s trailing mean return over ``window`` episodes
+    stays within ``within`` (5 %) of its level, the mean return over the last tenth of its
+    episodes; None with fewer than ``2 window`` episodes. (400 episodes of 125 decisions are
+    50,000 decisions: a trailing mean steady enough that its noise stays inside the band.)"""
     end = np.asarray(run.table["end_step"], float)
     ret = np.asarray(run.table["return"], float)
     if len(ret) < 2 * window:
         return None
     smooth = np.convolve(ret, np.ones(window) / window, mode="valid")  # (E - w + 1,)
-    final = smooth[-1]
-    outside = np.abs(smooth - final) > within * max(abs(final), 1e-9)
+    level = ret[-max(len(ret) // 10, 1) :].mean()
+    outside = np.abs(smooth - level) > within * max(abs(level), 1e-9)
     last_out = np.flatnonzero(outside)
-    first_in = 0 if not len(last_out) else last_out[-1] + 1
+    first_in = 0 if not len(last_out) else min(last_out[-1] + 1, len(smooth) - 1)
     return int(end[first_in + window - 1])
 
 
@@ -116,8 +117,8 @@ def budget_text(runs: dict[str, Any], last: int = 100) -> str:
         )
     level = plateau_decisions(runs["state_driving"])
     where = (
-        f"; the driving state's trailing mean comes within 5 % of its final level at about "
-        f"{level:,} decisions and stays there"
+        f"; the driving state's trailing mean over 400 episodes comes within 5 % of its "
+        f"level over the last tenth at about {level:,} decisions and stays there"
         if level is not None
         else ""
     )
