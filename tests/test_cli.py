@@ -66,7 +66,7 @@ def test_an_unwritable_out_dir_is_refused_before_any_run(tmp_path, capsys):
     assert not list(tmp_path.rglob("*.json*"))
 
 
-NEEDS = {"ch4_fig49": "ch4_encoders", "ch4_health": "ch4_encoders"}  # reads the runs of
+NEEDS = {e: "ch4_encoders" for e in ("ch4_fig49", "ch4_health", "ch4_drive")}  # reads its runs
 
 
 def _smoke_run(name: str, out: Path, *extra: str) -> list[str]:

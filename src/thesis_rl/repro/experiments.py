@@ -43,8 +43,9 @@ from thesis_rl.repro.settings import (
     DECIDING_MATCHED_ARMS,
     DECIDING_SEEDS,
     DECIDING_STEPS,
+    DRIVE_DECISIONS,
+    DRIVE_SEEDS,
     ENCODER_MODELS,
-    ENCODER_OF_ARM,
     ENCODER_SEEDS,
     ENCODER_STEPS,
     FIG49_DECISIONS,
@@ -320,11 +321,30 @@ REGISTRY: dict[str, Experiment] = {
             }
             for name, arm in (
                 *((a, a) for a in LATENT_ARMS),
-                *((f"{a}_beta", a) for a in ENCODER_OF_ARM),
+                *((f"{a}_beta", a) for a in ("vae", "vaegan")),
             )
         },
         {"smoke": (0,), "book": (0,), "paper": (0,)},
         variant_seeds=lambda scale, arm: FIG49_SEEDS[arm] if scale == "paper" else (0,),
+    ),
+    "ch4_drive": Experiment(
+        "thesis_rl.repro.runners:run_carracing_ppo",
+        "§4.3.2 (Fig. 4.9; the grid whose reference can drive)",
+        "PPO on the ch4_encoders' codes (VAE, balanced VAE/GAN, pixel-weighted VAE) and on "
+        "the controls (untrained encoder, driving state, blind agent), codes standardised over "
+        "10 rollouts, DRIVE_DECISIONS decisions a run",
+        lambda scale: {
+            arm: {
+                "arm": arm,
+                **({"encoders": "ch4_encoders", "standardise": "all"} if arm != "blind" else {}),
+                "calibration_rollouts": 10,
+                **({"state": "driving"} if arm == "state" else {}),
+                **({"ppo.total_steps": DRIVE_DECISIONS} if scale == "paper" else {}),
+            }
+            for arm in DRIVE_SEEDS
+        },
+        {"smoke": (0,), "book": (0,), "paper": (0,)},
+        variant_seeds=lambda scale, arm: DRIVE_SEEDS[arm] if scale == "paper" else (0,),
     ),
     "ch4_health": Experiment(
         "thesis_rl.repro.runners:run_carracing_ppo",

@@ -19,6 +19,7 @@ from collections.abc import Callable, Mapping
 from typing import Any
 
 from thesis_rl.core.scale import Budgets, get_scale, scaled
+from thesis_rl.repro.page_sizes import CarRacingPage
 from thesis_rl.repro.recipes import (  # noqa: F401  (the settings' recipes, read from here too)
     BALANCED_VAEGAN,
     DSPRITES_BALANCED_VAEGAN,
@@ -86,39 +87,6 @@ _GEN = "thesis_rl.representation.generative"
 _CARRACING_MODELS = "thesis_rl.representation.latent"
 
 
-# ---------------------------------------------------------------- the CarRacing page's sizes
-@dataclasses.dataclass(frozen=True)
-class CarRacingPage:
-    """How much of the held-out data each measurement of the CarRacing page uses (ours)."""
-
-    recon_stride: int = 4
-    """every how many frames of a rollout are reconstructed for the pixel and sharpness scores"""
-    probe_stride: int = 2
-    """every how many frames of a rollout enter the probes"""
-    split_seeds: int = 5
-    """train/test splits of the rollouts for the probes (the CI is over these)"""
-    tsne_frames: int = 900
-    """held-out frames in each t-SNE map (below 1,000 openTSNE uses exact neighbours and
-    Barnes-Hut: faster here)"""
-    thumbnails: int = 30
-    """frame thumbnails drawn on each static map"""
-    interactive_points: int = 400
-    """points of the interactive map (each carries a 64 x 64 PNG)"""
-    horizons: tuple = (1, 5, 10)
-    """open-loop prediction horizons of the forward model (decisions)"""
-    context: int = 8
-    """true codes read before predicting"""
-    n_boot: int = 2000
-    """bootstrap resamples per interval"""
-    ppo_seeds: tuple = (0, 1, 2)
-    """training seeds of each PPO arm of Fig. 4.9 (the thesis's three)"""
-    final_episodes: int = 100
-    """the last episodes of a run whose mean return scores it (ours, the end of Fig. 4.9's
-    curves)"""
-    smooth: int = 20
-    """episodes in the trailing mean of Fig. 4.9's curves"""
-
-
 # -------------------------------------------------------- Chapter 4: the encoders that decide
 DSPRITES_RANKED_VAEGAN = ("vaegan_balanced", "vaegan")
 """The dSprites VAE/GAN that the verdicts of Fig. 4.11 and §4.4 rank, by its name in the metric
@@ -137,7 +105,7 @@ ENCODER_STEPS = 12_000
 thesis's 200 epochs would be about 100 CPU-hours per pair here). Each run's held-out error says
 whether it reached its plateau."""
 
-ENCODER_OF_ARM = {"vae": "vae", "vaegan": "vaegan_balanced"}
+ENCODER_OF_ARM = {"vae": "vae", "vaegan": "vaegan_balanced", "vae_pixel": "vae_pixel"}
 """The ch4_encoders model each trained arm of the Fig. 4.9 grid reads."""
 FIG49_SEEDS = {
     "vae": tuple(range(10)),
@@ -153,6 +121,16 @@ encoders, then runs). ``<arm>_beta`` is the arm with PPO's Beta policy (``PPOCon
 one run per encoder."""
 FIG49_DECISIONS = 100_000
 """PPO decisions per run of that grid (8 frames each)."""
+DRIVE_DECISIONS = 500_000
+"""PPO decisions per run of the grid whose reference can drive (``ch4_drive``): the driving
+state's learning curve levels off at about 330,000 decisions (``data/ch4_budget``, one seed),
+and half as much again leaves room for the pixel arms, which see the road through a code."""
+DRIVE_SEEDS = {
+    **{arm: tuple(range(9)) for arm in ("vae", "vaegan", "vae_pixel")},
+    **{arm: tuple(range(5)) for arm in ("random", "state", "blind")},
+}
+"""PPO seeds per arm of that grid: three per trained encoder (seed s reads encoder s mod 3),
+five per control; about 22 CPU-hours here at 500,000 decisions a run."""
 
 
 SETTINGS: dict[str, Setting] = {
