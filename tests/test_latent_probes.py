@@ -323,7 +323,7 @@ def test_kl_per_dimension_sums_to_the_vae_kl_and_ignored_dimensions_score_zero()
 
 
 def test_best_readers_names_the_best_representation_of_each_row():
-    from thesis_rl.representation.latent_probes import best_readers
+    from thesis_rl.repro.report import best_readers
 
     text = best_readers(
         {

@@ -540,17 +540,3 @@ def encode_rollouts(encoder: Any, rollouts: Sequence[Mapping[str, np.ndarray]]) 
         return [encoder.encode_states(r) for r in rollouts]
     raise TypeError(f"{type(encoder).__name__} has neither encode_frames nor encode_states")
 
-
-def best_readers(means: Mapping[str, Mapping[str, float]]) -> str:
-    """Which representation reads each probe row best, in words: ``means`` maps a
-    representation to its mean score per row (balanced accuracy or R², higher is better; NaN
-    where not measured)."""
-    rows = list(dict.fromkeys(r for m in means.values() for r in m))
-    parts = []
-    for row in rows:
-        scored = {n: m.get(row, float("nan")) for n, m in means.items()}
-        scored = {n: v for n, v in scored.items() if np.isfinite(v)}
-        if scored:
-            best = max(scored, key=scored.get)
-            parts.append(f"{row}: {best} ({scored[best]:.2f})")
-    return "; ".join(parts) if parts else "no probe was scored"

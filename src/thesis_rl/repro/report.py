@@ -292,3 +292,18 @@ def resume_note(meta: Mapping[str, Any]) -> str:
         return "not interrupted"
     how = "exactly" if meta.get("exact_resume", False) else "not exactly"
     return f"resumed {how} at {', '.join(f'{int(a):,}' for a in at)}"
+
+
+def best_readers(means: Mapping[str, Mapping[str, float]]) -> str:
+    """Which representation reads each probe row best, in words: ``means`` maps a
+    representation to its mean score per row (balanced accuracy or R², higher is better; NaN
+    where not measured)."""
+    rows = list(dict.fromkeys(r for m in means.values() for r in m))
+    parts = []
+    for row in rows:
+        scored = {n: m.get(row, float("nan")) for n, m in means.items()}
+        scored = {n: v for n, v in scored.items() if np.isfinite(v)}
+        if scored:
+            best = max(scored, key=scored.get)
+            parts.append(f"{row}: {best} ({scored[best]:.2f})")
+    return "; ".join(parts) if parts else "no probe was scored"
