@@ -539,4 +539,3 @@ def encode_rollouts(encoder: Any, rollouts: Sequence[Mapping[str, np.ndarray]]) 
     if hasattr(encoder, "encode_states"):
         return [encoder.encode_states(r) for r in rollouts]
     raise TypeError(f"{type(encoder).__name__} has neither encode_frames nor encode_states")
-
