@@ -8,7 +8,8 @@ A *run file* is gzip-compressed JSON, ``<stem>.json.gz``, with three parts::
      "sha256": "<hash of the canonical meta+table>"}
 
 Every reader takes a run file by either name, ``<stem>.json`` or ``<stem>.json.gz``, and reads
-the one that is stored (:func:`stored_path`; files written before compression are plain JSON).
+the one that is stored (:func:`~thesis_rl.core.runfiles.stored_path`; files written before
+compression are plain JSON).
 Writes go to a temporary file in the same folder and are renamed into place,
 so a crash never leaves a half-written file under the real name. Loading
 checks the format, the column lengths and the checksum: a truncated, edited
@@ -369,8 +370,8 @@ def load_run(path: str | os.PathLike, *, required_columns: tuple[str, ...] = ())
 
     The file is read within bounds and checked against its schema
     (:mod:`thesis_rl.core.schema`), then its checksum and column lengths are checked. ``path``
-    may name the file with either suffix (:func:`stored_path`); the run's ``path`` is the file
-    read."""
+    may name the file with either suffix (:func:`~thesis_rl.core.runfiles.stored_path`); the
+    run's ``path`` is the file read."""
     path = stored_path(path)
     doc = _read_run_file(path)
     meta, cols = doc["meta"], doc["table"]

@@ -35,7 +35,7 @@ def stored_path(path: str | os.PathLike) -> Path:
     """The file that the run-file name ``path`` refers to: ``path`` itself where it exists, else
     the other of ``<stem>.json.gz`` and ``<stem>.json`` where that exists (a name written either
     way finds the compressed file, and a plain file stored before compression is still read),
-    else the compressed name, where :func:`save_run` writes."""
+    else the compressed name, where :func:`~thesis_rl.core.results.save_run` writes."""
     path = Path(path)
     if path.exists():
         return path

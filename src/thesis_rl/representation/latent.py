@@ -5,14 +5,15 @@ VAE/GAN trained beforehand on random-policy frames (§4.3.1), and the agent obse
 16-dimensional code, the last four codes concatenated (Table 4.1, "Image stacking 4";
 Fig. 4.7). The encoders stay frozen while PPO learns. What is here, top to bottom:
 
-- **Codes** (:class:`PixelEncoder`, :class:`StateEncoder`): the posterior mean mu of a
+- **Codes** (:class:`PixelEncoder`,
+  :class:`~thesis_rl.representation.latent_controls.StateEncoder`): the posterior mean mu of a
   trained :mod:`thesis_rl.representation.generative` model loaded from a stored stem
   (:func:`load_encoder`), and two controls the thesis does not have: an *untrained*
   encoder of the same architecture with a seeded random initialisation
   (:func:`random_encoder`), and the *ground-truth state* of the simulation
-  (:class:`StateEncoder`, the variables of :func:`thesis_rl.representation.carracing.car_state`,
-  scaled to about unit range). A control tells how much of an arm's return is due to
-  what the generative model learned, rather than to any fixed projection of the frame
+  (:class:`~thesis_rl.representation.latent_controls.StateEncoder`, the variables of
+  :func:`thesis_rl.representation.carracing.car_state`, scaled to about unit range). A control
+  tells how much of an arm's return is due to what the generative model learned, rather than to any fixed projection of the frame
   (random) or to perfect knowledge of the state (state).
 - :class:`LatentObservation` / :func:`make_latent_env` -- CarRacing as the agent of
   Fig. 4.7 sees it: a 64-d Box observation of four stacked 16-d codes.
@@ -77,7 +78,7 @@ class PixelEncoder:
     ``encoder``: a 3-channel :class:`thesis_rl.representation.generative.Encoder`; ``name`` says
     where it came from. :meth:`encode_frames` codes stored frames in batches; :meth:`encode` codes
     one frame as the wrapper needs it (the ``env`` argument is unused, for the same interface as
-    :class:`StateEncoder`).
+    :class:`~thesis_rl.representation.latent_controls.StateEncoder`).
     """
 
     def __init__(
@@ -341,8 +342,9 @@ class LatentRLConfig:
     """which codes the agent sees: the thesis's 'vae' and 'vaegan' (Fig. 4.9), the pixel-weighted
     VAE 'vae_pixel', or our controls 'random', 'state', 'blind' (:data:`ARMS`)"""
     state: Literal["car", "driving"] = "car"
-    """what the 'state' arm reads: 'car', the probes' five variables (:class:`StateEncoder`, the
-    stored runs), or 'driving', what a driver needs (:class:`DrivingStateEncoder`)"""
+    """what the 'state' arm reads: 'car', the probes' five variables (the stored runs;
+    :class:`~thesis_rl.representation.latent_controls.StateEncoder`), or 'driving', what a driver
+    needs (:class:`~thesis_rl.representation.latent_controls.DrivingStateEncoder`)"""
     stack: int = STACK
     """codes per observation (Table 4.1, "Image stacking")"""
     latent_dim: int = LATENT_DIM

@@ -56,10 +56,11 @@ class StateEncoder:
 
 class DrivingStateEncoder:
     """The ground-truth reference that can drive (ours): the scaled variables of
-    :func:`thesis_rl.representation.carracing.driving.driving_state` (:data:`DRIVING_SCALES`):
-    velocity along and across the track, spin, heading error, the signed offset from the
-    centre line, the road's turn at five look-aheads, the steering angle and the wheels on the
-    road, a (12,) float32 vector."""
+    :func:`thesis_rl.representation.carracing.driving.driving_state`
+    (:data:`~thesis_rl.representation.carracing.driving.DRIVING_SCALES`): velocity along and
+    across the track, spin, heading error, the signed offset from the centre line, the road's
+    turn at five look-aheads, the steering angle and the wheels on the road, a (12,) float32
+    vector."""
 
     name = "driving state"
     dim = len(DRIVING_SCALES)

@@ -531,8 +531,8 @@ def encode_rollouts(encoder: Any, rollouts: Sequence[Mapping[str, np.ndarray]]) 
     """Codes of every frame of each rollout: a list of (T+1, d) float32 arrays.
 
     ``encoder``: a :class:`thesis_rl.representation.latent.PixelEncoder` (``encode_frames``) or
-    :class:`thesis_rl.representation.latent.StateEncoder` (``encode_states``, from the stored state
-    arrays).
+    :class:`thesis_rl.representation.latent_controls.StateEncoder` (``encode_states``, from the
+    stored state arrays).
     """
     if hasattr(encoder, "encode_frames"):
         return [encoder.encode_frames(r["frames"]) for r in rollouts]

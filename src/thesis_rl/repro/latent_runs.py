@@ -137,7 +137,7 @@ def hyperparameter_table(cfg: LatentRLConfig, fields: Sequence[str]):
 
 def run_path(out: str | os.PathLike, arm: str, seed: int, scale: str) -> Path:
     """The run file of one (arm, seed) at ``scale`` in ``out`` (the one stored, of either
-    suffix, :func:`thesis_rl.core.results.stored_path`):
+    suffix, :func:`thesis_rl.core.runfiles.stored_path`):
     :func:`thesis_rl.repro.experiments.run_file`, ``<out>/<arm>_<scale>_s<seed>.json.gz``."""
     from thesis_rl.core.results import stored_path
     from thesis_rl.repro.experiments import run_file

@@ -220,8 +220,8 @@ def run_dsprites(params: Mapping[str, Any], seed: int, out: Path) -> None:
 
 def run_dsprites_locatello(params: Mapping[str, Any], seed: int, out: Path) -> None:
     """Train one model of the known-result check (Locatello et al.'s recipe,
-    :data:`~thesis_rl.repro.settings.LOCATELLO_DSPRITES`), recording its MIG against steps
-    (:data:`~thesis_rl.repro.settings.MIG_TRACE`, into the run file's ``meta.evaluations``). As
+    :data:`~thesis_rl.repro.recipes.LOCATELLO_DSPRITES`), recording its MIG against steps
+    (:data:`~thesis_rl.repro.recipes.MIG_TRACE`, into the run file's ``meta.evaluations``). As
     it goes, ``<stem>.progress.json.gz`` holds the curve so far: a run file of its own, marked
     unfinished, which the chapter reads while the run is not done."""
     from thesis_rl.core.results import save_run

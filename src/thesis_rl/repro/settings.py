@@ -91,12 +91,12 @@ _CARRACING_MODELS = "thesis_rl.representation.latent"
 DSPRITES_RANKED_VAEGAN = ("vaegan_balanced", "vaegan")
 """The dSprites VAE/GAN that the verdicts of Fig. 4.11 and §4.4 rank, by its name in the metric
 scores (its ``dsprites`` variant), first choice first: the balanced one
-(:data:`DSPRITES_BALANCED_VAEGAN`, scored by the ``dsprites_metrics`` variant
-``balanced_vaegan``) wherever it is scored, else Algorithm 2 as printed, whose discriminator
+(:data:`~thesis_rl.repro.recipes.DSPRITES_BALANCED_VAEGAN`, scored by the ``dsprites_metrics``
+variant ``balanced_vaegan``) wherever it is scored, else Algorithm 2 as printed, whose discriminator
 steps in about 1 % of its steps. The other is a second reading."""
 ENCODER_MODELS = ("vae", "vaegan_balanced", "vae_pixel")
 """The encoders trained several times over: Fig. 4.9's VAE and balanced VAE/GAN, and the control
-:data:`PIXEL_WEIGHTED_VAE`."""
+:data:`~thesis_rl.repro.recipes.PIXEL_WEIGHTED_VAE`."""
 ENCODER_SEEDS = (0, 1, 2)
 """Training seeds per encoder type: three, so that "VAE against VAE/GAN" is not "this network
 against that one"."""
