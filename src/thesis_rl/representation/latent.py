@@ -13,8 +13,8 @@ Fig. 4.7). The encoders stay frozen while PPO learns. What is here, top to botto
   (:func:`random_encoder`), and the *ground-truth state* of the simulation
   (:class:`~thesis_rl.representation.latent_controls.StateEncoder`, the variables of
   :func:`thesis_rl.representation.carracing.car_state`, scaled to about unit range). A control
-  tells how much of an arm's return is due to what the generative model learned, rather than to any fixed projection of the frame
-  (random) or to perfect knowledge of the state (state).
+  tells how much of an arm's return is due to what the generative model learned, rather than
+  to any fixed projection of the frame (random) or to perfect knowledge of the state (state).
 - :class:`LatentObservation` / :func:`make_latent_env` -- CarRacing as the agent of
   Fig. 4.7 sees it: a 64-d Box observation of four stacked 16-d codes.
 - :class:`LatentRLConfig` -- one arm of Fig. 4.9: its codes, composed with Table 4.1's PPO
