@@ -78,6 +78,9 @@ def test_inputs_digest_moves_with_a_stored_run(tmp_path: Path) -> None:
     before = rf.inputs_digest(tmp_path)
     (tmp_path / "data" / "exp" / "run_s0.json.ckpt").write_text("more partial")
     assert rf.inputs_digest(tmp_path) == before  # a checkpoint is not a result
+    progress = tmp_path / "data" / "exp" / "run_s0.progress.json.gz"
+    progress.write_bytes(b"a run still training")
+    assert rf.inputs_digest(tmp_path) == before  # nor is the progress record of one
     run.write_text('{"x": 2}')
     assert rf.inputs_digest(tmp_path) != before
     run.write_text('{"x": 1}')

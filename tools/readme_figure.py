@@ -46,7 +46,9 @@ MAX_BYTES = 300_000
 BEGIN = "<!-- readme-figure: begin (make readme-figure writes this block) -->"
 END = "<!-- readme-figure: end -->"
 # Run files that are not results: checkpoints and files moved aside as corrupt.
-IGNORED_SUFFIXES = (".ckpt", ".corrupt", ".pyc")
+IGNORED_SUFFIXES = (".ckpt", ".corrupt", ".pyc", ".progress.json.gz")
+"""files under ``data/`` that no verdict reads: checkpoints, run files set aside as corrupt, and
+the progress record of a run still training (it changes as the run goes)"""
 
 
 # The functions of thesis_rl.repro.claims that turn a record's numbers into its verdict.
@@ -68,7 +70,7 @@ def _verdict_rule_code() -> str:
 
 
 def data_files(root: Path = ROOT) -> list[Path]:
-    """Every stored result under ``root/data`` (checkpoints and corrupt files left out)."""
+    """Every stored result under ``root/data`` (:data:`IGNORED_SUFFIXES` left out)."""
     return sorted(
         p
         for p in (root / "data").rglob("*")
