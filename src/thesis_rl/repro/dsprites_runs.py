@@ -90,8 +90,8 @@ def trace_text(traces: list[Trace]) -> str:
         left = t.total_steps - t.done_steps
         pace = t.seconds_per_step
         cost = (
-            f", about {left * pace / 3600:.1f} more CPU-hours at its pace here "
-            f"({pace:.3f} s an update)"
+            f", about {left * pace / 3600:.1f} more CPU-hours at its pace here, "
+            f"{pace:.3f} s an update"
             if pace
             else ""
         )
