@@ -4,6 +4,8 @@ passes."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -77,3 +79,42 @@ def test_a_frozen_discriminator_in_a_real_run_fails():
             history.setdefault(k, []).append(v)
     check = discriminator_check(history)
     assert not check["passed"] and "outside" in check["reason"], check
+
+
+def test_a_discriminator_that_carries_too_little_of_the_gradient_fails():
+    from thesis_rl.repro.balance import SHARE_FLOOR
+
+    h = _history(0.8, 0.7, 0.9)
+    assert not discriminator_check(h)["share_recorded"]  # runs stored before it was logged
+    h["d_grad_share"] = np.full(len(h["step"]), 0.5)
+    ok = discriminator_check(h)
+    assert ok["passed"] and ok["share_recorded"] and ok["grad_share"] == 0.5
+    h["d_grad_share"] = np.full(len(h["step"]), SHARE_FLOOR / 2)  # in the game, but negligible
+    weak = discriminator_check(h)
+    assert not weak["passed"] and weak["margin"] < 0 and "gradient" in weak["reason"]
+
+
+def test_the_gradient_share_is_measured_without_changing_the_step():
+    import torch
+
+    from thesis_rl.representation import generative as gen
+
+    cfg = gen.GenerativeConfig(
+        model="vaegan", channels=3, minibatch_size=8, total_steps=2, bf16=False,
+        likelihood="gaussian", latent_dim=4, pixel_weight=20.0, adversarial_weight=30.0,
+    )  # fmt: skip
+    x = torch.from_numpy(np.random.default_rng(0).random((8, 3, 64, 64)).astype(np.float32))
+    out = {}
+    for measured in (False, True):
+        torch.manual_seed(0)
+        m = gen.build(cfg)
+        torch.manual_seed(1)
+        logs = gen.vaegan_step(m, x, grad_share=measured)
+        out[measured] = (logs, [p.detach().clone() for p in m.decoder.parameters()])
+    assert "d_grad_share" not in out[False][0]
+    assert 0.0 < out[True][0]["d_grad_share"] < 1.0
+    assert all(torch.equal(a, b) for a, b in zip(out[False][1], out[True][1]))
+    # without a pixel term, everything the decoder learns comes through the discriminator
+    torch.manual_seed(0)
+    plain = gen.build(dataclasses.replace(cfg, pixel_weight=0.0, adversarial_weight=0.0))
+    assert gen.vaegan_step(plain, x, grad_share=True)["d_grad_share"] == 1.0

@@ -139,3 +139,18 @@ class StackedAdam:
                     flat[px] = f
             for j in js:
                 self.opts[rows[j]].t = t + 1
+
+
+def gradient_share(total: list[torch.Tensor], part: list[torch.Tensor] | None) -> float:
+    """How much of a gradient ``total`` (one tensor per parameter) does not come from the term
+    whose gradient is ``part``: |total - part| / (|total - part| + |part|), L2 norms over all the
+    parameters as one vector. 1 where there is no such term (``part`` None), 0 for a zero
+    gradient. Chapter 4 reads it as the share of a VAE/GAN decoder's gradient that comes through
+    the discriminator rather than the pixel term."""
+
+    def norm(grads) -> float:
+        return float(torch.sqrt(sum(g.double().pow(2).sum() for g in grads)))
+
+    rest = norm(total if part is None else [g - p for g, p in zip(total, part)])
+    own = 0.0 if part is None else norm(part)
+    return rest / (rest + own) if rest + own else 0.0

@@ -123,9 +123,15 @@ the game tells real from fake frames (balanced accuracy) better than chance and 
 always."""
 LATE = 0.2
 """The share of training, by logged steps, that the discriminator check reads."""
+SHARE_FLOOR = 0.1
+"""The discriminator check's floor (ours): over the last fifth of training, at least a tenth of
+the decoder's gradient comes through the discriminator (``d_grad_share``), or the decoder is a
+pixel-weighted VAE's with a negligible adversary."""
 
 
-def discriminator_check(history: Mapping[str, Any], band=D_BAND, late: float = LATE) -> dict:
+def discriminator_check(
+    history: Mapping[str, Any], band=D_BAND, late: float = LATE, floor: float = SHARE_FLOOR
+) -> dict:
     """Is the VAE/GAN's discriminator in the game over the last ``late`` of its ``history``?
 
     Its balanced accuracy, the mean of its accuracy on real frames and on fake ones (half
@@ -133,7 +139,11 @@ def discriminator_check(history: Mapping[str, Any], band=D_BAND, late: float = L
     lie inside ``band``; and it must have stepped in at least :data:`ACTIVE_SHARE` of those
     steps (a frozen discriminator fails whatever its accuracy). ``margin``, positive when it
     passes, is the distance to the band's nearer edge (negative outside it, and -1 when the
-    discriminator did not step enough); ``reason`` says why it fails."""
+    discriminator did not step enough); ``reason`` says why it fails.
+
+    Where the history logs ``d_grad_share`` (runs trained since it was logged), its late mean
+    (``grad_share``) must also reach ``floor``, and ``margin`` is the smaller of the two margins;
+    elsewhere ``grad_share`` is NaN and ``share_recorded`` False: that half is not checked."""
     from thesis_rl.representation import generative as gen
 
     missing = [k for k in ("acc_real", "acc_rec", "acc_gen") if k not in history]
@@ -148,7 +158,11 @@ def discriminator_check(history: Mapping[str, Any], band=D_BAND, late: float = L
     balanced = 0.5 * (acc["acc_real"] + 0.5 * (acc["acc_rec"] + acc["acc_gen"]))
     stepped = float(np.asarray(gen.update_shares(history)["dis"], float)[sel].mean())
     margin = min(balanced - band[0], band[1] - balanced)
-    out = {**acc, "balanced": balanced, "stepped": stepped}
+    shares = np.asarray(history.get("d_grad_share", [np.nan] * len(steps)), float)[sel]
+    recorded = bool(np.isfinite(shares).any())
+    share = float(np.nanmean(shares)) if recorded else float("nan")
+    out = {**acc, "balanced": balanced, "stepped": stepped, "grad_share": share}
+    out["share_recorded"] = recorded
     if stepped < ACTIVE_SHARE:
         return {
             **out,
@@ -161,4 +175,8 @@ def discriminator_check(history: Mapping[str, Any], band=D_BAND, late: float = L
         if margin > 0
         else (f"balanced accuracy {balanced:.3f} outside [{band[0]}, {band[1]}]")
     )
+    if recorded and share < floor and (margin > 0 or share - floor < margin):  # the binding one
+        reason = f"its share of the decoder's gradient is below the {floor:.0%} floor"
+    if recorded:
+        margin = min(margin, share - floor)
     return {**out, "margin": float(margin), "passed": bool(margin > 0), "reason": reason}

@@ -14,6 +14,7 @@ change one suspect at a time."""
 from __future__ import annotations
 
 import os
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -27,17 +28,25 @@ CLIP_HEALTHY = 0.3
 runs on CarRacing and MuJoCo report 0.1 to 0.3 at eps = 0.1 to 0.2)"""
 
 
-def load_health(folder: str | os.PathLike, scale: str = "paper") -> dict[str, Any]:
-    """The stored health runs in ``folder`` by reading name (those not stored are left out)."""
+def load_readings(
+    folder: str | os.PathLike, names: Sequence[str], scale: str = "paper"
+) -> dict[str, Any]:
+    """The stored seed-0 runs of the readings ``names`` in ``folder``, by name (a health or a
+    budget reading of :mod:`thesis_rl.repro.recipes`); those not stored yet are left out."""
     from thesis_rl.core.results import load_run, run_exists
     from thesis_rl.repro.latent_runs import run_path
 
     out = {}
-    for name, _, _ in HEALTH_READINGS:
+    for name in names:
         path = run_path(folder, name, 0, scale)
         if run_exists(path):
             out[name] = load_run(path, required_columns=("end_step", "return", "length"))
     return out
+
+
+def load_health(folder: str | os.PathLike, scale: str = "paper") -> dict[str, Any]:
+    """The stored health runs in ``folder`` by reading name (those not stored are left out)."""
+    return load_readings(folder, [name for name, _, _ in HEALTH_READINGS], scale)
 
 
 def health_table(runs: dict[str, Any]):

@@ -66,16 +66,10 @@ def beats_blind(state_finals: Sequence[float], blind_finals: Sequence[float]):
 def load_budget(folder, scale: str = "paper") -> dict[str, Any]:
     """The stored budget runs (``thesis-rl run ch4_budget``) in ``folder`` by name; those not
     stored yet are left out."""
-    from thesis_rl.core.results import load_run, run_exists
-    from thesis_rl.repro.latent_runs import run_path
+    from thesis_rl.repro.ppo_health import load_readings
     from thesis_rl.repro.recipes import BUDGET_READINGS
 
-    out = {}
-    for name, _, _ in BUDGET_READINGS:
-        path = run_path(folder, name, 0, scale)
-        if run_exists(path):
-            out[name] = load_run(path, required_columns=("end_step", "return", "length"))
-    return out
+    return load_readings(folder, [name for name, _, _ in BUDGET_READINGS], scale)
 
 
 def plateau_decisions(run: Any, window: int = 400, within: float = 0.05) -> int | None:

@@ -13,6 +13,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from thesis_rl.core.optim import gradient_share
 from thesis_rl.core.validation import check_field_types
 
 MODELS = ("vae", "vaegan")
@@ -356,7 +357,10 @@ def balance(real_ce: float, fake_ce: float, equilibrium: float, margin: float) -
 
 
 def vaegan_step(
-    m: Model, x: torch.Tensor, mark: Callable[[str], None] | None = None
+    m: Model,
+    x: torch.Tensor,
+    mark: Callable[[str], None] | None = None,
+    grad_share: bool = False,
 ) -> dict[str, float]:
     """One VAE/GAN update following Algorithm 2; each network gets its own loss (Larsen et al.
     2016).
@@ -369,7 +373,9 @@ def vaegan_step(
     :func:`balance` decides which networks step.
 
     ``mark(phase)``, if given, is called as each phase ends ("forward", "discriminator_grad",
-    "encoder_decoder_grad", "steps"): a profiler's hook (``benchmarks/bench_vaegan_step.py``)."""
+    "encoder_decoder_grad", "steps"): a profiler's hook (``benchmarks/bench_vaegan_step.py``).
+    ``grad_share``: also log ``d_grad_share``, the share of the decoder's gradient that comes
+    through the discriminator, not the pixel term (:func:`~thesis_rl.core.optim.gradient_share`)."""
     mark = mark or (lambda phase: None)
     cfg, dis = m.cfg, m.discriminator
     assert dis is not None
@@ -419,6 +425,9 @@ def vaegan_step(
     update_dis, update_dec = balance(real_ce.item(), fake_ce.item(), cfg.equilibrium, cfg.margin)
     mark("forward")
     params = {k: list(net.parameters()) for k, net in m.networks().items()}
+    g_pix = None  # the pixel term's own decoder gradient, to split the decoder's by source
+    if grad_share and cfg.pixel_weight:
+        g_pix = torch.autograd.grad(cfg.pixel_weight * pix, params["decoder"], retain_graph=True)
     grads = {
         "discriminator": torch.autograd.grad(d_loss, params["discriminator"], retain_graph=True)
     }
@@ -439,6 +448,7 @@ def vaegan_step(
         grads["encoder"] = torch.autograd.grad(enc_loss, params["encoder"], retain_graph=True)
         grads["decoder"] = torch.autograd.grad(dec_loss, params["decoder"])
     mark("encoder_decoder_grad")
+    share = {"d_grad_share": gradient_share(grads["decoder"], g_pix)} if grad_share else {}
     for k, opt in m.optimisers.items():  # line 12
         if (k == "discriminator" and not update_dis) or (k == "decoder" and not update_dec):
             continue
@@ -462,6 +472,7 @@ def vaegan_step(
         "acc_real": (d_real > 0).float().mean().item(),
         "acc_rec": (d_rec < 0).float().mean().item(),
         "acc_gen": (d_gen < 0).float().mean().item(),
+        **share,
     }
 
 

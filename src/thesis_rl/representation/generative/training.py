@@ -280,12 +280,18 @@ def train(
             x = torch.from_numpy(
                 np.ascontiguousarray(_batch(data, cfg.minibatch_size, rng), dtype=np.float32)
             )
-            logs = step_fn(m, x)
+            log_row = step % cfg.log_every == 0 or step == cfg.total_steps - 1
+            # a VAE/GAN's logged rows also say how much of the decoder's gradient D carries
+            logs = (
+                step_fn(m, x, grad_share=True)
+                if log_row and cfg.model == "vaegan"
+                else step_fn(m, x)
+            )
             if "update_dis" in logs:  # the VAE/GAN: which networks stepped, over every step
                 activity["steps"] += 1
                 activity["dis"] += logs["update_dis"]
                 activity["dec"] += logs["update_dec"]
-            if step % cfg.log_every == 0 or step == cfg.total_steps - 1:
+            if log_row:
                 row = {"step": float(step), **logs}
                 if heldout is not None and len(heldout):
                     row.update(heldout_scores(m, heldout))
@@ -293,8 +299,9 @@ def train(
                         net.train()
                 if activity["steps"]:  # running counts over every step (the encoder always steps)
                     row["dis_updates"], row["dec_updates"] = activity["dis"], activity["dec"]
-                for k, v in row.items():
-                    history.setdefault(k, []).append(v)
+                rows = len(history.get("step", []))
+                for k, v in row.items():  # a column new to a resumed run: NaN on earlier rows
+                    history.setdefault(k, [float("nan")] * rows).append(v)
             last_step = step == cfg.total_steps - 1
             if evaluate_every and ((step + 1) % evaluate_every == 0 or last_step):
                 score(step + 1)
