@@ -154,8 +154,11 @@ def test_the_chapter_reads_finished_runs_and_runs_still_training(tmp_path):
     from thesis_rl.repro import dsprites_runs, runners
 
     store = tmp_path / "dsprites_locatello"
+    from thesis_rl.repro.experiments import REGISTRY
+
+    params = REGISTRY["dsprites_locatello"].variants("smoke")["vae"]  # as the CLI passes them
     runners.run_dsprites_locatello(
-        {"setting": "vae", "scale": "smoke", "variant": "vae"}, 0, store / "vae_smoke_s0.json.gz"
+        {**params, "scale": "smoke", "variant": "vae"}, 0, store / "vae_smoke_s0.json.gz"
     )
     assert not list(store.glob("*.progress.*"))  # the progress record goes once the run is done
     save_run(

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
+from pathlib import Path
 
 import numpy as np
 
@@ -39,14 +40,17 @@ class Trace:
 
 def load_traces(folder: str | os.PathLike, scale: str = "paper") -> list[Trace]:
     """Every stored trace in ``folder``, finished or not, for the models of
-    :data:`~thesis_rl.repro.settings.SETTINGS` ``dsprites_locatello/*`` and seeds 0-9."""
-    from thesis_rl.core.results import load_run, run_exists, run_stem
+    :data:`~thesis_rl.repro.settings.SETTINGS` ``dsprites_locatello/*``, each seed whose run
+    file or progress record is there."""
+    from thesis_rl.core.results import find_runs, load_run, run_exists, run_stem
     from thesis_rl.repro.experiments import run_file
 
     out = []
     for name in names("dsprites_locatello"):
         total = setting(f"dsprites_locatello/{name}", scale).total_steps
-        for seed in range(10):
+        stems = [Path(run_stem(f)).name for f in find_runs(folder, f"{name}_{scale}_s*")]
+        tails = {s.removesuffix(".progress").rpartition("_s")[2] for s in stems}
+        for seed in sorted(int(x) for x in tails if x.isdigit()):
             path = run_file(folder, name, scale, seed)
             progress = f"{run_stem(path)}.progress.json.gz"
             if run_exists(path):

@@ -34,6 +34,7 @@ from thesis_rl.repro.recipes import (
     BUDGET_READINGS,
     HEALTH_DECISIONS,
     HEALTH_READINGS,
+    SMOKE_TRACE,
 )
 from thesis_rl.repro.settings import (
     ARMS,
@@ -244,7 +245,10 @@ REGISTRY: dict[str, Experiment] = {
         "§4.4 (the known result first)",
         "VAE, beta-VAE (4, 16) on generated dSprites with Locatello et al.'s recipe, MIG against "
         "steps",
-        lambda scale: {name: {"setting": name} for name in names("dsprites_locatello")},
+        lambda scale: {
+            name: {"setting": name, **({"trace": SMOKE_TRACE} if scale == "smoke" else {})}
+            for name in names("dsprites_locatello")
+        },
         {"smoke": (0,), "book": (0, 1, 2), "paper": (0, 1, 2)},
         output_mb=5,
     ),

@@ -80,6 +80,8 @@ MIG_TRACE: dict[str, Any] = dict(every=10_000, samples=10_000, bins=20, seed=201
 codes of ``samples`` images of factors drawn uniformly by a generator of its own (``seed``, the
 same images for every model and every evaluation), 20 equal-width bins per latent as Locatello
 et al. (disentanglement_lib's defaults: 10,000 points, 20 bins)."""
+SMOKE_TRACE: dict[str, Any] = dict(every=1, samples=64)
+"""The smoke scale's MIG trace: every update, on 64 images (seconds, for the tests)."""
 PIXEL_WEIGHTED_VAE: dict[str, Any] = dict(beta=1.0 / BALANCED_VAEGAN["pixel_weight"])
 """The control that separates the balanced VAE/GAN's adversary from its weak KL pressure: the
 Table 4.1 VAE whose pixel term weighs what the balanced VAE/GAN's does against its KL term

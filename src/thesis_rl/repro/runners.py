@@ -225,7 +225,6 @@ def run_dsprites_locatello(params: Mapping[str, Any], seed: int, out: Path) -> N
     it goes, ``<stem>.progress.json.gz`` holds the curve so far: a run file of its own, marked
     unfinished, which the chapter reads while the run is not done."""
     from thesis_rl.core.results import save_run
-    from thesis_rl.core.scale import get_scale
     from thesis_rl.representation.data import DSprites
     from thesis_rl.representation.known_result import mig_trace
     from thesis_rl.repro.settings import MIG_TRACE
@@ -234,8 +233,6 @@ def run_dsprites_locatello(params: Mapping[str, Any], seed: int, out: Path) -> N
     cfg = _with_overrides(
         setting(f"dsprites_locatello/{params['setting']}", params["scale"]), params
     )
-    if get_scale(params["scale"]) == "smoke":
-        trace = {**trace, "every": 1, "samples": 64}
     progress = Path(f"{_stem(out)}.progress.json.gz")
 
     def store(evaluations: dict) -> None:
