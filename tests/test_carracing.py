@@ -290,3 +290,24 @@ def test_limit_threads_sets_blas_and_torch_to_one_thread_in_a_fresh_process():
     assert out == ["[1]", "1"]
     with pytest.raises(ValueError, match="threads must be >= 1"):
         limit_threads(0)
+
+
+@pytest.mark.parametrize("indicator", ["mask", "crop"])
+@pytest.mark.parametrize("size", [64, 32])
+def test_preprocess_gives_the_pixels_of_the_einsum_it_replaced(indicator, size):
+    """The resize is two tensordots in the order einsum's optimised path takes: the frames the
+    stored rollouts and runs were made with, pixel for pixel (a resumed run sees the same codes)."""
+    from thesis_rl.representation.carracing.env import FRAME_SIZE, INDICATOR_ROWS, _area_matrix
+
+    frames = np.random.default_rng(size).integers(0, 256, (50, 96, 96, 3), dtype=np.uint8)
+    x = frames.astype(np.float32)
+    if indicator == "mask":
+        x[..., FRAME_SIZE - INDICATOR_ROWS :, :, :] = 0.0
+    else:
+        x = x[..., : FRAME_SIZE - INDICATOR_ROWS, :, :]
+    rows, cols = _area_matrix(x.shape[-3], size), _area_matrix(x.shape[-2], size)
+    y = np.einsum("sh,...hwc,tw->...stc", rows, x, cols, optimize=True)
+    want = np.clip(np.rint(y), 0, 255).astype(np.uint8)
+    got = cr.preprocess(frames, size, indicator)
+    assert got.shape == (50, size, size, 3) and np.array_equal(got, want)
+    assert np.array_equal(cr.preprocess(frames[7], size, indicator), want[7])  # one frame alike

@@ -5,6 +5,7 @@ frames with the indicator bar masked, and the car's ground-truth state. The pack
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass
 from typing import Any, Literal
@@ -239,15 +240,19 @@ def check_action(action: Any) -> np.ndarray:
 
 
 # ----------------------------------------------------------------------------- frames
+@functools.lru_cache(maxsize=8)
 def _area_matrix(n_in: int, n_out: int) -> np.ndarray:
-    """(n_out, n_in) weights of an area-average resize: each output pixel averages its footprint."""
+    """(n_out, n_in) float32 weights of an area-average resize: each output pixel averages its
+    footprint (cached: every decision's frame uses the same two; read-only)."""
     w = np.zeros((n_out, n_in))
     scale = n_in / n_out
     for o in range(n_out):
         lo, hi = o * scale, (o + 1) * scale
         for i in range(int(math.floor(lo)), min(int(math.ceil(hi)), n_in)):
             w[o, i] = min(hi, i + 1) - max(lo, i)
-    return w / w.sum(axis=1, keepdims=True)
+    w = (w / w.sum(axis=1, keepdims=True)).astype(np.float32)
+    w.flags.writeable = False
+    return w
 
 
 def preprocess(frames: np.ndarray, image_size: int = 64, indicator: str = "mask") -> np.ndarray:
@@ -276,9 +281,12 @@ def preprocess(frames: np.ndarray, image_size: int = 64, indicator: str = "mask"
         x[..., FRAME_SIZE - INDICATOR_ROWS :, :, :] = 0.0
     else:
         x = x[..., : FRAME_SIZE - INDICATOR_ROWS, :, :]
-    rows = _area_matrix(x.shape[-3], image_size).astype(np.float32)  # (S, H)
-    cols = _area_matrix(x.shape[-2], image_size).astype(np.float32)  # (S, W)
-    y = np.einsum("sh,...hwc,tw->...stc", rows, x, cols, optimize=True)  # (..., S, S, 3)
+    rows = _area_matrix(x.shape[-3], image_size)  # (S, H)
+    cols = _area_matrix(x.shape[-2], image_size)  # (S, W)
+    # einsum("sh,...hwc,tw->...stc") as the two tensordots its optimised path makes, in the same
+    # order: the same float32 sums, so the same pixels (tested), without einsum's planning
+    y = np.moveaxis(np.tensordot(rows, x, axes=([1], [-3])), 0, -3)  # (..., S, W, 3)
+    y = np.moveaxis(np.tensordot(y, cols, axes=([-2], [1])), -1, -2)  # (..., S, S, 3)
     return np.clip(np.rint(y), 0, 255).astype(np.uint8)
 
 
