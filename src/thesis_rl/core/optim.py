@@ -143,8 +143,8 @@ class StackedAdam:
 
 def gradient_share(total: list[torch.Tensor], part: list[torch.Tensor] | None) -> float:
     """How much of a gradient ``total`` (one tensor per parameter) does not come from the term
-    whose gradient is ``part``: |total - part| / (|total - part| + |part|), L2 norms over all the
-    parameters as one vector. 1 where there is no such term (``part`` None), 0 for a zero
+    whose gradient is ``part``: ``|total - part| / (|total - part| + |part|)``, L2 norms over
+    all the parameters as one vector. 1 where there is no such term (``part`` None), 0 for a zero
     gradient. Chapter 4 reads it as the share of a VAE/GAN decoder's gradient that comes through
     the discriminator rather than the pixel term."""
 
