@@ -175,8 +175,8 @@ def discriminator_check(
         if margin > 0
         else (f"balanced accuracy {balanced:.3f} outside [{band[0]}, {band[1]}]")
     )
-    if recorded and share < floor and (margin > 0 or share - floor < margin):  # the binding one
-        reason = f"its share of the decoder's gradient is below the {floor:.0%} floor"
-    if recorded:
-        margin = min(margin, share - floor)
+    if recorded and share - floor < margin:  # the gradient share is the binding half
+        margin = share - floor
+        if margin <= 0:
+            reason = f"its share of the decoder's gradient is below the {floor:.0%} floor"
     return {**out, "margin": float(margin), "passed": bool(margin > 0), "reason": reason}

@@ -43,14 +43,14 @@ def load_traces(folder: str | os.PathLike, scale: str = "paper") -> list[Trace]:
     :data:`~thesis_rl.repro.settings.SETTINGS` ``dsprites_locatello/*``, each seed whose run
     file or progress record is there."""
     from thesis_rl.core.results import find_runs, load_run, run_exists, run_stem
-    from thesis_rl.repro.experiments import run_file
+    from thesis_rl.repro.experiments import parse_run_file, run_file
 
     out = []
     for name in names("dsprites_locatello"):
         total = setting(f"dsprites_locatello/{name}", scale).total_steps
-        stems = [Path(run_stem(f)).name for f in find_runs(folder, f"{name}_{scale}_s*")]
-        tails = {s.removesuffix(".progress").rpartition("_s")[2] for s in stems}
-        for seed in sorted(int(x) for x in tails if x.isdigit()):
+        found = find_runs(folder, f"{name}_{scale}_s*")  # run files and progress records
+        stems = {Path(run_stem(f)).name.removesuffix(".progress") for f in found}
+        for seed in sorted(parse_run_file(f"{s}.json.gz")[2] for s in stems):
             path = run_file(folder, name, scale, seed)
             progress = f"{run_stem(path)}.progress.json.gz"
             if run_exists(path):

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from thesis_rl.core import stats
-from thesis_rl.core.runfiles import stored_path
+from thesis_rl.core.runfiles import run_stem, stored_path
 from thesis_rl.repro.experiments import run_file
 from thesis_rl.repro.settings import ENCODER_MODELS, ENCODER_SEEDS
 
@@ -41,7 +41,7 @@ def stored_encoders(
     for kind in kinds:
         for s in seeds:
             f = run_file(store, kind, scale, s)
-            stem = Path(str(f).removesuffix(".json.gz"))
+            stem = Path(run_stem(f))
             if stored_path(f).exists() and Path(f"{stem}.pt").exists():
                 out.setdefault(kind, {})[s] = stem
     return out
