@@ -128,6 +128,17 @@ def test_a_reading_of_an_arm_files_its_runs_under_its_own_name(tmp_path):
         latent_runs.load_grid(store, {"vae_beta": (0,)}, "smoke")
 
 
+def test_the_blind_agent_reads_as_a_grid_arm_though_it_has_nothing_to_standardise(tmp_path):
+    both = ("--variant", "state", "--variant", "blind")
+    assert cli.main(_smoke_run("ch4_drive", tmp_path, *both)) == 0
+    store = tmp_path / "ch4_drive"
+    grid = latent_runs.load_grid(store, {"state": (0,), "blind": (0,)}, "smoke")
+    assert {k: sorted(v) for k, v in grid.items()} == {"state": [0], "blind": [0]}
+    shutil.copy(store / "blind_smoke_s0.json.gz", store / "state_smoke_s0.json.gz")
+    with pytest.raises(RunFileError, match="arm"):  # the blind agent under the state's name
+        latent_runs.load_grid(store, {"state": (0,)}, "smoke")
+
+
 def test_a_metric_run_takes_the_sizes_its_variant_names(tmp_path):
     # dlib_sizes scores with disentanglement_lib's sizes: the variant's fields reach the config
     from thesis_rl.repro import runners
@@ -211,7 +222,11 @@ def test_run_writes_every_variant_and_seed_and_resumes(tmp_path, capsys):
     assert cli.main(argv + ["--quiet"]) == 0
     assert "finished 1, skipped 5, failed 0" in capsys.readouterr().out
     assert cli.main(argv + ["--dry-run"]) == 0
-    assert capsys.readouterr().out.count("done ") == 6
+    plan = capsys.readouterr().out
+    assert plan.count("done ") == 6
+    # every variant's seed 0 before any variant's seed 1: a grid cut short stays balanced
+    names = [line.split("/")[-1] for line in plan.splitlines()]
+    assert names[:3] == [f"n{n}_smoke_s0.json.gz" for n in (0, 5, 50)]
 
 
 def test_sweep_runs_a_grid_of_experiments_and_seeds(tmp_path):

@@ -224,8 +224,9 @@ def _tasks(names, args):
 
 
 def _run_grid(tasks, args, backend: str = "local", address: str | None = None) -> int:
-    from thesis_rl.repro.sweep import is_done, run_sweep
+    from thesis_rl.repro.sweep import is_done, run_sweep, seed_major
 
+    tasks = seed_major(tasks)  # every arm's seed s before any arm's seed s + 1
     if args.dry_run:
         for t in tasks:
             print(f"{'done' if is_done(t) else 'todo'}  {t.out}")

@@ -288,7 +288,7 @@ def load_grid(
     (:data:`thesis_rl.repro.settings.FIG49_SEEDS`). As :func:`load_arm_runs`, a run not there
     is left out, and one that holds another arm, seed or policy than its name says is a
     :class:`thesis_rl.core.results.RunFileError`; every run must have standardised its codes
-    alike (``standardise = "all"``)."""
+    alike (``standardise = "all"``; the blind agent's constant input has nothing to scale)."""
     from thesis_rl.core.results import RunFileError, load_run
 
     found: dict[str, dict[int, Any]] = {}
@@ -301,11 +301,12 @@ def load_grid(
                 continue
             run = load_run(path, required_columns=("end_step", "return", "length"))
             cfg = stored_config(run, path)
+            alike = "all" if arm != "blind" else cfg.standardise  # a constant: nothing to scale
             got = (cfg.arm, cfg.ppo.policy, cfg.standardise, run.meta.get("seed"))
-            if got != (arm, policy, "all", seed):
+            if got != (arm, policy, alike, seed):
                 raise RunFileError(
                     f"{path}: holds (arm, policy, standardise, seed) {got}, expected "
-                    f"{(arm, policy, 'all', seed)}"
+                    f"{(arm, policy, alike, seed)}"
                 )
             found[name][seed] = run
     return found

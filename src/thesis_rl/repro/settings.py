@@ -130,7 +130,12 @@ DRIVE_SEEDS = {
     **{arm: tuple(range(5)) for arm in ("random", "state", "blind")},
 }
 """PPO seeds per arm of that grid: three per trained encoder (seed s reads encoder s mod 3),
-five per control; about 22 CPU-hours here at 500,000 decisions a run."""
+five per control; :data:`DRIVE_CPU_HOURS` in all."""
+DRIVE_CPU_HOURS = 27 * 1.0 + 5 * 1.0 + 10 * 0.25
+"""What that grid costs here, in CPU-hours: about an hour a run for the 32 runs that draw frames
+(the three trained arms and the untrained encoder: 260,000 decisions took 1,930 s beside one
+other job), a quarter hour for each of the 10 that draw none (the driving state and the blind
+agent: 1,000,000 decisions took 1,400 and 1,800 s in ``ch4_budget``)."""
 
 
 SETTINGS: dict[str, Setting] = {

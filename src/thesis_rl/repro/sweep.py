@@ -187,6 +187,19 @@ def _run_task_safe(task: Task, wait: bool = False) -> tuple[str, str | None]:
         return str(task.out), traceback.format_exc()
 
 
+def seed_major(tasks: Sequence[Task]) -> list[Task]:
+    """``tasks`` in the order a grid is best cut short in: every variant's first seed, then
+    every variant's second, and so on (the variants in their given order), so that the runs
+    finished at any moment are balanced across the arms."""
+    rank: dict[tuple, int] = {}
+    keyed = []
+    for i, t in enumerate(tasks):
+        variant = (t.params.get("experiment"), t.params.get("variant"))
+        keyed.append((rank.get(variant, 0), i, t))
+        rank[variant] = rank.get(variant, 0) + 1
+    return [t for _, _, t in sorted(keyed, key=lambda k: k[:2])]
+
+
 def check_writable(tasks: Sequence[Task]) -> None:
     """Create every task's output folder and write a probe file there, so that an unwritable
     ``--out-dir`` fails before any run starts, not at the save after hours of work."""
