@@ -99,6 +99,16 @@ class Experiment:
         return self.seeds[scale]
 
 
+def _grid_codes(arm: str) -> dict[str, Any]:
+    """A Chapter 4 grid arm's codes: ch4_encoders' models, standardised alike (blind: none)."""
+    return {"encoders": "ch4_encoders", "standardise": "all"} if arm != "blind" else {}
+
+
+def _decisions(n: int, default: bool) -> dict[str, Any]:
+    """PPO's budget of ``n`` decisions, or the scale's default where ``default``."""
+    return {} if default else {"ppo.total_steps": n}
+
+
 def dyna_maze_variants(scale: str) -> dict[str, dict[str, Any]]:
     return {f"n{n}": {"planning_steps": n} for n in setting("dyna_maze", scale).planning_steps}
 
@@ -318,10 +328,9 @@ REGISTRY: dict[str, Experiment] = {
         lambda scale: {
             name: {
                 "arm": arm,
-                "encoders": "ch4_encoders",
-                "standardise": "all",
+                **_grid_codes(arm),
                 **({"ppo.policy": "beta"} if name.endswith("_beta") else {}),
-                **({"ppo.total_steps": FIG49_DECISIONS} if scale == "paper" else {}),
+                **_decisions(FIG49_DECISIONS, scale != "paper"),
             }
             for name, arm in (
                 *((a, a) for a in LATENT_ARMS),
@@ -340,10 +349,10 @@ REGISTRY: dict[str, Experiment] = {
         lambda scale: {
             arm: {
                 "arm": arm,
-                **({"encoders": "ch4_encoders", "standardise": "all"} if arm != "blind" else {}),
+                **_grid_codes(arm),
                 "calibration_rollouts": 10,
                 **({"state": "driving"} if arm == "state" else {}),
-                **({"ppo.total_steps": DRIVE_DECISIONS} if scale == "paper" else {}),
+                **_decisions(DRIVE_DECISIONS, scale != "paper"),
             }
             for arm in DRIVE_SEEDS
         },
@@ -358,9 +367,9 @@ REGISTRY: dict[str, Experiment] = {
         lambda scale: {
             name: {
                 "arm": arm,
-                **({"encoders": "ch4_encoders", "standardise": "all"} if arm != "blind" else {}),
+                **_grid_codes(arm),
                 **change,
-                **({"ppo.total_steps": HEALTH_DECISIONS} if scale != "smoke" else {}),
+                **_decisions(HEALTH_DECISIONS, scale == "smoke"),
             }
             for name, arm, change in HEALTH_READINGS
         },
@@ -373,11 +382,7 @@ REGISTRY: dict[str, Experiment] = {
         "the driving state, the blind agent and the state under a Beta policy, each 1M "
         "decisions, for the plateau and the task check",
         lambda scale: {
-            name: {
-                "arm": arm,
-                **change,
-                **({"ppo.total_steps": BUDGET_DECISIONS} if scale != "smoke" else {}),
-            }
+            name: {"arm": arm, **change, **_decisions(BUDGET_DECISIONS, scale == "smoke")}
             for name, arm, change in BUDGET_READINGS
         },
         {"smoke": (0,), "book": (0,), "paper": (0,)},
