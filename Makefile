@@ -24,7 +24,7 @@ CLAIMS_DIR := $(CURDIR)/build/claims
 # Chapters are the MyST notebooks under book/ (plain pages carry no jupytext header).
 CHAPTERS := $(shell grep -l "format_name: myst" book/*.md 2>/dev/null)
 
-.PHONY: help venv lint test book check chromium bench clean check-python check-ray lab check-lab readme-figure
+.PHONY: help venv lint test book check chromium bench clean check-python check-ray lab check-lab readme-figure records
 
 help:
 	@echo "make book   - create .venv if needed and build the HTML book at THESIS_RL_SCALE (default: book)"
@@ -38,6 +38,7 @@ help:
 	@echo "              LAB_ARGS=--no-browser passes flags to jupyter lab (THESIS_RL_SCALE=smoke make lab: fast runs)"
 	@echo "make check-lab - install the 'lab' extra; test a chapter opened and saved through JupyterLab, and run headless"
 	@echo "make readme-figure - after make book: the README's picture of the preface's verdicts, from headless Chromium"
+	@echo "make records - after make book at book scale: the moved chapters' claim records against their snapshot"
 
 venv: $(STAMP)
 
@@ -118,6 +119,7 @@ lint: $(STAMP)
 	rm -rf $(LINT_DIR) && mkdir -p $(LINT_DIR)
 	$(BIN)/python -c "$$CODE_CELLS_PY" $(LINT_DIR) $(CHAPTERS)
 	$(BIN)/ruff check --line-length $(CHAPTER_LINE_LENGTH) --extend-ignore $(LINT_NOTEBOOK_IGNORE) $(patsubst book/%.md,$(LINT_DIR)/%.py,$(CHAPTERS))
+	$(BIN)/python -m tools.page_budget $(CHAPTERS)
 
 test: $(STAMP) lint
 	rm -rf $(NB_DIR) $(CLAIMS_DIR) && mkdir -p $(NB_DIR)
@@ -128,6 +130,8 @@ test: $(STAMP) lint
 	# the scorecard and the preface read the claims every other chapter recorded: they run after them
 	THESIS_RL_SCALE=smoke THESIS_RL_CLAIMS_DIR=$(CLAIMS_DIR) \
 	  $(BIN)/python -m pytest $(SCORECARD_NB) --nbmake --nbmake-timeout=600 -p no:cacheprovider
+	# the pages whose plumbing moved into the library record what they recorded before the move
+	$(BIN)/python -m tools.records_match tests/records/smoke $(CLAIMS_DIR)
 
 # Incremental and cached (book/_ext/thesis_book.py keys the execution cache and the claim records on
 # src/, data/, the dependency spec and the scale). A build that did not finish cleanly, or one at
@@ -140,6 +144,10 @@ book: $(STAMP)
 	THESIS_RL_SCALE=$(BOOK_SCALE) $(BIN)/jupyter-book build . -W -n --keep-going
 	@echo $(BOOK_SCALE) > _build/.book-ok
 	@echo ">> open _build/html/index.html"
+
+# After a book-scale build (make book): the moved pages' records against their book-scale snapshot
+records:
+	$(BIN)/python -m tools.records_match tests/records/book "$$(ls -td _build/claims/*/ | head -1)"
 
 # The built book in a real browser, offline: Debian's chromium + chromium-driver (apt-get, see .ci/run).
 check: $(STAMP) chromium

@@ -35,3 +35,15 @@ def test_the_checker_finds_an_upward_import_and_a_cycle(tmp_path):
     es = layout.edges(pkg)
     assert layout.upward(es) == [("thesis_rl.core.a", "thesis_rl.repro.b")]
     assert layout.cycles(es) == [["thesis_rl.core.a", "thesis_rl.repro.b"]]
+
+
+def test_the_chapters_modules_sit_above_the_rest_of_repro(tmp_path):
+    pkg = tmp_path / "thesis_rl"
+    (pkg / "repro" / "chapters").mkdir(parents=True)
+    for init in (pkg, pkg / "repro", pkg / "repro" / "chapters"):
+        (init / "__init__.py").write_text("")
+    (pkg / "repro" / "claims.py").write_text("from thesis_rl.repro.chapters import ch\n")
+    (pkg / "repro" / "chapters" / "ch.py").write_text("from thesis_rl.repro import other\n")
+    (pkg / "repro" / "other.py").write_text("")
+    es = layout.edges(pkg)
+    assert layout.upward(es) == [("thesis_rl.repro.claims", "thesis_rl.repro.chapters.ch")]

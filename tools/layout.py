@@ -12,7 +12,10 @@ import ast
 import sys
 from pathlib import Path
 
-LAYERS = ("core", "rl", "representation", "repro")
+LAYERS = ("core", "rl", "representation", "repro", "repro.chapters")
+"""the layers, lowest first: a module imports from its own layer or those below; the chapters'
+modules (``repro.chapters``) sit above the rest of ``repro``, which they call and which must not
+call them"""
 
 
 def modules(root: Path) -> dict[str, Path]:
@@ -56,8 +59,10 @@ def edges(root: Path) -> set[tuple[str, str]]:
 
 
 def layer(module: str) -> int | None:
-    parts = module.split(".")
-    return LAYERS.index(parts[1]) if len(parts) > 1 and parts[1] in LAYERS else None
+    """The index in :data:`LAYERS` of the deepest layer ``module`` lies in; None outside them."""
+    inner = module.split(".", 1)[1] if "." in module else ""
+    found = [i for i, name in enumerate(LAYERS) if inner == name or inner.startswith(name + ".")]
+    return max(found) if found else None
 
 
 def upward(es: set[tuple[str, str]]) -> list[tuple[str, str]]:
