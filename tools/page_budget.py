@@ -23,7 +23,6 @@ NOT_YET_MOVED = {
     "03_confidence": (1380, 2604),
     "04a_dsprites": (731, 1386),
     "04b_carracing": (1684, 3087),
-    "05a_entropy_lr": (342, 840),
 }
 """page stem -> (hidden lines, file lines) it may not exceed until its plumbing has moved"""
 _TAGGED = re.compile(r"^:tags:.*\b(hide|remove)-")
