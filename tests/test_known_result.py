@@ -179,3 +179,22 @@ def test_the_chapter_reads_finished_runs_and_runs_still_training(tmp_path):
     text = dsprites_runs.trace_text(traces)
     assert "still training (2 updates to go" in text and "not judged" in text
     assert "No run" in dsprites_runs.trace_text([])
+
+
+def test_a_climbing_trace_is_projected_along_its_line_and_a_flat_one_is_short():
+    from thesis_rl.repro import dsprites_runs
+
+    def trace(mig):
+        steps = 10_000.0 * np.arange(len(mig))
+        return dsprites_runs.Trace(
+            "beta16", 0, steps, np.asarray(mig, float), 300_000, False, None, ""
+        )
+
+    climbing = trace([0.01, 0.02, 0.03, 0.04, 0.05, 0.06])  # 0.001 per 1,000 updates
+    p = dsprites_runs.projection(climbing)
+    assert p.value == pytest.approx(0.31) and p.low == pytest.approx(p.high)  # exact line
+    assert "on course for 0.1" in dsprites_runs.trace_text([climbing])
+    flat = trace([0.03, 0.031, 0.029, 0.03, 0.031, 0.03])
+    p = dsprites_runs.projection(flat)
+    assert p.high < 0.1 and "short of 0.1" in dsprites_runs.trace_text([flat])
+    assert dsprites_runs.projection(trace([0.01, 0.02])) is None  # too few evaluations

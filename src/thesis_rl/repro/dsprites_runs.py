@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from thesis_rl.representation.known_result import MIG_FLOOR
 from thesis_rl.repro.settings import names, setting
 
 
@@ -80,6 +81,32 @@ def load_traces(folder: str | os.PathLike, scale: str = "paper") -> list[Trace]:
     return out
 
 
+PROJECT_LAST = 5
+"""how many of a trace's latest evaluations its projection is fitted to"""
+
+
+def projection(trace: Trace, last: int = PROJECT_LAST, confidence: float = 0.95):
+    """Where ``trace`` is headed: the MIG at its ``total_steps`` on the least-squares line
+    through its last ``last`` evaluations, with the t-interval of that fitted value
+    (:class:`thesis_rl.core.stats.Estimate`, ``n`` the points fitted); None with fewer points. A
+    curve that levels off falls short of its line, so this reads where a run could get at
+    most, at its current rate of climb."""
+    from scipy import stats as st
+
+    from thesis_rl.core.stats import Estimate
+
+    x, y = trace.steps[-last:], trace.mig[-last:]
+    if len(x) < last or last < 3:
+        return None
+    coef, cov = np.polyfit(x, y, 1, cov="unscaled")
+    resid = y - np.polyval(coef, x)
+    sigma2 = float(resid @ resid) / (len(x) - 2)
+    at = np.array([trace.total_steps, 1.0])
+    value = float(at @ coef)
+    half = float(st.t.ppf(0.5 + confidence / 2, len(x) - 2) * np.sqrt(sigma2 * at @ cov @ at))
+    return Estimate(value, value - half, value + half, len(x), "t")
+
+
 def trace_text(traces: list[Trace]) -> str:
     """Where each traced model stands, in sentences: its MIG at its last evaluation, how far it
     has trained, and what finishing would cost at its own pace."""
@@ -99,9 +126,21 @@ def trace_text(traces: list[Trace]) -> str:
             if pace
             else ""
         )
+        p = projection(t)
+        course = (
+            f" A straight line through its last {p.n} evaluations reaches "
+            f"{p.value:.3f} [{p.low:.3f}, {p.high:.3f}] at {t.total_steps:,} updates: "
+            + (
+                f"on course for {MIG_FLOOR} if it keeps climbing at its present rate."
+                if p.value >= MIG_FLOOR
+                else f"short of {MIG_FLOOR} even if it keeps climbing at its present rate."
+            )
+            if p is not None
+            else ""
+        )
         parts.append(
             f"{head} {t.done_steps:,} of its {t.total_steps:,} updates; it is still training "
-            f"({left:,} updates to go{cost})."
+            f"({left:,} updates to go{cost}).{course}"
         )
     unfinished = [t for t in traces if not t.finished]
     verdict = (
