@@ -21,10 +21,12 @@ FILE_MAX = 1000
 """the most lines a page's source holds"""
 NOT_YET_MOVED = {
     "03_confidence": (1380, 2604),
-    "04a_dsprites": (731, 1386),
-    "04b_carracing": (1684, 3087),
+    "04a_dsprites": (760, 1420),
+    "04b_carracing": (1750, 3150),
 }
-"""page stem -> (hidden lines, file lines) it may not exceed until its plumbing has moved"""
+"""page stem -> (hidden lines, file lines) it may not exceed until its plumbing has moved: its
+size when the check was written, and for the two Chapter 4 pages, whose grids are still being
+run, room for the readings of their last runs"""
 _TAGGED = re.compile(r"^:tags:.*\b(hide|remove)-")
 
 
