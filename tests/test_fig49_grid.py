@@ -75,3 +75,26 @@ def test_the_task_check_passes_on_a_learner_and_fails_on_a_climb():
     task = fig49_grid.task_readings(grid, SEEDS, 100)
     assert task["plateau"].high < 0  # still climbing
     assert "(fails)" in fig49_grid.task_text(task, grid, SEEDS)
+
+
+def test_a_run_that_climbs_and_falls_back_is_counted_as_collapsed():
+    import pandas as pd
+
+    def run(returns, kl):
+        r = Run(
+            meta={"curve": {"approx_kl": kl}},
+            table={"return": np.asarray(returns, float)},
+        )
+        return r
+
+    climb_fall = np.r_[np.full(100, -50.0), np.linspace(-50, 250, 200), np.full(100, -45.0)]
+    flat = np.random.default_rng(0).normal(-50, 20, 400)  # noise about a flat curve
+    grid = {"vae": {0: run(climb_fall, [0.01, 15.9])}, "state": {0: run(flat, [0.01, 0.02])}}
+    rows = fig49_grid.collapse_rows(grid, NAMES)
+    assert rows["VAE"]["collapsed"] == "1 of 1" and rows["VAE"]["largest approx-KL"] == 15.9
+    assert rows["state"]["collapsed"] == "0 of 1"
+    text = fig49_grid.collapse_text(pd.DataFrame.from_dict(rows, orient="index"))
+    assert (
+        text.startswith("So far, the VAE (1 run) climbed from -50") and "1 of 1 collapsed" in text
+    )
+    assert fig49_grid.collapse_text(pd.DataFrame()) == "No run of this grid is stored yet."

@@ -173,3 +173,56 @@ def task_text(task: Mapping[str, Any], grid, seeds) -> str:
     )
     text = "; ".join(parts)
     return text[0].upper() + text[1:] + "."
+
+
+COLLAPSE_SHARE = 0.5
+"""a run has collapsed when its final mean return has lost more than this share of what it
+gained from its first episodes to its best trailing mean ..."""
+COLLAPSE_GAIN = 100.0
+"""... where that gain was at least this much return (a tenth of the track's 1,000 points, so
+that noise about a flat curve does not count)"""
+
+
+def collapse_rows(grid, names: Mapping[str, str], window: int = 100) -> dict[str, dict]:
+    """Per arm with stored runs: where its runs start (mean of their first ``window``
+    episodes), their best trailing mean over ``window`` episodes, where they end (the last
+    ``window``), how many of them collapsed (:data:`COLLAPSE_SHARE`, :data:`COLLAPSE_GAIN`),
+    and the largest approx-KL
+    of an update (PPO's step size when it breaks down)."""
+    import numpy as np
+
+    rows = {}
+    for name, runs in grid.items():
+        if not runs:
+            continue
+        start, best, end, fell, kl = [], [], [], 0, []
+        for run in runs.values():
+            ret = np.asarray(run.table["return"], float)
+            trail = np.convolve(ret, np.ones(window) / window, mode="valid")
+            s, b, e = ret[:window].mean(), trail.max(), ret[-window:].mean()
+            start.append(s), best.append(b), end.append(e)
+            fell += bool(b - s >= COLLAPSE_GAIN and e < b - COLLAPSE_SHARE * (b - s))
+            kl.append(float(np.nanmax(run.meta["curve"]["approx_kl"])))
+        rows[names.get(name, name)] = {
+            "runs": len(runs),
+            "first episodes": float(np.mean(start)),
+            "best trailing mean": float(np.mean(best)),
+            "last episodes": float(np.mean(end)),
+            "collapsed": f"{fell} of {len(runs)}",
+            "largest approx-KL": float(np.max(kl)),
+        }
+    return rows
+
+
+def collapse_text(table) -> str:
+    """The collapses of :func:`collapse_rows` (as a table, one row per arm) in sentences."""
+    if not len(table):
+        return "No run of this grid is stored yet."
+    parts = [
+        f"the {name} ({row['runs']} run{'s' * (row['runs'] > 1)}) climbed from "
+        f"{row['first episodes']:.0f} to a best trailing mean of {row['best trailing mean']:.0f} "
+        f"and ended at {row['last episodes']:.0f} ({row['collapsed']} collapsed; the largest "
+        f"approx-KL of an update {row['largest approx-KL']:.2g})"
+        for name, row in table.iterrows()
+    ]
+    return "So far, " + "; ".join(parts) + "."
