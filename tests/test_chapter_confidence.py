@@ -87,3 +87,84 @@ def test_the_model_check_reads_the_model_against_copying_the_state():
     (c,) = ch3.model_check_claims({("Hopper-v5", "primary"): SimpleNamespace(curve=curve)}, "smoke")
     assert c.id == "ch3.check.model_beats_copy.hopper.primary"
     assert c.ours.value == pytest.approx(0.5) and c.kind == "check"
+
+
+def test_the_ablation_reads_the_grid_that_decides_once_it_has_finished(tmp_path):
+    from thesis_rl.core.stats import Estimate
+
+    g = ch3.Grids(tmp_path, {}, tmp_path / "grid", {})
+    stored = Estimate(5.0, 1.0, 9.0, 5, "t")
+    assert ch3.ablation_claim({}, None, {}, {}, {}, 5, False, g) is None
+    c = ch3.ablation_claim({}, stored, {}, {}, {}, 5, False, g)
+    assert "(stored grid)" in c.measure and c.ours is stored
+    primary = Estimate(-2.0, -4.0, 0.5, 10, "t")
+    keep = {("res_ci_drop", "dyna_res"): Estimate(3.0, 1.0, 5.0, 5, "t")}
+    c = ch3.ablation_claim(
+        {"primary": primary, "literal": stored},
+        stored,
+        keep,
+        {"res_ci_drop": "drop a rejected transition"},
+        {"res_ci_drop": "random_drop"},
+        5,
+        True,
+        g,
+    )
+    assert c.ours is primary and c.thesis_value == 14.94 and "is PPO, seed for seed" in c.note
+    names = [r.name for r in c.other_readings]
+    assert names == [
+        "literal model (grid that decides)",
+        "stored grid (5 seeds, literal model)",
+        "drop a rejected transition over no gate (primary model, 5 seeds)",
+    ]
+
+
+def test_the_grid_check_waits_for_a_finished_arm_and_the_ratios_read_one_step(tmp_path):
+    import pandas as pd
+
+    g = ch3.Grids(tmp_path, {}, tmp_path / "grid", {})  # nothing finished
+    assert ch3.grid_check_claims({("Hopper-v5", "primary"): np.array([0.4, 0.5])}, g) == []
+    table = pd.DataFrame({"model": [0.4], "copy": [1.0], "linear": [0.5]}, index=["1-step"])
+    valid = {("Hopper", "primary"): table}
+    assert ch3.copy_ratios(valid) == {("Hopper", "primary"): pytest.approx(0.4)}
+    from thesis_rl.core.stats import Estimate
+
+    values, markdown = ch3.grid_model_findings(valid, {("Hopper", 1): Estimate(0.8, 0.7, 0.9, 3)})
+    assert markdown["grid_ratio"] == "Hopper primary 0.40"
+    assert values["lin_hopper_word"] == "better than" and values["lin_hopper_1"].startswith("0.80")
+
+
+def test_convergence_on_hopper_moves_to_the_1m_runs_once_they_have_finished(tmp_path):
+    from thesis_rl.core.stats import Estimate
+
+    g = ch3.Grids(tmp_path, {}, tmp_path / "grid", {})
+    stored = {"Pendulum-v1": Estimate(1.0, 0.5, 1.5, 5, "t"), "Hopper-v5": Estimate(2.0, 1, 3, 5)}
+    before = ch3.convergence_claims(stored, {}, "", g)
+    assert [c.id for c in before] == ["ch3.fig3_5.pendulum.converge", "ch3.fig3_5.hopper.converge"]
+    assert before[1].ours is stored["Hopper-v5"]
+    one_m = {"dyna_res": Estimate(4.0, 2, 6, 3), "dyna_ci_res": Estimate(0.0, 0, 0, 3)}
+    after = ch3.convergence_claims(stored, one_m, "it is PPO", g)
+    hop = after[1]
+    assert hop.ours is one_m["dyna_res"] and "1M steps" in hop.measure
+    assert hop.other_readings[0].note == "it is PPO" and after[0].ours is stored["Pendulum-v1"]
+
+
+def test_the_gate_readings_and_their_random_control(tmp_path):
+    from thesis_rl.core.stats import Estimate
+    from thesis_rl.repro.chapters import confidence_gates as gates
+
+    runs = _grid()
+    for run in runs.values():
+        run.table["t_fit_s"] = np.full(10, 2.0)
+        run.table["t_sim_s"] = np.full(10, 0.5)
+    table = gates.readings_table(runs, {"dyna": "no gate", "dyna_ci": "±1σ"}, epochs=5)
+    assert table.loc["no gate", "vs Dyna-PPO (%)"] == "—" and table.loc["±1σ", "seeds"] == 3
+    assert table.loc["±1σ", "fit s/epoch"] == 2.0
+    g = ch3.Grids(tmp_path, runs, tmp_path / "grid", {})
+    matched = {"res_ci_drop": "random_drop", "res_calibrated": "random_cal"}
+    assert gates.random_control_claim({}, matched, None, g) is None
+    stored = Estimate(1.0, -2.0, 4.0, 3, "t")
+    c = gates.random_control_claim({}, matched, stored, g)
+    assert c.ours is stored and "rate-matched random gate" in c.measure
+    drop = Estimate(3.0, 1.0, 5.0, 5, "t")
+    c = gates.random_control_claim({("res_ci_drop", "random_drop"): drop}, matched, stored, g)
+    assert c.ours is drop and len(c.other_readings) == 1  # the stored grid beside it
