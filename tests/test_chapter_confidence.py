@@ -168,3 +168,37 @@ def test_the_gate_readings_and_their_random_control(tmp_path):
     drop = Estimate(3.0, 1.0, 5.0, 5, "t")
     c = gates.random_control_claim({("res_ci_drop", "random_drop"): drop}, matched, stored, g)
     assert c.ours is drop and len(c.other_readings) == 1  # the stored grid beside it
+
+
+def test_table31_on_the_grid_that_decides_waits_for_its_primary_arms(tmp_path, monkeypatch):
+    from thesis_rl.repro import settings
+    from thesis_rl.repro.chapters import confidence_table31 as t31
+
+    monkeypatch.setitem(settings.DECIDING_SEEDS, "Hopper-v5", (0, 1, 2))
+    runs = _grid()
+    est = ch3.table31_estimates(runs)
+    g = ch3.Grids(tmp_path, runs, tmp_path / "grid", {})
+    stored31 = ch3.stored_table31_claims(est, g)
+    mech = {"real": 0.05, "primary": 0.01, "literal": 0.9}
+    key = ("primary", "dyna_ci", "Hopper-v5")
+    x = np.array([1.0, 2.0, 3.0])
+    assert not t31.complete({key: x[:2]}, key) and t31.complete({key: x}, key)
+    kept = {("Hopper-v5", "dyna_ci_res"): {"kept": 40, "identical": 0, "seeds": 3}}
+    final = t31.final_claims(stored31, {key: x}, mech, kept, g)
+    by_id = {c.id: c for c in final}
+    hop = by_id["ch3.table3_1.hopper.ci"]
+    assert "the grid that decides" in hop.measure and hop.ours.value == pytest.approx(2.0)
+    assert hop.identical == ""
+    same = {("Hopper-v5", "dyna_ci_res"): {"kept": 0, "identical": 3, "seeds": 3}}
+    assert t31.is_ppo(same, "Hopper-v5", "dyna_ci_res")
+    (ppo_hop,) = [
+        c
+        for c in t31.final_claims(stored31, {key: np.zeros(3)}, mech, same, g)
+        if c.id == "ch3.table3_1.hopper.ci"
+    ]
+    assert ppo_hop.identical.startswith("the ±1σ gate kept no simulated transition")
+    assert by_id["ch3.table3_1.pendulum.ci"] is stored31["ch3.table3_1.pendulum.ci"]
+    assert hop.other_readings[0].name.startswith("stored grid (3 seeds")
+    table = t31.final_table(final, {})
+    assert table.loc["hopper.ci", "model"] == "primary"
+    assert table.loc["pendulum.ci", "model"] == "literal"
