@@ -202,3 +202,93 @@ def test_table31_on_the_grid_that_decides_waits_for_its_primary_arms(tmp_path, m
     table = t31.final_table(final, {})
     assert table.loc["hopper.ci", "model"] == "primary"
     assert table.loc["pendulum.ci", "model"] == "literal"
+
+
+def _gated(runs, arms, accept=(0.2, 0.6)):
+    """Give the runs of `arms` the gate's columns: acceptance rising from accept[0] to
+    accept[1] over their 10 epochs, 100 candidates an epoch, nothing skipped."""
+    for (arm, _, _), run in runs.items():
+        if arm in arms:
+            cand = np.full(10, 100.0)
+            run.table |= {
+                "sim_candidates": cand,
+                "sim_accepted": cand * np.linspace(*accept, 10),
+                "sim_kept": cand * np.linspace(*accept, 10),
+                "sim_skipped": np.zeros(10),
+                "selection_kl": np.full(10, 0.1),
+            }
+    return runs
+
+
+def test_the_acceptance_rise_and_the_gate_tables(tmp_path):
+    from thesis_rl.core.stats import Estimate
+    from thesis_rl.repro.chapters import confidence_gates as gates
+
+    runs = _gated(_grid(), ("dyna_ci",))
+    rise = {"dyna_ci": Estimate(0.3, 0.2, 0.4, 3, "t")}
+    table = gates.acceptance_table(runs, {"dyna_ci": "±1σ"}, rise, epochs=10)
+    assert table.loc[0, "mean acceptance"] == pytest.approx(0.4)
+    assert table.loc[0, "epochs skipped"] == 0 and table.loc[0, "seeds"] == 3
+    g = ch3.Grids(tmp_path, runs, tmp_path / "grid", {})
+    c = gates.acceptance_claim(rise, g)
+    assert c.id == "ch3.s3_3_2.acceptance_rises" and c.ours is rise["dyna_ci"]
+    assert gates.acceptance_claim({"dyna_ci": None}, g) is None
+    grid = {k if k[0] != "dyna_ci" else ("res_ci_drop",) + k[1:]: r for k, r in runs.items()}
+    grid = _gated(grid, ("res_ci_drop",))
+    rows, effects = gates.gate_tables(grid)
+    assert [r["env"] for r in rows] == ["Pendulum", "Hopper", "Swimmer"]
+    assert {r["gate"] for r in rows} == {"±1σ, drop"}
+    assert effects[0]["over PPO (%)"].startswith("+10.00") and effects[0]["seeds"].startswith(
+        "3 of"
+    )
+    assert gates.gate_tables({}) == ([], [])
+
+
+def test_the_findings_quote_table31_as_recorded(tmp_path):
+    import pandas as pd
+
+    from thesis_rl.repro.chapters import confidence_table31 as t31
+
+    runs = _grid()
+    g = ch3.Grids(tmp_path, runs, tmp_path / "grid", {})
+    stored31 = ch3.stored_table31_claims(ch3.table31_estimates(runs), g)
+    acc = pd.DataFrame({"gate": ["±1σ (§3.3.1)"], "mean acceptance": [0.25]})
+    out = t31.findings(
+        list(stored31.values()),
+        {},
+        abl_grid={},
+        abl_est=None,
+        conv_1m={},
+        ratio={},
+        stored31=stored31,
+        stored_random=None,
+        acc_table=acc,
+        ref_runs={},
+        rho={},
+        gate_name="±1σ (§3.3.1)",
+    )
+    assert out["f_hopper_ci"].startswith("+10.0") and out["f_hopper_ci_kind"].endswith("n = 3")
+    assert out["f_hopper_t"] == "+17.54 %" and out["f_abl_t"] == "+14.94 %"
+    assert out["f_old_acc"] == "25%" and out["f_abl_kind"] == "—"
+
+
+def test_the_deciding_table_marks_a_cell_not_finished_until_its_seeds_are_in(monkeypatch):
+    from thesis_rl.repro import settings
+    from thesis_rl.repro.chapters import confidence_table31 as t31
+
+    monkeypatch.setitem(settings.DECIDING_SEEDS, "Hopper-v5", (0, 1, 2))
+    assert t31.deciding_table({}, {}) is None
+    table = t31.deciding_table(
+        {
+            ("primary", "dyna", "Hopper-v5"): np.array([1.0, 2.0]),
+            ("literal", "dyna", "Hopper-v5"): np.array([-1.0, 0.0, 1.0]),
+        },
+        {},
+    )
+    rows = table.reset_index().set_index("model")
+    assert rows.loc["primary", "verdict"] == "not finished"
+    assert rows.loc["primary", "seeds"] == "2 of 3"
+    assert (
+        rows.loc["literal", "verdict"] != "not finished"
+        and rows.loc["literal", "thesis"] == "+17.54"
+    )

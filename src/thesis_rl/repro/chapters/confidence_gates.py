@@ -122,3 +122,122 @@ def random_control_claim(
             **found,
         }
     )
+
+
+STORED_GATES = {
+    "dyna_ci": "±1σ (§3.3.1)",
+    "ci_k2": "±2σ",
+    "ci_k3": "±3σ",
+    "literal": "−σ < ŝ < σ (Alg. 1 l. 23)",
+    "uncertainty": "MC-dropout spread",
+    "ensemble": "ensemble disagreement",
+    "random": "matched random",
+}
+"""the stored grid's gated arms on Hopper, by arm, with their names"""
+
+
+def acceptance_table(runs, gates: Mapping[str, str], acc_est: Mapping[str, Any], epochs: int):
+    """Per gate of the stored grid on Hopper, over its first ``epochs`` epochs: seeds, mean
+    acceptance (accepted / candidates), epochs skipped, and ``acc_est``'s late − early rise."""
+    import pandas as pd
+
+    from thesis_rl.repro import dyna_grid, report
+    from thesis_rl.repro.report import by_seed
+
+    rows = []
+    for arm, label in gates.items():
+        group = by_seed(runs, arm, HOPPER)
+        if not group:
+            continue
+        acceptance = report.seed_means(group, dyna_grid.acceptance, first=epochs)
+        skipped = report.seed_means(group, "sim_skipped", first=epochs, skip_nan=False)
+        rows.append(
+            {
+                "gate": label,
+                "seeds": len(group),
+                "mean acceptance": np.mean(acceptance),
+                "epochs skipped": np.mean(skipped),
+                "late − early acceptance": str(acc_est[arm]) if acc_est[arm] else "—",
+            }
+        )
+    return pd.DataFrame(rows)
+
+
+def acceptance_claim(acc_est: Mapping[str, Any], g: Grids):
+    """§3.3.2's explanation of convergence as a claim: the ±1σ gate's acceptance rises over
+    training (late − early, over seeds); None where the stored grid has no estimate."""
+    from thesis_rl.repro import claims
+
+    if not acc_est.get("dyna_ci"):
+        return None
+    return claims.Claim(
+        id="ch3.s3_3_2.acceptance_rises",
+        source="§3.3.2",
+        kind="shape",
+        statement=(
+            "'as the model quality improves, it becomes less frequent that "
+            "the generated simulation falls outside of the confidence interval'"
+        ),
+        measure=(
+            "±1σ gate's acceptance rate (accepted / candidates), mean over "
+            "the last third minus the first third of the first 48 epochs, "
+            "Hopper; 95 % CI (t below 30 runs) over seeds"
+        ),
+        ours=acc_est["dyna_ci"],
+        scale="paper",
+        runs=g.files(("dyna_ci",), HOPPER),
+        section="what-does-the-gate-do-acceptance-over-training",
+        checks=("ch3.check.model_beats_copy.hopper.literal",),
+        unit="fraction",
+    )
+
+
+GATE_ARMS = {
+    "dyna_ci": ("±1σ · literal", "dyna"),
+    "dyna_ci_res": ("±1σ", "dyna_res"),
+    "res_ci_drop": ("±1σ, drop", "dyna_res"),
+    "res_variance": ("spread", "dyna_res"),
+    "res_calibrated": ("calibrated", "dyna_res"),
+    "res_random": ("random, rate-matched", "dyna_res"),
+    "res_ci_drop_matched": ("random, matched to drop", "dyna_res"),
+    "res_calibrated_matched": ("random, matched to calibrated", "dyna_res"),
+}
+"""the grid that decides' gated arms: arm -> (name, the ungated arm of its model)"""
+MATCHED = {"res_ci_drop": "res_ci_drop_matched", "res_calibrated": "res_calibrated_matched"}
+"""a gate reading -> its random control, matched on the count of transitions it keeps"""
+
+
+def gate_tables(grid) -> tuple[list[dict], list[dict]]:
+    """What each gated arm of the grid that decides does, per environment: ``(rows, effects)``,
+    the rows :func:`thesis_rl.repro.dyna_grid.gate_summary` with the per-epoch acceptance's 10,
+    50 and 90 % points, and the effects the Table 3.1 ratio over PPO, over no gate and over its
+    matched control (paired seeds, with how many of the planned seeds have finished)."""
+    from thesis_rl.core import stats
+    from thesis_rl.repro import dyna_grid, settings
+    from thesis_rl.repro.report import by_seed, interval_text
+
+    part = {a: "Hopper-v5/gates" for a in settings.DECIDING_GATE_ARMS}
+    part |= {a: "Hopper-v5/matched" for a in MATCHED.values()}
+    rows, effects = [], []
+    for env_id in ("Pendulum-v1", HOPPER, "Swimmer-v5"):
+        for arm, (label, ungated) in GATE_ARMS.items():
+            group = by_seed(grid, arm, env_id)
+            if not group:
+                continue
+            planned = len(settings.DECIDING_SEEDS[part.get(arm, env_id)])
+            key = {"env": env_id.split("-")[0], "gate": label}
+            summary = dyna_grid.gate_summary(grid, arm, env_id)
+            q = [summary.pop(f"epoch p{k}") for k in (10, 50, 90)]
+            rows.append(key | summary | {"per epoch": " / ".join(f"{v:.2f}" for v in q)})
+            effect = key | {"seeds": f"{len(group)} of {planned}"}
+            bases = {
+                "over PPO": "ppo",
+                "over no gate": ungated,
+                "over its control": MATCHED.get(arm),
+            }
+            for name, base in bases.items():
+                x = dyna_grid.paired_improvements(grid, env_id, arm, base=base)
+                x = x[np.isfinite(x)]
+                effect[f"{name} (%)"] = interval_text(stats.ci(x), "+.2f") if len(x) > 1 else "—"
+            effects.append(effect)
+    return rows, effects

@@ -202,3 +202,106 @@ def swimmer_need(final: Sequence[Any], g: Grids) -> str:
         "the spread stayed as measured, " + "; ".join(need) + ". Its 5 "
         "seeds show the spread; they do not decide."
     )
+
+
+def findings(
+    final,
+    recorded,
+    *,
+    abl_grid,
+    abl_est,
+    conv_1m,
+    ratio,
+    stored31,
+    stored_random,
+    acc_table,
+    ref_runs,
+    rho,
+    gate_name: str,
+) -> dict[str, str]:
+    """The numbers the chapter's findings quote, name -> text: Table 3.1 as recorded
+    (``final``; a cell whose arm is PPO reads "exactly 0"), each with its interval's kind and its
+    verdict (``recorded``: the checks), the thesis's numbers, Fig. 3.6 (``abl_grid``), the
+    convergence at 1M steps (``conv_1m``), Swimmer's model over copying (``ratio``), and the
+    stored grid's readings (``stored31``, ``abl_est``, ``stored_random``, the acceptance of the
+    gate named ``gate_name`` in ``acc_table``, the pass rates of ``ref_runs``, ``rho``)."""
+    from thesis_rl.core import stats
+    from thesis_rl.repro import claims, dyna_grid, report
+    from thesis_rl.repro.chapters.confidence import HOPPER, THESIS_36
+    from thesis_rl.repro.report import interval_text
+
+    out: dict[str, str] = {}
+
+    def found(name, e, spec="+.1f", unit=" %"):
+        out[name] = interval_text(e, spec, unit=unit)
+        out[name + "_kind"] = f"{stats.interval_kind(e)}, n = {e.n}" if e else "—"
+
+    by_id = {c.id: c for c in final}
+    for env_id in dyna_grid.TABLE31_ENVS:
+        task = env_id.split("-")[0].lower()
+        for kind in ("model", "ci"):
+            c = by_id.get(f"ch3.table3_1.{task}.{kind}")
+            if c is not None and c.identical:  # the arm is PPO, seed for seed
+                out[f"f_{task}_{kind}"] = "exactly 0"
+                out[f"f_{task}_{kind}_kind"] = "equal to PPO by construction"
+            else:
+                found(f"f_{task}_{kind}", c and c.ours)
+            out[f"f_{task}_{kind}_v"] = claims.verdict(c, recorded) if c else "not stored yet"
+    out["f_hopper_t"] = f"{THESIS_31[('dyna', HOPPER)]:+.2f} %"
+    out["f_swimmer_t"] = f"{THESIS_31[('dyna', 'Swimmer-v5')]:+.2f} %"
+    out["f_hopper_ci_t"] = f"{THESIS_31[('dyna_ci', HOPPER)]:+.2f} %"
+    found("f_abl", abl_grid.get("primary"))
+    out["f_abl_t"] = f"{THESIS_36:+.2f} %"
+    found("f_abl_literal", abl_grid.get("literal"))
+    found("f_conv", conv_1m.get("dyna_res"), unit=" pp")
+    out["f_swim_copy"] = f"{ratio.get(('Swimmer', 'primary'), np.nan):.2f}"
+    # the first grid: the stored one, with the literal model
+    found("f_old_hopper_ci", getattr(stored31.get("ch3.table3_1.hopper.ci"), "ours", None))
+    found("f_old_abl", abl_est)
+    found("f_old_random", stored_random)
+    acc = acc_table.set_index("gate")["mean acceptance"] if len(acc_table) else {}
+    out["f_old_acc"] = f"{acc.get(gate_name, np.nan):.0%}"
+    passes = (
+        [report.seed_means(ref_runs, c) for c in ("pilot_accept_k1", "ref_centred_k1")]
+        if ref_runs
+        else [[]] * 2
+    )
+    out["f_old_pass"] = f"{np.nanmean(passes[0]):.0%}"
+    out["f_old_real"] = f"{np.nanmean(passes[1]):.1%}"
+    found("f_old_rho", rho.get("dyna"), spec=".2f", unit="")
+    return out
+
+
+def deciding_table(grid_imp: Mapping[tuple, np.ndarray], recorded_checks: Mapping[str, Any]):
+    """Table 3.1 on the grid that decides, one row per finished cell (environment, model,
+    column): seeds finished of those planned, ours with its interval, the thesis's number, the
+    smallest effect its seeds detect (80 % power) and the verdict (with the model check it rests
+    on; "not finished" until every seed is in). None before any cell has two seeds."""
+    import pandas as pd
+
+    from thesis_rl.core import stats
+    from thesis_rl.repro import claims, settings
+    from thesis_rl.repro.report import interval_text
+
+    rows = []
+    for (model, column, env_id), x in grid_imp.items():
+        e = stats.ci(x)
+        task = env_id.split("-")[0].lower()
+        check = f"ch3.check.grid_model_beats_copy.{task}.{model}"
+        rows.append(
+            {
+                "env": env_id,
+                "model": model,
+                "column": LABEL[column],
+                "seeds": f"{len(x)} of {len(settings.DECIDING_SEEDS[env_id])}",
+                "ours (95 % CI)": interval_text(e, "+.2f"),
+                "thesis": f"{THESIS_31[(column, env_id)]:+.2f}",
+                "detectable": f"±{stats.detectable_effect(np.std(x, ddof=1), len(x)):.1f}",
+                "verdict": claims.verdict_of(
+                    e, THESIS_31[(column, env_id)], checks=(check,), recorded=recorded_checks
+                )
+                if complete(grid_imp, (model, column, env_id))
+                else "not finished",
+            }
+        )
+    return pd.DataFrame(rows).set_index(["env", "model", "column"]) if rows else None
