@@ -292,3 +292,25 @@ def test_the_deciding_table_marks_a_cell_not_finished_until_its_seeds_are_in(mon
         rows.loc["literal", "verdict"] != "not finished"
         and rows.loc["literal", "thesis"] == "+17.54"
     )
+
+
+def test_the_shrinkage_findings_read_where_the_curves_cross_a_half():
+    from thesis_rl.repro.chapters import confidence_gates as gates
+
+    lam = np.linspace(0, 1, 11)
+    curve = {
+        "lambda": lam,
+        "acceptance": lam,  # half the predictions pass at lambda 0.5
+        "skipped_share": 1 - lam,  # half the epochs kept at lambda 0.5
+        "onestep_error": 1 + lam,  # the error grows with shrinkage
+        "copy_error": np.full(11, 1.2),
+        "real_pass": np.full(11, 0.05),
+        "gaussian_pass": np.full(11, 0.015),
+    }
+    shrunk = SimpleNamespace(
+        meta={"replayed": {"Hopper-v5": {"sim_skipped": [1, 1, 0, 0]}}, "config": {"skip": 2}}
+    )
+    out = gates.shrinkage_findings({"Hopper-v5": curve}, shrunk)
+    assert out["shr_hopper_lam"] == "0.50" and out["shr_hopper_err"] == "1.50"
+    assert out["shr_hopper_keepx"] == "1.2" and out["shr_hopper_rule"] == "0%"
+    assert out["shr_pendulum_lam"] == "n/a" and out["shr_worse"] == "worse than"

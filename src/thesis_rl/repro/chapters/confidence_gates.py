@@ -241,3 +241,44 @@ def gate_tables(grid) -> tuple[list[dict], list[dict]]:
                 effect[f"{name} (%)"] = interval_text(stats.ci(x), "+.2f") if len(x) > 1 else "—"
             effects.append(effect)
     return rows, effects
+
+
+def shrinkage_findings(curves: Mapping[str, Any], shrunk) -> dict[str, str]:
+    """What the shrinkage sweep's prose quotes, per task (``shr_<task>_<key>``): the shrinkage
+    at which the ±1σ gate accepts half the model's predictions and its one-step error there, the
+    error with none (against copying the state), the pass rates at none, the share of epochs
+    skipped, and where half the epochs are kept; ``shr_worse`` says whether keeping half is
+    always worse than copying. ``curves``: env -> the sweep's curve; ``shrunk``: the stored
+    replay run (its ``meta["replayed"]`` and ``meta["config"]["skip"]``)."""
+    from thesis_rl.rl import shrinkage
+
+    def error_at(c, lam):
+        return np.interp(lam, c["lambda"], c["onestep_error"])
+
+    out: dict[str, str] = {}
+    worse = []  # per task: keeps half its epochs only when worse than copy
+    keys = ("lam", "err", "copy", "err0", "acc0", "real", "gauss", "skip0", "rule", "keep", "keepx")
+    for env_id in ("Hopper-v5", "Pendulum-v1", "Swimmer-v5"):
+        task, c = env_id.split("-")[0].lower(), curves.get(env_id)
+        v = dict.fromkeys(keys, "n/a")
+        if c is not None:
+            lam = shrinkage.crossing(c["lambda"], c["acceptance"], 0.5)
+            keep = shrinkage.crossing(c["lambda"], c["skipped_share"], 0.5)
+            rule = shrunk.meta["replayed"][env_id]["sim_skipped"]
+            v = {
+                "lam": f"{lam:.2f}",
+                "err": f"{error_at(c, lam):.2f}",
+                "copy": f"{c['copy_error'][0]:.2f}",
+                "err0": f"{c['onestep_error'][0]:.2f}",
+                "acc0": f"{c['acceptance'][0]:.1%}",
+                "real": f"{c['real_pass'][0]:.1%}",
+                "gauss": f"{c['gaussian_pass'][0]:.1%}",
+                "skip0": f"{c['skipped_share'][0]:.0%}",
+                "rule": f"{np.mean(rule[shrunk.meta['config']['skip'] :]):.0%}",
+                "keep": f"{error_at(c, keep):.2f}",
+                "keepx": f"{error_at(c, keep) / c['copy_error'][0]:.1f}",
+            }
+            worse.append(error_at(c, keep) > c["copy_error"][0])
+        out |= {f"shr_{task}_{k}": x for k, x in v.items()}
+    out["shr_worse"] = "worse than" if worse and all(worse) else "not always worse than"
+    return out
