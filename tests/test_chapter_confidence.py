@@ -314,3 +314,28 @@ def test_the_shrinkage_findings_read_where_the_curves_cross_a_half():
     assert out["shr_hopper_lam"] == "0.50" and out["shr_hopper_err"] == "1.50"
     assert out["shr_hopper_keepx"] == "1.2" and out["shr_hopper_rule"] == "0%"
     assert out["shr_pendulum_lam"] == "n/a" and out["shr_worse"] == "worse than"
+
+
+def test_the_calibration_checks_and_the_model_step_claim(tmp_path):
+    from thesis_rl.core.stats import Estimate
+    from thesis_rl.repro.chapters import confidence_gates as gates
+
+    g = ch3.Grids(tmp_path, {}, tmp_path / "grid", {})
+    rho = {"dyna": Estimate(0.3, 0.2, 0.4, 3, "t"), "dyna_delta": Estimate(0.1, 0.0, 0.2, 3)}
+    checks = gates.calibration_claims(rho, g)
+    assert [c.id for c in checks] == [
+        "ch3.mc_dropout_calibration.dyna",
+        "ch3.mc_dropout_calibration.dyna_delta",
+    ]
+    assert all(c.kind == "check" and c.unit == "ρ" for c in checks)
+    assert gates.model_steps_claim(None, g) is None
+    c = gates.model_steps_claim(Estimate(1.0, -2.0, 4.0, 3, "t"), g)
+    assert c.id == "ch3.s3_3_2.more_steps_not_better" and c.kind == "shape"
+
+
+def test_the_pass_rates_are_nan_until_their_arms_have_finished():
+    from thesis_rl.repro.chapters import confidence_gates as gates
+
+    rates = gates.pass_rates({})
+    assert rates["gauss"] == pytest.approx(0.6827**11, rel=1e-3)  # 11 independent dimensions
+    assert all(np.isnan(v) for k, v in rates.items() if k != "gauss")

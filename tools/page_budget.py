@@ -20,7 +20,7 @@ HIDDEN_MAX = 300
 FILE_MAX = 1000
 """the most lines a page's source holds"""
 NOT_YET_MOVED = {
-    "03_confidence": (700, 1866),
+    "03_confidence": (638, 1800),
     "04a_dsprites": (760, 1420),
     "04b_carracing": (1750, 3150),
 }

@@ -282,3 +282,87 @@ def shrinkage_findings(curves: Mapping[str, Any], shrunk) -> dict[str, str]:
         out |= {f"shr_{task}_{k}": x for k, x in v.items()}
     out["shr_worse"] = "worse than" if worse and all(worse) else "not always worse than"
     return out
+
+
+def calibration_claims(rho: Mapping[str, Any], g: Grids) -> list:
+    """The gate's premise as checks, one per model arm of ``rho`` (arm -> Spearman ρ of the
+    MC-dropout spread against the actual one-step error, a mean per seed, on Hopper)."""
+    from thesis_rl.repro import claims
+
+    return [
+        claims.Claim(
+            id=f"ch3.mc_dropout_calibration.{arm}",
+            source="§3.2.2 (premise of the gate)",
+            kind="check",
+            statement=(
+                "MC-dropout's prediction variance measures the model's "
+                "uncertainty (Gal & Ghahramani 2016)"
+            ),
+            measure=(
+                "Spearman ρ between the MC-dropout spread and the actual one-step "
+                "error on held-out real transitions, mean over epochs per seed; "
+                "95 % CI (t below 30 runs) over seeds (Hopper)"
+            ),
+            ours=e,
+            scale="paper",
+            runs=g.files((arm,), HOPPER),
+            section="does-mc-dropout-know-when-it-is-wrong",
+            unit="ρ",
+        )
+        for arm, e in rho.items()
+    ]
+
+
+def model_steps_claim(more_steps, g: Grids):
+    """§3.3.2's model-step sweep as a claim: the improvement over PPO with N = 128 minus with
+    N = 256 (``more_steps``, paired over seeds); None before the sweep is stored."""
+    from thesis_rl.repro import claims
+
+    if more_steps is None:
+        return None
+    return claims.Claim(
+        id="ch3.s3_3_2.more_steps_not_better",
+        source="§3.3.2",
+        kind="shape",
+        statement="'adding further model simulations does not necessarily improve the performance'",
+        measure=(
+            "improvement over PPO (sign-safe, %) with N = 128 minus with N = "
+            "256 (±1σ gate, Hopper, first 48 epochs); paired 95 % CI (t below "
+            "30 runs) over seeds"
+        ),
+        ours=more_steps,
+        scale="paper",
+        runs=g.files(("ppo", "dyna_ci", "ci_n256"), HOPPER),
+        section="the-model-step-sweep-3-3-2",
+        checks=("ch3.check.model_beats_copy.hopper.literal",),
+        unit="pp",
+    )
+
+
+def pass_rates(grid) -> dict[str, float]:
+    """Why the ±1σ gate keeps nothing from a model that works: how often real Hopper states
+    pass it (``real``; ``gauss``, independent Gaussian dimensions), how often the primary
+    model's one-step predictions do (``primary``), and the literal model's pooled acceptance on
+    each task (``literal``, ``literal_pendulum``, ``literal_swimmer``), on the grid that
+    decides; NaN where an arm has not finished."""
+    from thesis_rl.repro import dyna_grid, report
+    from thesis_rl.repro.report import by_seed
+    from thesis_rl.rl import gates
+
+    def pass_rate(arm, env_id, column):
+        group = by_seed(grid, arm, env_id)
+        return float(np.mean(report.seed_means(group, column))) if group else float("nan")
+
+    def accepted(arm, env_id):
+        if not by_seed(grid, arm, env_id):
+            return float("nan")
+        return dyna_grid.gate_summary(grid, arm, env_id)["accepted"]
+
+    return {
+        "real": pass_rate("dyna_ci_res", HOPPER, "ref_centred_k1"),
+        "gauss": gates.gaussian_all_dims(1.0, 11),
+        "primary": pass_rate("dyna_ci_res", HOPPER, "pilot_accept_k1"),
+        "literal": accepted("dyna_ci", HOPPER),
+        "literal_pendulum": accepted("dyna_ci", "Pendulum-v1"),
+        "literal_swimmer": accepted("dyna_ci", "Swimmer-v5"),
+    }
