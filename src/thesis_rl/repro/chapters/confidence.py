@@ -468,7 +468,7 @@ CONV_MEASURE = (
 
 def convergence_claims(conv, conv_1m, note_1m: str, g: Grids) -> list:
     """§3.3.2's convergence claims, one per environment of ``conv`` (env -> the gated agent's
-    |early gap| − |late gap| on the stored grid); on Hopper, once the 1M-step runs of the grid
+    ``|early gap| − |late gap|`` on the stored grid); on Hopper, once the 1M-step runs of the grid
     that decides have finished (``conv_1m``: arm -> the same for that arm), the ungated primary
     arm reads it, with the gated one (``note_1m`` says why it is PPO) and the stored grid beside
     it."""
