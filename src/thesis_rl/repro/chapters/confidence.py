@@ -263,7 +263,6 @@ GRID_CHECK_MEASURE = (
     "per seed of the ungated arm; 95 % CI (t below 30 runs) over seeds "
     "(the grid that decides)"
 )
-TABLE31_ENVS = ("Pendulum-v1", HOPPER, "Swimmer-v5")
 
 
 def grid_validity(grid) -> tuple[dict, dict]:
@@ -271,11 +270,11 @@ def grid_validity(grid) -> tuple[dict, dict]:
     ``(valid, beats)``, ``(task, model) ->`` the error table of
     :func:`thesis_rl.repro.dyna_grid.validity` and ``(env, model) ->`` the per-seed margins over
     copying the state."""
-    from thesis_rl.repro import dyna_grid
+    from thesis_rl.repro import dyna_grid, settings
     from thesis_rl.repro.report import by_seed
 
     valid, beats = {}, {}
-    for env_id in TABLE31_ENVS:
+    for env_id in settings.TABLE31_ENVS:
         for model, (arm, _) in dyna_grid.MODEL_ARMS.items():
             if by_seed(grid, arm, env_id):
                 table, x = dyna_grid.validity(grid, arm, env_id)
@@ -291,11 +290,11 @@ def versus_linear(grid, valid: Mapping[tuple, Any]):
     import pandas as pd
 
     from thesis_rl.core import stats
-    from thesis_rl.repro import dyna_grid
+    from thesis_rl.repro import dyna_grid, settings
     from thesis_rl.repro.report import interval_text
 
     vs_linear, rows = {}, {}
-    for env_id in TABLE31_ENVS:
+    for env_id in settings.TABLE31_ENVS:
         task = env_id.split("-")[0]
         if (task, "primary") not in valid:
             continue

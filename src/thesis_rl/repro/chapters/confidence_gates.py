@@ -219,7 +219,7 @@ def gate_tables(grid) -> tuple[list[dict], list[dict]]:
     part = {a: "Hopper-v5/gates" for a in settings.DECIDING_GATE_ARMS}
     part |= {a: "Hopper-v5/matched" for a in MATCHED.values()}
     rows, effects = [], []
-    for env_id in ("Pendulum-v1", HOPPER, "Swimmer-v5"):
+    for env_id in settings.TABLE31_ENVS:
         for arm, (label, ungated) in GATE_ARMS.items():
             group = by_seed(grid, arm, env_id)
             if not group:

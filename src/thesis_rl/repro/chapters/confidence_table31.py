@@ -27,10 +27,10 @@ DECIDING_MEASURE = (
 def improvements(grid) -> dict[tuple[str, str, str], np.ndarray]:
     """``(model, Table 3.1 column, env) ->`` the per-seed improvement over PPO (%) on the grid
     that decides, where at least two seeds have finished."""
-    from thesis_rl.repro import dyna_grid
+    from thesis_rl.repro import dyna_grid, settings
 
     out = {}
-    for env_id in ("Pendulum-v1", "Hopper-v5", "Swimmer-v5"):
+    for env_id in settings.TABLE31_ENVS:
         for model, arms in dyna_grid.MODEL_ARMS.items():
             for column, arm in zip(("dyna", "dyna_ci"), arms):
                 x = dyna_grid.paired_improvements(grid, env_id, arm)
