@@ -1,5 +1,7 @@
 """What each chapter of the book computes besides the thesis's methods: loading its stored runs,
-building its tables, assembling and recording its claims, and the numbers its prose quotes. One
-module per page, named after it (``policy_gradients`` for ``book/02b_policy_gradients.md``); the
-page keeps the code that teaches and calls these in one line each. Nothing else in the library
-imports them."""
+building its tables and figures, assembling and recording its claims, and the numbers its prose
+quotes. One module per page, named after it (``policy_gradients`` for
+``book/02b_policy_gradients.md``), or a few for a long page (``confidence``,
+``confidence_gates``, ``confidence_table31``, ``confidence_tables`` and ``confidence_figures``
+for Chapter 3); the page keeps the code that teaches and calls these in one line each. Nothing
+else in the library imports them."""

@@ -504,3 +504,20 @@ def random_policy_returns(
             out.append(total)
     env.close()
     return np.asarray(out)
+
+
+def random_policy_states(env_id: str, steps: int, seed: int = 0) -> np.ndarray:
+    """The ``steps`` states the uniformly random policy visits on ``env_id`` from a reset with
+    ``seed``, resetting at every episode's end: real states with no learner in the loop, the
+    reference of Chapter 3's gate (Fig. 3.2)."""
+    env = make_env(env_id)
+    obs, _ = env.reset(seed=seed)
+    env.action_space.seed(seed)
+    out = []
+    for _ in range(steps):
+        out.append(obs)
+        obs, _, term, trunc, _ = env.step(env.action_space.sample())
+        if term or trunc:
+            obs, _ = env.reset()
+    env.close()
+    return np.asarray(out)
