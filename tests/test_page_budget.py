@@ -37,4 +37,4 @@ def test_the_books_pages_keep_their_budget():
     pages = sorted(p for p in BOOK.glob("*.md") if "{code-cell}" in p.read_text())
     assert pages and page_budget.over_budget(pages) == []
     moved = {p.stem for p in pages} - set(page_budget.NOT_YET_MOVED)
-    assert {"02b_policy_gradients", "05a_entropy_lr"} <= moved
+    assert {"02b_policy_gradients", "04a_dsprites", "05a_entropy_lr"} <= moved

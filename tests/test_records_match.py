@@ -30,9 +30,14 @@ def test_identical_records_pass_and_a_changed_or_missing_one_fails(tmp_path):
     assert records_match.mismatches(tmp_path / "empty", tmp_path / "fresh")  # nothing to compare
 
 
+BOOK_ONLY = {"ch4.check.beta_vae_beats_vae_mig.json"}
+"""claims a page records at book scale only: Chapter 4.1's known result reads stored models that
+the smoke scale does not score"""
+
+
 def test_the_snapshots_hold_the_same_claims_at_both_scales():
     names = {s: sorted(p.name for p in (SNAPSHOTS / s).glob("*.json")) for s in ("smoke", "book")}
-    assert names["smoke"] and names["smoke"] == names["book"]
+    assert names["smoke"] and sorted(set(names["smoke"]) | BOOK_ONLY) == names["book"]
     for scale, files in names.items():
         for name in files:
             doc = json.loads((SNAPSHOTS / scale / name).read_text())
