@@ -21,12 +21,13 @@ FILE_MAX = 1000
 """the most lines a page's source holds"""
 NOT_YET_MOVED = {
     "03_confidence": (HIDDEN_MAX, 1455),
-    "04b_carracing": (1750, 3150),
+    "04b_carracing": (550, 1900),
 }
 """page stem -> (hidden lines, file lines) it may not exceed until its plumbing has moved: its
-size when the check was written, and for Chapter 4's CarRacing page, whose grid is still being
-run, room for the readings of its last runs. Chapter 3's plumbing has moved and its hidden code
-is within budget; what keeps its file over is its prose and its shown code, and it may not grow."""
+size when the check was written. Chapter 4's CarRacing page has moved part of its plumbing and
+keeps a little room for the readings of the grid still being run. Chapter 3's plumbing has moved
+and its hidden code is within budget; what keeps its file over is its prose and its shown code,
+and it may not grow."""
 _TAGGED = re.compile(r"^:tags:.*\b(hide|remove)-")
 
 

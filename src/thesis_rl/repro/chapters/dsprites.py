@@ -229,16 +229,12 @@ def code_values(spread, collapse, names: Mapping[str, str], vae: str, bvae: str,
 MISSING_SCORES = "run: thesis-rl run dsprites_metrics --scale book --out-dir data"
 
 
-def stored_scores(metric_store: Path, names: Mapping[str, str], model_runs):
-    """The stored metric scores of the page's models (one run file per metric seed,
-    ``thesis-rl run dsprites_metrics``) and the Higgins classifier's curves from their meta,
-    with the models' names, each representation and seed once. Raises ``FileNotFoundError``,
-    naming the command, where a model has no scores. Returns ``(scores, curves, runs,
-    command, evidence_scale)``, the last the smallest scale any of the runs was made at."""
-    import pandas as pd
-
+def metric_runs(metric_store: Path) -> list:
+    """The stored metric runs of the page's models under ``metric_store`` (one run file per
+    metric seed, ``thesis-rl run dsprites_metrics``); raises ``FileNotFoundError``, naming the
+    command, where none is stored."""
     from thesis_rl.representation import disentanglement as dis
-    from thesis_rl.repro import experiments, report
+    from thesis_rl.repro import experiments
 
     runs = experiments.stored_runs(
         "dsprites_metrics",
@@ -249,6 +245,20 @@ def stored_scores(metric_store: Path, names: Mapping[str, str], model_runs):
     )
     if not runs:
         raise FileNotFoundError(f"no metric runs under {metric_store}; {MISSING_SCORES}")
+    return runs
+
+
+def stored_scores(metric_store: Path, names: Mapping[str, str], model_runs):
+    """The stored metric scores of the page's models (one run file per metric seed,
+    ``thesis-rl run dsprites_metrics``) and the Higgins classifier's curves from their meta,
+    with the models' names, each representation and seed once. Raises ``FileNotFoundError``,
+    naming the command, where a model has no scores. Returns ``(scores, curves, runs,
+    command, evidence_scale)``, the last the smallest scale any of the runs was made at."""
+    import pandas as pd
+
+    from thesis_rl.repro import report
+
+    runs = metric_runs(metric_store)
     scores = report.concat_tables(runs)
     curves = pd.concat([pd.DataFrame(r.meta["curves"]) for r in runs], ignore_index=True)
     command = "; ".join(dict.fromkeys(r.meta["command"] for r in runs))  # in order
