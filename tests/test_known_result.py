@@ -197,4 +197,23 @@ def test_a_climbing_trace_is_projected_along_its_line_and_a_flat_one_is_short():
     flat = trace([0.03, 0.031, 0.029, 0.03, 0.031, 0.03])
     p = dsprites_runs.projection(flat)
     assert p.high < 0.1 and "short of 0.1" in dsprites_runs.trace_text([flat])
+    assert flat.state == "training" and "no further seeds" not in dsprites_runs.trace_text([flat])
     assert dsprites_runs.projection(trace([0.01, 0.02])) is None  # too few evaluations
+
+
+def test_a_run_whose_next_evaluation_would_pass_its_budget_has_stopped():
+    from thesis_rl.repro import dsprites_runs
+
+    budget = dsprites_runs.FIRST_RUN_HOURS * 3600
+    steps = 10_000.0 * np.arange(14)  # 130,000 updates at 0.16 s an update: 5.8 hours
+    mig = np.linspace(0.01, 0.037, 14)
+
+    def trace(wall):
+        return dsprites_runs.Trace("beta16", 0, steps, mig, 300_000, False, wall, "")
+
+    going, spent = trace(budget - 3_000.0), trace(budget - 500.0)
+    assert going.state == "training" and spent.state == "stopped at its budget"
+    text = dsprites_runs.trace_text([spent])
+    assert "it stopped there, at its budget of 6 hours on one core" in text
+    assert "170,000 updates short of the recipe's 300,000" in text
+    assert "no further seeds and no beta = 4" in text  # its projection is short of 0.1

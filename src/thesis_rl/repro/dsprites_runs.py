@@ -13,6 +13,11 @@ import numpy as np
 from thesis_rl.representation.known_result import MIG_FLOOR
 from thesis_rl.repro.settings import names, setting
 
+FIRST_RUN_HOURS = 6.0
+"""the first beta = 16 run's budget on this CPU, fixed before it ran: at most about 6 hours on
+one core, stopping at the last evaluation before the next would pass it; seeds and beta = 4
+follow only if its :func:`projection` reaches ``MIG_FLOOR``"""
+
 
 @dataclasses.dataclass(frozen=True)
 class Trace:
@@ -37,6 +42,23 @@ class Trace:
         if not self.wall_time_s or not self.done_steps:
             return None
         return self.wall_time_s / self.done_steps
+
+    @property
+    def stopped(self) -> bool:
+        """Whether an unfinished run has spent its budget (:data:`FIRST_RUN_HOURS`): its next
+        evaluation, at its pace so far, would pass it."""
+        pace, steps = self.seconds_per_step, self.steps
+        if self.finished or pace is None or len(steps) < 2:
+            return False
+        every = float(steps[-1] - steps[-2])
+        return self.wall_time_s + pace * every > FIRST_RUN_HOURS * 3600
+
+    @property
+    def state(self) -> str:
+        """ "finished", "stopped at its budget" or "training"."""
+        if self.finished:
+            return "finished"
+        return "stopped at its budget" if self.stopped else "training"
 
 
 def load_traces(folder: str | os.PathLike, scale: str = "paper") -> list[Trace]:
@@ -109,7 +131,8 @@ def projection(trace: Trace, last: int = PROJECT_LAST, confidence: float = 0.95)
 
 def trace_text(traces: list[Trace]) -> str:
     """Where each traced model stands, in sentences: its MIG at its last evaluation, how far it
-    has trained, and what finishing would cost at its own pace."""
+    has trained, whether it is still training or stopped at its budget, and what finishing
+    would cost at its own pace."""
     if not traces:
         return "No run of Locatello et al.'s recipe is stored yet."
     parts = []
@@ -138,14 +161,27 @@ def trace_text(traces: list[Trace]) -> str:
             if p is not None
             else ""
         )
-        parts.append(
-            f"{head} {t.done_steps:,} of its {t.total_steps:,} updates; it is still training "
-            f"({left:,} updates to go{cost}).{course}"
+        now = (
+            f"it stopped there, at its budget of {FIRST_RUN_HOURS:.0f} hours on one core "
+            f"({t.wall_time_s / 3600:.1f} hours spent; {left:,} updates short of the recipe's "
+            f"{t.total_steps:,}{cost})"
+            if t.stopped
+            else f"it is still training ({left:,} updates to go{cost})"
         )
+        parts.append(f"{head} {t.done_steps:,} of its {t.total_steps:,} updates; {now}.{course}")
     unfinished = [t for t in traces if not t.finished]
     verdict = (
         " Until the runs finish, with at least two seeds of the beta-VAE and of the VAE, the "
         "known result is not judged on them."
+        + (
+            " By the rule fixed before the run, a projection short of "
+            f"{MIG_FLOOR} means no further seeds and no beta = 4 on this CPU."
+            if any(
+                t.stopped and (p := projection(t)) is not None and p.value < MIG_FLOOR
+                for t in traces
+            )
+            else ""
+        )
         if unfinished or len(traces) < 4
         else ""
     )
