@@ -325,3 +325,13 @@ def test_the_figures_of_the_codes_draw_what_they_are_given():
     cfg = SimpleNamespace(total_steps=10, minibatch_size=4, seq_len=8)
     table, v = ch4b_fig.forward_table({("VAE", 1): x}, ratio, (1, 2), cfg)
     assert table.loc[0, "copy-last MSE"] == 2.0 and v["fw_kmax"] == 2 and "fw_vae_k2_hi" in v
+
+
+def test_the_missing_three_seed_runs_are_named_and_none_of_a_trained_arm_stops_the_page():
+    arm_runs = _arm_runs()
+    arms = ("vae", "vaegan", "random", "state")
+    assert ch4b_ppo.missing_runs(arm_runs, arms, (0, 1, 2), "store") == [
+        "random seed 0", "random seed 1", "random seed 2", "state seed 2"
+    ]  # fmt: skip
+    with pytest.raises(FileNotFoundError, match="thesis-rl run carracing_ppo"):
+        ch4b_ppo.missing_runs({**arm_runs, "vae": {}}, arms, (0,), "store")

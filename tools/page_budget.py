@@ -21,7 +21,7 @@ FILE_MAX = 1000
 """the most lines a page's source holds"""
 NOT_YET_MOVED = {
     "03_confidence": (HIDDEN_MAX, 1455),
-    "04b_carracing": (550, 1900),
+    "04b_carracing": (520, 1880),
 }
 """page stem -> (hidden lines, file lines) it may not exceed until its plumbing has moved: its
 size when the check was written. Chapter 4's CarRacing page has moved part of its plumbing and

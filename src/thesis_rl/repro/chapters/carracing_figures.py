@@ -188,3 +188,17 @@ def budget_curves(budget: Mapping[str, Any]):
         ax.legend(fontsize=8)
     fig.tight_layout()
     return fig
+
+
+def strip_55(forward, decoder, codes, actions, rollouts, test, context: int, horizons):
+    """Fig. 5.5's strip (``latent_forward.prediction_strip``) on the first test rollout long
+    enough for ``context`` true codes and the longest of ``horizons``, from a third of the way
+    in: the forward model's open-loop predictions of the next codes, decoded by ``decoder``."""
+    from thesis_rl.representation import latent_forward as lf
+
+    k = max(horizons)
+    r = next(int(i) for i in test if len(actions[i]) >= context + k)
+    t = min(max(context - 1, len(actions[r]) // 3), len(actions[r]) - k)
+    return lf.prediction_strip(
+        forward, decoder, codes[r], actions[r], rollouts[r]["frames"], t=t, k=k, context=context
+    )

@@ -156,3 +156,16 @@ def three_seed_table(
     values["ppo_decisions"] = int(decisions)
     values["ppo_missing"] = ", ".join(missing) if missing else "none"
     return table, values
+
+
+def missing_runs(arm_runs, arms, seeds, store) -> list[str]:
+    """The three-seed runs not stored, as "<arm> seed <s>"; raises ``FileNotFoundError``,
+    naming the command, where the VAE's or the VAE/GAN's are all missing."""
+    missing = [f"{a} seed {s}" for a in arms for s in seeds if s not in arm_runs[a]]
+    if not (arm_runs["vae"] and arm_runs["vaegan"]):
+        raise FileNotFoundError(
+            f"{store}: no finished VAE and VAE/GAN runs; train them with "
+            "`thesis-rl run carracing_ppo --scale book --out-dir data` (four "
+            "arms, seeds 0-2)"
+        )
+    return missing
