@@ -46,7 +46,7 @@ class EncoderGrid:
         return len(self.stems[self.kinds[m]])
 
     def files(self, *kinds: str) -> list[str]:
-        """The run files of the grid's encoders of ``kinds`` (none where not :attr:`stored`)."""
+        """The run files of the grid's encoders of ``kinds`` (none where not ``stored``)."""
         if not self.stored:
             return []
         return [f"{self.stems[k][s]}.json.gz" for k in kinds for s in self.stems[k]]

@@ -43,7 +43,7 @@ class Comparison:
 
     @property
     def verdicts(self) -> dict[str, str]:
-        """metric -> what VAE − VAE/GAN says (:func:`ranking`)"""
+        """metric -> what VAE − VAE/GAN says (``dsprites.ranking``)"""
         return {k: ranking(e) for k, e in self.diffs.items()}
 
     @property
