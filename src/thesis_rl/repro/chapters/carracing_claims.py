@@ -19,8 +19,10 @@ def in_half_widths(e):
 
 
 def both_hold(e1, e2):
-    """The smaller of two effects, each in its own half-widths: its lower end is positive only
-    when both lower ends are (an intersection-union test)."""
+    """The smaller of two effects, each in its own half-widths.
+
+    Its lower end is positive only when both lower ends are
+    (an intersection-union test)."""
     from thesis_rl.core import stats
 
     x, y = in_half_widths(e1), in_half_widths(e2)
