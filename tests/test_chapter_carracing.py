@@ -325,6 +325,12 @@ def test_the_figures_of_the_codes_draw_what_they_are_given():
     cfg = SimpleNamespace(total_steps=10, minibatch_size=4, seq_len=8)
     table, v = ch4b_fig.forward_table({("VAE", 1): x}, ratio, (1, 2), cfg)
     assert table.loc[0, "copy-last MSE"] == 2.0 and v["fw_kmax"] == 2 and "fw_vae_k2_hi" in v
+    assert v["fw_vaegan_kmax"] == 0.5  # the longest horizon's ratio, alone
+    frames = np.random.default_rng(0).integers(0, 255, (5, 96, 96, 3), dtype=np.uint8)
+    rollouts = [{"frames": frames[:3]}, {"frames": frames[3:]}]
+    html = ch4b_fig.vaegan_map_html(np.zeros((2, 2)), frames[[1, 4]], rollouts, labels,
+                                    np.array([1, 4]), max_points=10)  # fmt: skip
+    assert 'id="carracing-vaegan-map' in html and "rollout 1, decision 1: curve" in html
 
 
 def test_the_missing_three_seed_runs_are_named_and_none_of_a_trained_arm_stops_the_page():
@@ -335,3 +341,90 @@ def test_the_missing_three_seed_runs_are_named_and_none_of_a_trained_arm_stops_t
     ]  # fmt: skip
     with pytest.raises(FileNotFoundError, match="thesis-rl run carracing_ppo"):
         ch4b_ppo.missing_runs({**arm_runs, "vae": {}}, arms, (0,), "store")
+    fig = ch4b_ppo.plot_runs(arm_runs, ch4b_ppo.ARM_NAMES, 10, unit="seed")
+    legend = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+    assert legend == ["VAE (3 seeds)", "VAE/GAN (3 seeds)", "ground-truth state (2 seeds)"]
+
+
+def test_the_grids_controls_and_readings_are_tabulated_and_said():
+    from thesis_rl.repro import fig49_grid
+
+    col = fig49_grid.INTERVALS["t_encoders"]
+    names = {"random": "random encoder", "state": "ground-truth state"}
+    diffs = pd.DataFrame({col: ["5 [1, 9]", None, "2 [-1, 5]"], "state": ["complete"] * 3},
+                         index=["VAE − random encoder", "VAE/GAN − VAE",
+                                "ground-truth state − VAE/GAN"])  # fmt: skip
+    assert ch4b_ppo.grid_controls_text(diffs, names) == (
+        "On the grid (t over encoders): VAE − random encoder 5 [1, 9] (complete); "
+        "ground-truth state − VAE/GAN 2 [-1, 5] (complete)."
+    )
+    assert ch4b_ppo.grid_controls_text(diffs.iloc[1:2], names).startswith("The grid has no")
+    table = ch4b_probes.grid_table({("vae", 0): {"a": 0.12345}, ("vae", 1): {"b": 1.0}})
+    assert list(table.index) == ["VAE s0", "VAE s1"] and table.loc["VAE s0", "b"] == "–"
+    assert table.loc["VAE s0", "a"] == 0.123
+
+
+def test_the_encoders_say_their_evidences_scale_and_read_the_vaegans_runs(tmp_path):
+    from thesis_rl.core.results import save_run
+
+    stem = tmp_path / "vaegan_book_s0"
+    save_run(f"{stem}.json", {"step": [0]}, config={}, seed=0, scale="book")
+    grid_stem = tmp_path / "vaegan_balanced_paper_s1"
+    save_run(f"{grid_stem}.json.gz", {"step": [0]}, config={}, seed=1, scale="paper")
+    enc = ch4b.Encoders(
+        rollouts=[], alg2={}, stems={"vaegan": str(stem)}, encoder_dir=tmp_path,
+        stems_grid={"vaegan_balanced": {1: str(grid_stem)}}, names={"vae": "VAE"},
+        models={}, meta={"vae": {"scale": "book"}}, train_frames=0,
+    )  # fmt: skip
+    assert enc.evidence_scale("paper") == "book" and enc.evidence_scale("smoke") == "smoke"
+    assert list(enc.vaegan_runs("VAE/GAN (Alg. 2)")) == ["VAE/GAN (Alg. 2)", "balanced, seed 1"]
+
+
+def test_the_page_records_its_checks_before_its_claims_and_cites_nothing_at_smoke(
+    tmp_path, monkeypatch
+):
+    from thesis_rl.repro import fig49_grid
+    from thesis_rl.repro.chapters import carracing_record as ch4b_record
+
+    monkeypatch.setenv(claims.ENV_VAR, str(tmp_path))
+    eg = _encoder_grid()
+    model = SimpleNamespace(cfg=SimpleNamespace(total_steps=5))
+    enc = SimpleNamespace(
+        alg2={"vae": model, "vaegan": model}, stems_grid=eg.stems, names=NAMES,
+        rollouts=[{}, {}, {}], encoder_dir=tmp_path,
+    )  # fmt: skip
+    sizes = SimpleNamespace(recon_stride=1, split_seeds=2, final_episodes=100)
+    arm_runs = _arm_runs()
+    e = Estimate(50.0, 40.0, 60.0, 3)
+    drive_diffs = pd.DataFrame({fig49_grid.INTERVALS["t_encoders"]: [None]},
+                               index=["VAE/GAN − VAE"])  # fmt: skip
+    state = [Run(meta={}, table={}, path=f"state_s{i}") for i in range(2)]  # the earlier grid's
+    plateau = (Estimate(0.01, 0.005, 0.015, 2), state)
+    ppo = ch4b_record.Fig49Evidence(
+        arm_runs, e, e, {"vae_random": None, "vaegan_random": None},
+        grids=[("the grid at the plateau's budget", {}, {}, 500_000),
+               ("the earlier grid", {}, {}, 100_000)],
+        drive_task={"plateau": None, "state_runs": [], "beats_blind": None},
+        drive_diffs=drive_diffs, drive_names={}, collapse=pd.DataFrame(), plateau=plateau,
+        decisions=100_000,
+    )  # fmt: skip
+    seed0 = dict.fromkeys(("equiv", "edge", "edge_pixel", "edge_alg2", "sharp", "curve"), e)
+    seed0 |= {"map": None, "forward": Estimate(0.4, 0.3, 0.5, 20)}
+    checks, records, texts, readings = ch4b_record.record_claims(
+        enc, sizes, ppo, scale="smoke", evidence_scale="smoke",
+        run_file={"vae": "a.json", "vaegan": "b.json"}, grid_seeds=(0, 1, 2), grid_kind=KINDS,
+        enc_rows=eg.rows, enc_hist={}, grid_read=eg.reads, seed0=seed0, k1=1, n_test=30,
+        equiv_margin=0.25, no_curve=Estimate(0.0, 0.0, 0.0, 0),
+        dsprites_store=ROOT / "data" / "dsprites",
+    )  # fmt: skip
+    assert all(c.kind == "check" for c in checks) and checks[0].id.startswith("ch4.check.")
+    assert records[-1].id == "ch4.s4_4.metric_task_mismatch"
+    assert records[-2].id == "ch4.fig4_9.vaegan_beats_vae" and records[-2].ours is e
+    # at smoke only the earlier grid's stored state runs are cited, by the plateau check
+    assert [c.id for c in checks + records if c.runs] == ["ch4.check.state_plateau"]
+    written = sorted(p.stem for p in tmp_path.glob("*.json"))
+    assert written == sorted(c.id for c in checks + records)
+    assert readings["fig49_diff"] is e and readings["on_grid"] is False
+    assert "100,000 decisions per run" in readings["fig49_words"]
+    assert texts["drive_found_text"].startswith("The grid at the plateau's budget")
+    assert texts["d_check_text"] == "no balanced VAE/GAN of the grid is stored"

@@ -1,5 +1,5 @@
 """The chapters' budget (tools.page_budget): hidden code is counted from the cells' tags, a page
-over budget is named, and a page not yet moved may shrink but not grow."""
+over budget is named, and a page held to a longer ceiling may shrink but not grow."""
 
 from pathlib import Path
 
@@ -21,20 +21,24 @@ def test_hidden_lines_are_counted_from_the_tags():
     assert total == len(_page(hidden=5, shown=7).split("\n"))
 
 
-def test_a_page_over_budget_is_named_and_one_not_yet_moved_may_not_grow(tmp_path, monkeypatch):
+def test_a_page_over_budget_is_named_and_a_long_one_may_not_grow(tmp_path, monkeypatch):
     fat = tmp_path / "09_fat.md"
     fat.write_text(_page(hidden=page_budget.HIDDEN_MAX + 1, shown=1))
     (problem,) = page_budget.over_budget([fat])
     assert "09_fat.md" in problem and "hidden code lines" in problem
-    monkeypatch.setitem(page_budget.NOT_YET_MOVED, "09_fat", (400, 2000))
-    assert page_budget.over_budget([fat]) == []  # within its ceiling
-    fat.write_text(_page(hidden=401, shown=1))
-    assert len(page_budget.over_budget([fat])) == 1  # grown past it
-    assert page_budget.main([str(fat)]) == 1
+    long = tmp_path / "09_long.md"
+    long.write_text(_page(hidden=1, shown=page_budget.FILE_MAX + 10))
+    (problem,) = page_budget.over_budget([long])
+    assert "lines, at most 1000" in problem
+    monkeypatch.setitem(page_budget.LONG_PAGES, "09_long", 2000)
+    assert page_budget.over_budget([long]) == []  # within its ceiling
+    long.write_text(_page(hidden=1, shown=2001))
+    assert len(page_budget.over_budget([long])) == 1  # grown past it
+    assert page_budget.main([str(long), str(fat)]) == 1
 
 
 def test_the_books_pages_keep_their_budget():
     pages = sorted(p for p in BOOK.glob("*.md") if "{code-cell}" in p.read_text())
     assert pages and page_budget.over_budget(pages) == []
-    moved = {p.stem for p in pages} - set(page_budget.NOT_YET_MOVED)
-    assert {"02b_policy_gradients", "04a_dsprites", "05a_entropy_lr"} <= moved
+    short = {p.stem for p in pages} - set(page_budget.LONG_PAGES)
+    assert {"02b_policy_gradients", "04a_dsprites", "05a_entropy_lr"} <= short

@@ -2,9 +2,9 @@
 :data:`HIDDEN_MAX` lines of code in cells hidden from the reader (tagged ``hide-*`` or
 ``remove-*``) and at most :data:`FILE_MAX` lines in all.
 
-A chapter whose plumbing has not moved into ``thesis_rl.repro.chapters`` yet is held to the
-ceilings in :data:`NOT_YET_MOVED`, its size when the check was written, so that it can shrink but
-not grow; once it meets the budget, its entry goes.
+A page whose plumbing has moved but whose prose and shown teaching code keep its source over
+:data:`FILE_MAX` is held to a ceiling in :data:`LONG_PAGES`, its length when its plumbing had
+moved, so that it can shrink but not grow.
 
 Run as ``python -m tools.page_budget book/*.md`` (``make lint`` does); exits 1 naming every page
 over its budget."""
@@ -19,15 +19,15 @@ HIDDEN_MAX = 300
 """the most lines of code a page hides (non-blank lines of cells tagged hide-* or remove-*)"""
 FILE_MAX = 1000
 """the most lines a page's source holds"""
-NOT_YET_MOVED = {
-    "03_confidence": (HIDDEN_MAX, 1455),
-    "04b_carracing": (520, 1880),
+LONG_PAGES = {
+    "03_confidence": 1449,
+    "04b_carracing": 1680,
 }
-"""page stem -> (hidden lines, file lines) it may not exceed until its plumbing has moved: its
-size when the check was written. Chapter 4's CarRacing page has moved part of its plumbing and
-keeps a little room for the readings of the grid still being run. Chapter 3's plumbing has moved
-and its hidden code is within budget; what keeps its file over is its prose and its shown code,
-and it may not grow."""
+"""page stem -> the most lines its source may hold, where its prose and its shown code keep it
+over :data:`FILE_MAX`: Chapter 3 (about 600 lines of prose) and Chapter 4.2 (about 710, with room
+for the readings of the grid still being run). Their hidden code is held to :data:`HIDDEN_MAX`
+like every page's. Splitting such a page in two would change its address and its claim
+records' ``page``, which the move keeps as they were."""
 _TAGGED = re.compile(r"^:tags:.*\b(hide|remove)-")
 
 
@@ -56,9 +56,9 @@ def over_budget(pages: list[Path]) -> list[str]:
     problems = []
     for page in pages:
         hidden, total = count(page.read_text(encoding="utf-8"))
-        hidden_max, file_max = NOT_YET_MOVED.get(page.stem, (HIDDEN_MAX, FILE_MAX))
-        if hidden > max(hidden_max, HIDDEN_MAX):
-            problems.append(f"{page}: {hidden} hidden code lines, at most {hidden_max}")
+        file_max = LONG_PAGES.get(page.stem, FILE_MAX)
+        if hidden > HIDDEN_MAX:
+            problems.append(f"{page}: {hidden} hidden code lines, at most {HIDDEN_MAX}")
         if total > max(file_max, FILE_MAX):
             problems.append(f"{page}: {total} lines, at most {file_max}")
     return problems

@@ -261,6 +261,22 @@ class Encoders:
     train_frames: int
     tmp: Path | None = None
 
+    def evidence_scale(self, scale: str) -> str:
+        """The smallest of the page's ``scale`` and the figures' models' scales: the scale its
+        evidence on those models has."""
+        scales = [scale] + [self.meta[m]["scale"] for m in self.names]
+        return min(scales, key=("smoke", "book", "paper").index)
+
+    def vaegan_runs(self, name: str) -> dict:
+        """The VAE/GAN runs whose discriminator the page reads: the earlier pair's (under
+        ``name``), then each stored training seed of the grid's balanced VAE/GAN."""
+        from thesis_rl.core.results import load_run
+
+        runs = {name: load_run(f"{self.stems['vaegan']}.json")}
+        for s, stem in self.stems_grid.get("vaegan_balanced", {}).items():  # where stored
+            runs[f"balanced, seed {s}"] = load_run(f"{stem}.json.gz")
+        return runs
+
 
 def _train_here(frames: np.ndarray):
     """A trainer of the registry's ``carracing/<name>`` models on ``frames`` for the smoke

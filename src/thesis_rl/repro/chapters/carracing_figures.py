@@ -104,6 +104,25 @@ def map_captions(rollouts, labels: Mapping[str, np.ndarray], map_idx: np.ndarray
     ]
 
 
+def vaegan_map_html(
+    points, frames, rollouts, labels: Mapping[str, np.ndarray], map_idx, max_points: int
+) -> str:
+    """The VAE/GAN's t-SNE map ``points`` of the held-out frames ``map_idx`` of ``rollouts``
+    (``frames``, those frames) as an interactive HTML figure: hovering over a point shows its
+    frame and :func:`map_captions`' caption (at most ``max_points`` points)."""
+    from thesis_rl.representation import latent_probes as lp
+
+    return lp.interactive_map_html(
+        points,
+        frames,
+        labels["curve"][map_idx],
+        captions=map_captions(rollouts, labels, map_idx),
+        title="VAE/GAN codes, t-SNE",
+        max_points=max_points,
+        element_id="carracing-vaegan-map",
+    )
+
+
 def fig_54(models, names: Mapping[str, str], latent_dim: int, seed: int = 5):
     """Fig. 5.4: sixteen codes drawn from the prior (the same for every model), decoded by each
     model of ``models``."""
@@ -143,8 +162,8 @@ def fig_55(strip: Mapping[str, Sequence[np.ndarray]]):
 
 def forward_table(fw_errors, fw_ratio, horizons: Sequence[int], cfg):
     """Fig. 5.5's forward model against copy-last, one row per (codes, horizon), and the values
-    the prose quotes: each ratio's three numbers and the model's training sizes (``cfg``, a
-    ``ForwardConfig``). Returns ``(table, values)``."""
+    the prose quotes: each ratio's three numbers, the longest horizon's ratio and the model's
+    training sizes (``cfg``, a ``ForwardConfig``). Returns ``(table, values)``."""
     import pandas as pd
 
     from thesis_rl.repro import report
@@ -164,6 +183,8 @@ def forward_table(fw_errors, fw_ratio, horizons: Sequence[int], cfg):
     for name, key in (("VAE/GAN", "vaegan"), ("VAE", "vae")):
         for k in horizons:
             values |= report.estimate_fields(f"fw_{key}_k{k}", fw_ratio[(name, k)])
+        # the longest horizon's ratio alone, as the findings quote it
+        values[f"fw_{key}_kmax"] = float(fw_ratio[(name, max(horizons))].value)
     values |= {
         "fw_kmax": int(max(horizons)),
         "fw_steps": int(cfg.total_steps),

@@ -72,6 +72,29 @@ def plot_fig49(curves: Iterable[tuple[str, Sequence[Any], str, bool]], smooth: i
     return fig
 
 
+def plot_runs(
+    runs: Mapping[str, Mapping[int, Any]], names: Mapping[str, str], smooth: int, unit: str = "run"
+):
+    """:func:`plot_fig49` of a grid's stored runs (``name -> {seed: run}``, the names of
+    ``latent_runs.grid_arm``), each labelled with its name and count (of ``unit``), a
+    Beta-policy reading dotted; a name with no run is left out."""
+    from thesis_rl.repro import latent_runs
+
+    return plot_fig49(
+        (
+            (
+                f"{names[n]} ({len(r)} {unit}{'s' * (len(r) > 1)})",
+                list(r.values()),
+                latent_runs.grid_arm(n)[0],
+                n.endswith("_beta"),
+            )
+            for n, r in runs.items()
+            if r
+        ),
+        smooth,
+    )
+
+
 def resumed_values(ppo_dir: Path) -> tuple[dict[str, list], dict[str, str]]:
     """Which stored runs under ``ppo_dir`` were interrupted and resumed, and after which updates
     (``latent_runs.resume_points``), with the prose's words for them. Returns
@@ -169,3 +192,38 @@ def missing_runs(arm_runs, arms, seeds, store) -> list[str]:
             "arms, seeds 0-2)"
         )
     return missing
+
+
+def grid_controls_text(diffs, names: Mapping[str, str]) -> str:
+    """The earlier grid's controls in one sentence: each difference with the untrained encoder
+    or the state in ``diffs`` (``fig49_grid.differences``), read by the verdict's interval (t
+    over encoders), with its state."""
+    from thesis_rl.repro import fig49_grid
+
+    col = fig49_grid.INTERVALS["t_encoders"]
+    found = [
+        f"{label} {row[col]} ({row['state']})"
+        for label, row in diffs.iterrows()
+        if row[col] and any(names[c] in label for c in ("random", "state"))
+    ]
+    if not found:
+        return "The grid has no control runs stored."
+    return f"On the grid (t over encoders): {'; '.join(found)}."
+
+
+def three_seed_runs(scale: str, cfg: Mapping[str, Any], seeds: Sequence[int], store: Path, enc):
+    """The three-seed Fig. 4.9 runs, ``arm -> {seed: run}``, and the folder they are read from:
+    at the smoke scale every arm of ``cfg`` (arm -> ``LatentRLConfig``) trained here for a few
+    decisions, on the codes of the page's encoders ``enc`` (under ``enc.tmp``); else the runs
+    stored in ``store``."""
+    from thesis_rl.repro import latent_runs
+
+    if scale == "smoke":
+        store = enc.tmp / "ppo"
+        for a in cfg:
+            for s in seeds:
+                latent_runs.run_arm(
+                    a, s, cfg[a], out=store, stems=enc.stems, scale=scale, progress=False
+                )
+    runs = latent_runs.load_arm_runs(store, list(cfg), seeds, scale=scale, cfg=cfg)
+    return runs, store

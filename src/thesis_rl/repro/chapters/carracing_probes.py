@@ -310,3 +310,14 @@ def grid_readings(enc_grid, codes, rollouts, sub, sub_labels, split_seeds: int, 
                 ),
             }
     return out
+
+
+def grid_table(grid_read):
+    """The readings of :func:`grid_readings`, one row per encoder ("<kind> s<seed>"); a
+    reading not measured shows as "–"."""
+    import pandas as pd
+
+    from thesis_rl.repro import encoder_grid
+
+    rows = {f"{encoder_grid.KIND_NAME[k]} s{s}": row for (k, s), row in grid_read.items()}
+    return pd.DataFrame.from_dict(rows, orient="index").round(3).astype(object).fillna("–")
