@@ -196,3 +196,16 @@ def test_gan_activity_reads_the_second_half_of_a_history():
     assert balance.gan_activity(old)["dis_share"] == 0.0 and np.isnan(
         balance.gan_activity(old)["acc_rec"]
     )
+
+
+def test_a_training_budget_row_counts_the_passes_over_the_data():
+    from types import SimpleNamespace
+
+    from thesis_rl.repro.report import training_budget
+
+    cfg = SimpleNamespace(total_steps=300, minibatch_size=64, learning_rate=1e-4, beta=4.0,
+                          latent_dim=10)  # fmt: skip
+    row = training_budget(cfg, 1_000, "passes", beta=True)
+    assert list(row) == ["total_steps", "minibatch_size", "learning_rate", "beta", "latent",
+                         "passes"]  # fmt: skip
+    assert row["passes"] == 19.2 and "beta" not in training_budget(cfg, 1_000, "passes")

@@ -294,6 +294,22 @@ def resume_note(meta: Mapping[str, Any]) -> str:
     return f"resumed {how} at {', '.join(f'{int(a):,}' for a in at)}"
 
 
+def training_budget(cfg: Any, n_items: int, passes: str, *, beta: bool = False) -> dict:
+    """A generative model's budget and configuration as one table row: its steps, minibatch,
+    learning rate, β (where ``beta``) and code size, and under ``passes`` how many passes over
+    the ``n_items`` it trained on that budget makes."""
+    row = {
+        "total_steps": cfg.total_steps,
+        "minibatch_size": cfg.minibatch_size,
+        "learning_rate": cfg.learning_rate,
+    }
+    if beta:
+        row["beta"] = cfg.beta
+    row["latent"] = cfg.latent_dim
+    row[passes] = round(cfg.total_steps * cfg.minibatch_size / n_items, 2)
+    return row
+
+
 def best_readers(means: Mapping[str, Mapping[str, float]]) -> str:
     """Which representation reads each probe row best, in words: ``means`` maps a
     representation to its mean score per row (balanced accuracy or R², higher is better; NaN

@@ -29,12 +29,8 @@ def provenance(models, names: Mapping[str, str], meta, train_frames: int, rollou
     table = pd.DataFrame(
         {
             names[m]: {
-                "total_steps": models[m].cfg.total_steps,
-                "minibatch_size": models[m].cfg.minibatch_size,
-                "learning_rate": models[m].cfg.learning_rate,
-                "latent": models[m].cfg.latent_dim,
-                "passes over the training frames": round(
-                    models[m].cfg.total_steps * models[m].cfg.minibatch_size / train_frames, 2
+                **report.training_budget(
+                    models[m].cfg, train_frames, "passes over the training frames"
                 ),
                 "train time (min)": round(meta[m]["wall_time_s"] / 60, 1),
             }

@@ -72,16 +72,9 @@ def provenance(models, names: Mapping[str, str], model_runs, n_images: int, rank
 
     table = pd.DataFrame(
         {
-            names[n]: {
-                "total_steps": models[n].cfg.total_steps,
-                "minibatch_size": models[n].cfg.minibatch_size,
-                "learning_rate": models[n].cfg.learning_rate,
-                "beta": models[n].cfg.beta,
-                "latent": models[n].cfg.latent_dim,
-                "passes over dSprites": round(
-                    models[n].cfg.total_steps * models[n].cfg.minibatch_size / n_images, 2
-                ),
-            }
+            names[n]: report.training_budget(
+                models[n].cfg, n_images, "passes over dSprites", beta=True
+            )
             for n in names
         }
     ).T
