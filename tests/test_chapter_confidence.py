@@ -339,3 +339,23 @@ def test_the_pass_rates_are_nan_until_their_arms_have_finished():
     rates = gates.pass_rates({})
     assert rates["gauss"] == pytest.approx(0.6827**11, rel=1e-3)  # 11 independent dimensions
     assert all(np.isnan(v) for k, v in rates.items() if k != "gauss")
+
+
+def test_the_million_step_convergence_waits_for_every_seed_and_says_when_the_gate_kept_nothing():
+    m1 = "Hopper-v5/1M"
+    grid = {}
+    for s in range(3):
+        for arm in ("ppo", "dyna_res", "dyna_ci_res"):
+            run = _run(100.0 + 10.0 * (arm != "ppo"), s)
+            run.table["sim_kept"] = np.zeros(10)  # the gate kept nothing
+            grid[(arm, m1, s)] = run
+    gaps, note, v = ch3.convergence_1m(grid)
+    assert set(gaps) == {"dyna_res", "dyna_ci_res"} and "PPO bit for bit" in note
+    assert v == {"finished": "ppo 3 of 3, dyna_res 3 of 3, dyna_ci_res 3 of 3", "kept": 0.0,
+                 "seeds": 3}  # fmt: skip
+    grid[("dyna_ci_res", m1, 0)].table["sim_kept"] = np.ones(10)
+    del grid[("ppo", m1, 2)]  # one seed short: no reading yet
+    gaps, note, v = ch3.convergence_1m(grid)
+    assert (
+        gaps == {} and note == "" and v["kept"] == 10.0 and v["finished"].startswith("ppo 2 of 3")
+    )

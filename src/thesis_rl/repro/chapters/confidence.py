@@ -465,6 +465,38 @@ CONV_MEASURE = (
 )
 
 
+def convergence_1m(grid) -> tuple[dict, str, dict]:
+    """§3.3.2 on the grid that decides: the primary arms run to 1M steps on Hopper. Once every
+    arm has all its seeds, the ungated and the gated arm's ``|early gap| − |late gap|``
+    (``dyna_grid.early_late_gaps``, a CI over seeds). Returns ``(gaps, note, values)``: the
+    gaps by arm (empty until then); the note that the gated arm is PPO bit for bit where it
+    kept no simulated transition; and the values the page quotes (``finished``, each arm's
+    finished seeds in words; ``kept``, the simulated transitions the gated arm kept;
+    ``seeds``, the seeds each arm needs)."""
+    from thesis_rl.core import stats
+    from thesis_rl.repro import dyna_grid, settings
+    from thesis_rl.repro.report import by_seed
+
+    m1 = "Hopper-v5/1M"
+    n_seeds = len(settings.DECIDING_SEEDS["Hopper-v5/convergence"])
+    done = {a: len(by_seed(grid, a, m1)) for a in settings.DECIDING_CONVERGENCE_ARMS}
+    gaps = {}
+    if all(n == n_seeds for n in done.values()):
+        for arm in ("dyna_res", "dyna_ci_res"):
+            gaps[arm] = stats.ci(dyna_grid.early_late_gaps(grid, m1, arm))
+    kept = sum(
+        float(np.sum(r.table["sim_kept"])) for r in by_seed(grid, "dyna_ci_res", m1).values()
+    )
+    note = (
+        "the gated arm kept no simulated transition in 1M steps: it is PPO "
+        "bit for bit, so its gap is 0 by construction"
+        if gaps and kept == 0
+        else ""
+    )
+    finished = ", ".join(f"{a} {n} of {n_seeds}" for a, n in done.items())
+    return gaps, note, {"finished": finished, "kept": kept, "seeds": n_seeds}
+
+
 def convergence_claims(conv, conv_1m, note_1m: str, g: Grids) -> list:
     """§3.3.2's convergence claims, one per environment of ``conv`` (env -> the gated agent's
     ``|early gap| − |late gap|`` on the stored grid); on Hopper, once the 1M-step runs of the grid
