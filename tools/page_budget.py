@@ -20,7 +20,7 @@ HIDDEN_MAX = 300
 FILE_MAX = 1000
 """the most lines a page's source holds"""
 LONG_PAGES = {
-    "03_confidence": 1449,
+    "03_confidence": 1428,
     "04b_carracing": 1680,
 }
 """page stem -> the most lines its source may hold, where its prose and its shown code keep it
