@@ -380,7 +380,7 @@ def test_the_encoders_say_their_evidences_scale_and_read_the_vaegans_runs(tmp_pa
     assert list(enc.vaegan_runs("VAE/GAN (Alg. 2)")) == ["VAE/GAN (Alg. 2)", "balanced, seed 1"]
 
 
-def test_the_page_records_its_checks_before_its_claims_and_cites_nothing_at_smoke(
+def test_the_page_records_its_checks_before_its_claims_and_cites_no_model_at_smoke(
     tmp_path, monkeypatch
 ):
     from thesis_rl.repro import fig49_grid

@@ -69,8 +69,9 @@ def record_claims(
     ``enc`` is the page's ``carracing.Encoders`` and ``sizes`` its ``carracing/page`` setting;
     ``ppo`` holds the Fig. 4.9 runs. The grid's encoders are read from ``enc_rows`` (their
     reconstruction scores), ``enc_hist`` (their training logs) and ``grid_read`` (their probes
-    and forward models), training seed 0's readings from ``seed0``. At the smoke scale nothing
-    stored is cited. Returns ``(checks, claims, texts, readings)``: the recorded checks, the
+    and forward models), training seed 0's readings from ``seed0``. At the smoke scale no stored
+    encoder or three-seed run is cited (the task check still cites the grids' stored runs,
+    which every scale reads). Returns ``(checks, claims, texts, readings)``: the recorded checks, the
     recorded claims, the texts the page quotes, and the readings its summary reads
     (``carracing_claims.summary``)."""
     from thesis_rl.repro import claims, encoder_grid, experiments, settings
