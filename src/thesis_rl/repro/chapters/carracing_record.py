@@ -71,8 +71,8 @@ def record_claims(
     reconstruction scores), ``enc_hist`` (their training logs) and ``grid_read`` (their probes
     and forward models), training seed 0's readings from ``seed0``. At the smoke scale no stored
     encoder or three-seed run is cited (the task check still cites the grids' stored runs,
-    which every scale reads). Returns ``(checks, claims, texts, readings)``: the recorded checks, the
-    recorded claims, the texts the page quotes, and the readings its summary reads
+    which every scale reads). Returns ``(checks, claims, texts, readings)``: the recorded
+    checks, the recorded claims, the texts the page quotes, and the readings its summary reads
     (``carracing_claims.summary``)."""
     from thesis_rl.repro import claims, encoder_grid, experiments, settings
     from thesis_rl.repro.chapters import carracing_checks as checks
