@@ -24,7 +24,7 @@ CLAIMS_DIR := $(CURDIR)/build/claims
 # Chapters are the MyST notebooks under book/ (plain pages carry no jupytext header).
 CHAPTERS := $(shell grep -l "format_name: myst" book/*.md 2>/dev/null)
 
-.PHONY: help venv lint test book check chromium bench clean check-python check-ray lab check-lab readme-figure records
+.PHONY: help venv lint test book check chromium bench clean check-python check-ray lab check-lab readme-figure records report
 
 help:
 	@echo "make book   - create .venv if needed and build the HTML book at THESIS_RL_SCALE (default: book)"
@@ -39,6 +39,8 @@ help:
 	@echo "make check-lab - install the 'lab' extra; test a chapter opened and saved through JupyterLab, and run headless"
 	@echo "make readme-figure - after make book: the README's picture of the preface's verdicts, from headless Chromium"
 	@echo "make records - after make book at book scale: the moved chapters' claim records against their snapshot"
+	@echo "make report - the replication report (_build/report/replication.html and .pdf) from the latest"
+	@echo "              make book's claim records (builds the book first when there are none)"
 
 venv: $(STAMP)
 
@@ -149,28 +151,43 @@ book: $(STAMP)
 records:
 	$(BIN)/python -m tools.records_match tests/records/book "$$(ls -td _build/claims/*/ | head -1)"
 
+# The replication report from the latest book build's claim records (tools/report.py): HTML,
+# then a PDF printed by the browser check's headless Chromium. With no records, make book first.
+report: $(STAMP) chromium
+	@if ! ls _build/claims/*/*.json >/dev/null 2>&1; then \
+	  echo ">> no claim records yet: make book first"; $(MAKE) --no-print-directory book; fi
+	$(BIN)/python -m tools.report build
+
 # The built book in a real browser, offline: Debian's chromium + chromium-driver (apt-get, see .ci/run).
 check: $(STAMP) chromium
-	# the checker itself: each assertion must fail on a deliberately broken page
-	$(BIN)/python -m pytest -q tests/test_bookcheck.py -p no:cacheprovider
+	# the checkers themselves: each assertion must fail on a deliberately broken page or report
+	$(BIN)/python -m pytest -q tests/test_bookcheck.py tests/test_report_check.py -p no:cacheprovider
 	THESIS_RL_SCALE=smoke $(MAKE) --no-print-directory book
 	$(BIN)/python tools/bookcheck.py _build/html --screenshots _build/screenshots --json _build/bookcheck.json
+	# the replication report of that build: written, printed to PDF, its pages rendered and checked
+	$(BIN)/python -m tools.report build
+	$(BIN)/python -m tools.report check
 	# thesis-rl sweep --backend ray on a local Ray instance gives the local backend's results
 	$(MAKE) --no-print-directory check-ray
 	# the student's path: make lab's extra installs, and a chapter opens and runs through it
 	$(MAKE) --no-print-directory check-lab
 
-# Debian's browser for make check: installed with apt-get when absent (as root, e.g. in CI)
+# Debian's browser for make check, and poppler-utils (pdftoppm, pdftotext, pdfimages) for the
+# report's PDF check: installed with apt-get when absent (as root, e.g. in CI)
 chromium:
-	@if ! [ -x /usr/bin/chromium ] || ! [ -x /usr/bin/chromedriver ]; then \
+	@if ! [ -x /usr/bin/chromium ] || ! [ -x /usr/bin/chromedriver ] || ! [ -x /usr/bin/pdftoppm ]; then \
 	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
-	    apt-get update && DEBIAN_FRONTEND=noninteractive apt-get install -y chromium chromium-driver; \
-	  else echo "make check needs Debian's chromium and chromium-driver: sudo apt-get install chromium chromium-driver"; exit 2; fi; fi
+	    apt-get update && DEBIAN_FRONTEND=noninteractive apt-get install -y chromium chromium-driver poppler-utils; \
+	  else echo "make check needs Debian's chromium, chromium-driver and poppler-utils:" \
+	    "sudo apt-get install chromium chromium-driver poppler-utils"; exit 2; fi; fi
 
 # The README's picture of the preface's "Does the thesis hold?", taken of the last make book (at book
 # scale) in the browser check's headless Chromium, with its sidecar (tools/readme_figure.py).
 readme-figure: $(STAMP) chromium
 	$(BIN)/python tools/readme_figure.py
+	# and the replication report's first page, of the same build (tools/report.py)
+	$(BIN)/python -m tools.report build
+	$(BIN)/python -m tools.report picture
 
 bench: $(BENCH_STAMP)
 	# the reference test that needs the benchmark-only peer (skipped by make test, where it is absent)

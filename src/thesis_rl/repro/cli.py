@@ -151,7 +151,9 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("--version", action="version", version=version_text())
-    sub = parser.add_subparsers(dest="command", required=True, metavar="{list,run,sweep,claims}")
+    sub = parser.add_subparsers(
+        dest="command", required=True, metavar="{list,run,sweep,claims,report}"
+    )
     p_list = sub.add_parser("list", help="the experiments, their variants and default seeds")
     p_list.add_argument("--scale", choices=SCALES, default=None)
 
@@ -184,6 +186,13 @@ def build_parser() -> argparse.ArgumentParser:
         "./_claims or the _build/claims that make test / make book write)",
     )
     p_claims.add_argument("--format", choices=("table", "csv", "json"), default="table")
+
+    p_report = sub.add_parser(
+        "report", help="the replication report's abstract and verdict table in the terminal"
+    )
+    p_report.add_argument(
+        "--dir", default=None, help="claims folder (default: as for thesis-rl claims)"
+    )
     return parser
 
 
@@ -397,7 +406,29 @@ def cmd_claims(args) -> int:
     return 0
 
 
-COMMANDS = {"list": cmd_list, "run": cmd_run, "sweep": cmd_sweep, "claims": cmd_claims}
+def cmd_report(args) -> int:
+    """The replication report (``make report`` writes it whole, as HTML and PDF) for a reader
+    without a browser: its abstract and the headline claims' verdicts."""
+    from thesis_rl.repro import replication, replication_html
+
+    directory = _claims_dir(args.dir)
+    try:
+        article = replication.gather(directory, None)
+    except replication.BuildMissing as exc:
+        print(f"thesis-rl: {exc}; or pass --dir", file=sys.stderr)
+        return EXIT_FAILED
+    print(_build_line(directory, list(article.claims)))
+    print(replication_html.to_text(article), end="")
+    return 0
+
+
+COMMANDS = {
+    "list": cmd_list,
+    "run": cmd_run,
+    "sweep": cmd_sweep,
+    "claims": cmd_claims,
+    "report": cmd_report,
+}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -458,24 +458,19 @@ HEADLINES = (
 the claim ids that measure it, what the thesis claims there)."""
 
 
-def headlines(directory: str | os.PathLike | None = None, here: str = "book/00_preface") -> str:
-    """The answer first: for each of :data:`HEADLINES`, its verdicts counted in one sentence,
-    a link to the page that measured it, and its claims as :func:`claim_line` lines. Read from
-    the claim records; a headline with no record says it was not measured in this build."""
-    import html as html_lib
+def headline_groups(recs: list[Claim], checks: dict[str, Claim]) -> list[dict[str, Any]]:
+    """Each of :data:`HEADLINES` with the records that measure it: ``label``, ``says``,
+    ``claims`` (the records), ``counts`` (verdict -> count) and ``sentence`` (its verdicts
+    counted in words, as the preface and the replication report say them)."""
     from collections import Counter
 
-    esc = html_lib.escape
-    recs = load_all(directory) if Path(directory or claims_dir()).is_dir() else []
-    checks = checks_of(recs)
-    out = ["<div class='sc'>", CSS]
+    out = []
     for label, prefixes, says in HEADLINES:
         group = [c for c in recs if c.id.startswith(prefixes)]
+        counts = Counter(verdict(c, checks) for c in group)
         if not group:
             sentence = "not measured in this build."
-            link = ""
         else:
-            counts = Counter(verdict(c, checks) for c in group)
             parts = [f"{counts[v]} {v}" for v in VERDICTS if counts[v]]
             scales = sorted({c.scale for c in group})
             sentence = (
@@ -483,12 +478,32 @@ def headlines(directory: str | os.PathLike | None = None, here: str = "book/00_p
                 + ", ".join(parts)
                 + f" ({', '.join(scales)} scale)."
             )
-            target = _page_link(group[0], here)
-            link = f" <a href='{esc(target)}'>Read it</a>." if target else ""
+        counts = {v: counts[v] for v in VERDICTS if counts[v]}
+        out.append(
+            {"label": label, "says": says, "claims": group, "counts": counts, "sentence": sentence}
+        )
+    return out
+
+
+def headlines(directory: str | os.PathLike | None = None, here: str = "book/00_preface") -> str:
+    """The answer first: for each of :data:`HEADLINES`, its verdicts counted in one sentence
+    (:func:`headline_groups`), a link to the page that measured it, and its claims as
+    :func:`claim_line` lines. Read from the claim records; a headline with no record says it was
+    not measured in this build."""
+    import html as html_lib
+
+    esc = html_lib.escape
+    recs = load_all(directory) if Path(directory or claims_dir()).is_dir() else []
+    checks = checks_of(recs)
+    out = ["<div class='sc'>", CSS]
+    for h in headline_groups(recs, checks):
+        group = h["claims"]
+        target = _page_link(group[0], here) if group else ""
+        link = f" <a href='{esc(target)}'>Read it</a>." if target else ""
         lines = "".join(claim_line(c, checks, here) for c in group)
         out.append(
-            f"<div class='sc-group'><p><b>{esc(label)}</b> &middot; {esc(says)}: "
-            f"{esc(sentence)}{link}</p>{lines}</div>"
+            f"<div class='sc-group'><p><b>{esc(h['label'])}</b> &middot; {esc(h['says'])}: "
+            f"{esc(h['sentence'])}{link}</p>{lines}</div>"
         )
     out.append("</div>")
     return "\n".join(out)
