@@ -236,6 +236,15 @@ def _results(h: Headline, a: Article, figures: dict[str, str]) -> str:
         "<thead><tr><th>claim</th><th>thesis</th><th>ours (95 % CI)</th><th>interval</th>"
         f"<th>verdict</th></tr></thead>{rows}</table>",
     ]
+    ids = list(dict.fromkeys(k for c in h.claims for k in c.checks))
+    if ids:
+        marks = " ".join(
+            f"{_badge(verdict(a.checks[k]), check=True)} <code>{esc(k.split('.', 2)[-1])}</code>"
+            if k in a.checks
+            else f"<code>{esc(k)}</code> not recorded"
+            for k in ids
+        )
+        out.append(f"<p class='small'><b>Rests on</b> (the checks of §2): {marks}</p>")
     if h.figure is not None and h.figure.label in figures:
         out.append(
             f"<figure id='{esc(h.figure.label)}'><img src='{esc(figures[h.figure.label])}' "
