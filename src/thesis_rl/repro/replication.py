@@ -80,7 +80,7 @@ class Figure:
 
 
 @dataclasses.dataclass(frozen=True)
-class Experiment:
+class RunFolder:
     """One stored experiment (a folder of run files) that a headline's claims read."""
 
     name: str
@@ -106,7 +106,7 @@ class Headline:
     figure: Figure | None
     page: str
     finding: str
-    experiments: tuple[Experiment, ...]
+    experiments: tuple[RunFolder, ...]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -125,7 +125,7 @@ class Article:
     versions: dict[str, str]
     run_versions: dict[str, tuple[str, ...]]
     commands: tuple[str, ...]
-    experiments: tuple[Experiment, ...]
+    experiments: tuple[RunFolder, ...]
     references: tuple[str, ...]
 
     @property
@@ -210,7 +210,7 @@ def _meta(path: str) -> dict[str, Any]:
         return {}
 
 
-def experiments_of(claims: list[Claim]) -> list[Experiment]:
+def experiments_of(claims: list[Claim]) -> list[RunFolder]:
     """The stored experiments (folders of run files) that ``claims`` read, with the variants
     and seeds read, their commits and their training time (the run files' ``wall_time_s``,
     one core a run: CPU-hours)."""
@@ -242,7 +242,7 @@ def experiments_of(claims: list[Claim]) -> list[Experiment]:
             hours += float(_meta(path).get("wall_time_s") or 0.0) / 3600
         commits = tuple(sorted({c[:7] for c in f["files"].values() if c}))
         out.append(
-            Experiment(
+            RunFolder(
                 name=name,
                 where=where,
                 description=description,
