@@ -94,9 +94,10 @@ document.fonts.ready.then(() => {
 });"""
 
 
-def print_pdf(html: Path, pdf: Path) -> dict:
+def print_pdf(html: Path, pdf: Path | None) -> dict:
     """Print ``html`` to ``pdf`` (A4, page numbers) in headless Chromium; return the print
-    layout's measurements (elements wider than the column, number of figures)."""
+    layout's measurements (elements wider than the column, number of figures). With ``pdf``
+    ``None``, only measure."""
     from tools import bookcheck
 
     why = bookcheck.browser_available()
@@ -116,6 +117,8 @@ def print_pdf(html: Path, pdf: Path) -> dict:
         )
         layout = drv.execute_async_script(PRINT_WIDTH_JS)
         drv.execute_cdp_cmd("Emulation.clearDeviceMetricsOverride", {})
+        if pdf is None:
+            return layout
         out = drv.execute_cdp_cmd(
             "Page.printToPDF",
             {
@@ -246,8 +249,7 @@ def check(out: Path, browser: bool = True) -> list[str]:
     n_img = pdf_images(pdf)
     if n_img < len(srcs):
         problems.append(f"the PDF draws {n_img} images, the HTML has {len(srcs)} figures")
-    layout = print_pdf(html, out / "check.pdf")
-    (out / "check.pdf").unlink()
+    layout = print_pdf(html, None)
     problems += [f"wider than the column in print: {x}" for x in layout["over"]]
     if browser:
         rep = bookcheck.check_site(out, pages=[HTML_NAME], phone_pages=(HTML_NAME,))

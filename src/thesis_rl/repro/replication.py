@@ -393,8 +393,8 @@ def gather(
     heads = []
     for h in scorecard.headline_groups(recs, checks):
         group = h["claims"]
-        page, label = FIGURES.get(h["label"], ("", "")) if group else ("", "")
-        page = group[0].page if group and group[0].page else page
+        fig_page, label = FIGURES.get(h["label"], ("", "")) if group else ("", "")
+        page = group[0].page if group and group[0].page else fig_page
         heads.append(
             Headline(
                 label=h["label"],
@@ -402,7 +402,7 @@ def gather(
                 sentence=h["sentence"],
                 claims=tuple(group),
                 counts=h["counts"],
-                figure=built_figure(html_dir, *FIGURES[h["label"]]) if label and html else None,
+                figure=built_figure(html_dir, fig_page, label) if label and html else None,
                 page=page,
                 finding=built_finding(html_dir, page) if page and html else "",
                 experiments=tuple(experiments_of(group)),

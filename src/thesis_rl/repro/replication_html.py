@@ -14,6 +14,7 @@ import textwrap
 from pathlib import Path
 
 from thesis_rl.core.stats import interval_kind
+from thesis_rl.repro import scorecard
 from thesis_rl.repro.claims import VERDICTS, Claim, verdict
 from thesis_rl.repro.replication import Article, Headline, what_would_decide
 from thesis_rl.repro.scorecard import CHECK_WORDS
@@ -60,18 +61,13 @@ ul { padding-left: 5mm; margin: 1mm 0; }
 }
 """
 
-_COLOURS = {
-    "reproduced": "#1a7f37",
-    "smaller than claimed": "#9a6700",
-    "inconclusive": "#6e7781",
-    "not reproduced": "#cf222e",
-    "model check failed": "#8250df",
-}
-
 
 def _badge(v: str, check: bool = False) -> str:
+    """A verdict as a small badge, in the scorecard's colours (its own CSS class: the report
+    does not load the scorecard's stylesheet)."""
+    bg, fg = scorecard._COLOURS[v]
     word = CHECK_WORDS.get(v, v) if check else v
-    return f"<span class='v' style='background:{_COLOURS[v]}'>{esc(word)}</span>"
+    return f"<span class='v' style='background:{bg};color:{fg}'>{esc(word)}</span>"
 
 
 def _num(x: float) -> str:
@@ -204,9 +200,8 @@ def _checks(h: Headline, a: Article) -> str:
 
 
 def _seeds(seeds: tuple[int, ...]) -> str:
-    if len(seeds) > 2 and list(seeds) == list(range(seeds[0], seeds[-1] + 1)):
-        return f"{seeds[0]}–{seeds[-1]}"
-    return ", ".join(map(str, seeds)) or "none"
+    """Seeds as the scorecard writes them (the CLI's ``--seeds`` value), or "none"."""
+    return scorecard._seed_text(list(seeds)) if seeds else "none"
 
 
 def _tally(c: Claim) -> dict[str, int]:
@@ -392,7 +387,10 @@ def to_text(a: Article, width: int = 100) -> str:
             kind = interval_kind(c.ours) or "exact"
             lines.append(f"  {verdict(c, a.checks):<20} {c.id.split('.', 1)[1]} ({c.source})")
             lines.append(f"  {'':<20} {thesis}ours {_ours(c)} ({kind}, n = {c.ours.n})")
-    counts = ", ".join(f"{n} {v}" for v, n in a.counts.items() if v in VERDICTS)
     passed, n = a.check_counts
-    lines += ["", f"{len(a.thesis_claims)} thesis claims: {counts}; {passed} of {n} checks pass"]
+    lines += [
+        "",
+        f"{len(a.thesis_claims)} thesis claims: {_counts_text(a.counts)}; "
+        f"{passed} of {n} checks pass",
+    ]
     return "\n".join(lines) + "\n"
