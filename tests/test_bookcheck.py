@@ -175,3 +175,22 @@ def test_transparent_figure_with_black_text_fails_in_dark_mode(report):
 def test_report_is_not_ok_and_main_exits_nonzero(report, tmp_path):
     assert not report.ok and len(report.problems) >= 12
     assert bookcheck.main([str(tmp_path)]) == 2  # no index.html: a clear error, not a pass
+
+
+def test_served_browser_leaves_no_server_or_profile_behind_after_an_error(tmp_path):
+    import tempfile
+    import urllib.request
+
+    site = tmp_path / "site"
+    site.mkdir()
+    (site / "index.html").write_text('<!DOCTYPE html><html><body><p id="x">hi</p></body></html>')
+    prefix = f"served-{tmp_path.name}"
+    with pytest.raises(ValueError, match="inside"):
+        with bookcheck.served_browser(site, prefix=prefix) as (drv, base):
+            drv.get(base + "index.html")
+            assert drv.find_element("id", "x").text == "hi"
+            assert list(Path(tempfile.gettempdir()).glob(f"{prefix}-profile-*"))
+            raise ValueError("an error inside the session")
+    with pytest.raises(OSError):  # the loopback server is shut down
+        urllib.request.urlopen(base + "index.html", timeout=2)
+    assert not list(Path(tempfile.gettempdir()).glob(f"{prefix}-profile-*"))

@@ -220,17 +220,14 @@ def test_interactive_map_loads_without_console_errors_and_shows_the_hovered_fram
     from selenium.webdriver.common.action_chains import ActionChains
     from selenium.webdriver.common.by import By
 
-    drv = bookcheck._driver(tmp_path / "profile")
-    try:
-        drv.get((tmp_path / "index.html").as_uri())
+    with bookcheck.served_browser(tmp_path) as (drv, base):
+        drv.get(base + "index.html")
         point = drv.find_elements(By.CSS_SELECTOR, "#map-a circle")[7]
         ActionChains(drv).move_to_element(point).perform()
         src = drv.find_element(By.CSS_SELECTOR, "#map-a img").get_attribute("src")
         assert src == P.png_data_uri(frames[7])
         assert drv.find_element(By.CSS_SELECTOR, "#map-a .tl-map-caption").text == "frame 7"
         assert bookcheck._console_errors(drv) == []
-    finally:
-        drv.quit()
 
 
 def test_prediction_strip_has_the_three_rows_of_fig_5_5():

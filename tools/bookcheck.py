@@ -32,6 +32,7 @@ report and exits 1 when any page fails.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import functools
 import http.server
@@ -330,6 +331,31 @@ def _driver(profile: Path):
     return drv
 
 
+@contextlib.contextmanager
+def served_browser(directory: Path, prefix: str = "bookcheck"):
+    """Serve ``directory`` on 127.0.0.1 and open the check's headless Chromium (its flags, a
+    throw-away profile); yield ``(driver, base_url)``. The browser, the server and the profile
+    are gone afterwards, whatever happens inside. Raises ``RuntimeError`` (saying what to
+    install) when Chromium or selenium is missing."""
+    why = browser_available()
+    if why:
+        raise RuntimeError(why)
+    handler = functools.partial(_QuietHandler, directory=str(directory))
+    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler)
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    profile = Path(tempfile.mkdtemp(prefix=f"{prefix}-profile-"))
+    try:
+        drv = _driver(profile)
+        try:
+            yield drv, f"http://127.0.0.1:{server.server_address[1]}/"
+        finally:
+            drv.quit()
+    finally:
+        server.shutdown()
+        server.server_close()
+        shutil.rmtree(profile, ignore_errors=True)
+
+
 def _pages(root: Path) -> list[str]:
     return sorted(
         p.relative_to(root).as_posix()
@@ -363,9 +389,6 @@ def check_site(
 ) -> Report:
     """Load every page of the HTML tree ``root`` in headless Chromium (light, then dark mode, then
     :data:`PHONE_PAGES` at a phone's width) and check it."""
-    why = browser_available()
-    if why:
-        raise RuntimeError(why)
     root = Path(root).resolve()
     if not (root / "index.html").exists() and not pages:
         raise FileNotFoundError(f"{root} has no index.html: build the book first (make book)")
@@ -374,16 +397,10 @@ def check_site(
     if shots:
         shutil.rmtree(shots, ignore_errors=True)
         shots.mkdir(parents=True)
-    handler = functools.partial(_QuietHandler, directory=str(root))
-    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler)
-    threading.Thread(target=server.serve_forever, daemon=True).start()
-    base = f"http://127.0.0.1:{server.server_address[1]}/"
     reports: list[PageReport] = []
     ids: dict[str, set[str]] = {}
     links: dict[str, list[str]] = {}
-    profile = Path(tempfile.mkdtemp(prefix="bookcheck-profile-"))
-    drv = _driver(profile)
-    try:
+    with served_browser(root) as (drv, base):
         for mode in ("light", "dark", "phone"):
             if mode == "phone":
                 drv.execute_script(
@@ -437,10 +454,6 @@ def check_site(
                     rep.screenshot = str(shots / _shot_name(page, mode))
                     drv.save_screenshot(rep.screenshot)
                 reports.append(rep)
-    finally:
-        drv.quit()
-        server.shutdown()
-        shutil.rmtree(profile, ignore_errors=True)
     # links, once every page's ids are known
     for rep in reports:
         if rep.mode != "light":

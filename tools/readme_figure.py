@@ -150,24 +150,11 @@ def capture_section(html: Path, out: Path, page: str = PAGE, section: str = SECT
     check's headless Chromium (:mod:`tools.bookcheck`: the same browser, flags and offline
     server), light mode, 1280 px wide, into ``out``."""
     import base64
-    import functools
-    import http.server
-    import shutil
-    import tempfile
-    import threading
 
     from tools import bookcheck
 
-    why = bookcheck.browser_available()
-    if why:
-        raise RuntimeError(why)
-    handler = functools.partial(bookcheck._QuietHandler, directory=str(html))
-    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler)
-    threading.Thread(target=server.serve_forever, daemon=True).start()
-    profile = Path(tempfile.mkdtemp(prefix="readme-figure-profile-"))
-    drv = bookcheck._driver(profile)
-    try:
-        drv.get(f"http://127.0.0.1:{server.server_address[1]}/{page}")
+    with bookcheck.served_browser(html, prefix="readme-figure") as (drv, base):
+        drv.get(base + page)
         box = drv.execute_async_script(MEASURE_JS, section)
         if box is None:
             raise RuntimeError(f"{page} has no section #{section}: was the book built?")
@@ -191,10 +178,6 @@ def capture_section(html: Path, out: Path, page: str = PAGE, section: str = SECT
         )
         out.parent.mkdir(parents=True, exist_ok=True)
         out.write_bytes(base64.b64decode(shot["data"]))
-    finally:
-        drv.quit()
-        server.shutdown()
-        shutil.rmtree(profile, ignore_errors=True)
 
 
 def make_image(screenshot: Path, out: Path) -> None:

@@ -27,14 +27,11 @@ import argparse
 import base64
 import functools
 import hashlib
-import http.server
 import json
 import re
 import shutil
 import subprocess
 import sys
-import tempfile
-import threading
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -66,15 +63,6 @@ def poppler_available() -> str | None:
     return None
 
 
-def _serve(directory: Path):
-    from tools import bookcheck
-
-    handler = functools.partial(bookcheck._QuietHandler, directory=str(directory))
-    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler)
-    threading.Thread(target=server.serve_forever, daemon=True).start()
-    return server, f"http://127.0.0.1:{server.server_address[1]}/"
-
-
 # the widest element inside the article in print layout, against the article's text column
 PRINT_WIDTH_JS = """const done = arguments[0];
 document.fonts.ready.then(() => {
@@ -100,13 +88,7 @@ def print_pdf(html: Path, pdf: Path | None) -> dict:
     ``None``, only measure."""
     from tools import bookcheck
 
-    why = bookcheck.browser_available()
-    if why:
-        raise RuntimeError(why)
-    server, base = _serve(html.parent)
-    profile = Path(tempfile.mkdtemp(prefix="report-profile-"))
-    drv = bookcheck._driver(profile)
-    try:
+    with bookcheck.served_browser(html.parent, prefix="report") as (drv, base):
         drv.get(base + html.name)
         # the print layout: A4's text column (210 mm less the margins) at 96 px an inch
         width = int((A4_INCH[0] - MARGIN_INCH["marginLeft"] - MARGIN_INCH["marginRight"]) * 96)
@@ -134,10 +116,6 @@ def print_pdf(html: Path, pdf: Path | None) -> dict:
         tmp = pdf.with_suffix(".pdf.part")
         tmp.write_bytes(base64.b64decode(out["data"]))
         tmp.replace(pdf)
-    finally:
-        drv.quit()
-        server.shutdown()
-        shutil.rmtree(profile, ignore_errors=True)
     return layout
 
 
