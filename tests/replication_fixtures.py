@@ -87,7 +87,12 @@ def stand_in_build(root: Path) -> tuple[Path, Path]:
         claims.record(c, rec)
     (html / "_images").mkdir(parents=True)
     (html / "book").mkdir()
-    for page, fig in replication.FIGURES.values():
+    shown = [
+        (page, f)
+        for page, fig in replication.FIGURES.values()
+        for f in (fig.values() if isinstance(fig, dict) else [fig])
+    ]
+    for page, fig in shown:
         img = f"{fig}.png"
         (html / "_images" / img).write_bytes(png())
         form = ADMONITION_PAGE if page.endswith("05a_entropy_lr") else SECTION_PAGE

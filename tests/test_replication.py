@@ -54,6 +54,29 @@ def test_figures_and_answers_come_from_the_built_pages(build):
         replication.gather(rec, html)
 
 
+def test_fig_4_9_shows_the_figure_of_the_grid_its_claim_reads():
+    def claim(kind, folder):
+        return claims.Claim(
+            id=f"ch4.x.{kind}",
+            statement="s",
+            source="Fig. 4.9",
+            kind=kind,
+            measure="m",
+            ours=claims.Estimate(1.0, 0.0, 2.0, 3),
+            scale="paper",
+            runs={f"data/{folder}/vae_paper_s0.json.gz": ""},
+        )
+
+    page, old = replication.figure_of("Fig. 4.9", [claim("ordering", "ch4_fig49")])
+    assert (page, old) == ("book/04b_carracing", "fig-carracing-49-grid")
+    # the claim, not a check beside it, decides which grid's figure is shown
+    group = [claim("ordering", "ch4_drive"), claim("check", "ch4_fig49")]
+    assert replication.figure_of("Fig. 4.9", group)[1] == "fig-carracing-49-drive"
+    group = [claim("ordering", "ch4_fig49"), claim("check", "ch4_drive")]
+    assert replication.figure_of("Fig. 4.9", group)[1] == "fig-carracing-49-grid"
+    assert replication.figure_of("Fig. 3.6", [])[1] == "fig-ch3-1m"  # one figure: always it
+
+
 def test_no_records_is_a_clear_error(tmp_path):
     with pytest.raises(replication.BuildMissing, match="no claim records"):
         replication.gather(tmp_path / "none", tmp_path)

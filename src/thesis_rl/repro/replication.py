@@ -45,12 +45,30 @@ THESIS_KEY = "nagata_2022_thesis"
 FIGURES = {
     "Table 3.1": ("book/03_confidence", "fig-ch3-35-deciding"),
     "Fig. 3.6": ("book/03_confidence", "fig-ch3-1m"),
-    "Fig. 4.9": ("book/04b_carracing", "fig-carracing-49-grid"),
+    # the figure of the grid the claim reads: the driving grid once its runs are complete
+    "Fig. 4.9": (
+        "book/04b_carracing",
+        {"ch4_drive": "fig-carracing-49-drive", "": "fig-carracing-49-grid"},
+    ),
     "Fig. 4.11": ("book/04a_dsprites", "fig-dsprites-411"),
     "Figs. 5.2-5.3": ("book/05a_entropy_lr", "fig-ch5-fig53"),
 }
 """For each headline of :data:`~thesis_rl.repro.scorecard.HEADLINES`, the built page and the
-figure label (a MyST ``name``) whose image the results section shows."""
+figure label (a MyST ``name``) whose image the results section shows. Where a chapter shows
+one figure per grid, the label is a map from run folder to label (``""``: any other), read by
+:func:`figure_of`."""
+
+
+def figure_of(label: str, group) -> tuple[str, str]:
+    """The built page and figure label for headline ``label`` whose claims are ``group``: where
+    :data:`FIGURES` maps run folders to labels, the figure of the folder that the headline's
+    claims (not its checks) read their runs from."""
+    page, fig = FIGURES.get(label, ("", ""))
+    if isinstance(fig, dict):
+        folders = {Path(r).parent.name for c in group if c.kind != "check" for r in c.runs}
+        fig = next((v for k, v in fig.items() if k and k in folders), fig.get("", ""))
+    return page, fig
+
 
 VERSION_PACKAGES = (
     "thesis-rl",
@@ -393,7 +411,7 @@ def gather(
     heads = []
     for h in scorecard.headline_groups(recs, checks):
         group = h["claims"]
-        fig_page, label = FIGURES.get(h["label"], ("", "")) if group else ("", "")
+        fig_page, label = figure_of(h["label"], group) if group else ("", "")
         page = group[0].page if group and group[0].page else fig_page
         heads.append(
             Headline(
