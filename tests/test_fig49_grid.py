@@ -4,6 +4,7 @@ verdict's interval counts encoders, and the task check waits for complete state 
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from thesis_rl.core.results import Run
 from thesis_rl.repro import fig49_grid
@@ -80,21 +81,25 @@ def test_the_task_check_passes_on_a_learner_and_fails_on_a_climb():
 def test_a_run_that_climbs_and_falls_back_is_counted_as_collapsed():
     import pandas as pd
 
-    def run(returns, kl):
-        r = Run(
-            meta={"curve": {"approx_kl": kl}},
-            table={"return": np.asarray(returns, float)},
-        )
-        return r
+    def run(returns, kl, std=None):
+        curve = {"approx_kl": kl} if std is None else {"approx_kl": kl, "policy_std": std}
+        return Run(meta={"curve": curve}, table={"return": np.asarray(returns, float)})
 
     climb_fall = np.r_[np.full(100, -50.0), np.linspace(-50, 250, 200), np.full(100, -45.0)]
     flat = np.random.default_rng(0).normal(-50, 20, 400)  # noise about a flat curve
-    grid = {"vae": {0: run(climb_fall, [0.01, 15.9])}, "state": {0: run(flat, [0.01, 0.02])}}
+    narrowing = np.linspace(1.0, 0.1, 20)  # the last tenth: 0.147 and 0.1
+    grid = {
+        "vae": {0: run(climb_fall, [0.01, 15.9], narrowing)},
+        "state": {0: run(flat, [0.01, 0.02])},  # a run stored before the spread was logged
+    }
     rows = fig49_grid.collapse_rows(grid, NAMES)
     assert rows["VAE"]["collapsed"] == "1 of 1" and rows["VAE"]["largest approx-KL"] == 15.9
+    assert rows["VAE"]["policy std at the end"] == pytest.approx(np.mean(narrowing[-2:]))
     assert rows["state"]["collapsed"] == "0 of 1"
+    assert np.isnan(rows["state"]["policy std at the end"])
     text = fig49_grid.collapse_text(pd.DataFrame.from_dict(rows, orient="index"))
     assert (
         text.startswith("So far, the VAE (1 run) climbed from -50") and "1 of 1 collapsed" in text
     )
+    assert "standard deviation at the end 0.12)" in text and text.count("standard dev") == 1
     assert fig49_grid.collapse_text(pd.DataFrame()) == "No run of this grid is stored yet."

@@ -187,15 +187,16 @@ def collapse_rows(grid, names: Mapping[str, str], window: int = 100) -> dict[str
     """Per arm with stored runs: where its runs start (mean of their first ``window``
     episodes), their best trailing mean over ``window`` episodes, where they end (the last
     ``window``), how many of them collapsed (:data:`COLLAPSE_SHARE`, :data:`COLLAPSE_GAIN`),
-    and the largest approx-KL
-    of an update (PPO's step size when it breaks down)."""
+    the largest approx-KL of an update (PPO's step size when it breaks down), and the policy's
+    standard deviation over the last tenth of the updates (NaN where no run logged it): a
+    narrower policy moves further in KL for the same step in its mean."""
     import numpy as np
 
     rows = {}
     for name, runs in grid.items():
         if not runs:
             continue
-        start, best, end, fell, kl = [], [], [], 0, []
+        start, best, end, fell, kl, spread = [], [], [], 0, [], []
         for run in runs.values():
             ret = np.asarray(run.table["return"], float)
             trail = np.convolve(ret, np.ones(window) / window, mode="valid")
@@ -203,6 +204,9 @@ def collapse_rows(grid, names: Mapping[str, str], window: int = 100) -> dict[str
             start.append(s), best.append(b), end.append(e)
             fell += bool(b - s >= COLLAPSE_GAIN and e < b - COLLAPSE_SHARE * (b - s))
             kl.append(float(np.nanmax(run.meta["curve"]["approx_kl"])))
+            std = np.asarray(run.meta["curve"].get("policy_std", []), float)
+            if len(std):
+                spread.append(float(np.nanmean(std[-max(1, len(std) // 10) :])))
         rows[names.get(name, name)] = {
             "runs": len(runs),
             "first episodes": float(np.mean(start)),
@@ -210,6 +214,7 @@ def collapse_rows(grid, names: Mapping[str, str], window: int = 100) -> dict[str
             "last episodes": float(np.mean(end)),
             "collapsed": f"{fell} of {len(runs)}",
             "largest approx-KL": float(np.max(kl)),
+            "policy std at the end": float(np.mean(spread)) if spread else float("nan"),
         }
     return rows
 
@@ -218,11 +223,17 @@ def collapse_text(table) -> str:
     """The collapses of :func:`collapse_rows` (as a table, one row per arm) in sentences."""
     if not len(table):
         return "No run of this grid is stored yet."
+    import math
+
+    def spread(row) -> str:
+        std = row.get("policy std at the end", float("nan"))
+        return "" if math.isnan(std) else f"; the policy's standard deviation at the end {std:.2f}"
+
     parts = [
         f"the {name} ({row['runs']} run{'s' * (row['runs'] > 1)}) climbed from "
         f"{row['first episodes']:.0f} to a best trailing mean of {row['best trailing mean']:.0f} "
         f"and ended at {row['last episodes']:.0f} ({row['collapsed']} collapsed; the largest "
-        f"approx-KL of an update {row['largest approx-KL']:.2g})"
+        f"approx-KL of an update {row['largest approx-KL']:.2g}{spread(row)})"
         for name, row in table.iterrows()
     ]
     return "So far, " + "; ".join(parts) + "."
