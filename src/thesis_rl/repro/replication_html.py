@@ -29,7 +29,7 @@ FIGURE_DIR = "figures"
 
 CSS = """
 @page { size: A4; margin: 16mm 15mm 18mm 15mm; }
-html { font: 10pt/1.38 "DejaVu Serif", Georgia, serif; color: #1b1b1b; background: #fff; }
+html { font: 10pt/1.34 "DejaVu Serif", Georgia, serif; color: #1b1b1b; background: #fff; }
 body { margin: 0; }
 article { max-width: 180mm; margin: 0 auto; padding: 0 4mm; }
 h1 { font-size: 17pt; line-height: 1.2; margin: 0 0 2mm; }
