@@ -103,3 +103,30 @@ def test_a_run_that_climbs_and_falls_back_is_counted_as_collapsed():
     )
     assert "standard deviation at the end 0.12)" in text and text.count("standard dev") == 1
     assert fig49_grid.collapse_text(pd.DataFrame()) == "No run of this grid is stored yet."
+
+
+def test_a_plateau_interval_that_covers_zero_is_not_called_a_fail():
+    from thesis_rl.core.stats import ci
+
+    grid = _grid({"vae": 100.0, "vaegan": 300.0, "state": 800.0, "blind": -50.0})
+    task = fig49_grid.task_readings(grid, SEEDS, 100)
+    task["plateau"] = ci(np.array([-0.06, 0.03, 0.01]))  # 2 % minus rises of 8, -1 and 1 %
+    text = fig49_grid.task_text(task, grid, SEEDS)
+    assert "(not shown: the interval covers 0), a rise of 2.7 % of its level" in text
+    assert "(fails)" not in text
+
+
+def test_the_pages_finding_carries_the_task_check_before_the_grid_is_whole():
+    from thesis_rl.repro.chapters import carracing_checks
+
+    grid = _grid({"vae": 100.0, "vaegan": 300.0, "state": 800.0, "blind": -50.0},
+                 missing={("vae", 5)})  # fmt: skip
+    diffs, done = fig49_grid.differences(grid, SEEDS, [("vaegan", "vae")], NAMES, 100, 200)
+    task = fig49_grid.task_readings(grid, SEEDS, 100)
+    import pandas as pd
+
+    args = (diffs, done, grid, NAMES, pd.DataFrame())  # no run collapsed
+    text = carracing_checks.drive_found_text(*args, task)
+    assert "is still being run" in text and "Its task check is made already." in text
+    assert "blind agent in final return is" in text and "(passes)" in text
+    assert "task check" not in carracing_checks.drive_found_text(*args)

@@ -148,12 +148,15 @@ def task_text(task: Mapping[str, Any], grid, seeds) -> str:
     """The task check of :func:`task_readings` in a sentence: each half's interval and whether
     it passes, or which runs it still waits for."""
     from thesis_rl.repro.report import interval_text
+    from thesis_rl.repro.task_check import PLATEAU_RISE
 
     def stored(arm):
         return f"{len(grid.get(arm, {}))} of {len(seeds.get(arm, ()))}"
 
     def passes(e):
-        return "passes" if e.low > 0 else "fails"
+        if e.low > 0:
+            return "passes"
+        return "fails" if e.high < 0 else "not shown: the interval covers 0"
 
     parts = []
     e = task["beats_blind"]
@@ -165,12 +168,14 @@ def task_text(task: Mapping[str, Any], grid, seeds) -> str:
         f"{stored('blind')} stored)"
     )
     e = task["plateau"]
-    parts.append(
-        f"the plateau margin, 2 % minus the state arm's rise over its last tenth, is "
-        f"{interval_text(e, '.3f')} ({passes(e)})"
-        if e is not None
-        else "the plateau check waits for every state run"
-    )
+    if e is None:
+        parts.append("the plateau check waits for every state run")
+    else:
+        rise = f"{100 * (PLATEAU_RISE - e.value):.1f} % of its level"
+        parts.append(
+            f"the plateau margin, 2 % minus the state arm's rise over its last tenth, is "
+            f"{interval_text(e, '.3f')} ({passes(e)}), a rise of {rise}"
+        )
     text = "; ".join(parts)
     return text[0].upper() + text[1:] + "."
 

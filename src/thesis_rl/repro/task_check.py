@@ -20,7 +20,7 @@ import numpy as np
 
 PLATEAU_RISE = 0.02
 """a curve whose fitted rise over the last tenth of training is below this fraction of its level
-has reached its plateau (2 %, as the issue that set the check fixed it)"""
+has reached its plateau (2 %, fixed before any grid run was read)"""
 LAST_PART = 0.1
 """the share of training, by decisions, over which the rise is measured"""
 

@@ -60,7 +60,7 @@ class BanditConfig:
     n_iterations: int = 3000
     """Horizon; the thesis flips at the middle ("the last half"), so 2 x 1,500 (Fig. 5.2)."""
     runs: int = 1000
-    """Independent runs averaged (not given in the thesis; 1,000 as in the issue's paper scale)."""
+    """Independent runs averaged (not given in the thesis; 1,000 at the paper scale)."""
     temperature: float = 0.2
     """Softmax temperature (not given; at Q = (0.8, 0.2) the better arm is then picked 95 % of the
     time)."""

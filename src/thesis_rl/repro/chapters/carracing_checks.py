@@ -221,22 +221,32 @@ def task_checks(drive_task: Mapping[str, Any], earlier, drive, last: int, **chec
     return out
 
 
-def drive_found_text(drive_diffs, drive_done, drive, names: Mapping[str, str], collapse) -> str:
+def drive_found_text(
+    drive_diffs, drive_done, drive, names: Mapping[str, str], collapse, drive_task=None
+) -> str:
     """What the grid at the plateau's budget has found so far: VAE/GAN − VAE once both arms are
-    complete, else how far it is; and its collapses (``fig49_grid.collapse_rows``), if any."""
+    complete, else how far it is; its task check (``drive_task``,
+    ``fig49_grid.task_readings``) once either half is made; and its collapses
+    (``fig49_grid.collapse_rows``), if any."""
     from thesis_rl.repro import fig49_grid, settings
 
     vs = drive_diffs.loc["VAE/GAN − VAE"]
     found = (
         "On the grid at the plateau's budget, which has the blind agent and "
-        "runs to the driving state's plateau, VAE/GAN − VAE is "
+        "runs to where the budget runs put the driving state's plateau, VAE/GAN − VAE is "
         f"{vs[fig49_grid.INTERVALS['t_encoders']]} (t over encoders). "
         if ("vaegan", "vae") in drive_done
         else "The grid at the plateau's budget, which has the blind agent and "
-        "runs to the driving state's plateau, is still being run, with "
-        f"{fig49_grid.status_text(drive, settings.DRIVE_SEEDS, names)}; "
+        "runs to where the budget runs put the driving state's plateau, is still being run, "
+        f"with {fig49_grid.status_text(drive, settings.DRIVE_SEEDS, names)}; "
         "no verdict is drawn from it until its arms are complete. "
     )
+    if drive_task and (drive_task["beats_blind"] is not None or drive_task["plateau"] is not None):
+        found += (
+            "Its task check is made already. "
+            + fig49_grid.task_text(drive_task, drive, settings.DRIVE_SEEDS)
+            + " "
+        )
     collapsed = len(collapse) and collapse["collapsed"].str[0].ne("0").any()
     return found + (
         "Under Table 4.1's constant learning rate a long run can also "

@@ -154,7 +154,7 @@ def record_claims(
     # complete, else the plateau on the earlier grid
     check_records += checks.task_checks(ppo.drive_task, ppo.plateau, drive, last, **check)
     values["drive_found_text"] = checks.drive_found_text(
-        ppo.drive_diffs, drive_done, drive, ppo.drive_names, ppo.collapse
+        ppo.drive_diffs, drive_done, drive, ppo.drive_names, ppo.collapse, ppo.drive_task
     )
     for c in check_records:  # before the claims that rest on them
         claims.record(c)
