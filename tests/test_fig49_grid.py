@@ -117,14 +117,14 @@ def test_a_plateau_interval_that_covers_zero_is_not_called_a_fail():
 
 
 def test_the_pages_finding_carries_the_task_check_before_the_grid_is_whole():
+    import pandas as pd
+
     from thesis_rl.repro.chapters import carracing_checks
 
     grid = _grid({"vae": 100.0, "vaegan": 300.0, "state": 800.0, "blind": -50.0},
                  missing={("vae", 5)})  # fmt: skip
     diffs, done = fig49_grid.differences(grid, SEEDS, [("vaegan", "vae")], NAMES, 100, 200)
     task = fig49_grid.task_readings(grid, SEEDS, 100)
-    import pandas as pd
-
     args = (diffs, done, grid, NAMES, pd.DataFrame())  # no run collapsed
     text = carracing_checks.drive_found_text(*args, task)
     assert "is still being run" in text and "Its task check is made already." in text

@@ -231,13 +231,14 @@ def drive_found_text(
     from thesis_rl.repro import fig49_grid, settings
 
     vs = drive_diffs.loc["VAE/GAN − VAE"]
+    grid = (
+        "the grid at the plateau's budget, which has the blind agent and "
+        "runs to where the budget runs put the driving state's plateau,"
+    )
     found = (
-        "On the grid at the plateau's budget, which has the blind agent and "
-        "runs to where the budget runs put the driving state's plateau, VAE/GAN − VAE is "
-        f"{vs[fig49_grid.INTERVALS['t_encoders']]} (t over encoders). "
+        f"On {grid} VAE/GAN − VAE is {vs[fig49_grid.INTERVALS['t_encoders']]} (t over encoders). "
         if ("vaegan", "vae") in drive_done
-        else "The grid at the plateau's budget, which has the blind agent and "
-        "runs to where the budget runs put the driving state's plateau, is still being run, "
+        else f"T{grid[1:]} is still being run, "
         f"with {fig49_grid.status_text(drive, settings.DRIVE_SEEDS, names)}; "
         "no verdict is drawn from it until its arms are complete. "
     )
